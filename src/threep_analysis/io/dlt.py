@@ -1,0 +1,193 @@
+"""DLT calibration: DLTdv coefficient files, projection and 3-D reconstruction.
+
+The 11-parameter direct linear transformation (Abdel-Aziz & Karara 1971) as used by
+Hedrick's DLTdv and easyWand. Camera ``j`` with coefficients ``L1..L11`` maps a lab point
+``(x, y, z)`` in mm to the image point (px)::
+
+    u = (L1 x + L2 y + L3 z + L4) / (L9 x + L10 y + L11 z + 1)
+    v = (L5 x + L6 y + L7 z + L8) / (L9 x + L10 y + L11 z + 1)
+
+Coefficient arrays are ``(11, n_cams)`` (one column per camera, DLTdv's layout). Image
+coordinates follow DLTdv's convention (origin bottom-left, v up) unless the caller has
+already converted them.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from threep_analysis.atomic import atomic_path
+from threep_analysis.io.errors import DataError
+
+N_COEFS = 11
+
+
+def read_coefs(path: str | os.PathLike) -> np.ndarray:
+    """Read a DLTdv ``*DLTcoefs.csv`` file.
+
+    Format: 11 rows, one comma-separated column per camera, no header.
+    Returns an ``(11, n_cams)`` float array. Raises :class:`DataError` naming the file and
+    the (1-based) row/column when the file is missing, empty, ragged, non-numeric or
+    not 11 rows.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise DataError(f"{p}: DLT coefficient file not found")
+    try:
+        text = p.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DataError(f"{p}: cannot read DLT coefficient file ({exc})") from None
+    lines = [ln for ln in text.splitlines() if ln.strip() != ""]
+    if not lines:
+        raise DataError(f"{p}: DLT coefficient file is empty (expected 11 rows)")
+    rows = [ln.split(",") for ln in lines]
+    n_cols = len(rows[0])
+    problems: list[str] = []
+    for i, r in enumerate(rows, start=1):
+        if len(r) != n_cols:
+            problems.append(f"{p}, row {i}: {len(r)} columns, expected {n_cols} (one per camera)")
+    if len(rows) != N_COEFS:
+        problems.append(
+            f"{p}: {len(rows)} rows, expected {N_COEFS} DLT coefficients (one column per camera)"
+        )
+    if problems:
+        raise DataError(problems[0], problems)
+    out = np.empty((N_COEFS, n_cols))
+    for i, r in enumerate(rows):
+        for j, cell in enumerate(r):
+            try:
+                out[i, j] = float(cell)
+            except ValueError:
+                problems.append(f"{p}, row {i + 1}, column {j + 1}: not a number: {cell.strip()!r}")
+    if not problems and not np.all(np.isfinite(out)):
+        i, j = np.argwhere(~np.isfinite(out))[0]
+        problems.append(f"{p}, row {i + 1}, column {j + 1}: coefficient is not finite")
+    if problems:
+        raise DataError(problems[0], problems)
+    return out
+
+
+def write_coefs(path: str | os.PathLike, coefs: np.ndarray) -> None:
+    """Atomically write ``(11, n_cams)`` coefficients in DLTdv's layout (``%.10g``)."""
+    c = np.asarray(coefs, dtype=float)
+    if c.ndim == 1:
+        c = c[:, None]
+    if c.shape[0] != N_COEFS:
+        raise ValueError(f"coefs must have shape (11, n_cams), got {c.shape}")
+    text = "".join(",".join(f"{x:.10g}" for x in row) + "\n" for row in c)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+
+
+def _check_coefs(coefs: np.ndarray) -> np.ndarray:
+    c = np.asarray(coefs, dtype=float)
+    if c.ndim == 1:
+        c = c[:, None]
+    if c.ndim != 2 or c.shape[0] != N_COEFS:
+        raise ValueError(f"coefs must have shape (11, n_cams), got {np.shape(coefs)}")
+    return c
+
+
+def project(coefs: np.ndarray, xyz_mm: np.ndarray) -> np.ndarray:
+    """Project lab points (mm) into every camera (px).
+
+    ``coefs`` (11, n_cams), ``xyz_mm`` (n, 3) -> ``uv_px`` (n, n_cams, 2). NaN in gives
+    NaN out. Vectorized over points and cameras.
+    """
+    c = _check_coefs(coefs)
+    xyz = np.asarray(xyz_mm, dtype=float)
+    if xyz.ndim == 1:
+        xyz = xyz[None, :]
+    if xyz.shape[-1] != 3:
+        raise ValueError(f"xyz_mm must have shape (n, 3), got {np.shape(xyz_mm)}")
+    den = xyz @ c[8:11] + 1.0  # (n, n_cams)
+    u = (xyz @ c[0:3] + c[3]) / den
+    v = (xyz @ c[4:7] + c[7]) / den
+    return np.stack([u, v], axis=-1)
+
+
+def reconstruct(coefs: np.ndarray, uv_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Reconstruct 3-D lab points (mm) from image points in two or more cameras.
+
+    ``coefs`` (11, n_cams); ``uv_px`` (n_frames, n_cams, 2) in DLTdv image coordinates,
+    NaN where a camera did not see the point. A camera is used in a frame when both its u
+    and v are finite.
+
+    Per frame this is DLTdv's ``dlt_reconstruct``: the linear least-squares solution of the
+    ``2 n_used x 3`` system ``(u L9 - L1) x + (u L10 - L2) y + (u L11 - L3) z = L4 - u`` (and
+    the same for v with ``L5..L8``). It is solved here for all frames at once through the
+    batched 3x3 normal equations (mathematically the same least-squares solution; absent
+    cameras contribute zero rows).
+
+    The residual ``res_px`` is DLTdv8's ``dltres``, the "real" reprojection RMSE of
+    ``dlt_reconstruct_v2``/``rrmse`` (Hedrick, DLTdv8): ``sqrt(sum over used cameras of
+    (u_reproj - u)^2 + (v_reproj - v)^2) / (2 n_used - 3))`` in px. (The older DLTdv5/7
+    ``dlt_reconstruct`` reported the algebraic residual, which is the same quantity scaled
+    by each camera's projective denominator.) With exactly two cameras the dof is 1.
+
+    Returns ``(xyz_mm (n, 3), res_px (n,))``; both NaN where fewer than two cameras saw the
+    point.
+    """
+    c = _check_coefs(coefs)
+    uv = np.asarray(uv_px, dtype=float)
+    if uv.ndim == 2 and uv.shape[-1] == 2 and uv.shape[0] == c.shape[1]:
+        uv = uv[None]
+    if uv.ndim != 3 or uv.shape[2] != 2:
+        raise ValueError(f"uv_px must have shape (n_frames, n_cams, 2), got {np.shape(uv_px)}")
+    n, n_cams, _ = uv.shape
+    if n_cams != c.shape[1]:
+        raise ValueError(f"uv_px has {n_cams} cameras but coefs has {c.shape[1]}")
+    present = np.isfinite(uv).all(axis=2)  # (n, n_cams)
+    n_used = present.sum(axis=1)
+    ata = np.zeros((n, 3, 3))
+    atb = np.zeros((n, 3))
+    for j in range(n_cams):  # loop over cameras only; frames are vectorized
+        m = present[:, j]
+        w = m.astype(float)[:, None]
+        for k, (lo, off) in enumerate(((0, 3), (4, 7))):
+            s = np.where(m, uv[:, j, k], 0.0)
+            a = (s[:, None] * c[8:11, j] - c[lo : lo + 3, j]) * w  # (n, 3)
+            b = (c[off, j] - s) * w[:, 0]
+            ata += a[:, :, None] * a[:, None, :]
+            atb += a * b[:, None]
+    ok = n_used >= 2
+    xyz = np.full((n, 3), np.nan)
+    res = np.full(n, np.nan)
+    if ok.any():
+        sol = np.linalg.solve(ata[ok], atb[ok][:, :, None])[:, :, 0]
+        xyz[ok] = sol
+        reproj = project(c, sol)  # (n_ok, n_cams, 2)
+        d2 = np.where(present[ok][:, :, None], (reproj - uv[ok]) ** 2, 0.0).sum(axis=(1, 2))
+        dof = 2.0 * n_used[ok] - 3.0
+        res[ok] = np.sqrt(d2 / dof)
+    return xyz, res
+
+
+def dlt_from_pinhole(
+    focal_px: float,
+    cx_px: float,
+    cy_px: float,
+    R: np.ndarray,
+    t_mm: np.ndarray,
+) -> np.ndarray:
+    """The 11 DLT coefficients of an ideal, distortion-free pinhole camera.
+
+    The camera frame point is ``X_c = R @ X + t_mm`` (lab ``X`` in mm, ``R`` a 3x3 rotation
+    lab -> camera, ``t_mm`` the lab origin in camera coordinates, ``X_c[2] > 0`` in front
+    of the camera). The image point is ``u = focal_px X_c[0]/X_c[2] + cx_px``,
+    ``v = focal_px X_c[1]/X_c[2] + cy_px``; choose ``R`` so the camera's +y axis points up
+    in the image to obtain DLTdv's bottom-left-origin convention. The 3x4 matrix
+    ``K [R | t]`` is normalised so that its (3, 4) entry (``L12``) is 1, which requires
+    ``t_mm[2] != 0``. Returns an ``(11,)`` array ``L1..L11``.
+    """
+    r = np.asarray(R, dtype=float).reshape(3, 3)
+    t = np.asarray(t_mm, dtype=float).reshape(3)
+    if abs(t[2]) < 1e-12:
+        raise ValueError("t_mm[2] must be non-zero (lab origin on the camera's focal plane)")
+    k = np.array([[focal_px, 0.0, cx_px], [0.0, focal_px, cy_px], [0.0, 0.0, 1.0]])
+    p = k @ np.column_stack([r, t])
+    p = p / p[2, 3]
+    return np.concatenate([p[0], p[1], p[2, :3]])

@@ -1,0 +1,152 @@
+"""Round-trip and error tests of the DLTdv readers/writers (threep_analysis.io.dltdv)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from threep_analysis.io.dltdv import (
+    read_xypts,
+    read_xyzpts,
+    read_xyzres,
+    sibling,
+    write_xypts,
+    write_xyzpts,
+    write_xyzres,
+)
+from threep_analysis.io.errors import DataError
+
+
+def _as_written(a: np.ndarray) -> np.ndarray:
+    """What a %.6f text round trip gives, computed independently of the reader."""
+    flat = [float(f"{x:.6f}") if np.isfinite(x) else np.nan for x in np.ravel(a)]
+    return np.array(flat).reshape(np.shape(a))
+
+
+def _xyz_points(names, n=40, seed=0):
+    rng = np.random.default_rng(seed)
+    out = {}
+    for k, nm in enumerate(names):
+        a = rng.normal(0, 30, size=(n, 3))
+        a[5 + k : 12 + k] = np.nan  # a NaN run
+        out[nm] = a
+    return out
+
+
+@pytest.mark.parametrize("style,names", [("numbered", ["pt1", "pt2", "pt3"]),
+                                         ("named", ["body", "claw_front", "claw_rear"])])
+def test_xyzpts_round_trip(tmp_path, style, names):
+    pts = _xyz_points(names)
+    p = tmp_path / f"trial{style}xyzpts.csv"
+    write_xyzpts(p, pts, style=style)
+    header = p.read_text().splitlines()[0]
+    assert header.split(",")[:3] == [f"{names[0]}_X", f"{names[0]}_Y", f"{names[0]}_Z"]
+    back = read_xyzpts(p)
+    assert list(back) == names
+    for nm in names:
+        assert back[nm].shape == (40, 3)
+        np.testing.assert_array_equal(back[nm], _as_written(pts[nm]))  # NaN == NaN here
+        assert np.isnan(back[nm][5:12]).all() if nm == names[0] else True
+
+
+@pytest.mark.parametrize("style,names,axes", [("numbered", ["pt1", "pt2"], ("X", "Y")),
+                                              ("named", ["body", "claw"], ("U", "V"))])
+def test_xypts_round_trip(tmp_path, style, names, axes):
+    rng = np.random.default_rng(1)
+    pts = {nm: rng.uniform(0, 1024, size=(25, 3, 2)) for nm in names}
+    pts[names[0]][3:9, 1, :] = np.nan
+    p = tmp_path / "runxypts.csv"
+    write_xypts(p, pts, style=style)
+    header = p.read_text().splitlines()[0].split(",")
+    assert header[:4] == [f"{names[0]}_cam1_{axes[0]}", f"{names[0]}_cam1_{axes[1]}",
+                          f"{names[0]}_cam2_{axes[0]}", f"{names[0]}_cam2_{axes[1]}"]
+    assert len(header) == 2 * 3 * 2
+    back = read_xypts(p)
+    for nm in names:
+        assert back[nm].shape == (25, 3, 2)
+        np.testing.assert_array_equal(back[nm], _as_written(pts[nm]))
+    assert np.isnan(back[names[0]][3:9, 1]).all() and np.isfinite(back[names[0]][3:9, 0]).all()
+
+
+def test_xyzres_round_trip(tmp_path):
+    res = {"pt1": np.array([0.1, np.nan, 0.25]), "pt2": np.array([1.0, 2.0, np.nan])}
+    p = tmp_path / "runxyzres.csv"
+    write_xyzres(p, res)
+    assert p.read_text().splitlines()[0] == "pt1_dltres,pt2_dltres"
+    back = read_xyzres(p)
+    np.testing.assert_array_equal(back["pt1"], res["pt1"])
+    np.testing.assert_array_equal(back["pt2"], res["pt2"])
+
+
+def test_writer_is_deterministic_and_writes_NaN(tmp_path):
+    pts = _xyz_points(["pt1"])
+    a, b = tmp_path / "axyzpts.csv", tmp_path / "bxyzpts.csv"
+    write_xyzpts(a, pts)
+    write_xyzpts(b, pts)
+    assert a.read_bytes() == b.read_bytes()
+    assert "NaN,NaN,NaN" in a.read_text()
+    assert "\r" not in a.read_text()
+
+
+def test_empty_and_nan_cells_read_as_nan(tmp_path):
+    p = tmp_path / "hxyzpts.csv"
+    p.write_text("pt1_X,pt1_Y,pt1_Z\n1,2,3\n,,\nnan,NaN,3.5\n")
+    a = read_xyzpts(p)["pt1"]
+    assert np.isnan(a[1]).all() and np.isnan(a[2, :2]).all() and a[2, 2] == 3.5
+
+
+def test_non_numeric_cell_names_row_and_column(tmp_path):
+    p = tmp_path / "hxyzpts.csv"
+    p.write_text("pt1_X,pt1_Y,pt1_Z\n1,2,3\n1,2,3\n1,oops,3\n")
+    with pytest.raises(DataError) as ei:
+        read_xyzpts(p)
+    msg = str(ei.value)
+    assert "hxyzpts.csv" in msg and "row 4" in msg and "column pt1_Y" in msg and "oops" in msg
+
+
+@pytest.mark.parametrize("header,needle", [
+    ("pt1_X,pt1_Y", "pt1_Z"),
+    ("pt1_X,pt1_Y,pt1_Z,pt2_X,pt2_Q,pt2_Z", "unknown DLTdv column"),
+    ("pt1_X,pt1_Y,pt1_Z,pt1_X", "duplicate"),
+    ("pt1_cam1_X,pt1_cam1_Y", "xypts"),
+])
+def test_bad_xyz_headers(tmp_path, header, needle):
+    p = tmp_path / "bxyzpts.csv"
+    n = header.count(",") + 1
+    p.write_text(header + "\n" + ",".join(["1"] * n) + "\n")
+    with pytest.raises(DataError, match=needle):
+        read_xyzpts(p)
+
+
+@pytest.mark.parametrize("header,needle", [
+    ("pt1_cam1_X,pt1_cam1_Y,pt1_cam2_X", "pt1_cam2_Y"),
+    ("pt1_cam1_X,pt1_cam1_Y,pt1_cam2_X,pt1_cam2_Y,pt2_cam1_X,pt2_cam1_Y", "different numbers"),
+    ("pt1_X,pt1_Y,pt1_Z", "xyzpts"),
+])
+def test_bad_xy_headers(tmp_path, header, needle):
+    p = tmp_path / "bxypts.csv"
+    n = header.count(",") + 1
+    p.write_text(header + "\n" + ",".join(["1"] * n) + "\n")
+    with pytest.raises(DataError, match=needle):
+        read_xypts(p)
+
+
+def test_numbered_style_requires_pt_keys(tmp_path):
+    with pytest.raises(ValueError, match="numbered"):
+        write_xyzpts(tmp_path / "xxyzpts.csv", {"body": np.zeros((3, 3))})
+    with pytest.raises(ValueError, match="numbered"):
+        write_xyzpts(tmp_path / "xxyzpts.csv", {"pt2": np.zeros((3, 3)), "pt1": np.zeros((3, 3))})
+
+
+def test_ragged_row_is_reported(tmp_path):
+    p = tmp_path / "rxyzpts.csv"
+    p.write_text("pt1_X,pt1_Y,pt1_Z\n1,2,3\n1,2,3,4\n")
+    with pytest.raises(DataError, match="row 3"):
+        read_xyzpts(p)
+
+
+def test_sibling_names(tmp_path):
+    assert sibling(tmp_path / "tr01xyzpts.csv", "xypts").name == "tr01xypts.csv"
+    assert sibling(tmp_path / "tr01xypts.csv", "xyzres").name == "tr01xyzres.csv"
+    with pytest.raises(ValueError):
+        sibling(tmp_path / "force.csv", "xypts")
