@@ -1,0 +1,12 @@
+# threep-analysis workflow: raw dataset -> tracks -> measurements -> models -> figures/report.
+# This file only includes the rule modules; see workflow/rules/*.smk.
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/ingest.smk"
+include: "workflow/rules/measure.smk"
+
+
+rule all:
+    input:
+        all_outputs,
+    default_target: True

@@ -1,0 +1,11 @@
+# Default configuration. Override on the command line, e.g.
+#   snakemake --cores all all --config dataset=mydata
+dataset: demo
+raw_dir: data/raw
+results_dir: results
+claw_threshold_mm_s: 35.0
+bootstrap:
+  n_resamples: 2000
+  seed: 0
+viewer:
+  trials: default   # default = one per frequency and setup; all = every locomotion trial

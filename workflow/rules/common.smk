@@ -1,0 +1,76 @@
+# Shared setup: config validation, dataset location, trial table, helpers for inputs.
+import sys
+from pathlib import Path
+
+import pandas as pd
+from snakemake.utils import min_version, validate
+
+min_version("9.0")
+
+
+configfile: "config/config.yaml"
+
+
+validate(config, schema="../schemas/config.schema.yaml")
+
+PY = sys.executable
+DATASET = config["dataset"]
+RAW = Path(config["raw_dir"]) / DATASET
+RES = Path(config["results_dir"]) / DATASET
+STAGE = f"{PY} -m threep_analysis.pipeline"
+ENV = "../envs/threep.yaml"
+
+
+def _load_trials():
+    """Read and schema-check trials.csv row by row; full checks run in the ingest jobs."""
+    path = RAW / "trials.csv"
+    if not path.is_file():
+        return None  # reported by all_outputs(), so --lint and --help still work
+    df = pd.read_csv(path, dtype=str, keep_default_na=False)
+    try:
+        validate(df, schema="../schemas/trials.schema.yaml")
+    except Exception as exc:  # replace the schema traceback by the full validation report
+        from threep_analysis.io.validate import format_report, validate_dataset
+
+        problems = validate_dataset(RAW)
+        raise WorkflowError(format_report(problems, RAW) if problems else str(exc)) from None
+    return df
+
+
+TRIALS = _load_trials()
+EXPERIMENTS = [] if TRIALS is None else sorted(set(TRIALS["experiment"]))
+TRACKED = [e for e in ("locomotion", "stopping", "transmission_bench", "transmission_sweep")
+           if e in EXPERIMENTS]
+
+
+def meta_files():
+    """Dataset-level files every stage depends on."""
+    files = [RAW / "dataset.yaml", RAW / "trials.csv"]
+    files += sorted((RAW / "calibration").glob("*")) if (RAW / "calibration").is_dir() else []
+    return [str(f) for f in files]
+
+
+def trial_files(experiment):
+    """Raw data files of one experiment type (plus DLTdv siblings when present)."""
+    out = []
+    for rel in TRIALS.loc[TRIALS["experiment"] == experiment, "file"]:
+        p = RAW / rel
+        out.append(str(p))
+        for kind in ("xypts", "xyzpts", "xyzres"):
+            for k2 in ("xypts", "xyzpts"):
+                if p.name.endswith(f"{k2}.csv"):
+                    sib = p.with_name(p.name[: -len(f"{k2}.csv")] + f"{kind}.csv")
+                    if sib != p and sib.exists():
+                        out.append(str(sib))
+    return sorted(set(out))
+
+
+def all_outputs(wildcards):
+    """Everything `snakemake all` builds for the configured dataset."""
+    if TRIALS is None:
+        raise WorkflowError(
+            f"dataset '{DATASET}': {RAW / 'trials.csv'} not found. Generate the demo with "
+            f"`make demo`, or pass --config dataset=NAME for a folder under {config['raw_dir']}/."
+        )
+    targets = [RES / "tracks" / f"{e}.parquet" for e in TRACKED]
+    return [str(t) for t in targets]

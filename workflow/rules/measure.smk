@@ -1,0 +1,1 @@
+# Stages 2-6 - measurements: transmission, friction, locomotion, claws, summary.

@@ -1,0 +1,38 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+description: configuration of the threep-analysis workflow
+type: object
+properties:
+  dataset:
+    type: string
+    pattern: "^[A-Za-z0-9_.-]+$"
+    description: folder name under raw_dir
+  raw_dir:
+    type: string
+  results_dir:
+    type: string
+  claw_threshold_mm_s:
+    type: number
+    exclusiveMinimum: 0
+    description: claw ground-speed threshold separating stick from slip (paper 35 mm/s)
+  bootstrap:
+    type: object
+    properties:
+      n_resamples:
+        type: integer
+        minimum: 100
+      seed:
+        type: integer
+        minimum: 0
+    required: [n_resamples, seed]
+  viewer:
+    type: object
+    properties:
+      trials:
+        oneOf:
+          - type: string
+            enum: [default, all]
+          - type: array
+            items: {type: string}
+    required: [trials]
+required: [dataset, raw_dir, results_dir, claw_threshold_mm_s, bootstrap, viewer]
+additionalProperties: false
