@@ -1,0 +1,110 @@
+"""Tests of the constant-acceleration Kalman/RTS smoother on synthetic tracks with known truth."""
+
+import numpy as np
+import pytest
+
+from threep_analysis.measure.kalman import (
+    KalmanSmoother,
+    jerk_psd_whittle,
+    measurement_sd_mm,
+    smooth_ca,
+)
+
+
+def _abs_sine_track(f_hz, amp_mm, v0_mm_s, sigma_mm, seed, duration_s=2.0, n_gaps=5):
+    """Body with v = v0 + A w |sin w t| sampled at 20x the drive frequency, NaN runs."""
+    rng = np.random.default_rng(seed)
+    fps = 20.0 * f_hz
+    dt = 1.0 / fps
+    n = int(duration_s * fps)
+    t = np.arange(n) * dt
+    w = 2.0 * np.pi * f_hz
+    ph = w * t
+    k = np.floor(ph / np.pi)
+    x = v0_mm_s * t + amp_mm * (2.0 * k + 1.0 - np.cos(ph - k * np.pi))
+    v = v0_mm_s + amp_mm * w * np.abs(np.sin(ph))
+    y = x + rng.normal(0.0, sigma_mm, n)
+    gaps = np.zeros(n, bool)
+    for _ in range(n_gaps):
+        i = int(rng.integers(20, n - 40))
+        gaps[i : i + int(rng.integers(2, 15))] = True
+    y[gaps] = np.nan
+    return dt, x, v, y, gaps
+
+
+@pytest.mark.parametrize("f_hz,amp_mm,seed", [(30.0, 0.2, 11), (90.0, 0.25, 12), (200.0, 0.1, 13)])
+def test_velocity_and_noise_recovery(f_hz, amp_mm, seed):
+    sigma = 0.01
+    dt, x, v, y, gaps = _abs_sine_track(f_hz, amp_mm, 5.0, sigma, seed)
+    res = smooth_ca(y, dt)
+    # measurement noise estimated within 20 % of the truth
+    assert abs(res.measurement_sd_mm - sigma) / sigma < 0.2
+    core = slice(40, -40)
+    err = res.velocity_mm_s[core] - v[core]
+    rmse = np.sqrt(np.mean(err**2))
+    vamp = amp_mm * 2 * np.pi * f_hz
+    # |sin| has velocity kinks twice per cycle: allow 20 % of the oscillation amplitude
+    assert rmse < 0.2 * vamp
+    # mean speed is unbiased to well under 1 %
+    assert abs(np.mean(res.velocity_mm_s[core]) - np.mean(v[core])) < 0.01 * np.mean(v)
+    # the smoother beats the central finite difference of the raw positions
+    fd = np.gradient(y, dt)
+    ok = np.isfinite(fd)
+    ok[:40] = ok[-40:] = False
+    assert np.sqrt(np.mean((res.velocity_mm_s[ok] - v[ok]) ** 2)) < np.sqrt(
+        np.mean((fd[ok] - v[ok]) ** 2)
+    )
+    # through the gaps the reported position sd grows and honestly covers the error
+    z = np.abs(res.position_mm[gaps] - x[gaps]) / res.position_sd_mm[gaps]
+    assert np.mean(z < 2.5) > 0.8
+    assert np.median(res.position_sd_mm[gaps]) > np.median(res.position_sd_mm[~gaps])
+
+
+def test_whittle_q_near_likelihood_optimum():
+    """The Whittle q is within a decade of the q maximising the time-domain likelihood."""
+    rng = np.random.default_rng(5)
+    dt = 1e-3
+    n = 3000
+    t = np.arange(n) * dt
+    x = 5 * t + 0.2 * np.sin(2 * np.pi * 7 * t)
+    y = x + rng.normal(0, 0.01, n)
+    r = measurement_sd_mm(y) ** 2
+    q_w = jerk_psd_whittle(y, dt, r)
+    grid = 10.0 ** np.arange(2.0, 12.0, 0.25)
+    ll = [smooth_ca(y, dt, np.sqrt(r), q).loglik for q in grid]
+    q_ml = grid[int(np.argmax(ll))]
+    assert abs(np.log10(q_w) - np.log10(q_ml)) < 1.0
+
+
+def test_constant_velocity_sd_is_calibrated():
+    """On a straight-line track the reported velocity sd matches the actual error scale."""
+    errs, sds = [], []
+    for seed in range(20):
+        rng = np.random.default_rng(100 + seed)
+        dt = 1e-3
+        n = 1000
+        v = 12.0
+        y = v * np.arange(n) * dt + rng.normal(0, 0.02, n)
+        res = smooth_ca(y, dt)
+        errs.append(res.velocity_mm_s[n // 2] - v)
+        sds.append(res.velocity_sd_mm_s[n // 2])
+    ratio = np.std(errs) / np.mean(sds)
+    assert 0.5 < ratio < 2.0
+
+
+def test_estimator_api_and_score():
+    dt, x, v, y, _ = _abs_sine_track(60.0, 0.2, 5.0, 0.01, 21)
+    _, _, _, y2, _ = _abs_sine_track(60.0, 0.2, 5.0, 0.01, 22)
+    ks = KalmanSmoother(dt_s=dt).fit(y)
+    assert ks.velocity_.shape == y.shape
+    good = ks.score(y2)
+    # a badly mis-specified measurement noise scores worse on held-out data
+    bad = KalmanSmoother(dt_s=dt, measurement_sd=0.2, jerk_psd=ks.jerk_psd_).fit(y)
+    assert good > bad.score(y2)
+
+
+def test_all_nan_and_short():
+    res = smooth_ca(np.full(10, np.nan), 1e-3)
+    assert np.all(np.isnan(res.velocity_mm_s))
+    res = smooth_ca(np.array([0.0, 0.1, 0.2, np.nan, 0.4]), 1e-3)
+    assert np.all(np.isfinite(res.position_mm))
