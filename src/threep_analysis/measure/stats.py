@@ -1,0 +1,374 @@
+"""Statistics shared by the estimators: bootstrap CIs, two-breakpoint piecewise-linear
+fit of speed vs frequency (with a bootstrap over trials), narrow-band dip detection."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+from scipy import optimize
+from scipy import stats as sps
+
+
+def _percentile_ci(samples: np.ndarray, level: float) -> tuple[float, float]:
+    samples = np.asarray(samples, dtype=float)
+    samples = samples[np.isfinite(samples)]
+    if samples.size == 0:
+        return (float("nan"), float("nan"))
+    lo, hi = np.quantile(samples, [(1 - level) / 2, (1 + level) / 2])
+    return (float(lo), float(hi))
+
+
+def bootstrap_distribution(
+    values: np.ndarray,
+    statistic: Callable[..., np.ndarray] = np.mean,
+    n_boot: int = 2000,
+    seed: int = 0,
+) -> np.ndarray:
+    """Bootstrap replicates of ``statistic`` over the first axis of ``values``.
+
+    ``statistic(sample, axis=1)`` must reduce the resampled array of shape
+    ``(n_boot, n, ...)`` along axis 1 (numpy reductions such as np.mean, np.median, np.std
+    do). Resampling is vectorised: one index matrix ``(n_boot, n)``.
+    """
+    v = np.asarray(values, dtype=float)
+    n = v.shape[0]
+    if n == 0:
+        return np.full(n_boot, np.nan)
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, n, size=(n_boot, n))
+    return np.asarray(statistic(v[idx], axis=1), dtype=float)
+
+
+def bootstrap_ci(
+    values: np.ndarray,
+    statistic: Callable[..., np.ndarray] = np.mean,
+    n_boot: int = 2000,
+    seed: int = 0,
+    level: float = 0.95,
+) -> tuple[float, float]:
+    """Percentile bootstrap confidence interval of ``statistic`` of i.i.d. ``values``.
+
+    ``values`` are the resampling units (trials, cycles or peaks), ``statistic`` is a
+    numpy-style reduction accepting ``axis``. Returns ``(lo, hi)``; NaN if empty. With a
+    single value the interval is degenerate ``(v, v)`` -- callers must report n.
+    """
+    return _percentile_ci(bootstrap_distribution(values, statistic, n_boot, seed), level)
+
+
+# --------------------------------------------------------------------------------------
+# two-breakpoint continuous piecewise-linear fit
+
+
+@dataclass(frozen=True)
+class TwoBreakpointFit:
+    """Continuous piecewise-linear fit y = c + s1 f + (s2-s1)(f-f1)+ + (s3-s2)(f-f2)+.
+
+    ``f1_hz < f2_hz`` breakpoints, ``slopes`` (s1, s2, s3) in y-units per Hz,
+    ``intercept`` at f = 0, ``rss`` weighted residual sum of squares over all
+    observations (trials), ``n`` number of observations.
+    """
+
+    f1_hz: float
+    f2_hz: float
+    slopes: tuple[float, float, float]
+    intercept: float
+    rss: float
+    n: int
+
+    def predict(self, f_hz: np.ndarray) -> np.ndarray:
+        f = np.asarray(f_hz, dtype=float)
+        s1, s2, s3 = self.slopes
+        return (
+            self.intercept
+            + s1 * f
+            + (s2 - s1) * np.maximum(f - self.f1_hz, 0.0)
+            + (s3 - s2) * np.maximum(f - self.f2_hz, 0.0)
+        )
+
+
+def _aggregate(f_hz, y, weights):
+    f = np.asarray(f_hz, dtype=float)
+    yy = np.asarray(y, dtype=float)
+    w = np.ones_like(yy) if weights is None else np.asarray(weights, dtype=float)
+    ok = np.isfinite(f) & np.isfinite(yy) & np.isfinite(w) & (w > 0)
+    f, yy, w = f[ok], yy[ok], w[ok]
+    fu, inv = np.unique(f, return_inverse=True)
+    wsum = np.bincount(inv, weights=w, minlength=fu.size)
+    ymean = np.bincount(inv, weights=w * yy, minlength=fu.size) / wsum
+    within = float(np.sum(w * (yy - ymean[inv]) ** 2))
+    return f, yy, w, inv, fu, ymean, wsum, within
+
+
+def _design(fu, b1, b2):
+    """Design matrices for breakpoint pairs: shape (P, K, 4)."""
+    fu = fu[None, :]
+    b1 = np.asarray(b1, dtype=float)[:, None]
+    b2 = np.asarray(b2, dtype=float)[:, None]
+    ones = np.ones((b1.shape[0], fu.shape[1]))
+    return np.stack([ones, ones * fu, np.maximum(fu - b1, 0.0), np.maximum(fu - b2, 0.0)], axis=-1)
+
+
+def _candidate_pairs(fu, min_seg, n_grid):
+    """Grid of (b1, b2) with at least ``min_seg`` distinct frequencies in each segment
+    (a breakpoint strictly inside (fu[min_seg-1], fu[-min_seg]) etc.)."""
+    k = fu.size
+    if k < 3 * min_seg - 2 or k < 4:
+        raise ValueError(
+            f"two-breakpoint fit needs at least {max(4, 3 * min_seg - 2)} distinct "
+            f"frequencies, got {k}"
+        )
+    grid = np.linspace(fu[0], fu[-1], n_grid)
+    # number of distinct frequencies at or below each grid value
+    below = np.searchsorted(fu, grid, side="right")
+    b1i, b2i = np.meshgrid(np.arange(n_grid), np.arange(n_grid), indexing="ij")
+    b1i, b2i = b1i.ravel(), b2i.ravel()
+    n1 = below[b1i]  # points in segment 1 (f <= b1)
+    n2 = below[b2i] - below[b1i] + 1  # points in [b1, b2] counting the shared ends loosely
+    n3 = k - below[b2i]
+    ok = (b2i > b1i) & (n1 >= min_seg) & (n3 >= min_seg) & (n2 >= min_seg)
+    return grid[b1i[ok]], grid[b2i[ok]]
+
+
+def _profile_rss(fu, wsum, ymat, b1, b2):
+    """Weighted RSS of the aggregated means for every pair (columns) and every y row.
+
+    ``ymat`` shape (B, K). Uses a QR per pair: RSS = |W^1/2 y|^2 - |Q' W^1/2 y|^2."""
+    X = _design(fu, b1, b2) * np.sqrt(wsum)[None, :, None]  # (P, K, 4)
+    Q, _ = np.linalg.qr(X)  # (P, K, 4)
+    ys = ymat * np.sqrt(wsum)[None, :]  # (B, K)
+    total = np.sum(ys**2, axis=1)  # (B,)
+    P = Q.shape[0]
+    proj = ys @ Q.transpose(1, 0, 2).reshape(fu.size, P * 4)  # (B, P*4)
+    proj = proj.reshape(ys.shape[0], P, 4)
+    return total[:, None] - np.sum(proj**2, axis=2)
+
+
+def _lsq_at(fu, wsum, ymean, b1, b2):
+    X = _design(fu, [b1], [b2])[0]
+    sw = np.sqrt(wsum)
+    beta, *_ = np.linalg.lstsq(X * sw[:, None], ymean * sw, rcond=None)
+    rss = float(np.sum(wsum * (ymean - X @ beta) ** 2))
+    return beta, rss
+
+
+def fit_two_breakpoints(
+    f_hz: np.ndarray,
+    y: np.ndarray,
+    weights: np.ndarray | None = None,
+    min_seg: int = 3,
+    n_grid: int = 121,
+) -> TwoBreakpointFit:
+    """Least-squares continuous piecewise-linear fit with two breakpoints.
+
+    ``f_hz`` and ``y`` are per-observation (e.g. per-trial mean speed, repeated
+    frequencies allowed); ``weights`` optional positive per-observation weights. For fixed
+    breakpoints the model is linear, so the RSS is profiled exactly over a grid of
+    ``n_grid`` values per breakpoint spanning the frequency range (vectorised QR over all
+    admissible pairs, each segment containing at least ``min_seg`` distinct frequencies)
+    and then refined continuously with Nelder-Mead from the best grid pair.
+    """
+    f, yy, w, inv, fu, ymean, wsum, within = _aggregate(f_hz, y, weights)
+    b1, b2 = _candidate_pairs(fu, min_seg, n_grid)
+    rss = _profile_rss(fu, wsum, ymean[None, :], b1, b2)[0]
+    j = int(np.argmin(rss))
+    lo1, hi2 = fu[min_seg - 1], fu[-min_seg]
+
+    def obj(p):
+        a, b = p
+        if not (fu[0] < a < b < fu[-1]) or a < lo1 - 1e-9 or b > hi2 + 1e-9:
+            return np.inf
+        return _lsq_at(fu, wsum, ymean, a, b)[1]
+
+    step = (fu[-1] - fu[0]) / (n_grid - 1)
+    res = optimize.minimize(
+        obj,
+        x0=[b1[j], b2[j]],
+        method="Nelder-Mead",
+        options={
+            "xatol": 1e-3 * step,
+            "fatol": 1e-12,
+            "initial_simplex": [[b1[j], b2[j]], [b1[j] + step, b2[j]], [b1[j], b2[j] + step]],
+        },
+    )
+    if np.isfinite(res.fun) and res.fun <= rss[j]:
+        f1, f2 = float(res.x[0]), float(res.x[1])
+    else:
+        f1, f2 = float(b1[j]), float(b2[j])
+    beta, rss_means = _lsq_at(fu, wsum, ymean, f1, f2)
+    c, s1, d2, d3 = (float(v) for v in beta)
+    return TwoBreakpointFit(
+        f1_hz=f1,
+        f2_hz=f2,
+        slopes=(s1, s1 + d2, s1 + d2 + d3),
+        intercept=c,
+        rss=rss_means + within,
+        n=int(f.size),
+    )
+
+
+@dataclass(frozen=True)
+class BreakpointBootstrap:
+    """Bootstrap of the two-breakpoint fit: replicates (n_boot, 2) of (f1, f2) and CIs."""
+
+    fit: TwoBreakpointFit
+    replicates_hz: np.ndarray
+    f1_ci95: tuple[float, float]
+    f2_ci95: tuple[float, float]
+    method: str
+    singletons: int = field(default=0)
+
+
+def bootstrap_breakpoints(
+    f_hz: np.ndarray,
+    y: np.ndarray,
+    n_boot: int = 1000,
+    seed: int = 0,
+    level: float = 0.95,
+    min_seg: int = 3,
+    n_grid: int = 121,
+) -> BreakpointBootstrap:
+    """Breakpoint CIs by resampling trials within each frequency (percentile bootstrap).
+
+    Each replicate draws, at every distinct frequency, as many trials as were measured
+    there (with replacement) and refits on the grid (resolution
+    ``range / (n_grid - 1)`` Hz; the point estimate itself is continuously refined).
+    Frequencies with a single trial cannot be resampled within; for those a residual
+    drawn from the pooled within-frequency deviations (rescaled by sqrt(n/(n-1))) is added
+    to their value, so they still carry noise (counted in ``singletons``).
+    """
+    fit = fit_two_breakpoints(f_hz, y, None, min_seg, n_grid)
+    f, yy, w, inv, fu, ymean, wsum, within = _aggregate(f_hz, y, None)
+    rng = np.random.default_rng(seed)
+    k = fu.size
+    counts = np.bincount(inv, minlength=k)
+    # pooled within-frequency deviations for singleton frequencies
+    dev = yy - ymean[inv]
+    multi = counts[inv] > 1
+    pooled = dev[multi] * np.sqrt(counts[inv][multi] / (counts[inv][multi] - 1.0))
+    boot_means = np.empty((n_boot, k))
+    order = np.argsort(inv, kind="stable")
+    starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    for g in range(k):  # per-frequency loop (tens of groups), vectorised over replicates
+        members = yy[order[starts[g] : starts[g] + counts[g]]]
+        if counts[g] > 1:
+            draw = members[rng.integers(0, counts[g], size=(n_boot, counts[g]))]
+            boot_means[:, g] = draw.mean(axis=1)
+        elif pooled.size > 0:
+            boot_means[:, g] = members[0] + pooled[rng.integers(0, pooled.size, n_boot)]
+        else:
+            boot_means[:, g] = members[0]
+    b1, b2 = _candidate_pairs(fu, min_seg, n_grid)
+    reps = np.empty((n_boot, 2))
+    chunk = max(1, int(2e7 // (b1.size * 4 * k + 1)))
+    for s in range(0, n_boot, chunk):
+        rss = _profile_rss(fu, counts.astype(float), boot_means[s : s + chunk], b1, b2)
+        j = np.argmin(rss, axis=1)
+        reps[s : s + chunk, 0] = b1[j]
+        reps[s : s + chunk, 1] = b2[j]
+    return BreakpointBootstrap(
+        fit=fit,
+        replicates_hz=reps,
+        f1_ci95=_percentile_ci(reps[:, 0], level),
+        f2_ci95=_percentile_ci(reps[:, 1], level),
+        method=(
+            f"two-breakpoint continuous piecewise-linear LS fit (profile grid + Nelder-Mead); "
+            f"CI: percentile bootstrap over trials within frequency ({n_boot} resamples)"
+        ),
+        singletons=int(np.sum(counts == 1)),
+    )
+
+
+# --------------------------------------------------------------------------------------
+# narrow-band dips
+
+
+def detect_dips(
+    f_hz: np.ndarray,
+    mean: np.ndarray,
+    sd: np.ndarray,
+    n: np.ndarray,
+    alpha: float = 0.05,
+) -> pd.DataFrame:
+    """Narrow-band dips in a per-frequency mean curve (e.g. speed vs frequency).
+
+    Test at each interior frequency i (sorted), using the condition means, sds and trial
+    counts: the mean at i must be significantly below (a) its left neighbour, (b) its
+    right neighbour and (c) the straight line through the two neighbours evaluated at
+    f_i. Each comparison is a one-sided Welch t-test (standard error from sd^2/n of the
+    points involved, Welch-Satterthwaite degrees of freedom); the frequency's p-value is
+    the largest of the three (intersection-union test), and a dip is declared when it is
+    below ``alpha / m`` with m the number of tested frequencies (Bonferroni).
+
+    False positives: under no dip the chance that any frequency is flagged is at most
+    ``alpha`` (Bonferroni, exact if the t approximation holds), whatever the trend
+    shape: a linear or concave trend cannot satisfy (c), and a convex kink (a slope that
+    increases, e.g. a plateau turning into a rise) fails (a). A frequency with fewer than
+    2 trials, or with sd 0, at i or its neighbours cannot be tested (p = NaN). Only
+    single-frequency dips are detected; a dip spanning several adjacent frequencies would
+    need wider neighbourhoods.
+
+    Returns a DataFrame with one row per frequency: ``frequency_hz, mean, depth`` (line
+    minus mean), ``t_left, t_right, t_line, p, dip`` (bool).
+    """
+    f = np.asarray(f_hz, dtype=float)
+    order = np.argsort(f)
+    f = f[order]
+    m = np.asarray(mean, dtype=float)[order]
+    s = np.asarray(sd, dtype=float)[order]
+    nn = np.asarray(n, dtype=float)[order]
+    se2 = np.where(nn >= 2, s**2 / nn, np.nan)
+    se2 = np.where(se2 > 0, se2, np.nan)
+    k = f.size
+    out = pd.DataFrame(
+        {
+            "frequency_hz": f,
+            "mean": m,
+            "depth": np.nan,
+            "t_left": np.nan,
+            "t_right": np.nan,
+            "t_line": np.nan,
+            "p": np.nan,
+            "dip": False,
+        }
+    )
+    if k < 3:
+        return out
+    i = np.arange(1, k - 1)
+    lft, rgt = i - 1, i + 1
+    lam = (f[i] - f[lft]) / (f[rgt] - f[lft])
+    line = (1 - lam) * m[lft] + lam * m[rgt]
+    df_i = nn[i] - 1
+
+    def welch(diff, var_a, df_a, var_b, df_b, var_c=None, df_c=None):
+        tot = var_a + var_b + (0.0 if var_c is None else var_c)
+        den = var_a**2 / df_a + var_b**2 / df_b + (0.0 if var_c is None else var_c**2 / df_c)
+        t = diff / np.sqrt(tot)
+        dof = tot**2 / den
+        return t, sps.t.sf(t, dof)
+
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t_l, p_l = welch(m[lft] - m[i], se2[lft], nn[lft] - 1, se2[i], df_i)
+        t_r, p_r = welch(m[rgt] - m[i], se2[rgt], nn[rgt] - 1, se2[i], df_i)
+        t_c, p_c = welch(
+            line - m[i],
+            (1 - lam) ** 2 * se2[lft],
+            nn[lft] - 1,
+            lam**2 * se2[rgt],
+            nn[rgt] - 1,
+            se2[i],
+            df_i,
+        )
+        p = np.fmax(np.fmax(p_l, p_r), p_c)
+        p = np.where(np.isfinite(t_l) & np.isfinite(t_r) & np.isfinite(t_c), p, np.nan)
+    n_tested = int(np.sum(np.isfinite(p)))
+    out.loc[i, "depth"] = line - m[i]
+    out.loc[i, "t_left"] = t_l
+    out.loc[i, "t_right"] = t_r
+    out.loc[i, "t_line"] = t_c
+    out.loc[i, "p"] = p
+    if n_tested:
+        out.loc[i, "dip"] = np.nan_to_num(p, nan=1.0) < alpha / n_tested
+    return out
