@@ -20,9 +20,48 @@ from pathlib import Path
 import numpy as np
 
 from threep_analysis.atomic import atomic_path
-from threep_analysis.io.errors import DataError
+from threep_analysis.io._table import Issue, raise_issues
 
 N_COEFS = 11
+
+
+def scan_coefs(path: str | os.PathLike) -> tuple[np.ndarray | None, list[Issue]]:
+    """Like :func:`read_coefs` but return ``(coefs or None, issues)`` instead of raising."""
+    p = Path(path)
+    if not p.is_file():
+        return None, [Issue("", "DLT coefficient file not found")]
+    try:
+        text = p.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        return None, [Issue("", f"cannot read DLT coefficient file ({exc})")]
+    lines = [ln for ln in text.splitlines() if ln.strip() != ""]
+    if not lines:
+        return None, [Issue("", "DLT coefficient file is empty (expected 11 rows, one column "
+                            "per camera)")]
+    rows = [ln.split(",") for ln in lines]
+    n_cols = len(rows[0])
+    issues: list[Issue] = []
+    for i, r in enumerate(rows, start=1):
+        if len(r) != n_cols:
+            issues.append(Issue(f"row {i}", f"{len(r)} columns, expected {n_cols} (one per "
+                                "camera, as in row 1)"))
+    if len(rows) != N_COEFS:
+        issues.append(Issue("", f"{len(rows)} rows, expected {N_COEFS} DLT coefficients "
+                            "(11 rows, one column per camera, no header)"))
+    if issues:
+        return None, issues
+    out = np.empty((N_COEFS, n_cols))
+    for i, r in enumerate(rows):
+        for j, cell in enumerate(r):
+            try:
+                out[i, j] = float(cell)
+            except ValueError:
+                issues.append(Issue(f"row {i + 1}, column {j + 1}",
+                                    f"not a number: {cell.strip()!r}"))
+    if not issues and not np.all(np.isfinite(out)):
+        i, j = np.argwhere(~np.isfinite(out))[0]
+        issues.append(Issue(f"row {i + 1}, column {j + 1}", "coefficient is not finite"))
+    return (None if issues else out), issues
 
 
 def read_coefs(path: str | os.PathLike) -> np.ndarray:
@@ -33,41 +72,10 @@ def read_coefs(path: str | os.PathLike) -> np.ndarray:
     the (1-based) row/column when the file is missing, empty, ragged, non-numeric or
     not 11 rows.
     """
-    p = Path(path)
-    if not p.is_file():
-        raise DataError(f"{p}: DLT coefficient file not found")
-    try:
-        text = p.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataError(f"{p}: cannot read DLT coefficient file ({exc})") from None
-    lines = [ln for ln in text.splitlines() if ln.strip() != ""]
-    if not lines:
-        raise DataError(f"{p}: DLT coefficient file is empty (expected 11 rows)")
-    rows = [ln.split(",") for ln in lines]
-    n_cols = len(rows[0])
-    problems: list[str] = []
-    for i, r in enumerate(rows, start=1):
-        if len(r) != n_cols:
-            problems.append(f"{p}, row {i}: {len(r)} columns, expected {n_cols} (one per camera)")
-    if len(rows) != N_COEFS:
-        problems.append(
-            f"{p}: {len(rows)} rows, expected {N_COEFS} DLT coefficients (one column per camera)"
-        )
-    if problems:
-        raise DataError(problems[0], problems)
-    out = np.empty((N_COEFS, n_cols))
-    for i, r in enumerate(rows):
-        for j, cell in enumerate(r):
-            try:
-                out[i, j] = float(cell)
-            except ValueError:
-                problems.append(f"{p}, row {i + 1}, column {j + 1}: not a number: {cell.strip()!r}")
-    if not problems and not np.all(np.isfinite(out)):
-        i, j = np.argwhere(~np.isfinite(out))[0]
-        problems.append(f"{p}, row {i + 1}, column {j + 1}: coefficient is not finite")
-    if problems:
-        raise DataError(problems[0], problems)
-    return out
+    coefs, issues = scan_coefs(path)
+    if issues or coefs is None:
+        raise_issues(Path(path), issues)
+    return coefs
 
 
 def write_coefs(path: str | os.PathLike, coefs: np.ndarray) -> None:

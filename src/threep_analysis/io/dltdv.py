@@ -22,98 +22,21 @@ from __future__ import annotations
 
 import os
 import re
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from threep_analysis.atomic import atomic_path
-from threep_analysis.io.errors import DataError
+from threep_analysis.io._table import Issue, raise_issues, read_header, read_numeric
 
 FLOAT_FORMAT = "%.6f"
 """Format of every number written to a DLTdv file (mm, px)."""
-
-NA_VALUES = ["", "NaN", "nan", "NAN"]
 
 _RE_XY = re.compile(r"^(?P<name>.+)_cam(?P<cam>\d+)_(?P<axis>[XYUVxyuv])$")
 _RE_XYZ = re.compile(r"^(?P<name>.+)_(?P<axis>[XYZxyz])$")
 _RE_RES = re.compile(r"^(?P<name>.+)_dltres$")
 _RE_NUMBERED = re.compile(r"^pt(\d+)$")
-
-
-@dataclass(frozen=True)
-class Issue:
-    """One problem found in a file: ``location`` (e.g. ``row 5, column pt1_X``) and text."""
-
-    location: str
-    message: str
-
-
-def _raise(path: Path, issues: list[Issue]) -> None:
-    lines = [f"{path}, {i.location}: {i.message}" if i.location else f"{path}: {i.message}"
-             for i in issues]
-    raise DataError(lines[0] if len(lines) == 1 else f"{len(lines)} problems in {path}: "
-                    + "; ".join(lines[:5]) + ("; ..." if len(lines) > 5 else ""), lines)
-
-
-def _read_header(path: Path) -> tuple[list[str] | None, list[Issue]]:
-    if not path.is_file():
-        return None, [Issue("", "file not found")]
-    try:
-        with open(path, encoding="utf-8-sig", newline="") as fh:
-            first = fh.readline()
-    except (OSError, UnicodeDecodeError) as exc:
-        return None, [Issue("", f"cannot read file ({exc})")]
-    first = first.rstrip("\r\n")
-    if first.strip() == "":
-        return None, [Issue("row 1", "empty file or empty header row (expected a DLTdv header)")]
-    cols = [c.strip().strip('"') for c in first.split(",")]
-    return cols, []
-
-
-def _read_numeric(path: Path, cols: list[str]) -> tuple[np.ndarray | None, list[Issue]]:
-    """Read the data rows of a one-header CSV as float; issues for non-numeric cells."""
-    issues: list[Issue] = []
-    try:
-        df = pd.read_csv(
-            path,
-            header=None,
-            skiprows=1,
-            names=list(range(len(cols))),
-            na_values=NA_VALUES,
-            keep_default_na=False,
-            skip_blank_lines=True,
-            encoding="utf-8-sig",
-            dtype=None,
-            engine="c",
-        )
-    except pd.errors.EmptyDataError:
-        return np.empty((0, len(cols))), []
-    except (pd.errors.ParserError, ValueError) as exc:
-        msg = str(exc)
-        m = re.search(r"line (\d+), saw (\d+)", msg)
-        if m:
-            return None, [Issue(f"row {int(m.group(1))}",
-                                f"{m.group(2)} cells but the header has {len(cols)} columns")]
-        return None, [Issue("", f"cannot parse CSV ({msg.strip()})")]
-    out = np.empty((len(df), len(cols)))
-    for j in range(len(cols)):
-        s = df[j]
-        if pd.api.types.is_numeric_dtype(s) and not pd.api.types.is_bool_dtype(s):
-            out[:, j] = s.to_numpy(dtype=float, na_value=np.nan)
-            continue
-        raw = s.astype(object)
-        num = pd.to_numeric(raw, errors="coerce")
-        bad = num.isna().to_numpy() & raw.notna().to_numpy()
-        if bad.any():
-            idx = np.flatnonzero(bad)
-            first = int(idx[0])
-            more = f" ({idx.size} such cells in this column)" if idx.size > 1 else ""
-            issues.append(Issue(f"row {first + 2}, column {cols[j]}",
-                                f"not a number: {str(raw.iloc[first])!r}{more}"))
-        out[:, j] = num.to_numpy(dtype=float, na_value=np.nan)
-    return (None if issues else out), issues
 
 
 def _parse_header(cols: list[str], kind: str) -> tuple[dict, list[Issue]]:
@@ -186,11 +109,11 @@ def _parse_header(cols: list[str], kind: str) -> tuple[dict, list[Issue]]:
 
 def _scan(path: str | os.PathLike, kind: str) -> tuple[dict[str, np.ndarray], list[Issue]]:
     p = Path(path)
-    cols, issues = _read_header(p)
+    cols, issues = read_header(p)
     if cols is None:
         return {}, issues
     points, issues = _parse_header(cols, kind)
-    data, num_issues = _read_numeric(p, cols)
+    data, num_issues = read_numeric(p, cols)
     issues += num_issues
     if issues or data is None:
         return {}, issues
@@ -226,7 +149,7 @@ def read_xyzpts(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """Read a DLTdv ``*xyzpts.csv``: ``{point name: (n_frames, 3) mm}`` in header order."""
     out, issues = scan_xyzpts(path)
     if issues:
-        _raise(Path(path), issues)
+        raise_issues(Path(path), issues)
     return out
 
 
@@ -238,7 +161,7 @@ def read_xypts(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """
     out, issues = scan_xypts(path)
     if issues:
-        _raise(Path(path), issues)
+        raise_issues(Path(path), issues)
     return out
 
 
@@ -246,7 +169,7 @@ def read_xyzres(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """Read a DLTdv ``*xyzres.csv``: ``{point name: (n_frames,) px}``."""
     out, issues = scan_xyzres(path)
     if issues:
-        _raise(Path(path), issues)
+        raise_issues(Path(path), issues)
     return out
 
 

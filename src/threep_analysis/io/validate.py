@@ -1,0 +1,721 @@
+"""The engine of ``threep validate``: check a whole raw dataset against the data contract.
+
+:func:`validate_dataset` returns every problem it finds (it never stops at the first and
+never raises for bad data); each :class:`Problem` names the file (relative to the dataset
+folder), the location (spreadsheet row/column or YAML key) and what was expected.
+See docs/data-format.md for the contract itself.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import os
+import re
+from dataclasses import dataclass, field
+from functools import cache
+from importlib import resources
+from pathlib import Path, PurePosixPath, PureWindowsPath
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import yaml
+
+from threep_analysis.io._table import Issue
+from threep_analysis.io.dlt import reconstruct, scan_coefs
+from threep_analysis.io.dltdv import scan_xypts, scan_xyzpts, scan_xyzres, sibling
+from threep_analysis.io.forces import scan_force
+
+# --- the contract in code ---------------------------------------------------------------
+
+EXPERIMENTS = ("locomotion", "claw_drag", "claw_self_pull", "stopping",
+               "transmission_bench", "transmission_sweep")
+SETUPS = ("tunnel", "free", "bench", "stage")
+ALLOWED_SETUPS: dict[str, tuple[str, ...]] = {
+    "locomotion": ("tunnel", "free"),
+    "stopping": ("tunnel", "free", "stage"),
+    "transmission_bench": ("bench",),
+    "transmission_sweep": ("bench",),
+    "claw_drag": ("stage",),
+    "claw_self_pull": ("stage", "bench"),
+}
+DRIVEN = frozenset({"locomotion", "claw_self_pull", "transmission_bench", "transmission_sweep"})
+"""Experiments where the robot is driven: ``frequency_hz`` > 0 and ``amplitude`` required."""
+TRACKED = ("locomotion", "stopping", "transmission_bench", "transmission_sweep")
+BENCH = frozenset({"transmission_bench", "transmission_sweep"})
+FORCE = frozenset({"claw_drag", "claw_self_pull"})
+FILE_KINDS: dict[str, tuple[str, ...]] = {
+    "locomotion": ("xypts", "xyzpts"),
+    "stopping": ("xypts", "xyzpts"),
+    "transmission_bench": ("xypts",),
+    "transmission_sweep": ("xypts", "xyzpts"),
+    "claw_drag": ("force",),
+    "claw_self_pull": ("force",),
+}
+ROLES: dict[str, tuple[str, ...]] = {
+    "locomotion": ("body", "claw_front", "claw_rear"),
+    "stopping": ("body",),
+    "transmission_bench": ("input", "output"),
+    "transmission_sweep": ("output_front", "output_rear"),
+}
+REQUIRED_COLUMNS = ("trial", "experiment", "setup", "frequency_hz", "amplitude", "rate_hz",
+                    "file")
+OPTIONAL_COLUMNS = ("calibration", "notes")
+MIN_SAMPLES_PER_CYCLE = 4.0
+"""``rate_hz`` must be at least this many times ``frequency_hz`` to resolve a drive cycle."""
+MAX_MEDIAN_RES_PX = 25.0
+"""A 2-D trial whose median DLT residual exceeds this does not match its calibration."""
+TRIAL_ID = re.compile(r"^[A-Za-z0-9_-]+$")
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One problem in a dataset: file (relative to the dataset folder), location, message."""
+
+    file: str
+    location: str
+    message: str
+
+    def __str__(self) -> str:
+        head = ", ".join(x for x in (self.file, self.location) if x)
+        return f"{head}: {self.message}" if head else self.message
+
+
+def format_report(problems: list[Problem], path: str | os.PathLike) -> str:
+    """Human-readable report: a summary line, then one line per problem."""
+    if not problems:
+        return f"{path}: dataset is valid (no problems found)\n"
+    n = len(problems)
+    lines = [f"{path}: {n} problem{'s' if n != 1 else ''} found"]
+    lines += [f"  {p}" for p in problems]
+    return "\n".join(lines) + "\n"
+
+
+# --- YAML --------------------------------------------------------------------------------
+
+_FLOAT_RE = re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+    |\.[0-9_]+(?:[eE][-+][0-9]+)?
+    |[-+]?\.(?:inf|Inf|INF)
+    |\.(?:nan|NaN|NAN))$""", re.X)
+
+
+class _Loader(yaml.SafeLoader):
+    """Safe loader that records duplicate keys and reads ``5e-3`` as a float."""
+
+    def __init__(self, stream: Any) -> None:
+        super().__init__(stream)
+        self.duplicates: list[tuple[str, int]] = []
+
+
+def _construct_mapping(loader: _Loader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    loader.flatten_mapping(node)
+    seen: set = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        try:
+            if key in seen:
+                loader.duplicates.append((str(key), key_node.start_mark.line + 1))
+            seen.add(key)
+        except TypeError:  # unhashable key: let the constructor report it
+            pass
+    return yaml.constructor.SafeConstructor.construct_mapping(loader, node, deep=deep)
+
+
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+_Loader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_RE, list("-+0123456789."))
+
+
+def load_yaml(path: str | os.PathLike) -> tuple[Any, list[Issue]]:
+    """Safe-load a YAML file; return ``(data or None, issues)`` with line numbers."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        return None, [Issue("", f"cannot read file ({exc})")]
+    loader = _Loader(text)
+    try:
+        data = loader.get_single_data()
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        what = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        ctx = getattr(exc, "context", None)
+        return None, [Issue(where, f"YAML syntax error: {what}" + (f" ({ctx})" if ctx else ""))]
+    finally:
+        loader.dispose()
+    issues = [Issue(f"line {line}", f"duplicate key {key!r} (YAML keeps only the last one)")
+              for key, line in loader.duplicates]
+    return data, issues
+
+
+@cache
+def dataset_schema() -> dict:
+    """The JSON Schema (draft 2020-12) of ``dataset.yaml``."""
+    text = resources.files("threep_analysis.io").joinpath(
+        "schemas/dataset.schema.json").read_text(encoding="utf-8")
+    return json.loads(text)
+
+
+def _schema_problems(meta: Any) -> list[Problem]:
+    import jsonschema
+
+    validator = jsonschema.Draft202012Validator(dataset_schema())
+    out = []
+    errors = sorted(validator.iter_errors(meta), key=lambda e: [str(x) for x in e.absolute_path])
+    for e in errors:
+        key = ".".join(str(x) for x in e.absolute_path)
+        v = e.validator
+        if v == "required":
+            m = re.match(r"^'(.+)' is a required property", e.message)
+            missing = m.group(1) if m else e.message
+            key = f"{key}.{missing}" if key else missing
+            msg = "missing required key"
+            if key.startswith("units"):
+                msg += " (units must be length: mm, time: s, force: mN, mass: mg)"
+        elif v == "const":
+            msg = f"must be {e.validator_value!r}, got {e.instance!r}"
+            if key.startswith("units"):
+                msg += " (the pipeline only accepts mm, s, mN, mg; convert the data)"
+        elif v == "type":
+            msg = f"must be of type {e.validator_value}, got {e.instance!r}"
+        elif v == "enum":
+            msg = f"must be one of {', '.join(map(repr, e.validator_value))}, got {e.instance!r}"
+        elif v == "propertyNames":
+            msg = f"unknown key {e.instance!r}: {e.message}"
+        else:
+            msg = e.message
+        out.append(Problem("dataset.yaml", f"key {key}" if key else "top level", msg))
+    return out
+
+
+# --- helpers -----------------------------------------------------------------------------
+
+def _suggest(value: str, options: tuple[str, ...] | list[str]) -> str:
+    close = difflib.get_close_matches(value, list(options), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def _parse_float(cell: str) -> float | None:
+    try:
+        return float(cell)
+    except ValueError:
+        return None
+
+
+def check_relpath(root: Path, rel: str) -> tuple[Path | None, str | None]:
+    """Resolve a dataset-relative path; ``(path, None)`` or ``(None, reason)``.
+
+    Rejects empty, absolute (POSIX or Windows), ``..``-escaping and symlinked-out paths.
+    Existence is not checked here.
+    """
+    if rel.strip() == "":
+        return None, "empty path"
+    if PurePosixPath(rel).is_absolute() or PureWindowsPath(rel).is_absolute() or \
+            PureWindowsPath(rel).drive:
+        return None, f"absolute path {rel!r}; paths must be relative to the dataset folder"
+    if "\\" in rel:
+        return None, f"path {rel!r} uses backslashes; use forward slashes"
+    root_res = root.resolve()
+    lexical = Path(os.path.normpath(root_res / rel))
+    if not lexical.is_relative_to(root_res):
+        return None, f"path {rel!r} escapes the dataset folder"
+    resolved = (root_res / rel).resolve()
+    if not resolved.is_relative_to(root_res):
+        return None, f"path {rel!r} resolves outside the dataset folder (symlink to {resolved})"
+    return resolved, None
+
+
+def file_kind(rel: str) -> str:
+    """``xypts``, ``xyzpts``, ``xyzres`` (by DLTdv file-name suffix) or ``force`` (.csv)."""
+    name = rel.lower()
+    for k in ("xyzres", "xyzpts", "xypts"):
+        if name.endswith(f"{k}.csv"):
+            return k
+    return "force" if name.endswith(".csv") else "other"
+
+
+@dataclass
+class TrialRow:
+    """A trials.csv row as parsed by the validator (numbers NaN when empty/invalid)."""
+
+    row: int
+    trial: str
+    experiment: str
+    setup: str
+    frequency_hz: float
+    amplitude: float
+    rate_hz: float
+    file: str
+    calibration: str
+    usable: bool = True
+    extra: dict = field(default_factory=dict)
+
+
+def _get(meta: Any, *keys: str) -> Any:
+    cur = meta
+    for k in keys:
+        if not isinstance(cur, dict) or k not in cur:
+            return None
+        cur = cur[k]
+    return cur
+
+
+# --- trials.csv --------------------------------------------------------------------------
+
+def read_trials_raw(path: Path) -> tuple[pd.DataFrame | None, list[Issue]]:
+    """trials.csv as strings (stripped), or ``(None, issues)`` if it cannot be parsed."""
+    try:
+        df = pd.read_csv(path, dtype=str, keep_default_na=False, na_filter=False,
+                         encoding="utf-8-sig", skip_blank_lines=True)
+    except pd.errors.EmptyDataError:
+        return None, [Issue("", "file is empty (expected a header row and one row per trial)")]
+    except (pd.errors.ParserError, UnicodeDecodeError, ValueError) as exc:
+        msg = str(exc)
+        m = re.search(r"line (\d+), saw (\d+)", msg)
+        if m:
+            return None, [Issue(f"row {m.group(1)}",
+                                f"{m.group(2)} cells, more than the header has")]
+        return None, [Issue("", f"cannot parse CSV ({msg.strip()})")]
+    df.columns = [str(c).strip() for c in df.columns]
+    for c in df.columns:
+        df[c] = df[c].astype(str).str.strip()
+    return df, []
+
+
+def _check_trials(root: Path, probs: list[Problem]) -> list[TrialRow]:
+    f = "trials.csv"
+    df, issues = read_trials_raw(root / f)
+    probs += [Problem(f, i.location, i.message) for i in issues]
+    if df is None:
+        return []
+    cols = list(df.columns)
+    for c in REQUIRED_COLUMNS:
+        if c not in cols:
+            probs.append(Problem(f, "row 1", f"missing column {c!r}"
+                                 + _suggest(c, [x for x in cols if x not in REQUIRED_COLUMNS])))
+    allowed = REQUIRED_COLUMNS + OPTIONAL_COLUMNS
+    for j, c in enumerate(cols):
+        if c not in allowed:
+            probs.append(Problem(f, f"row 1, column {j + 1}",
+                                 f"unknown column {c!r} (allowed: {', '.join(allowed)})"
+                                 + _suggest(c, allowed)))
+        elif cols.index(c) != j:
+            probs.append(Problem(f, f"row 1, column {j + 1}", f"duplicate column {c!r}"))
+    if len(df) == 0:
+        probs.append(Problem(f, "", "no trials (the table has a header but no rows)"))
+    rows: list[TrialRow] = []
+    seen_ids: dict[str, int] = {}
+    seen_files: dict[str, int] = {}
+
+    def cell(i: int, c: str) -> str:
+        return df.at[i, c] if c in df.columns else ""
+
+    for i in range(len(df)):
+        r = i + 2
+        tr = TrialRow(r, cell(i, "trial"), cell(i, "experiment"), cell(i, "setup"),
+                      np.nan, np.nan, np.nan, cell(i, "file"), cell(i, "calibration"))
+        loc = f"row {r}, column "
+        if "trial" in df.columns:
+            if tr.trial == "":
+                probs.append(Problem(f, loc + "trial", "empty trial id"))
+                tr.usable = False
+            elif not TRIAL_ID.match(tr.trial):
+                probs.append(Problem(f, loc + "trial", f"trial id {tr.trial!r} may only contain "
+                                     "letters, digits, '_' and '-'"))
+            if tr.trial in seen_ids and tr.trial != "":
+                probs.append(Problem(f, loc + "trial", f"duplicate trial id {tr.trial!r} "
+                                     f"(also in row {seen_ids[tr.trial]})"))
+            seen_ids.setdefault(tr.trial, r)
+        exp_ok = tr.experiment in EXPERIMENTS
+        if "experiment" in df.columns and not exp_ok:
+            probs.append(Problem(f, loc + "experiment",
+                                 f"unknown experiment {tr.experiment!r} (expected one of "
+                                 f"{', '.join(EXPERIMENTS)}){_suggest(tr.experiment, EXPERIMENTS)}"))
+        if "setup" in df.columns and tr.setup not in SETUPS:
+            probs.append(Problem(f, loc + "setup", f"unknown setup {tr.setup!r} (expected one "
+                                 f"of {', '.join(SETUPS)}){_suggest(tr.setup, SETUPS)}"))
+        elif exp_ok and tr.setup not in ALLOWED_SETUPS[tr.experiment]:
+            probs.append(Problem(f, loc + "setup", f"setup {tr.setup!r} is not allowed for "
+                                 f"{tr.experiment} (allowed: "
+                                 f"{', '.join(ALLOWED_SETUPS[tr.experiment])})"))
+        driven = tr.experiment in DRIVEN
+        # numbers
+        for c in ("frequency_hz", "amplitude", "rate_hz"):
+            if c not in df.columns:
+                continue
+            s = cell(i, c)
+            if s == "":
+                continue
+            v = _parse_float(s)
+            if v is None or not np.isfinite(v):
+                probs.append(Problem(f, loc + c, f"not a number: {s!r}"))
+            else:
+                setattr(tr, c, v)
+        fs, amp_s, rate_s = cell(i, "frequency_hz"), cell(i, "amplitude"), cell(i, "rate_hz")
+        if exp_ok and "frequency_hz" in df.columns:
+            if driven and fs == "":
+                probs.append(Problem(f, loc + "frequency_hz", f"missing drive frequency "
+                                     f"({tr.experiment} is driven; give frequency_hz > 0)"))
+            elif driven and np.isfinite(tr.frequency_hz) and tr.frequency_hz <= 0:
+                probs.append(Problem(f, loc + "frequency_hz",
+                                     f"frequency_hz must be > 0, got {fs}"))
+            elif not driven and fs != "":
+                probs.append(Problem(f, loc + "frequency_hz", f"must be empty for "
+                                     f"{tr.experiment} (the robot is not driven), got {fs!r}"))
+        if exp_ok and "amplitude" in df.columns:
+            a = tr.amplitude
+            if driven and amp_s == "":
+                probs.append(Problem(f, loc + "amplitude", "missing amplitude (fraction of full "
+                                     f"drive in [0, 1]; {tr.experiment} is driven)"))
+            elif driven and np.isfinite(a) and not 0.0 <= a <= 1.0:
+                hint = " (a fraction of full drive, not a percentage)" if 1 < a <= 100 else ""
+                probs.append(Problem(f, loc + "amplitude",
+                                     f"amplitude {amp_s} is outside [0, 1]{hint}"))
+            elif not driven and amp_s != "" and np.isfinite(a) and a != 0.0:
+                probs.append(Problem(f, loc + "amplitude", f"must be empty or 0 for "
+                                     f"{tr.experiment} (the robot is not driven), got {amp_s!r}"))
+        if "rate_hz" in df.columns:
+            if rate_s == "":
+                probs.append(Problem(f, loc + "rate_hz", "missing rate_hz (camera frame rate or "
+                                     "force sampling rate, > 0)"))
+            elif np.isfinite(tr.rate_hz) and tr.rate_hz <= 0:
+                probs.append(Problem(f, loc + "rate_hz", f"rate_hz must be > 0, got {rate_s}"))
+        if driven and tr.frequency_hz > 0 and tr.rate_hz > 0 and \
+                tr.rate_hz < MIN_SAMPLES_PER_CYCLE * tr.frequency_hz:
+            probs.append(Problem(f, loc + "rate_hz", f"rate_hz {tr.rate_hz:g} is below "
+                                 f"{MIN_SAMPLES_PER_CYCLE:g} x frequency_hz ({tr.frequency_hz:g}); "
+                                 "a drive cycle cannot be resolved (columns swapped?)"))
+        # files
+        if "file" in df.columns:
+            if tr.file == "":
+                probs.append(Problem(f, loc + "file", "empty file path"))
+                tr.usable = False
+            else:
+                p, why = check_relpath(root, tr.file)
+                if why:
+                    probs.append(Problem(f, loc + "file", why))
+                    tr.usable = False
+                elif not p.is_file():
+                    probs.append(Problem(f, loc + "file", f"file {tr.file!r} not found"))
+                    tr.usable = False
+                else:
+                    key = p.as_posix()
+                    if key in seen_files:
+                        probs.append(Problem(f, loc + "file", f"file {tr.file!r} is also used "
+                                             f"by row {seen_files[key]}"))
+                    seen_files.setdefault(key, r)
+                if exp_ok and tr.usable:
+                    kind = file_kind(tr.file)
+                    if kind not in FILE_KINDS[tr.experiment]:
+                        probs.append(Problem(f, loc + "file", _kind_message(tr, kind, p)))
+                        tr.usable = False
+        else:
+            tr.usable = False
+        if tr.calibration:
+            p, why = check_relpath(root, tr.calibration)
+            if why:
+                probs.append(Problem(f, loc + "calibration", why))
+            elif not p.is_file():
+                probs.append(Problem(f, loc + "calibration",
+                                     f"calibration file {tr.calibration!r} not found"))
+        if not exp_ok:
+            tr.usable = False
+        rows.append(tr)
+    return rows
+
+
+def _kind_message(tr: TrialRow, kind: str, path: Path | None) -> str:
+    want = {"xypts": "a DLTdv *xypts.csv", "xyzpts": "a DLTdv *xyzpts.csv",
+            "force": "a force CSV (time_s, force_mN" + (", stage_mm)" if
+                                                        tr.experiment == "claw_drag" else ")")}
+    expected = " or ".join(want[k] for k in FILE_KINDS[tr.experiment])
+    got = {"xypts": "a DLTdv 2-D xypts file", "xyzpts": "a DLTdv 3-D xyzpts file",
+           "xyzres": "a DLTdv residual file (xyzres)", "force": "a plain CSV",
+           "other": "not a .csv file"}[kind]
+    if kind == "force" and path is not None:
+        try:
+            with open(path, encoding="utf-8-sig") as fh:
+                head = fh.readline()
+            if "force_mN" in head or "time_s" in head:
+                got = "a force trace"
+        except (OSError, UnicodeDecodeError):
+            pass
+    if tr.experiment == "transmission_bench" and kind == "xyzpts":
+        got += " (bench tracks are single-camera 2-D xypts)"
+    return f"{tr.experiment} needs {expected}; {tr.file!r} is {got}"
+
+
+# --- dataset.yaml vs trials --------------------------------------------------------------
+
+def _check_meta_against_trials(root: Path, meta: dict, rows: list[TrialRow],
+                               probs: list[Problem]) -> None:
+    f = "dataset.yaml"
+    used = {r.experiment for r in rows if r.experiment in EXPERIMENTS}
+    points = meta.get("points") if isinstance(meta.get("points"), dict) else {}
+    for exp in TRACKED:
+        if exp not in used:
+            continue
+        pm = points.get(exp)
+        if not isinstance(pm, dict):
+            probs.append(Problem(f, f"key points.{exp}", f"missing point map for {exp} (needs "
+                                 f"roles {', '.join(ROLES[exp])})"))
+            continue
+        for role in ROLES[exp]:
+            if role not in pm:
+                probs.append(Problem(f, f"key points.{exp}.{role}", f"missing role {role!r} in "
+                                     f"the {exp} point map (needs {', '.join(ROLES[exp])})"))
+    cams_2d = [r for r in rows if r.usable and r.experiment in ("locomotion", "stopping")
+               and file_kind(r.file) == "xypts"]
+    cams = _get(meta, "instruments", "cameras")
+    if cams_2d and not isinstance(cams, dict):
+        probs.append(Problem(f, "key instruments.cameras", "missing camera section; needed "
+                             f"because {len(cams_2d)} trial(s) are 2-D xypts tracks "
+                             f"(e.g. {cams_2d[0].trial!r})"))
+    if isinstance(cams, dict) and cams.get("image_origin") == "top_left":
+        h = cams.get("image_height_px")
+        count = cams.get("count")
+        if not isinstance(h, list):
+            probs.append(Problem(f, "key instruments.cameras.image_height_px",
+                                 "required when image_origin is top_left (one height per camera)"))
+        elif isinstance(count, int) and len(h) != count:
+            probs.append(Problem(f, "key instruments.cameras.image_height_px",
+                                 f"{len(h)} heights for {count} cameras"))
+    bench_2d = [r for r in rows if r.usable and r.experiment in BENCH
+                and file_kind(r.file) == "xypts"]
+    if bench_2d and _get(meta, "instruments", "bench_camera", "mm_per_px") is None:
+        probs.append(Problem(f, "key instruments.bench_camera.mm_per_px", "missing bench-camera "
+                             f"scale; needed for the single-camera bench tracks (e.g. "
+                             f"{bench_2d[0].trial!r})"))
+    bc = _get(meta, "instruments", "bench_camera")
+    if isinstance(bc, dict) and bc.get("image_origin") == "top_left" and \
+            bc.get("image_height_px") is None:
+        probs.append(Problem(f, "key instruments.bench_camera.image_height_px",
+                             "required when the bench camera's image_origin is top_left"))
+    force_rows = [r for r in rows if r.experiment in FORCE]
+    if force_rows and _get(meta, "instruments", "force_sensor", "rating_mN") is None:
+        probs.append(Problem(f, "key instruments.force_sensor.rating_mN", "missing force-sensor "
+                             f"rating; needed for the force trials (e.g. {force_rows[0].trial!r})"))
+
+
+# --- data files --------------------------------------------------------------------------
+
+class _Ctx:
+    """Per-validation caches (calibrations are shared by many trials)."""
+
+    def __init__(self, root: Path, meta: dict, probs: list[Problem]) -> None:
+        self.root = root
+        self.meta = meta
+        self.probs = probs
+        self.coefs: dict[str, np.ndarray | None] = {}
+
+    def rel(self, p: Path) -> str:
+        try:
+            return p.resolve().relative_to(self.root.resolve()).as_posix()
+        except ValueError:
+            return str(p)
+
+    def add(self, file: str, issues: list[Issue]) -> None:
+        self.probs += [Problem(file, i.location, i.message) for i in issues]
+
+    def calibration(self, rel: str) -> np.ndarray | None:
+        if rel in self.coefs:
+            return self.coefs[rel]
+        p, why = check_relpath(self.root, rel)
+        if why:
+            self.coefs[rel] = None
+            return None  # path problem already reported where the path was given
+        coefs, issues = scan_coefs(p)
+        self.add(rel, issues)
+        count = _get(self.meta, "instruments", "cameras", "count")
+        if coefs is not None and isinstance(count, int) and coefs.shape[1] != count:
+            self.probs.append(Problem(rel, "", f"{coefs.shape[1]} camera column(s) but "
+                                      f"dataset.yaml instruments.cameras.count is {count}"))
+        self.coefs[rel] = coefs
+        return coefs
+
+
+def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
+    p = (ctx.root / tr.file).resolve()
+    kind = file_kind(tr.file)
+    rel = tr.file
+    pm = _get(ctx.meta, "points", tr.experiment)
+    pm = pm if isinstance(pm, dict) else {}
+    roles = {role: name for role, name in pm.items() if role in ROLES[tr.experiment]
+             and isinstance(name, str)}
+    pts, issues = (scan_xypts if kind == "xypts" else scan_xyzpts)(p)
+    ctx.add(rel, issues)
+    if issues:
+        return
+    n_frames = next(iter(pts.values())).shape[0] if pts else 0
+    if n_frames < 2:
+        ctx.probs.append(Problem(rel, "", f"{n_frames} frame(s); a track needs at least 2"))
+        return
+    for role, name in roles.items():
+        if name not in pts:
+            ctx.probs.append(Problem(rel, "row 1", f"point {name!r} (role {role} in dataset.yaml "
+                                     f"points.{tr.experiment}) is not in the file (it has "
+                                     f"{', '.join(pts) or 'no points'})"))
+        elif not np.isfinite(pts[name]).any():
+            ctx.probs.append(Problem(rel, "", f"point {name!r} (role {role}) is never tracked "
+                                     "(all frames NaN)"))
+    if tr.experiment in DRIVEN and tr.frequency_hz > 0 and tr.rate_hz > 0:
+        dur = n_frames / tr.rate_hz
+        if dur < 1.0 / tr.frequency_hz:
+            ctx.probs.append(Problem(rel, "", f"{n_frames} frames at {tr.rate_hz:g} Hz span "
+                                     f"{dur:.4g} s, less than one drive cycle at "
+                                     f"{tr.frequency_hz:g} Hz (wrong rate_hz or truncated file?)"))
+    present = {role: pts[name] for role, name in roles.items()
+               if name in pts and np.isfinite(pts[name]).any()}
+    if kind == "xyzpts":
+        for k in ("xyzres", "xypts"):
+            try:
+                sp = sibling(p, k)
+            except ValueError:
+                continue
+            if not sp.is_file():
+                continue
+            srel = ctx.rel(sp)
+            sib, sissues = (scan_xyzres if k == "xyzres" else scan_xypts)(sp)
+            ctx.add(srel, sissues)
+            if sib:
+                n_sib = next(iter(sib.values())).shape[0]
+                if n_sib != n_frames:
+                    ctx.probs.append(Problem(srel, "", f"{n_sib} frames but {rel} has "
+                                             f"{n_frames}"))
+                missing = [nm for nm in roles.values() if nm in pts and nm not in sib]
+                if missing:
+                    ctx.probs.append(Problem(srel, "row 1", f"lacks point(s) {', '.join(missing)}"
+                                             f" that {rel} has"))
+        return
+    n_cams = next(iter(pts.values())).shape[1]
+    if tr.experiment in BENCH:
+        if n_cams != 1:
+            ctx.probs.append(Problem(rel, "row 1", f"{n_cams} cameras; bench tracks are "
+                                     "single-camera xypts (pt*_cam1_X, pt*_cam1_Y only)"))
+        return
+    # 2-D multi-camera tracks to be reconstructed
+    if n_cams < 2:
+        ctx.probs.append(Problem(rel, "row 1", f"{n_cams} camera; 3-D reconstruction needs "
+                                 "at least 2 cameras"))
+        return
+    count = _get(ctx.meta, "instruments", "cameras", "count")
+    if isinstance(count, int) and n_cams != count:
+        ctx.probs.append(Problem(rel, "row 1", f"{n_cams} cameras in the file but dataset.yaml "
+                                 f"instruments.cameras.count is {count}"))
+    for role, a in present.items():
+        seen2 = (np.isfinite(a).all(axis=2).sum(axis=1) >= 2)
+        if not seen2.any():
+            ctx.probs.append(Problem(rel, "", f"point {roles[role]!r} (role {role}) is never seen "
+                                     "by two cameras in the same frame; it cannot be "
+                                     "reconstructed"))
+    cal_rel = tr.calibration or _get(ctx.meta, "instruments", "cameras", "calibration")
+    if not isinstance(cal_rel, str):
+        return
+    coefs = ctx.calibration(cal_rel)
+    if coefs is None:
+        return
+    if coefs.shape[1] < n_cams:
+        ctx.probs.append(Problem(cal_rel, "", f"{coefs.shape[1]} camera column(s), fewer than "
+                                 f"the {n_cams} cameras in {rel}"))
+        return
+    cams = _get(ctx.meta, "instruments", "cameras") or {}
+    heights = cams.get("image_height_px")
+    flip = cams.get("image_origin") == "top_left"
+    if flip and (not isinstance(heights, list) or len(heights) < n_cams):
+        return  # reported at dataset.yaml level
+    res_all = []
+    for a in present.values():
+        uv = a.copy()
+        if flip:
+            uv[:, :, 1] = np.asarray(heights[:n_cams], float)[None, :] - uv[:, :, 1]
+        _, res = reconstruct(coefs[:, :n_cams], uv)
+        res_all.append(res[np.isfinite(res)])
+    res_all = np.concatenate(res_all) if res_all else np.empty(0)
+    if res_all.size:
+        med = float(np.median(res_all))
+        if med > MAX_MEDIAN_RES_PX:
+            ctx.probs.append(Problem(rel, "", f"median DLT residual {med:.3g} px exceeds "
+                                     f"{MAX_MEDIAN_RES_PX:g} px: the tracks do not match "
+                                     f"calibration {cal_rel} (wrong calibration file, camera "
+                                     "order or image_origin?)"))
+
+
+def _check_force(ctx: _Ctx, tr: TrialRow) -> None:
+    rating = _get(ctx.meta, "instruments", "force_sensor", "rating_mN")
+    rating = rating if isinstance(rating, int | float) else None
+    rate = tr.rate_hz if np.isfinite(tr.rate_hz) and tr.rate_hz > 0 else None
+    df, issues = scan_force((ctx.root / tr.file).resolve(), rate_hz=rate, rating_mN=rating,
+                            need_stage=tr.experiment == "claw_drag")
+    ctx.add(tr.file, issues)
+    if not issues and tr.experiment in DRIVEN and tr.frequency_hz > 0 and rate:
+        if df is not None:
+            span = float(df["time_s"].iloc[-1] - df["time_s"].iloc[0]) + 1.0 / rate
+            if span < 1.0 / tr.frequency_hz:
+                ctx.probs.append(Problem(tr.file, "", f"trace spans {span:.4g} s, less than one "
+                                         f"drive cycle at {tr.frequency_hz:g} Hz"))
+
+
+# --- entry point -------------------------------------------------------------------------
+
+def validate_dataset(path: str | os.PathLike) -> list[Problem]:
+    """Check a whole raw dataset folder and return every problem found (empty = valid).
+
+    Never raises for bad data. Checks dataset.yaml (YAML syntax with line numbers,
+    duplicate keys, JSON-Schema structure, units), trials.csv (columns, ids, experiment and
+    setup names and combinations, numbers, frequency/amplitude/rate rules, file paths and
+    kinds), and every data file (DLTdv headers and cells, point map, frame counts vs rate
+    and drive frequency, calibration shape and residuals, force traces).
+    """
+    root = Path(path)
+    probs: list[Problem] = []
+    if not root.exists():
+        return [Problem(str(path), "", "dataset folder not found")]
+    if not root.is_dir():
+        return [Problem(str(path), "", "not a folder (expected a dataset folder with "
+                        "dataset.yaml and trials.csv)")]
+    meta: dict | None = None
+    if not (root / "dataset.yaml").is_file():
+        probs.append(Problem("dataset.yaml", "", "missing (every dataset folder needs "
+                             "dataset.yaml)"))
+    else:
+        data, issues = load_yaml(root / "dataset.yaml")
+        probs += [Problem("dataset.yaml", i.location, i.message) for i in issues]
+        if data is not None and not isinstance(data, dict):
+            probs.append(Problem("dataset.yaml", "top level", "must be a mapping of keys "
+                                 f"(got {type(data).__name__})"))
+        elif isinstance(data, dict):
+            meta = data
+            probs += _schema_problems(meta)
+            cal = _get(meta, "instruments", "cameras", "calibration")
+            if isinstance(cal, str):
+                p, why = check_relpath(root, cal)
+                if why:
+                    probs.append(Problem("dataset.yaml", "key instruments.cameras.calibration",
+                                         why))
+                elif not p.is_file():
+                    probs.append(Problem("dataset.yaml", "key instruments.cameras.calibration",
+                                         f"calibration file {cal!r} not found"))
+    if not (root / "trials.csv").is_file():
+        probs.append(Problem("trials.csv", "", "missing (every dataset folder needs trials.csv)"))
+        return probs
+    rows = _check_trials(root, probs)
+    if meta is None:
+        return probs
+    _check_meta_against_trials(root, meta, rows, probs)
+    ctx = _Ctx(root, meta, probs)
+    cal = _get(meta, "instruments", "cameras", "calibration")
+    if isinstance(cal, str) and isinstance(_get(meta, "instruments", "cameras"), dict):
+        ctx.calibration(cal)
+    for tr in rows:
+        if not tr.usable:
+            continue
+        try:
+            if tr.experiment in FORCE:
+                _check_force(ctx, tr)
+            else:
+                _check_track(ctx, tr)
+        except (OSError, UnicodeDecodeError) as exc:  # unreadable file: report, don't crash
+            probs.append(Problem(tr.file, "", f"cannot read file ({exc})"))
+    return probs
