@@ -75,15 +75,15 @@ def scan_force(
     t = df["time_s"].to_numpy()
     if not np.all(np.isfinite(t)):
         i, k = _first_and_count(~np.isfinite(t))
-        issues.append(Issue(f"row {i + 2}, column time_s", f"time is missing/NaN ({k} rows)"))
+        issues.append(Issue(f"row {i + 2}, column time_s", f"time is missing/NaN ({k} row(s))"))
     else:
         dt = np.diff(t)
         if np.any(dt <= 0):
             i, k = _first_and_count(dt <= 0)
             what = "duplicated" if dt[i] == 0 else "decreasing"
             issues.append(Issue(f"row {i + 3}, column time_s",
-                                f"time not strictly increasing ({what}: {t[i + 1]!r} after "
-                                f"{t[i]!r}; {k} such rows)"))
+                                f"time not strictly increasing ({what}: {t[i + 1]:.9g} after "
+                                f"{t[i]:.9g}; {k} such row(s))"))
         elif rate_hz is not None and np.isfinite(rate_hz) and rate_hz > 0:
             nominal = 1.0 / rate_hz
             med = float(np.median(dt))
@@ -100,7 +100,7 @@ def scan_force(
     for c in ("force_mN", "stage_mm"):
         if c in df and not df[c].notna().all():
             i, k = _first_and_count(df[c].isna().to_numpy())
-            issues.append(Issue(f"row {i + 2}, column {c}", f"missing/NaN value ({k} rows)"))
+            issues.append(Issue(f"row {i + 2}, column {c}", f"missing/NaN value ({k} row(s))"))
     if rating_mN is not None:
         f = df["force_mN"].to_numpy()
         over = np.abs(np.nan_to_num(f)) > rating_mN

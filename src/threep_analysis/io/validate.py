@@ -64,7 +64,7 @@ REQUIRED_COLUMNS = ("trial", "experiment", "setup", "frequency_hz", "amplitude",
 OPTIONAL_COLUMNS = ("calibration", "notes")
 MIN_SAMPLES_PER_CYCLE = 4.0
 """``rate_hz`` must be at least this many times ``frequency_hz`` to resolve a drive cycle."""
-MAX_MEDIAN_RES_PX = 25.0
+MAX_MEDIAN_RES_PX = 10.0
 """A 2-D trial whose median DLT residual exceeds this does not match its calibration."""
 TRIAL_ID = re.compile(r"^[A-Za-z0-9_-]+$")
 
@@ -526,6 +526,9 @@ class _Ctx:
         if why:
             self.coefs[rel] = None
             return None  # path problem already reported where the path was given
+        if not p.is_file():  # reported where the path was given (dataset.yaml/trials.csv)
+            self.coefs[rel] = None
+            return None
         coefs, issues = scan_coefs(p)
         self.add(rel, issues)
         count = _get(self.meta, "instruments", "cameras", "count")

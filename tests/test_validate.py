@@ -1,0 +1,405 @@
+"""Validation matrix: each test breaks one thing in the good dataset and checks the report."""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+from io_helpers import make_good_dataset
+
+from threep_analysis.io.dlt import read_coefs, write_coefs
+from threep_analysis.io.dltdv import read_xypts, write_xypts
+from threep_analysis.io.validate import Problem, format_report, validate_dataset
+
+# ---------------------------------------------------------------- editing helpers
+
+
+def _trials(root) -> pd.DataFrame:
+    return pd.read_csv(root / "trials.csv", dtype=str, keep_default_na=False)
+
+
+def _save_trials(root, df: pd.DataFrame) -> None:
+    df.to_csv(root / "trials.csv", index=False)
+
+
+def _set(root, trial: str, col: str, value: str) -> None:
+    df = _trials(root)
+    df.loc[df["trial"] == trial, col] = value
+    _save_trials(root, df)
+
+
+def _meta(root) -> dict:
+    return yaml.safe_load((root / "dataset.yaml").read_text())
+
+
+def _save_meta(root, meta: dict) -> None:
+    (root / "dataset.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
+
+
+def _edit_lines(path, fn) -> None:
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join(fn(lines)) + "\n")
+
+
+LOC2D = "tracks/loc_tunnel_f030xypts.csv"
+LOC3D = "tracks/loc_free_f050xyzpts.csv"
+DRAG = "force/drag_1.csv"
+PULL = "force/pull_f080.csv"
+CAL = "calibration/rigDLTcoefs.csv"
+
+# ---------------------------------------------------------------- the breakages
+# each: (id, breaker(root), expected file substring, expected message substring)
+
+
+def _yaml_syntax(r):
+    (r / "dataset.yaml").write_text("format_version: 1\nname: [unclosed\nunits: {length: mm}\n")
+
+
+def _del_key(*keys):
+    def f(r):
+        m = _meta(r)
+        cur = m
+        for k in keys[:-1]:
+            cur = cur[k]
+        del cur[keys[-1]]
+        _save_meta(r, m)
+    return f
+
+
+def _set_key(value, *keys):
+    def f(r):
+        m = _meta(r)
+        cur = m
+        for k in keys[:-1]:
+            cur = cur[k]
+        cur[keys[-1]] = value
+        _save_meta(r, m)
+    return f
+
+
+def _drop_col(col):
+    def f(r):
+        _save_trials(r, _trials(r).drop(columns=[col]))
+    return f
+
+
+def _rename_col(old, new):
+    def f(r):
+        _save_trials(r, _trials(r).rename(columns={old: new}))
+    return f
+
+
+def _dup_id(r):
+    df = _trials(r)
+    df.loc[1, "trial"] = df.loc[0, "trial"]
+    _save_trials(r, df)
+
+
+def _symlink_out(r):
+    outside = r.parent / "outside_xyzpts"
+    outside.mkdir()
+    shutil.copy(r / LOC3D, outside / "elsewherexyzpts.csv")
+    os.symlink(outside / "elsewherexyzpts.csv", r / "tracks" / "linkxyzpts.csv")
+    _set(r, "loc_free_f050", "file", "tracks/linkxyzpts.csv")
+
+
+def _header_replace(path, old, new):
+    def f(r):
+        _edit_lines(r / path, lambda ls: [ls[0].replace(old, new, 1)] + ls[1:])
+    return f
+
+
+def _uneven_cams(r):
+    pts = read_xypts(r / LOC2D)
+    # write two files' worth of columns by hand: pt1 with 2 cams, pt2/pt3 with 1 cam
+    cols, data = [], []
+    for k, (nm, a) in enumerate(pts.items()):
+        n_c = 2 if k == 0 else 1
+        for c in range(n_c):
+            cols += [f"{nm}_cam{c + 1}_X", f"{nm}_cam{c + 1}_Y"]
+            data += [a[:, c, 0], a[:, c, 1]]
+    pd.DataFrame(np.column_stack(data), columns=cols).to_csv(r / LOC2D, index=False)
+
+
+def _cell(path, row, col, value):
+    """Set data row ``row`` (0-based) column ``col`` (0-based) of a CSV to ``value``."""
+    def f(r):
+        def g(ls):
+            cells = ls[row + 1].split(",")
+            cells[col] = value
+            ls[row + 1] = ",".join(cells)
+            return ls
+        _edit_lines(r / path, g)
+    return f
+
+
+def _all_nan_point(r):
+    pts = read_xypts(r / LOC2D)
+    pts["pt3"][:] = np.nan
+    write_xypts(r / LOC2D, pts)
+
+
+def _truncate(path, n_rows):
+    def f(r):
+        _edit_lines(r / path, lambda ls: ls[: n_rows + 1])
+    return f
+
+
+def _cal_rows(r):
+    _edit_lines(r / CAL, lambda ls: ls[:10])
+
+
+def _cal_one_cam(r):
+    write_coefs(r / CAL, read_coefs(r / CAL)[:, :1])
+
+
+def _cal_swapped(r):
+    write_coefs(r / CAL, read_coefs(r / CAL)[:, ::-1])
+
+
+def _force_col(path, col, fn):
+    def f(r):
+        df = pd.read_csv(r / path)
+        df[col] = fn(df[col].to_numpy(dtype=float).copy())
+        df.to_csv(r / path, index=False, float_format="%.9g", na_rep="NaN")
+    return f
+
+
+def _swap_rows(a):
+    a[[10, 11]] = a[[11, 10]]
+    return a
+
+
+def _dup_time(a):
+    a[31] = a[30]
+    return a
+
+
+def _overload(a):
+    a[100:103] = 650.0
+    return a
+
+
+def _nan_force(a):
+    a[7] = np.nan
+    return a
+
+
+def _yaml_dup_key(r):
+    text = (r / "dataset.yaml").read_text()
+    (r / "dataset.yaml").write_text(text + "name: again\n")
+
+
+def _three_cams(r):
+    pts = read_xypts(r / LOC2D)
+    write_xypts(r / LOC2D, {k: np.concatenate([v, v[:, :1]], axis=1) for k, v in pts.items()})
+
+
+def _bench_two_cams(r):
+    p = r / "bench/bench_f010xypts.csv"
+    pts = read_xypts(p)
+    write_xypts(p, {k: np.concatenate([v, v], axis=1) for k, v in pts.items()})
+
+
+def _not_a_folder(r):
+    shutil.rmtree(r)
+    r.write_text("not a folder")
+
+
+CASES = [
+    ("dataset_yaml_missing", lambda r: (r / "dataset.yaml").unlink(), "dataset.yaml", "missing"),
+    ("trials_csv_missing", lambda r: (r / "trials.csv").unlink(), "trials.csv", "missing"),
+    ("not_a_folder", _not_a_folder, "ds", "not a folder"),
+    ("yaml_syntax_error", _yaml_syntax, "dataset.yaml", "YAML syntax error"),
+    ("yaml_duplicate_key", _yaml_dup_key, "dataset.yaml", "duplicate key 'name'"),
+    ("yaml_missing_robot", _del_key("robot"), "dataset.yaml", "missing required key"),
+    ("yaml_missing_robot_mass", _del_key("robot", "mass_mg"), "dataset.yaml",
+     "missing required key"),
+    ("yaml_units_missing", _del_key("units"), "dataset.yaml", "missing required key"),
+    ("yaml_units_cm", _set_key("cm", "units", "length"), "dataset.yaml", "must be 'mm'"),
+    ("yaml_units_newton", _set_key("N", "units", "force"), "dataset.yaml", "must be 'mN'"),
+    ("yaml_mass_not_number", _set_key("heavy", "robot", "mass_mg"), "dataset.yaml",
+     "must be of type number"),
+    ("yaml_top_left_no_height", lambda r: (_del_key("instruments", "cameras", "image_height_px")(r),
+                                           _set_key("top_left", "instruments", "cameras",
+                                                    "image_origin")(r)),
+     "dataset.yaml", "required when image_origin is top_left"),
+    ("yaml_point_map_role_missing", _del_key("points", "locomotion", "claw_rear"),
+     "dataset.yaml", "missing role 'claw_rear'"),
+    ("yaml_no_force_sensor", _del_key("instruments", "force_sensor"), "dataset.yaml",
+     "force-sensor rating"),
+    ("yaml_no_bench_scale", _del_key("instruments", "bench_camera"), "dataset.yaml",
+     "bench-camera scale"),
+    ("trials_missing_column", _drop_col("rate_hz"), "trials.csv", "missing column 'rate_hz'"),
+    ("trials_unknown_column", _rename_col("frequency_hz", "frequency"), "trials.csv",
+     "unknown column 'frequency'"),
+    ("trial_id_empty", lambda r: _set(r, "drag_1", "trial", ""), "trials.csv", "empty trial id"),
+    ("trial_id_bad_chars", lambda r: _set(r, "drag_1", "trial", "drag 1"), "trials.csv",
+     "may only contain"),
+    ("trial_id_duplicate", _dup_id, "trials.csv", "duplicate trial id 'loc_tunnel_f030'"),
+    ("unknown_experiment", lambda r: _set(r, "loc_free_f050", "experiment", "locomtion"),
+     "trials.csv", "unknown experiment 'locomtion'"),
+    ("unknown_setup", lambda r: _set(r, "loc_free_f050", "setup", "tunel"), "trials.csv",
+     "unknown setup 'tunel'"),
+    ("setup_not_allowed", lambda r: _set(r, "drag_1", "setup", "tunnel"), "trials.csv",
+     "not allowed for claw_drag"),
+    ("frequency_missing_driven", lambda r: _set(r, "loc_free_f050", "frequency_hz", ""),
+     "trials.csv", "missing drive frequency"),
+    ("frequency_given_undriven", lambda r: _set(r, "stop_tunnel_1", "frequency_hz", "30"),
+     "trials.csv", "must be empty for stopping"),
+    ("frequency_negative", lambda r: _set(r, "bench_f010", "frequency_hz", "-10"),
+     "trials.csv", "frequency_hz must be > 0"),
+    ("amplitude_percent", lambda r: _set(r, "loc_free_f050", "amplitude", "100"), "trials.csv",
+     "not a percentage"),
+    ("amplitude_negative", lambda r: _set(r, "loc_free_f050", "amplitude", "-0.2"),
+     "trials.csv", "outside [0, 1]"),
+    ("rate_zero", lambda r: _set(r, "stop_tunnel_1", "rate_hz", "0"), "trials.csv",
+     "rate_hz must be > 0"),
+    ("rate_below_4x_frequency", lambda r: _set(r, "loc_tunnel_f030", "frequency_hz", "200"),
+     "trials.csv", "below 4 x frequency_hz"),
+    ("trials_non_numeric", lambda r: _set(r, "loc_free_f050", "frequency_hz", "fifty"),
+     "trials.csv", "not a number: 'fifty'"),
+    ("file_not_found", lambda r: _set(r, "loc_free_f050", "file", "tracks/nopexyzpts.csv"),
+     "trials.csv", "not found"),
+    ("file_absolute", lambda r: _set(r, "loc_free_f050", "file", str(r / LOC3D)), "trials.csv",
+     "absolute path"),
+    ("file_escapes", lambda r: _set(r, "loc_free_f050", "file", "../elsewherexyzpts.csv"),
+     "trials.csv", "escapes the dataset folder"),
+    ("file_symlink_out", _symlink_out, "trials.csv", "resolves outside the dataset folder"),
+    ("file_used_twice", lambda r: _set(r, "stop_tunnel_1", "file", LOC3D), "trials.csv",
+     "also used by row"),
+    ("force_file_for_locomotion", lambda r: _set(r, "loc_free_f050", "file", DRAG),
+     "trials.csv", "locomotion needs a DLTdv"),
+    ("tracks_for_claw_drag", lambda r: _set(r, "drag_1", "file", LOC3D), "trials.csv",
+     "claw_drag needs a force CSV"),
+    ("dltdv_unknown_column", _header_replace(LOC2D, "pt2_cam1_X", "pt2_cam1_Q"), LOC2D,
+     "unknown DLTdv column"),
+    ("dltdv_missing_Z", _header_replace(LOC3D, "pt3_Z", "pt3_W"), LOC3D, "pt3_Z"),
+    ("dltdv_uneven_cameras", _uneven_cams, LOC2D, "different numbers of cameras"),
+    ("dltdv_3_cams_for_2_cam_rig", _three_cams, LOC2D, "instruments.cameras.count is 2"),
+    ("bench_two_cameras", _bench_two_cams, "bench/bench_f010xypts.csv", "single-camera"),
+    ("point_missing_from_file", _set_key("pt9", "points", "locomotion", "claw_rear"), LOC2D,
+     "point 'pt9'"),
+    ("dltdv_non_numeric_cell", _cell(LOC3D, 4, 2, "#REF!"), LOC3D, "row 6, column pt1_Z"),
+    ("dltdv_all_nan_point", _all_nan_point, LOC2D, "never tracked"),
+    ("dltdv_one_frame", _truncate(LOC3D, 1), LOC3D, "at least 2"),
+    ("shorter_than_one_cycle", _truncate(LOC2D, 10), LOC2D, "less than one drive cycle"),
+    ("calibration_missing", lambda r: (r / CAL).unlink(), "dataset.yaml", "not found"),
+    ("calibration_10_rows", _cal_rows, CAL, "10 rows, expected 11"),
+    ("calibration_one_camera", _cal_one_cam, CAL, "fewer than the 2 cameras"),
+    ("calibration_does_not_match", _cal_swapped, LOC2D, "median DLT residual"),
+    ("force_missing_stage", _drop_stage := (lambda r: pd.read_csv(r / DRAG)
+                                            .drop(columns=["stage_mm"])
+                                            .to_csv(r / DRAG, index=False)),
+     DRAG, "missing column 'stage_mm'"),
+    ("force_unknown_column", _header_replace(PULL, "force_mN", "force_N"), PULL,
+     "unknown column 'force_N'"),
+    ("force_time_decreasing", _force_col(DRAG, "time_s", _swap_rows), DRAG,
+     "row 13, column time_s"),  # data index 11
+    ("force_time_duplicated", _force_col(DRAG, "time_s", _dup_time), DRAG, "duplicated"),
+    ("force_rate_mismatch", lambda r: _set(r, "drag_1", "rate_hz", "1100"), DRAG,
+     "differs from rate_hz"),
+    ("force_overload", _force_col(PULL, "force_mN", _overload), PULL,
+     "row 102, column force_mN"),
+    ("force_nan", _force_col(DRAG, "force_mN", _nan_force), DRAG, "row 9, column force_mN"),
+]
+
+
+@pytest.fixture
+def good(tmp_path):
+    return make_good_dataset(tmp_path / "ds")
+
+
+@pytest.mark.parametrize("style", ["numbered", "named"])
+@pytest.mark.parametrize("two_d", [True, False])
+def test_good_dataset_has_no_problems(tmp_path, style, two_d):
+    root = make_good_dataset(tmp_path / "ds", two_d=two_d, style=style)
+    problems = validate_dataset(root)
+    assert problems == [], format_report(problems, root)
+    assert "valid" in format_report(problems, root)
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c[0] for c in CASES])
+def test_broken_dataset_is_reported(good, case):
+    _, breaker, file_sub, msg_sub = case
+    breaker(good)
+    problems = validate_dataset(good)
+    assert problems, "expected at least one problem"
+    assert all(isinstance(p, Problem) for p in problems)
+    hits = [p for p in problems if file_sub in p.file and msg_sub in str(p)]
+    assert hits, f"no problem with file~{file_sub!r} and message~{msg_sub!r} in:\n" + \
+        format_report(problems, good)
+
+
+def test_missing_folder():
+    problems = validate_dataset("/nonexistent/dataset/folder")
+    assert len(problems) == 1 and "not found" in problems[0].message
+
+
+def test_problem_str_format():
+    p = Problem("trials.csv", "row 4, column experiment", "unknown experiment 'locomtion'")
+    assert str(p) == "trials.csv, row 4, column experiment: unknown experiment 'locomtion'"
+
+
+def test_all_problems_are_collected(good):
+    _set(good, "loc_free_f050", "experiment", "locomtion")
+    _set(good, "drag_1", "rate_hz", "-1")
+    _set_key("cm", "units", "length")(good)
+    _cell(LOC2D, 3, 1, "bad")(good)
+    problems = validate_dataset(good)
+    text = format_report(problems, good)
+    for needle in ("locomtion", "rate_hz must be > 0", "must be 'mm'", "not a number: 'bad'"):
+        assert needle in text, text
+
+
+def test_trials_row_numbers_are_spreadsheet_rows(good):
+    _set(good, "stop_tunnel_1", "experiment", "stoping")  # third trial -> row 4
+    problems = validate_dataset(good)
+    p = next(p for p in problems if "stoping" in p.message)
+    assert p.location == "row 4, column experiment"
+    assert "did you mean 'stopping'" in p.message
+
+
+def test_yaml_syntax_error_names_line(good):
+    _yaml_syntax(good)
+    p = next(p for p in validate_dataset(good) if "YAML" in p.message)
+    assert p.location.startswith("line 3")  # the error is detected at the next line
+
+
+def test_yaml_float_without_dot_is_accepted(good):
+    text = (good / "dataset.yaml").read_text().replace("mm_per_px: 0.005", "mm_per_px: 5e-3")
+    assert "5e-3" in text
+    (good / "dataset.yaml").write_text(text)
+    assert validate_dataset(good) == []
+
+
+def test_validation_is_fast_on_many_files(tmp_path):
+    """300 data files validate in a few seconds (rough guard, generous bound)."""
+    import time
+
+    root = make_good_dataset(tmp_path / "ds")
+    df = _trials(root)
+    rows = []
+    for k in range(50):
+        for _, row in df.iterrows():
+            src = root / row["file"]
+            dst = src.with_name(f"c{k}_{src.name}")
+            shutil.copy(src, dst)
+            if src.name.endswith("xyzpts.csv"):
+                res = src.with_name(src.name.replace("xyzpts", "xyzres"))
+                if res.exists():
+                    shutil.copy(res, dst.with_name(dst.name.replace("xyzpts", "xyzres")))
+            r = row.copy()
+            r["trial"] = f"c{k}_{row['trial']}"
+            r["file"] = str(dst.relative_to(root))
+            rows.append(r)
+    _save_trials(root, pd.concat([df, pd.DataFrame(rows)], ignore_index=True))
+    t0 = time.perf_counter()
+    problems = validate_dataset(root)
+    elapsed = time.perf_counter() - t0
+    assert problems == []
+    assert elapsed < 30.0
