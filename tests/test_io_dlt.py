@@ -140,3 +140,19 @@ def test_look_at_camera_sees_origin_at_principal_point():
     np.testing.assert_allclose(uv[0, 0], [400.0, 300.0], atol=1e-9)
     up = project(c[:, None], np.array([[0.0, 0.0, 5.0]]))
     assert up[0, 0, 1] > 300.0  # lab up is image up (bottom-left origin)
+
+
+def test_degenerate_rig_gives_nan_not_crash():
+    c1 = rig_coefs(1)
+    coefs = np.column_stack([c1, c1])  # the same camera twice: depth is unobservable
+    xyz = _points(5, 8)
+    rec, res = reconstruct(coefs, project(coefs, xyz))
+    assert np.isnan(rec).all() and np.isnan(res).all()
+
+
+def test_reconstruct_rejects_wrong_shapes():
+    coefs = rig_coefs(2)
+    with pytest.raises(ValueError):
+        reconstruct(coefs, np.zeros((4, 3, 2)))
+    with pytest.raises(ValueError):
+        reconstruct(coefs, np.zeros((4, 4)))

@@ -128,7 +128,8 @@ def reconstruct(coefs: np.ndarray, uv_px: np.ndarray) -> tuple[np.ndarray, np.nd
     ``2 n_used x 3`` system ``(u L9 - L1) x + (u L10 - L2) y + (u L11 - L3) z = L4 - u`` (and
     the same for v with ``L5..L8``). It is solved here for all frames at once through the
     batched 3x3 normal equations (mathematically the same least-squares solution; absent
-    cameras contribute zero rows).
+    cameras contribute zero rows; the 3x3 systems are solved in closed form). Frames
+    whose cameras are degenerate (singular system) are NaN.
 
     The residual ``res_px`` is DLTdv8's ``dltres``, the "real" reprojection RMSE of
     ``dlt_reconstruct_v2``/``rrmse`` (Hedrick, DLTdv8): ``sqrt(sum over used cameras of
@@ -141,8 +142,6 @@ def reconstruct(coefs: np.ndarray, uv_px: np.ndarray) -> tuple[np.ndarray, np.nd
     """
     c = _check_coefs(coefs)
     uv = np.asarray(uv_px, dtype=float)
-    if uv.ndim == 2 and uv.shape[-1] == 2 and uv.shape[0] == c.shape[1]:
-        uv = uv[None]
     if uv.ndim != 3 or uv.shape[2] != 2:
         raise ValueError(f"uv_px must have shape (n_frames, n_cams, 2), got {np.shape(uv_px)}")
     n, n_cams, _ = uv.shape
@@ -150,27 +149,50 @@ def reconstruct(coefs: np.ndarray, uv_px: np.ndarray) -> tuple[np.ndarray, np.nd
         raise ValueError(f"uv_px has {n_cams} cameras but coefs has {c.shape[1]}")
     present = np.isfinite(uv).all(axis=2)  # (n, n_cams)
     n_used = present.sum(axis=1)
-    ata = np.zeros((n, 3, 3))
-    atb = np.zeros((n, 3))
+    # 6 unique entries of the symmetric normal matrix A^T A and the 3 of A^T b, per frame
+    m00 = np.zeros(n)
+    m01, m02, m11, m12, m22 = (np.zeros(n) for _ in range(5))
+    r0, r1, r2 = (np.zeros(n) for _ in range(3))
     for j in range(n_cams):  # loop over cameras only; frames are vectorized
         m = present[:, j]
-        w = m.astype(float)[:, None]
         for k, (lo, off) in enumerate(((0, 3), (4, 7))):
             s = np.where(m, uv[:, j, k], 0.0)
-            a = (s[:, None] * c[8:11, j] - c[lo : lo + 3, j]) * w  # (n, 3)
-            b = (c[off, j] - s) * w[:, 0]
-            ata += a[:, :, None] * a[:, None, :]
-            atb += a * b[:, None]
-    ok = n_used >= 2
-    xyz = np.full((n, 3), np.nan)
+            w = m.astype(float)
+            a0 = (s * c[8, j] - c[lo, j]) * w
+            a1 = (s * c[9, j] - c[lo + 1, j]) * w
+            a2 = (s * c[10, j] - c[lo + 2, j]) * w
+            b = (c[off, j] - s) * w
+            m00 += a0 * a0
+            m01 += a0 * a1
+            m02 += a0 * a2
+            m11 += a1 * a1
+            m12 += a1 * a2
+            m22 += a2 * a2
+            r0 += a0 * b
+            r1 += a1 * b
+            r2 += a2 * b
+    # closed-form solve of the symmetric 3x3 systems (adjugate / determinant)
+    c00 = m11 * m22 - m12 * m12
+    c01 = m02 * m12 - m01 * m22
+    c02 = m01 * m12 - m02 * m11
+    c11 = m00 * m22 - m02 * m02
+    c12 = m01 * m02 - m00 * m12
+    c22 = m00 * m11 - m01 * m01
+    det = m00 * c00 + m01 * c01 + m02 * c02
+    scale = (m00 + m11 + m22) ** 3
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ok = (n_used >= 2) & (np.abs(det) > 1e-14 * scale)
+        inv_det = np.where(ok, 1.0 / np.where(ok, det, 1.0), np.nan)
+        xyz = np.column_stack([
+            (c00 * r0 + c01 * r1 + c02 * r2) * inv_det,
+            (c01 * r0 + c11 * r1 + c12 * r2) * inv_det,
+            (c02 * r0 + c12 * r1 + c22 * r2) * inv_det,
+        ])
     res = np.full(n, np.nan)
     if ok.any():
-        sol = np.linalg.solve(ata[ok], atb[ok][:, :, None])[:, :, 0]
-        xyz[ok] = sol
-        reproj = project(c, sol)  # (n_ok, n_cams, 2)
+        reproj = project(c, xyz[ok])  # (n_ok, n_cams, 2)
         d2 = np.where(present[ok][:, :, None], (reproj - uv[ok]) ** 2, 0.0).sum(axis=(1, 2))
-        dof = 2.0 * n_used[ok] - 3.0
-        res[ok] = np.sqrt(d2 / dof)
+        res[ok] = np.sqrt(d2 / (2.0 * n_used[ok] - 3.0))
     return xyz, res
 
 
