@@ -13,6 +13,9 @@ import pandas as pd
 from threep_analysis.model.params import TwoAnchorParams
 from threep_analysis.model.solver import ANCHORED, PHASE_NAMES, mean_speed_batch, stroke_segments
 
+SeedLike = int | list[int] | np.random.SeedSequence
+"""Anything ``numpy.random.default_rng`` accepts as an explicit seed."""
+
 DEFAULT_WARMUP_CYCLES: int = 50
 """Gait cycles discarded before averaging. From rest the stroke-start velocity converges
 geometrically; any anchored stroke end resets it exactly (v = 0), and over 10-250 Hz
@@ -24,7 +27,7 @@ DEFAULT_CYCLES_STOCHASTIC: int = 2000
 
 
 def slip_flags(params: TwoAnchorParams, frequency_hz: np.ndarray | float, n_strokes: int,
-               seed: int | np.random.SeedSequence = 0) -> np.ndarray:
+               seed: SeedLike = 0) -> np.ndarray:
     """Boolean draws ``flags[..., j]``: does the propelling claw slip at stroke j?
 
     One uniform number per stroke from ``numpy.random.default_rng(seed)``, shared by all
@@ -45,7 +48,7 @@ def mean_speed(
     *,
     n_cycles: int | None = None,
     n_warmup: int = DEFAULT_WARMUP_CYCLES,
-    seed: int | np.random.SeedSequence = 0,
+    seed: SeedLike = 0,
     flags: np.ndarray | None = None,
 ) -> np.ndarray:
     """Steady-state mean body speed (mm/s) at each drive frequency (Hz).
@@ -74,7 +77,7 @@ def velocity_trace(
     *,
     n_warmup: int = DEFAULT_WARMUP_CYCLES,
     samples_per_cycle: int = 400,
-    seed: int | np.random.SeedSequence = 0,
+    seed: SeedLike = 0,
 ) -> pd.DataFrame:
     """Body velocity sampled over ``n_cycles`` gait cycles after ``n_warmup`` cycles.
 
