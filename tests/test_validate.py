@@ -403,3 +403,42 @@ def test_validation_is_fast_on_many_files(tmp_path):
     elapsed = time.perf_counter() - t0
     assert problems == []
     assert elapsed < 30.0
+
+
+GARBAGE = {
+    "empty": b"",
+    "binary": bytes(range(256)) * 4,
+    "header_only": None,  # filled per file: its own header row
+    "text": b"hello world\nthis is not a table\n",
+    "ragged": b"a,b\n1,2,3,4\n5\n",
+}
+
+
+@pytest.mark.parametrize("kind", list(GARBAGE))
+def test_garbage_files_never_raise(tmp_path, kind):
+    root = make_good_dataset(tmp_path / "ds")
+    for p in sorted(root.rglob("*")):
+        if not p.is_file():
+            continue
+        original = p.read_bytes()
+        data = GARBAGE[kind]
+        if data is None:
+            data = original.split(b"\n", 1)[0] + b"\n"
+        p.write_bytes(data)
+        problems = validate_dataset(root)  # must not raise
+        assert problems, f"{kind} {p.name}: no problem reported"
+        p.write_bytes(original)
+
+
+@pytest.mark.parametrize("text", [
+    "- just\n- a list\n",
+    "format_version: 1\npoints: null\ninstruments: null\n",
+    "format_version: 1\ninstruments: {cameras: {count: two, calibration: 3, "
+    "image_origin: top_left, image_height_px: [a, b]}}\n",
+    "points: {locomotion: [pt1, pt2]}\n",
+    "units: {length: mm}\nrobot: 5\n",
+])
+def test_odd_yaml_never_raises(good, text):
+    (good / "dataset.yaml").write_text(text)
+    problems = validate_dataset(good)
+    assert problems and all(p.file for p in problems)

@@ -27,6 +27,9 @@ class Issue:
 
 
 def raise_issues(path: Path, issues: list[Issue]) -> None:
+    """Raise one DataError for ``issues`` of ``path`` (``.problems``: one line each)."""
+    if not issues:
+        issues = [Issue("", "unreadable or malformed file")]
     lines = [f"{path}, {i.location}: {i.message}" if i.location else f"{path}: {i.message}"
              for i in issues]
     raise DataError(lines[0] if len(lines) == 1 else f"{len(lines)} problems in {path}: "
@@ -34,6 +37,7 @@ def raise_issues(path: Path, issues: list[Issue]) -> None:
 
 
 def read_header(path: Path) -> tuple[list[str] | None, list[Issue]]:
+    """The stripped header cells of a CSV, or ``(None, issues)``."""
     if not path.is_file():
         return None, [Issue("", "file not found")]
     try:

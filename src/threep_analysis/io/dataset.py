@@ -126,8 +126,10 @@ def load_dataset(path: str | os.PathLike, validate: bool = True) -> Dataset:
     if not (root / "dataset.yaml").is_file() or not (root / "trials.csv").is_file():
         raise DataError(f"{root}: not a dataset folder (needs dataset.yaml and trials.csv)")
     meta, issues = load_yaml(root / "dataset.yaml")
-    if issues or not isinstance(meta, dict):
-        raise_issues(Path("dataset.yaml"), issues or [])
+    if issues:
+        raise_issues(Path("dataset.yaml"), issues)
+    if not isinstance(meta, dict):
+        raise DataError("dataset.yaml: must be a mapping of keys (format_version, name, ...)")
     raw, issues = read_trials_raw(root / "trials.csv")
     if issues or raw is None:
         raise_issues(Path("trials.csv"), issues)

@@ -212,6 +212,8 @@ def check_relpath(root: Path, rel: str) -> tuple[Path | None, str | None]:
     """
     if rel.strip() == "":
         return None, "empty path"
+    if "\x00" in rel:
+        return None, f"path {rel!r} contains a NUL character"
     if PurePosixPath(rel).is_absolute() or PureWindowsPath(rel).is_absolute() or \
             PureWindowsPath(rel).drive:
         return None, f"absolute path {rel!r}; paths must be relative to the dataset folder"
@@ -628,6 +630,8 @@ def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
     flip = cams.get("image_origin") == "top_left"
     if flip and (not isinstance(heights, list) or len(heights) < n_cams):
         return  # reported at dataset.yaml level
+    if flip and not all(isinstance(h, int | float) for h in heights[:n_cams]):
+        return  # reported by the schema
     res_all = []
     for a in present.values():
         uv = a.copy()
@@ -685,7 +689,10 @@ def validate_dataset(path: str | os.PathLike) -> list[Problem]:
     else:
         data, issues = load_yaml(root / "dataset.yaml")
         probs += [Problem("dataset.yaml", i.location, i.message) for i in issues]
-        if data is not None and not isinstance(data, dict):
+        if data is None and not issues:
+            probs.append(Problem("dataset.yaml", "", "file is empty (expected the keys "
+                                 "format_version, name, units, robot, instruments, points)"))
+        elif data is not None and not isinstance(data, dict):
             probs.append(Problem("dataset.yaml", "top level", "must be a mapping of keys "
                                  f"(got {type(data).__name__})"))
         elif isinstance(data, dict):
