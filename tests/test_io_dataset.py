@@ -154,3 +154,14 @@ def test_load_track_bad_cell_is_data_error(tmp_path):
     (root / LOC2D).write_text("\n".join(lines) + "\n")
     with pytest.raises(DataError, match=r"row 6, column pt1_cam1_X"):
         load_track(ds, "loc_tunnel_f030")
+
+
+def test_experiments_restricts_file_checks(tmp_path):
+    root = make_good_dataset(tmp_path / "ds")
+    (root / "force/drag_1.csv").write_text("time_s,force_mN,stage_mm\n0,1,x\n")
+    assert any("drag_1" in p.file for p in validate_dataset(root))
+    assert validate_dataset(root, experiments=["locomotion"]) == []
+    ds = load_dataset(root, experiments=["locomotion", "stopping"])
+    assert len(ds.trials) == 6
+    with pytest.raises(DataError, match="drag_1.csv"):
+        load_dataset(root, experiments=["claw_drag"])

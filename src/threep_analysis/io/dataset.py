@@ -108,18 +108,21 @@ def _typed_trials(raw: pd.DataFrame) -> pd.DataFrame:
     return df
 
 
-def load_dataset(path: str | os.PathLike, validate: bool = True) -> Dataset:
+def load_dataset(path: str | os.PathLike, validate: bool = True,
+                 experiments: list[str] | tuple[str, ...] | None = None) -> Dataset:
     """Load a dataset folder.
 
     With ``validate`` (default) the whole folder is checked by
     :func:`~threep_analysis.io.validate.validate_dataset` first and a single
     :class:`DataError` carrying every problem (``.problems``, one string each) is raised
-    if anything is wrong. With ``validate=False`` only dataset.yaml and trials.csv are
-    parsed (for jobs that run after a validation step).
+    if anything is wrong. ``experiments`` restricts the data-file checks to those
+    experiment types (dataset.yaml, trials.csv and calibrations are always checked); the
+    returned table still lists all trials. With ``validate=False`` only dataset.yaml and
+    trials.csv are parsed (for jobs that run after a validation step).
     """
     root = Path(path)
     if validate:
-        problems = validate_dataset(root)
+        problems = validate_dataset(root, experiments=experiments)
         if problems:
             raise DataError(format_report(problems, root).rstrip("\n"),
                             [str(p) for p in problems])

@@ -666,8 +666,13 @@ def _check_force(ctx: _Ctx, tr: TrialRow) -> None:
 
 # --- entry point -------------------------------------------------------------------------
 
-def validate_dataset(path: str | os.PathLike) -> list[Problem]:
+def validate_dataset(path: str | os.PathLike,
+                     experiments: list[str] | tuple[str, ...] | None = None) -> list[Problem]:
     """Check a whole raw dataset folder and return every problem found (empty = valid).
+
+    ``experiments`` (optional) restricts the data-file checks to the trials of those
+    experiment types (dataset.yaml, trials.csv and calibrations are always checked in
+    full); used by per-experiment workflow jobs.
 
     Never raises for bad data. Checks dataset.yaml (YAML syntax with line numbers,
     duplicate keys, JSON-Schema structure, units), trials.csv (columns, ids, experiment and
@@ -719,7 +724,7 @@ def validate_dataset(path: str | os.PathLike) -> list[Problem]:
     if isinstance(cal, str) and isinstance(_get(meta, "instruments", "cameras"), dict):
         ctx.calibration(cal)
     for tr in rows:
-        if not tr.usable:
+        if not tr.usable or (experiments is not None and tr.experiment not in experiments):
             continue
         try:
             if tr.experiment in FORCE:
