@@ -165,3 +165,35 @@ def test_experiments_restricts_file_checks(tmp_path):
     assert len(ds.trials) == 6
     with pytest.raises(DataError, match="drag_1.csv"):
         load_dataset(root, experiments=["claw_drag"])
+
+
+def _add_trial(root, row: dict) -> None:
+    df = pd.read_csv(root / "trials.csv", dtype=str, keep_default_na=False)
+    pd.concat([df, pd.DataFrame([row])], ignore_index=True).to_csv(root / "trials.csv",
+                                                                   index=False)
+
+
+@pytest.mark.parametrize("kind", ["xypts", "xyzpts"])
+def test_transmission_sweep_trial(tmp_path, kind):
+    root = make_good_dataset(tmp_path / "ds")
+    meta = yaml.safe_load((root / "dataset.yaml").read_text())
+    meta["points"]["transmission_sweep"] = {"output_front": "pt1", "output_rear": "pt2"}
+    (root / "dataset.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
+    t = np.arange(300) / 3000.0
+    y = 100.0 + 40.0 * np.sin(2 * np.pi * 100.0 * t)
+    rel = f"bench/sweep_f100{kind}.csv"
+    if kind == "xypts":
+        a = np.stack([np.full_like(y, 200.0), y], -1)[:, None, :]
+        write_xypts(root / rel, {"pt1": a, "pt2": a + 5.0})
+    else:
+        from threep_analysis.io.dltdv import write_xyzpts
+
+        a = np.column_stack([np.zeros_like(y), y * 0.005, np.zeros_like(y)])
+        write_xyzpts(root / rel, {"pt1": a, "pt2": a + 1.0})
+    _add_trial(root, dict(trial="sweep_f100", experiment="transmission_sweep", setup="bench",
+                          frequency_hz="100", amplitude="1", rate_hz="3000", file=rel, notes=""))
+    assert validate_dataset(root) == []
+    df = load_track(load_dataset(root), "sweep_f100")
+    np.testing.assert_allclose(df["output_front_y_mm"].to_numpy(), np.round(y, 6) * 0.005,
+                               atol=1e-6)  # %.6f of px or mm
+    assert ("output_rear_z_mm" in df) == (kind == "xyzpts")
