@@ -1,0 +1,178 @@
+"""Claw figure: Fig. 9 (claw velocity over one period; claw-state fractions vs frequency).
+
+Input column contracts (units in names):
+
+* ``phase_table``: ``frequency_hz, phase, claw_vel_mm_s`` — phase-folded claw velocity
+  relative to the ground (``phase`` in [0, 1) of the drive period), any number of samples
+  per trial/cycle; the trials nearest to each requested frequency are used.
+* ``fractions``: ``frequency_hz, p_stick, p_forward, p_backward`` (mean over trials of
+  the fraction of the period in each state) and optional ``p_stick_sd, p_forward_sd,
+  p_backward_sd``.
+* ``fit``: ``{"p_forward": c, "p_stick": {"a", "b_per_hz", "c"}, "p_backward": {"a",
+  "b_per_hz", "c"}}`` with ``P_stick = a e^(-b f) + c``, ``P_backward = -a e^(-b f) + c``
+  (``p_backward`` optional: then ``1 - P_forward - P_stick``). Summary entries
+  (``{"value": ...}``) and ``claws.``-prefixed keys are accepted too.
+
+CSV beside the figure: ``panel, kind, state, frequency_hz, phase, claw_vel_mm_s,
+claw_vel_sd_mm_s, fraction, fraction_sd``. Panel ``a<k>`` rows are phase-binned mean ± sd
+of the claw velocity (``kind`` ``data``) and the threshold (``kind`` ``threshold``, phase
+NaN); panel ``b`` rows are state fractions (``kind`` ``data``) and fitted curves (``kind``
+``fit``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from threep_analysis.figures._common import (
+    DOUBLE_COLUMN_IN,
+    OKABE_ITO,
+    FigureResult,
+    legend_data_first,
+    new_figure,
+    panel_tag,
+    require_columns,
+    save_figure,
+    style,
+)
+
+STATES: tuple[str, ...] = ("stick", "forward", "backward")
+STATE_COLOR = {"stick": OKABE_ITO["blue"], "forward": OKABE_ITO["green"], "backward": OKABE_ITO["vermillion"]}
+STATE_LABEL = {"stick": "Stick", "forward": "Forward slip", "backward": "Backward slip"}
+
+
+def _val(x: Any) -> Any:
+    return x["value"] if isinstance(x, Mapping) and "value" in x else x
+
+
+def claw_fit_params(fit: Mapping[str, Any]) -> dict[str, Any]:
+    """Normalise a claw fit dict (plain, summary-entry or ``claws.``-prefixed keys).
+
+    Returns ``{"p_forward": float, "p_stick": (a, b_per_hz, c), "p_backward": (a,
+    b_per_hz, c) or None}``.
+    """
+    q = fit.get("quantities", fit)
+    get = lambda k: _val(q.get(k, q.get(f"claws.{k}")))  # noqa: E731
+    pf = float(get("p_forward"))
+    ps = get("p_stick")
+    pb = get("p_backward")
+    tri = lambda d: (float(d["a"]), float(d["b_per_hz"]), float(d["c"]))  # noqa: E731
+    return {"p_forward": pf, "p_stick": tri(ps), "p_backward": None if pb is None else tri(pb)}
+
+
+def claw_fit_curves(fit: Mapping[str, Any], frequency_hz: np.ndarray) -> dict[str, np.ndarray]:
+    """Fitted state fractions at ``frequency_hz`` (Hz): keys ``stick, forward, backward``."""
+    p = claw_fit_params(fit)
+    f = np.asarray(frequency_hz, dtype=float)
+    a, b, c = p["p_stick"]
+    stick = a * np.exp(-b * f) + c
+    forward = np.full_like(f, p["p_forward"])
+    if p["p_backward"] is None:
+        backward = 1.0 - forward - stick
+    else:
+        a2, b2, c2 = p["p_backward"]
+        backward = -a2 * np.exp(-b2 * f) + c2
+    return {"stick": stick, "forward": forward, "backward": backward}
+
+
+def _phase_bins(phase: np.ndarray, vel: np.ndarray, n_bins: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    ph = np.mod(phase, 1.0)
+    idx = np.minimum((ph * n_bins).astype(int), n_bins - 1)
+    cnt = np.bincount(idx, minlength=n_bins).astype(float)
+    s1 = np.bincount(idx, weights=vel, minlength=n_bins)
+    s2 = np.bincount(idx, weights=vel * vel, minlength=n_bins)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = s1 / cnt
+        sd = np.sqrt(np.maximum(s2 / cnt - mean**2, 0.0))
+    centers = (np.arange(n_bins) + 0.5) / n_bins
+    return centers, mean, sd
+
+
+def fig9(
+    phase_table: pd.DataFrame,
+    fractions: pd.DataFrame,
+    fit: Mapping[str, Any],
+    out_stem: str | Path,
+    frequencies_hz: Sequence[float] = (30.0, 130.0, 230.0),
+    threshold_mm_s: float = 35.0,
+    n_bins: int = 40,
+) -> FigureResult:
+    """Fig. 9: (a) claw velocity (mm/s) over one period at ~30/130/230 Hz with the stick
+    threshold ±``threshold_mm_s``; (b) claw-state fractions vs frequency (Hz) with fits.
+
+    Panel (a) shows the phase-binned mean ± sd over all samples of the frequency nearest
+    to each requested one.
+    """
+    require_columns(phase_table, ["frequency_hz", "phase", "claw_vel_mm_s"], "fig9 phase table")
+    require_columns(fractions, ["frequency_hz", "p_stick", "p_forward", "p_backward"], "fig9 fractions table")
+    pt = phase_table[np.isfinite(phase_table["claw_vel_mm_s"].to_numpy(float))]
+    avail = np.unique(pt["frequency_hz"].to_numpy(float))
+    chosen = [float(avail[np.argmin(np.abs(avail - f))]) for f in frequencies_hz]
+    rows = []
+    for k, f in enumerate(chosen):
+        g = pt[np.isclose(pt["frequency_hz"].to_numpy(float), f)]
+        c, m, s = _phase_bins(g["phase"].to_numpy(float), g["claw_vel_mm_s"].to_numpy(float), n_bins)
+        rows.append(pd.DataFrame({"panel": f"a{k + 1}", "kind": "data", "state": "", "frequency_hz": f, "phase": c,
+                                  "claw_vel_mm_s": m, "claw_vel_sd_mm_s": s}))
+        rows.append(pd.DataFrame({"panel": f"a{k + 1}", "kind": "threshold", "state": "", "frequency_hz": f,
+                                  "phase": np.nan, "claw_vel_mm_s": [-threshold_mm_s, threshold_mm_s]}))
+    fr = fractions.sort_values("frequency_hz")
+    ff = fr["frequency_hz"].to_numpy(float)
+    fgrid = np.linspace(0.0, max(250.0, float(ff.max())), 126)
+    curves = claw_fit_curves(fit, fgrid)
+    for st in STATES:
+        sdc = f"p_{st}_sd"
+        rows.append(pd.DataFrame({"panel": "b", "kind": "data", "state": st, "frequency_hz": ff,
+                                  "fraction": fr[f"p_{st}"].to_numpy(float),
+                                  "fraction_sd": fr[sdc].to_numpy(float) if sdc in fr.columns else np.nan}))
+        rows.append(pd.DataFrame({"panel": "b", "kind": "fit", "state": st, "frequency_hz": fgrid,
+                                  "fraction": curves[st]}))
+    table = pd.concat(rows, ignore_index=True)[
+        ["panel", "kind", "state", "frequency_hz", "phase", "claw_vel_mm_s", "claw_vel_sd_mm_s", "fraction", "fraction_sd"]
+    ]
+    with style():
+        fig = new_figure(DOUBLE_COLUMN_IN, 2.6)
+        gs = fig.add_gridspec(1, 4, width_ratios=[1, 1, 1, 1.5])
+        axa = [fig.add_subplot(gs[0, 0])]
+        axa += [fig.add_subplot(gs[0, k], sharey=axa[0]) for k in (1, 2)]
+        axb = fig.add_subplot(gs[0, 3])
+        a_rows = table[table["panel"].str.startswith("a") & (table["kind"] == "data")]
+        sd_a = a_rows["claw_vel_sd_mm_s"].fillna(0)
+        vlo = min(float(np.nanmin(a_rows["claw_vel_mm_s"] - sd_a)), -threshold_mm_s)
+        vhi = max(float(np.nanmax(a_rows["claw_vel_mm_s"] + sd_a)), threshold_mm_s)
+        for k, (ax, f) in enumerate(zip(axa, chosen, strict=True)):
+            g = table[(table["panel"] == f"a{k + 1}") & (table["kind"] == "data")]
+            ax.fill_between(g["phase"], g["claw_vel_mm_s"] - g["claw_vel_sd_mm_s"], g["claw_vel_mm_s"] + g["claw_vel_sd_mm_s"],
+                            color=OKABE_ITO["sky"], alpha=0.35, lw=0, label="± sd")
+            ax.plot(g["phase"], g["claw_vel_mm_s"], color=OKABE_ITO["blue"], label="Claw velocity")
+            for j, sgn in enumerate((1.0, -1.0)):
+                ax.axhline(sgn * threshold_mm_s, color=OKABE_ITO["vermillion"], ls="--", lw=0.9,
+                           label=f"± {threshold_mm_s:g} mm/s threshold" if j == 0 else None)
+            ax.set_xlim(0, 1)
+            ax.set_xticks([0.0, 0.5, 1.0], ["0", "0.5", "1"])
+            ax.set_ylim(vlo - 0.05 * (vhi - vlo), vhi + 0.5 * (vhi - vlo))
+            ax.set_xlabel("Phase (cycles)")
+            panel_tag(ax, f"a{k + 1}", f"{f:g} Hz")
+            if k:
+                ax.tick_params(labelleft=False)
+        axa[0].set_ylabel("Claw velocity (mm/s)")
+        axa[0].legend(loc="upper left", fontsize=7, handlelength=1.2)
+        for st in STATES:
+            d = table[(table["panel"] == "b") & (table["kind"] == "data") & (table["state"] == st)]
+            ft = table[(table["panel"] == "b") & (table["kind"] == "fit") & (table["state"] == st)]
+            axb.errorbar(d["frequency_hz"], d["fraction"], yerr=d["fraction_sd"], fmt="o", ms=3, elinewidth=0.6,
+                         color=STATE_COLOR[st], label=STATE_LABEL[st])
+            axb.plot(ft["frequency_hz"], ft["fraction"], color=STATE_COLOR[st], lw=1.0)
+        axb.plot([], [], color=OKABE_ITO["black"], lw=1.0, label="Fits")
+        axb.set_ylim(0, 1.0)
+        axb.set_xlim(0, float(fgrid.max()))
+        axb.set_xlabel("Drive frequency (Hz)")
+        axb.set_ylabel("Fraction of period (1)")
+        legend_data_first(axb, loc="upper right", ncols=2, fontsize=7, columnspacing=1.0, handlelength=1.2)
+        panel_tag(axb, "b", "claw states")
+        return save_figure(fig, table, out_stem)

@@ -1,0 +1,95 @@
+"""Friction panel: drag and self-pull force traces with detected peaks; stopping fit.
+
+Input column contracts (units in names):
+
+* ``drag``, ``self_pull``: force traces ``time_s, force_mN`` (one trial each).
+* ``drag_peaks``, ``self_pull_peaks``: detected peaks ``time_s, force_mN``.
+* ``stopping``: ``time_s, position_mm, fit_mm`` — measured position of a stopping trial
+  and the constant-deceleration fit evaluated at the same times.
+
+CSV beside the figure: ``panel, series, time_s, force_mN, position_mm`` with series
+``trace``/``peak``/``mean_peak`` (panels a, b; ``mean_peak`` rows carry the mean peak force
+drawn as a dashed line) and ``data``/``fit`` (panel c).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from threep_analysis.figures._common import (
+    DOUBLE_COLUMN_IN,
+    OKABE_ITO,
+    FigureResult,
+    new_figure,
+    panel_tag,
+    require_columns,
+    save_figure,
+    style,
+)
+
+
+def friction_figure(
+    drag: pd.DataFrame,
+    drag_peaks: pd.DataFrame,
+    self_pull: pd.DataFrame,
+    self_pull_peaks: pd.DataFrame,
+    stopping: pd.DataFrame,
+    out_stem: str | Path,
+    mu_minus: float | None = None,
+    self_pull_frequency_hz: float | None = None,
+) -> FigureResult:
+    """Friction panel: (a) drag force (mN) vs time (s) with peaks, (b) self-pull force
+    with peaks, (c) stopping position (mm) vs time (s) with the constant-deceleration fit
+    (``mu_minus`` shown in the legend and the self-pull drive frequency in the title when
+    given)."""
+    for name, df in (("drag", drag), ("drag_peaks", drag_peaks), ("self_pull", self_pull), ("self_pull_peaks", self_pull_peaks)):
+        require_columns(df, ["time_s", "force_mN"], f"friction figure {name} table")
+    require_columns(stopping, ["time_s", "position_mm", "fit_mm"], "friction figure stopping table")
+    rows = []
+    for panel, tr, pk in (("a", drag, drag_peaks), ("b", self_pull, self_pull_peaks)):
+        tr = tr.sort_values("time_s")
+        pk = pk.sort_values("time_s")
+        rows.append(pd.DataFrame({"panel": panel, "series": "trace", "time_s": tr["time_s"].to_numpy(float),
+                                  "force_mN": tr["force_mN"].to_numpy(float)}))
+        rows.append(pd.DataFrame({"panel": panel, "series": "peak", "time_s": pk["time_s"].to_numpy(float),
+                                  "force_mN": pk["force_mN"].to_numpy(float)}))
+        rows.append(pd.DataFrame({"panel": panel, "series": "mean_peak", "time_s": [np.nan],
+                                  "force_mN": [float(pk["force_mN"].mean())]}))
+    st = stopping.sort_values("time_s")
+    t0 = float(st["time_s"].iloc[0])
+    for series, col in (("data", "position_mm"), ("fit", "fit_mm")):
+        rows.append(pd.DataFrame({"panel": "c", "series": series, "time_s": st["time_s"].to_numpy(float) - t0,
+                                  "position_mm": st[col].to_numpy(float)}))
+    table = pd.concat(rows, ignore_index=True)[["panel", "series", "time_s", "force_mN", "position_mm"]]
+    with style():
+        fig = new_figure(DOUBLE_COLUMN_IN, 2.5)
+        axes = fig.subplots(1, 3)
+        for ax, panel, title in ((axes[0], "a", "drag (passive)"), (axes[1], "b", "self-pull" if self_pull_frequency_hz is None else f"self-pull ({self_pull_frequency_hz:g} Hz)")):
+            t = table[table["panel"] == panel]
+            tr, pk = t[t["series"] == "trace"], t[t["series"] == "peak"]
+            mean_pk = float(t.loc[t["series"] == "mean_peak", "force_mN"].iloc[0])
+            ax.plot(tr["time_s"], tr["force_mN"], color=OKABE_ITO["black"], lw=0.6, label="Force")
+            ax.plot(pk["time_s"], pk["force_mN"], "v", color=OKABE_ITO["vermillion"], ms=3.5, label="Detected peaks")
+            ax.axhline(mean_pk, color=OKABE_ITO["blue"], ls="--", lw=0.9, label=f"Mean peak {mean_pk:.1f} mN")
+            top = float(np.nanmax(tr["force_mN"]))
+            bot = min(0.0, float(np.nanmin(tr["force_mN"])))
+            ax.set_ylim(bot, bot + 1.45 * (top - bot))
+            ax.set_xlabel("Time (s)")
+            ax.set_ylabel("Force (mN)")
+            ax.legend(loc="upper left", fontsize=7, ncols=1)
+            panel_tag(ax, panel, title)
+        ax = axes[2]
+        t = table[table["panel"] == "c"]
+        d, f = t[t["series"] == "data"], t[t["series"] == "fit"]
+        ms = 1000.0
+        ax.plot(d["time_s"] * ms, d["position_mm"], "o", color=OKABE_ITO["black"], ms=2.0, mfc="none", mew=0.5, label="Measured")
+        lab = "Constant-deceleration fit" if mu_minus is None else f"Fit, μ− = {mu_minus:.2f}"
+        ax.plot(f["time_s"] * ms, f["position_mm"], color=OKABE_ITO["vermillion"], lw=1.1, label=lab)
+        ax.set_xlabel("Time (ms)")
+        ax.set_ylabel("Position (mm)")
+        ax.legend(loc="lower right", fontsize=7)
+        panel_tag(ax, "c", "stopping")
+        return save_figure(fig, table, out_stem)
