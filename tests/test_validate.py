@@ -189,6 +189,23 @@ def _nan_force(a):
     return a
 
 
+def _xyz_scale(factor):
+    def f(r):
+        from threep_analysis.io.dltdv import read_xyzpts, write_xyzpts
+
+        pts = read_xyzpts(r / LOC3D)
+        write_xyzpts(r / LOC3D, {k: v * factor for k, v in pts.items()})
+    return f
+
+
+def _cal_metres(r):
+    """A calibration made with the wand in metres: lab point x_m = x_mm / 1000."""
+    c = read_coefs(r / CAL).copy()
+    for rows in ((0, 1, 2), (4, 5, 6), (8, 9, 10)):
+        c[list(rows)] *= 1e3
+    write_coefs(r / CAL, c)
+
+
 def _yaml_dup_key(r):
     text = (r / "dataset.yaml").read_text()
     (r / "dataset.yaml").write_text(text + "name: again\n")
@@ -306,6 +323,12 @@ CASES = [
     ("force_overload", _force_col(PULL, "force_mN", _overload), PULL,
      "row 102, column force_mN"),
     ("force_nan", _force_col(DRAG, "force_mN", _nan_force), DRAG, "row 9, column force_mN"),
+    ("force_in_newton", _force_col(PULL, "force_mN", lambda a: a * 1e-3), PULL, "in N?"),
+    ("force_sign_flipped", _force_col(DRAG, "force_mN", lambda a: -a), DRAG, "sign flipped"),
+    ("stage_in_um", _force_col(DRAG, "stage_mm", lambda a: a * 1e3), DRAG,
+     "instruments.stage.speed_mm_s"),
+    ("tracks_in_metres", _xyz_scale(1e-3), LOC3D, "in mm?"),
+    ("calibration_in_metres", _cal_metres, LOC2D, "in mm?"),
 ]
 
 

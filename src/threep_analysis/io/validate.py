@@ -67,6 +67,13 @@ MIN_SAMPLES_PER_CYCLE = 4.0
 MAX_MEDIAN_RES_PX = 10.0
 """A 2-D trial whose median DLT residual exceeds this does not match its calibration."""
 TRIAL_ID = re.compile(r"^[A-Za-z0-9_-]+$")
+CLAW_DISTANCE_RANGE = (0.02, 3.0)
+"""Plausible median body-claw distance in units of ``robot.body_length_mm`` (catches
+tracks in metres or micrometres)."""
+MIN_FORCE_PEAK_MN = 0.1
+"""A claw force trace whose largest |force| is below this is not in mN (newtons?)."""
+STAGE_SPEED_TOLERANCE = 0.5
+"""Allowed relative deviation of the stage_mm slope from ``instruments.stage.speed_mm_s``."""
 
 
 @dataclass(frozen=True)
@@ -541,6 +548,29 @@ class _Ctx:
         return coefs
 
 
+def _check_scale(ctx: _Ctx, rel: str, tr: TrialRow, xyz: dict[str, np.ndarray]) -> None:
+    """Body-claw distances of a locomotion track must be of the order of the body length."""
+    body_len = _get(ctx.meta, "robot", "body_length_mm")
+    if tr.experiment != "locomotion" or not isinstance(body_len, int | float) or \
+            body_len <= 0 or "body" not in xyz:
+        return
+    lo, hi = CLAW_DISTANCE_RANGE
+    for role in ("claw_front", "claw_rear"):
+        if role not in xyz:
+            continue
+        d = np.linalg.norm(xyz[role] - xyz["body"], axis=1)
+        d = d[np.isfinite(d)]
+        if d.size == 0:
+            continue
+        med = float(np.median(d))
+        if not lo * body_len <= med <= hi * body_len:
+            ctx.probs.append(Problem(rel, "", f"median body-{role} distance {med:.3g} is not "
+                                     f"plausible for a {body_len:g} mm robot (expected "
+                                     f"{lo * body_len:.3g}-{hi * body_len:.3g} mm): are the "
+                                     "lengths (or the calibration) in mm?"))
+            return
+
+
 def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
     p = (ctx.root / tr.file).resolve()
     kind = file_kind(tr.file)
@@ -574,6 +604,7 @@ def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
     present = {role: pts[name] for role, name in roles.items()
                if name in pts and np.isfinite(pts[name]).any()}
     if kind == "xyzpts":
+        _check_scale(ctx, rel, tr, present)
         for k in ("xyzres", "xypts"):
             try:
                 sp = sibling(p, k)
@@ -633,11 +664,12 @@ def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
     if flip and not all(isinstance(h, int | float) for h in heights[:n_cams]):
         return  # reported by the schema
     res_all = []
-    for a in present.values():
+    xyz_by_role = {}
+    for role, a in present.items():
         uv = a.copy()
         if flip:
             uv[:, :, 1] = np.asarray(heights[:n_cams], float)[None, :] - uv[:, :, 1]
-        _, res = reconstruct(coefs[:, :n_cams], uv)
+        xyz_by_role[role], res = reconstruct(coefs[:, :n_cams], uv)
         res_all.append(res[np.isfinite(res)])
     res_all = np.concatenate(res_all) if res_all else np.empty(0)
     if res_all.size:
@@ -647,6 +679,8 @@ def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
                                      f"{MAX_MEDIAN_RES_PX:g} px: the tracks do not match "
                                      f"calibration {cal_rel} (wrong calibration file, camera "
                                      "order or image_origin?)"))
+            return
+    _check_scale(ctx, rel, tr, xyz_by_role)
 
 
 def _check_force(ctx: _Ctx, tr: TrialRow) -> None:
@@ -656,12 +690,30 @@ def _check_force(ctx: _Ctx, tr: TrialRow) -> None:
     df, issues = scan_force((ctx.root / tr.file).resolve(), rate_hz=rate, rating_mN=rating,
                             need_stage=tr.experiment == "claw_drag")
     ctx.add(tr.file, issues)
-    if not issues and tr.experiment in DRIVEN and tr.frequency_hz > 0 and rate:
-        if df is not None:
-            span = float(df["time_s"].iloc[-1] - df["time_s"].iloc[0]) + 1.0 / rate
-            if span < 1.0 / tr.frequency_hz:
-                ctx.probs.append(Problem(tr.file, "", f"trace spans {span:.4g} s, less than one "
-                                         f"drive cycle at {tr.frequency_hz:g} Hz"))
+    if issues or df is None:
+        return
+    t = df["time_s"].to_numpy()
+    f = df["force_mN"].to_numpy()
+    if tr.experiment in DRIVEN and tr.frequency_hz > 0 and rate:
+        span = float(t[-1] - t[0]) + 1.0 / rate
+        if span < 1.0 / tr.frequency_hz:
+            ctx.probs.append(Problem(tr.file, "", f"trace spans {span:.4g} s, less than one "
+                                     f"drive cycle at {tr.frequency_hz:g} Hz"))
+    peak = float(np.max(np.abs(f)))
+    if peak < MIN_FORCE_PEAK_MN:
+        ctx.probs.append(Problem(tr.file, "column force_mN", f"largest |force| is {peak:.3g}; "
+                                 f"claw forces are mN-scale (is the trace in N? convert to mN)"))
+    elif np.percentile(f, 90) < 0:
+        ctx.probs.append(Problem(tr.file, "column force_mN", "force is negative in more than 90 % "
+                                 "of samples; positive = claws resisting backward drag "
+                                 "(propulsive); is the sign flipped?"))
+    speed = _get(ctx.meta, "instruments", "stage", "speed_mm_s")
+    if "stage_mm" in df and isinstance(speed, int | float) and speed > 0 and t[-1] > t[0]:
+        slope = abs(float(np.polyfit(t - t[0], df["stage_mm"].to_numpy(), 1)[0]))
+        if abs(slope / speed - 1.0) > STAGE_SPEED_TOLERANCE:
+            ctx.probs.append(Problem(tr.file, "column stage_mm", f"stage moves at {slope:.4g} "
+                                     f"per s but instruments.stage.speed_mm_s is {speed:g} mm/s "
+                                     "(stage_mm in other units?)"))
 
 
 # --- entry point -------------------------------------------------------------------------
