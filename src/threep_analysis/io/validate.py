@@ -708,7 +708,8 @@ def _check_force(ctx: _Ctx, tr: TrialRow) -> None:
                                  "of samples; positive = claws resisting backward drag "
                                  "(propulsive); is the sign flipped?"))
     speed = _get(ctx.meta, "instruments", "stage", "speed_mm_s")
-    if "stage_mm" in df and isinstance(speed, int | float) and speed > 0 and t[-1] > t[0]:
+    if tr.experiment == "claw_drag" and "stage_mm" in df and isinstance(speed, int | float) \
+            and speed > 0 and t[-1] > t[0]:
         slope = abs(float(np.polyfit(t - t[0], df["stage_mm"].to_numpy(), 1)[0]))
         if abs(slope / speed - 1.0) > STAGE_SPEED_TOLERANCE:
             ctx.probs.append(Problem(tr.file, "column stage_mm", f"stage moves at {slope:.4g} "
