@@ -1,0 +1,280 @@
+"""Time-stepping core of the virtual lab (numba).
+
+One kernel simulates the robot on card stock for every experiment: fore-aft body motion
+``x`` and vertical bounce ``z`` on a compliant contact (mode near 50 Hz), two claw pairs
+driven by the transmission (eq. 3 with the effective length), each pair in one of three
+contact states:
+
+* ``FREE`` - sliding forward (away from the body), Coulomb friction ``mu_claw_forward N``;
+* ``SEARCH`` - sliding backward, ploughing with a rate-dependent kinetic force, until it
+  has travelled the (random) distance to the next asperity;
+* ``ENGAGED`` - the pin is caught on an asperity: a stiff pin spring holds it; the hold
+  breaks when the pin force exceeds the asperity's strength, which scales with the claw's
+  normal load and grows logarithmically with loading rate.
+
+The chassis skid slides with Coulomb friction; optional wall rubbing/collisions, viscous
+drag and a tension-only wire to a force sensor (fixed or on a moving stage) complete
+the force balance. Vertical forcing comes from the pin angle (claw force -> vertical
+force) and from the inertia of the transmission; when the contact force drops to zero the
+body is airborne and the claws lose their grip.
+
+Units: mm, s, mN, mg (``m_eff = mass_mg * 1e-6`` in mN s^2/mm).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+FREE, SEARCH, ENGAGED = 0, 1, 2
+
+# indices into the parameter vector passed to the kernel
+(P_MASS, P_W, P_KZ, P_CZ, P_SHARE, P_LEFF, P_ALPHA0, P_LIMAX, P_OMEGA, P_PHASE,
+ P_OFFSET, P_MU_S, P_MU_F, P_KP, P_CP, P_H0, P_KAPPA, P_R0, P_KIN, P_UREF, P_KV,
+ P_MIN, P_RUBF, P_CV, P_KW, P_ANCH0, P_ANCHV, P_V0, P_SLIP, P_RES, P_INER, P_USKIP,
+ P_CIMP, P_NP) = range(34)
+
+_V_REG = 0.5  # mm/s, Coulomb regularisation speed
+_U_HYS = 2.0  # mm/s, hysteresis to leave SEARCH for FREE
+_TAU_RATE = 3e-4  # s, low-pass of the loading rate
+
+
+@njit(cache=True)
+def _fwd(u, nc, n_load, p):
+    """Forward-sliding resistance (mN): Coulomb plus asperity impacts growing as u^2."""
+    return p[P_MU_F] * nc * math.tanh(u / _V_REG) + p[P_CIMP] * n_load * u * u
+
+
+@njit(cache=True)
+def _claw(c, x, u, nc, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx,
+          h_draws, s_draws, r_draws, p):
+    """Force (mN, + = propulsive) of claw pair ``c`` at ground position ``x``, velocity ``u``."""
+    n_load = nc / nc0
+    slip = p[P_SLIP]
+    if st[c] == ENGAGED:
+        delta = anc[c] - x
+        if delta <= 0.0 or nc <= 0.0:
+            st[c] = FREE
+        else:
+            f = p[P_KP] * delta - p[P_CP] * u
+            if f < 0.0:
+                f = 0.0
+            r = (f - fprev[c]) / dt
+            if r < 0.0:
+                r = 0.0
+            rate[c] += (r - rate[c]) * min(1.0, dt / _TAU_RATE)
+            fprev[c] = f
+            cap = hh[c] * n_load * (1.0 + p[P_KAPPA] * math.log(1.0 + rate[c] / p[P_R0]))
+            if f <= cap:
+                return f
+            # the asperity gives way: slide backward to the next one
+            st[c] = SEARCH
+            sst[c] = x
+            k = idx[c] % s_draws.shape[0]
+            slen[c] = s_draws[k] * slip
+            idx[c] += 1
+    if st[c] == FREE:
+        if u >= 0.0:
+            return -_fwd(u, nc, n_load, p)
+        st[c] = SEARCH
+        sst[c] = x
+        k = idx[c] % s_draws.shape[0]
+        slen[c] = s_draws[k] * slip
+        idx[c] += 1
+    # SEARCH
+    if u > _U_HYS:
+        st[c] = FREE
+        return -_fwd(u, nc, n_load, p)
+    if sst[c] - x >= slen[c] and u < 0.0:
+        # reached an asperity: a fast pin skips over it, an unloaded pin cannot catch
+        k = idx[c] % h_draws.shape[0]
+        pc = 1.0 / (1.0 + (-u * slip / p[P_USKIP]) ** 4)
+        if nc <= p[P_MIN] * nc0 or r_draws[k] > pc:
+            sst[c] = x
+            slen[c] = s_draws[k] * slip
+            idx[c] += 1
+        else:
+            st[c] = ENGAGED
+            anc[c] = x
+            hh[c] = p[P_H0] * h_draws[k]
+            idx[c] += 1
+            rate[c] = 0.0
+            fprev[c] = 0.0
+            return 0.0
+    if u >= 0.0:
+        return -_fwd(u, nc, n_load, p)
+    au = -u
+    return (p[P_KIN] * p[P_H0] * n_load * (1.0 + p[P_KAPPA] * math.log(1.0 + au / p[P_UREF]))
+            * min(1.0, au / _V_REG))
+
+
+@njit(cache=True)
+def simulate(p, dt, n_steps, rec_stride, h_draws_f, s_draws_f, r_draws_f, h_draws_r, s_draws_r,
+             r_draws_r, wall_s, wall_loss, wall_len):
+    """Integrate the robot (semi-implicit Euler, fixed ``dt`` in s) for ``n_steps``.
+
+    Returns arrays sampled every ``rec_stride`` steps (first sample at t = 0):
+    ``out`` (n_rec, 11) with columns body x, body v, body z (relative to the resting
+    height), front claw x, rear claw x, front claw ground velocity, rear claw ground
+    velocity, sensor tension, normal force, front force, rear force; and ``states``
+    (n_rec, 2) with the claw contact states.
+    """
+    n_rec = n_steps // rec_stride + 1
+    out = np.full((n_rec, 11), np.nan)
+    states = np.zeros((n_rec, 2), dtype=np.int8)
+    m = p[P_MASS]
+    w = p[P_W]
+    kz = p[P_KZ]
+    cz = p[P_CZ]
+    z_rest = -w / kz
+    nc0 = p[P_SHARE] * w
+    lsq = p[P_LEFF] * math.sin(p[P_ALPHA0])
+    lc = p[P_LEFF] * math.cos(p[P_ALPHA0])
+    q0 = lsq * lsq
+    st = np.zeros(2, dtype=np.int64)
+    anc = np.zeros(2)
+    sst = np.zeros(2)
+    slen = np.zeros(2)
+    hh = np.zeros(2)
+    rate = np.zeros(2)
+    fprev = np.zeros(2)
+    idx_f = np.zeros(2, dtype=np.int64)
+    x = 0.0
+    v = p[P_V0]
+    z = z_rest
+    vz = 0.0
+    wall_i = 0
+    rub_until = -1e9
+    om = p[P_OMEGA]
+    ph = p[P_PHASE]
+    amp = p[P_LIMAX]
+    for i in range(n_steps + 1):
+        t = i * dt
+        # transmission output (eq. 3) and its derivatives
+        cs = math.cos(om * t - ph)
+        sn = math.sin(om * t - ph)
+        li = amp * (1.0 - cs) / 2.0
+        dli = amp * om * sn / 2.0
+        ddli = amp * om * om * cs / 2.0
+        q = q0 + 2.0 * lc * li - li * li
+        if q < 1e-12:
+            q = 1e-12
+        sq = math.sqrt(q)
+        lo = sq - lsq
+        g = lc - li
+        vlo = g * dli / sq
+        alo = (-dli * dli + g * ddli) / sq - g * g * dli * dli / (q * sq)
+        # vertical contact
+        if z < 0.0:
+            nn = -kz * z - cz * vz
+            if nn < 0.0:
+                nn = 0.0
+        else:
+            nn = 0.0
+        nc = p[P_SHARE] * nn
+        ns = nn - 2.0 * nc
+        xf = x + p[P_OFFSET] + lo
+        xr = x - p[P_OFFSET] - lo
+        uf = v + vlo
+        ur = v - vlo
+        ff = _claw(0, xf, uf, nc, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx_f,
+                   h_draws_f, s_draws_f, r_draws_f, p)
+        fr = _claw(1, xr, ur, nc, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx_f,
+                   h_draws_r, s_draws_r, r_draws_r, p)
+        fs = -p[P_MU_S] * ns * math.tanh(v / _V_REG)
+        fd = -p[P_CV] * v
+        fw = 0.0
+        if wall_i < wall_s.shape[0] and x >= wall_s[wall_i]:
+            v *= 1.0 - wall_loss[wall_i]
+            rub_until = x + wall_len[wall_i]
+            wall_i += 1
+        if x < rub_until:
+            fw = -p[P_RUBF] * math.tanh(v / _V_REG)
+        tension = 0.0
+        if p[P_KW] > 0.0:
+            dw = x - (p[P_ANCH0] + p[P_ANCHV] * t)
+            if dw > 0.0:
+                tension = p[P_KW] * dw
+        fz = p[P_RES] * (p[P_KV] * (fr - ff) + p[P_INER] * 1e-6 * alo)
+        if i % rec_stride == 0:
+            k = i // rec_stride
+            out[k, 0] = x
+            out[k, 1] = v
+            out[k, 2] = z - z_rest
+            out[k, 3] = xf
+            out[k, 4] = xr
+            out[k, 5] = uf
+            out[k, 6] = ur
+            out[k, 7] = tension
+            out[k, 8] = nn
+            out[k, 9] = ff
+            out[k, 10] = fr
+            states[k, 0] = st[0]
+            states[k, 1] = st[1]
+        ax = (ff + fr + fs + fd + fw - tension) / m
+        az = (nn - w + fz) / m
+        v += ax * dt
+        x += v * dt
+        vz += az * dt
+        z += vz * dt
+    return out, states
+
+
+def param_vector(p: dict, d: dict, effects: dict, *, frequency_hz: float = 1.0,
+                 amplitude: float = 0.0, tunnel: bool = False, wire_stiffness_mN_per_mm: float = 0.0,
+                 anchor0_mm: float = 0.0, anchor_speed_mm_s: float = 0.0,
+                 v0_mm_s: float = 0.0) -> np.ndarray:
+    """Kernel parameter vector for one trial (constants ``p``, derived ``d``, ``effects``)."""
+    from threep_analysis.lab.transmission import effective_length_mm, rolloff_gain
+
+    g, ph = rolloff_gain(frequency_hz, p, effects["amplitude_rolloff"])
+    v = np.zeros(P_NP)
+    v[P_MASS] = p["mass_mg"] * 1e-6
+    v[P_W] = d["weight_mN"]
+    v[P_KZ] = d["vertical_stiffness_mN_per_mm"]
+    v[P_CZ] = d["vertical_damping_mN_s_per_mm"]
+    v[P_SHARE] = p["claw_load_share"]
+    v[P_LEFF] = effective_length_mm(p, effects["transmission_compliance"])
+    v[P_ALPHA0] = np.deg2rad(p["alpha0_deg"])
+    v[P_LIMAX] = amplitude * float(g) * p["input_amplitude_um"] * 1e-3
+    v[P_OMEGA] = 2 * np.pi * frequency_hz
+    v[P_PHASE] = float(ph)
+    v[P_OFFSET] = p["claw_offset_mm"]
+    v[P_MU_S] = p["mu_skid"]
+    v[P_MU_F] = p["mu_claw_forward"]
+    v[P_KP] = p["pin_stiffness_mN_per_mm"]
+    v[P_CP] = d["pin_damping_mN_s_per_mm"]
+    v[P_H0] = p["asperity_strength_mN"]
+    v[P_KAPPA] = p["rate_strengthening"]
+    v[P_R0] = p["rate_ref_mN_s"]
+    v[P_KIN] = p["kinetic_ratio"]
+    v[P_KV] = p["pin_vertical_coupling"]
+    v[P_MIN] = 0.05
+    v[P_RUBF] = p["wall_rub_force_mN"] if tunnel else 0.0
+    v[P_CV] = p["velocity_drag_mN_per_mm_s"] * effects["velocity_drag"]
+    v[P_KW] = wire_stiffness_mN_per_mm
+    v[P_ANCH0] = anchor0_mm
+    v[P_ANCHV] = anchor_speed_mm_s
+    v[P_V0] = v0_mm_s
+    v[P_SLIP] = effects["claw_slip"]
+    v[P_RES] = effects["body_resonance"]
+    v[P_INER] = p["inertial_coupling_mg"]
+    v[P_USKIP] = p["catch_skip_speed_mm_s"]
+    v[P_UREF] = p["plough_speed_ref_mm_s"]
+    v[P_CIMP] = p["forward_impact_drag_mN_s2_per_mm2"]
+    return v
+
+
+def draw_contacts(rng: np.random.Generator, p: dict, slip: float, n: int):
+    """Pre-drawn asperity strengths (multipliers of the median) and spacings (mm).
+
+    The lognormal spread and the spacing scale with the ``claw_slip`` strength; with
+    strength 0 every asperity has the median strength and is caught at once.
+    """
+    sig = np.sqrt(np.log1p(p["asperity_strength_cv"] ** 2)) * slip
+    h = np.exp(sig * rng.standard_normal(n))
+    s = rng.exponential(p["asperity_spacing_mm"], n)
+    r = rng.random(n)
+    return h, s, r

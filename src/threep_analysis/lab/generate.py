@@ -1,0 +1,449 @@
+"""Generate a complete raw dataset (raw-data contract, docs/data-format.md) and its
+separate ground-truth JSON from the virtual lab.
+
+Entry point: :func:`generate_dataset`. Files are written only through the io writers
+(``threep_analysis.io``) and ``threep_analysis.atomic``. Each trial has its own random
+stream seeded from ``(seed, trial id)``, so switching an effect changes only the trials
+that effect acts on, and the same seed/preset/effects/version gives byte-identical files.
+"""
+
+from __future__ import annotations
+
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from threep_analysis import __version__ as _pkg_version
+from threep_analysis.atomic import write_csv, write_json, write_text
+from threep_analysis.io.dlt import write_coefs
+from threep_analysis.io.dltdv import write_xypts, write_xyzpts, write_xyzres
+from threep_analysis.lab import instruments as ins
+from threep_analysis.lab import truth as tr
+from threep_analysis.lab.dynamics import draw_contacts, param_vector, simulate
+from threep_analysis.lab.params import (
+    DEFAULT_PARAMETERS,
+    EFFECTS,
+    PRESETS,
+    RANDOM_RANGES,
+    derived,
+    draw_parameters,
+    resolve_effects,
+)
+from threep_analysis.lab.transmission import effective_length_mm, input_mm, output_mm
+
+__all__ = ["EFFECTS", "PRESETS", "DEFAULT_PARAMETERS", "RANDOM_RANGES", "generate_dataset"]
+
+LAB_VERSION = "1"
+DT_MAX_S = 2e-5
+N_DRAWS = 200_000
+_NO_WALL = (np.array([1e12]), np.zeros(1), np.zeros(1))
+
+
+def _rng(seed: int, key: str) -> np.random.Generator:
+    return np.random.default_rng([int(seed), zlib.crc32(key.encode())])
+
+
+def _contacts(rng, p, eff):
+    hf, sf, rf = draw_contacts(rng, p, eff["claw_slip"], N_DRAWS)
+    hr, sr, rr = draw_contacts(rng, p, eff["claw_slip"], N_DRAWS)
+    return hf, sf, rf, hr, sr, rr
+
+
+def _steps_per_frame(frequency_hz: float, frames_per_cycle: int = 20) -> int:
+    return max(10, int(np.ceil(1.0 / (frames_per_cycle * frequency_hz * DT_MAX_S))))
+
+
+def _heading(rng, s_mm: np.ndarray, p: dict) -> np.ndarray:
+    """Heading (rad) along the path: path curvature is an AR(1) (OU-like) process in
+    distance with sd ``heading_curvature_sd_per_mm`` and correlation length
+    ``heading_correlation_mm``."""
+    from scipy.signal import lfilter
+
+    ds = np.diff(s_mm, prepend=s_mm[0])
+    a = float(np.clip(np.exp(-np.mean(np.abs(ds)) / p["heading_correlation_mm"]), 0, 0.999999))
+    sd = p["heading_curvature_sd_per_mm"]
+    noise = rng.normal(0.0, 1.0, len(s_mm))
+    kappa = lfilter([np.sqrt(1 - a**2) * sd], [1.0, -a], noise)
+    kappa = kappa + rng.normal(0.0, sd) * a ** np.arange(len(s_mm))
+    return np.cumsum(kappa * ds) + rng.normal(0.0, 0.05)
+
+
+def _locomotion(out_dir, rel, trial, setup, amp, f, p, d, eff, plan, seed, coefs,
+                as_xyz):
+    rng = _rng(seed, trial)
+    k = _steps_per_frame(f)
+    dt = 1.0 / (20 * f * k)
+    warm, cyc = plan["warmup_cycles"], plan["loc_cycles"]
+    n = (warm + cyc) * 20 * k
+    contacts = _contacts(rng, p, eff)
+    wrng = _rng(seed, trial + "/walls")
+    tunnel = setup == "tunnel"
+    lam = p["wall_collision_rate_per_mm"] * eff["wall_contact"]
+    if tunnel and lam > 0:
+        ws = np.cumsum(wrng.exponential(1.0 / lam, 2000))
+        wl = np.clip(p["wall_collision_speed_loss"] * wrng.uniform(0.5, 1.5, 2000), 0, 0.9)
+        wlen = wrng.exponential(p["wall_rub_length_mm"], 2000)
+        walls = (ws, wl, wlen)
+    else:
+        walls = _NO_WALL
+    pv = param_vector(p, d, eff, frequency_hz=f, amplitude=amp,
+                      tunnel=tunnel and eff["wall_contact"] > 0)
+    o, _ = simulate(pv, dt, n, k, *contacts, *walls)
+    o = o[warm * 20:]
+    nfr = o.shape[0]
+    t = np.arange(nfr) / (20 * f)
+    s = o[:, 0]
+    x0 = rng.uniform(-10.0, 0.0)
+    hrng = _rng(seed, trial + "/heading")
+    if setup == "free":
+        psi = _heading(hrng, s - s[0], p)
+        ds = np.diff(s, prepend=s[0])
+        bx = x0 + np.cumsum(ds * np.cos(psi))
+        by = rng.uniform(-5, 5) + np.cumsum(ds * np.sin(psi))
+    else:
+        psi = np.zeros(nfr)
+        bx = x0 + (s - s[0])
+        wob = np.cumsum(hrng.normal(0, 0.02, nfr))
+        by = 0.4 * np.tanh(wob)
+    zb = o[:, 2]
+    ch, sh = np.cos(psi), np.sin(psi)
+    body = np.column_stack([bx, by, 2.5 + zb])
+    cf = np.column_stack([bx + (o[:, 3] - s) * ch, by + (o[:, 3] - s) * sh, 0.3 + zb])
+    cr = np.column_stack([bx + (o[:, 4] - s) * ch, by + (o[:, 4] - s) * sh, 0.3 + zb])
+    orng = _rng(seed, trial + "/camera")
+    pts = {}
+    for name, xyz in (("pt1", body), ("pt2", cf), ("pt3", cr)):
+        pts[name] = ins.observe(orng, coefs, xyz, p["pixel_noise_px"],
+                                p["dropout_rate_per_frame"], p["dropout_mean_frames"])
+    if as_xyz:
+        xyz, res = {}, {}
+        for name, uv in pts.items():
+            xyz[name], res[name] = ins.to_xyz(coefs, uv)
+        file = f"{rel}/{trial}xyzpts.csv"
+        write_xyzpts(out_dir / file, xyz)
+        write_xyzres(out_dir / f"{rel}/{trial}xyzres.csv", res)
+    else:
+        file = f"{rel}/{trial}xypts.csv"
+        write_xypts(out_dir / file, pts)
+    speed = float((s[-1] - s[0]) / (t[-1] - t[0]))
+    fr = tr.claw_fractions(o[:, 5:7])
+    truth = {"mean_speed_mm_s": speed, "vertical_sd_mm": float(np.std(zb)),
+             "claw_fractions": fr, "n_cycles": cyc, "setup": setup, "amplitude": float(amp),
+             "frequency_hz": float(f),
+             "airborne_fraction": float(np.mean(o[:, 8] <= 0.0))}
+    row = {"trial": trial, "experiment": "locomotion", "setup": setup,
+           "frequency_hz": float(f), "amplitude": float(amp), "rate_hz": 20.0 * f,
+           "file": file}
+    return row, truth
+
+
+def _stopping(out_dir, trial, v0, p, d, eff, plan, seed, coefs):
+    rng = _rng(seed, trial)
+    rate = plan["stopping_rate_hz"]
+    k = int(round(1.0 / (rate * DT_MAX_S)))
+    dt = 1.0 / (rate * k)
+    dur = 1.3 * v0 / (d["mu_minus"] * 9806.65) + 0.03
+    n = int(dur / dt)
+    pv = param_vector(p, d, eff, v0_mm_s=v0)
+    o, _ = simulate(pv, dt, n, k, *_contacts(rng, p, eff), *_NO_WALL)
+    t = np.arange(o.shape[0]) / rate
+    x0 = rng.uniform(20, 40)
+    body = np.column_stack([x0 + o[:, 0], np.full(len(t), rng.uniform(-3, 3)), 2.5 + o[:, 2]])
+    orng = _rng(seed, trial + "/camera")
+    uv = ins.observe(orng, coefs, body, p["pixel_noise_px"], p["dropout_rate_per_frame"],
+                     p["dropout_mean_frames"])
+    file = f"stopping/{trial}xypts.csv"
+    write_xypts(out_dir / file, {"pt1": uv})
+    a = tr.stopping_deceleration(t, o[:, 0], o[:, 1])
+    row = {"trial": trial, "experiment": "stopping", "setup": "free", "frequency_hz": None,
+           "amplitude": 0.0, "rate_hz": rate, "file": file}
+    return row, {"initial_speed_mm_s": v0, "deceleration_mm_s2": a}
+
+
+def _drag(out_dir, trial, p, d, eff, plan, seed):
+    rng = _rng(seed, trial)
+    rate = plan["drag_rate_hz"]
+    k = int(round(1.0 / (rate * DT_MAX_S)))
+    dt = 1.0 / (rate * k)
+    n = int(plan["drag_duration_s"] / dt)
+    pv = param_vector(p, d, eff, wire_stiffness_mN_per_mm=p["wire_stiffness_mN_per_mm"],
+                      anchor_speed_mm_s=-p["stage_speed_mm_s"])
+    o, _ = simulate(pv, dt, n, k, *_contacts(rng, p, eff), *_NO_WALL)
+    t = np.arange(o.shape[0]) / rate
+    srng = _rng(seed, trial + "/sensor")
+    force = ins.force_trace(srng, o[:, 7], p["force_noise_sd_mN"], p["force_drift_mN"])
+    file = f"force/{trial}.csv"
+    write_csv(out_dir / file, pd.DataFrame({"time_s": t, "force_mN": force,
+                                            "stage_mm": p["stage_speed_mm_s"] * t}))
+    row = {"trial": trial, "experiment": "claw_drag", "setup": "stage", "frequency_hz": None,
+           "amplitude": 0.0, "rate_hz": rate, "file": file}
+    return row, tr.drag_peaks(o[:, 7])
+
+
+def _self_pull(out_dir, trial, p, d, eff, plan, seed):
+    rng = _rng(seed, trial)
+    f = plan["self_pull_frequency_hz"]
+    spc = 64  # sensor samples per drive cycle
+    k = max(1, int(np.ceil(1.0 / (spc * f * DT_MAX_S))))
+    dt = 1.0 / (spc * f * k)
+    rate = spc * f
+    n = int(plan["self_pull_duration_s"] * f) * spc * k
+    pv = param_vector(p, d, eff, frequency_hz=f, amplitude=1.0,
+                      wire_stiffness_mN_per_mm=p["wire_stiffness_mN_per_mm"])
+    o, _ = simulate(pv, dt, n, k, *_contacts(rng, p, eff), *_NO_WALL)
+    t = np.arange(o.shape[0]) / rate
+    srng = _rng(seed, trial + "/sensor")
+    force = ins.force_trace(srng, o[:, 7], p["force_noise_sd_mN"], p["force_drift_mN"])
+    file = f"force/{trial}.csv"
+    write_csv(out_dir / file, pd.DataFrame({"time_s": t, "force_mN": force}))
+    row = {"trial": trial, "experiment": "claw_self_pull", "setup": "stage",
+           "frequency_hz": f, "amplitude": 1.0, "rate_hz": rate, "file": file}
+    return row, tr.cycle_peaks(o[:, 7], spc, int(0.3 * f))
+
+
+def _bench(out_dir, trial, kind, f, amp, n_cycles, p, eff, seed):
+    """Transmission bench (input/output) or sweep (front/rear outputs), one camera."""
+    rng = _rng(seed, trial)
+    rate = 20.0 * f if kind == "sweep" else 100.0 * f
+    n = int(round(n_cycles * rate / f))
+    t = np.arange(n) / rate
+    li = input_mm(t, f, amp, p, eff["amplitude_rolloff"])
+    lo = output_mm(li, effective_length_mm(p, eff["transmission_compliance"]), p["alpha0_deg"])
+    mmpp = p["bench_mm_per_px"]
+    noise = p["pixel_noise_px"]
+    u0, v0 = rng.uniform(500, 700), rng.uniform(300, 400)
+    if kind == "bench":
+        a = np.column_stack([u0 + li / mmpp, np.full(n, v0 - 200.0)])
+        b = np.column_stack([np.full(n, u0 + 150.0), v0 + lo / mmpp])
+        names = ("pt1", "pt2")
+    else:
+        a = np.column_stack([np.full(n, u0), v0 + 250.0 + lo / mmpp])
+        b = np.column_stack([np.full(n, u0 + 10.0), v0 - 250.0 - lo / mmpp])
+        names = ("pt1", "pt2")
+    pts = {}
+    for name, uv in zip(names, (a, b), strict=True):
+        uv = uv + rng.normal(0.0, noise, uv.shape)
+        m = ins.dropouts(rng, n, p["dropout_rate_per_frame"], p["dropout_mean_frames"])
+        uv[m] = np.nan
+        pts[name] = uv[:, None, :]
+    file = f"transmission/{trial}xypts.csv"
+    write_xypts(out_dir / file, pts)
+    row = {"trial": trial, "experiment": f"transmission_{kind}", "setup": "bench",
+           "frequency_hz": float(f), "amplitude": float(amp), "rate_hz": rate, "file": file}
+    amp_out = float((lo.max() - lo.min()) / 2.0)
+    return row, {"output_amplitude_mm": amp_out, "input_amplitude_mm": float(li.max())}
+
+
+def _dataset_yaml(name: str, p: dict) -> str:
+    return f"""format_version: 1
+name: {name}
+units:
+  length: mm
+  time: s
+  force: mN
+  mass: mg
+robot:
+  mass_mg: {p['mass_mg']:.6g}
+  body_length_mm: {p['body_length_mm']:.6g}
+  link_length_mm: {p['link_length_mm']:.6g}
+  alpha0_deg: {p['alpha0_deg']:.6g}
+  input_amplitude_um: {p['input_amplitude_um']:.6g}
+instruments:
+  cameras:
+    count: 2
+    calibration: calibration/rigDLTcoefs.csv
+    image_origin: bottom_left
+    image_height_px: [{ins.IMAGE_H_PX}, {ins.IMAGE_H_PX}]
+  bench_camera:
+    mm_per_px: {p['bench_mm_per_px']:.6g}
+  force_sensor:
+    rating_mN: 500.0
+  stage:
+    speed_mm_s: {p['stage_speed_mm_s']:.6g}
+points:
+  locomotion:
+    body: pt1
+    claw_front: pt2
+    claw_rear: pt3
+  stopping:
+    body: pt1
+  transmission_bench:
+    input: pt1
+    output: pt2
+  transmission_sweep:
+    output_front: pt1
+    output_rear: pt2
+coordinates:
+  x: fore-aft, forward positive
+  y: lateral
+  z: vertical, up positive
+"""
+
+
+def _inside(child: Path, parent: Path) -> bool:
+    try:
+        child.relative_to(parent)
+        return True
+    except ValueError:
+        return False
+
+
+def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "paper",
+                     effects: dict[str, float] | None = None,
+                     randomize: bool = False) -> dict:
+    """Write a raw dataset to ``out_dir`` and its truth JSON to ``truth_path``.
+
+    ``effects`` maps effect name -> strength (0 off, 1 default; missing names keep the
+    defaults in :data:`EFFECTS`). ``randomize`` draws every constant from
+    :data:`RANDOM_RANGES`. The truth file must lie outside ``out_dir``. Returns the truth
+    dict (also written). Same arguments and version give byte-identical files.
+    """
+    out_dir = Path(out_dir)
+    truth_path = Path(truth_path)
+    if _inside(truth_path.resolve(), out_dir.resolve()):
+        raise ValueError(f"truth file {truth_path} must not be inside the dataset {out_dir}")
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; known: {', '.join(sorted(PRESETS))}")
+    plan = PRESETS[preset]
+    eff = resolve_effects(effects)
+    p = draw_parameters(_rng(seed, "parameters") if randomize else None)
+    d = derived(p)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    coefs = ins.rig_coefs(_rng(seed, "rig"))
+    write_coefs(out_dir / "calibration" / "rigDLTcoefs.csv", coefs)
+    write_text(out_dir / "dataset.yaml", _dataset_yaml(out_dir.name or "virtual-lab", p))
+
+    rows: list[dict] = []
+    trials_truth: dict[str, dict] = {}
+    conditions: list[dict] = []
+    i_loc = 0
+    for setup, amp in plan["loc_conditions"]:
+        for f in plan["loc_frequencies_hz"]:
+            sp = []
+            for r in range(1, plan["loc_trials"] + 1):
+                trial = f"loc_{setup}_a{int(round(amp * 100)):03d}_f{int(f):03d}_r{r}"
+                i_loc += 1
+                row, t_tr = _locomotion(out_dir, "tracking", trial, setup, amp, float(f), p, d,
+                                        eff, plan, seed, coefs,
+                                        as_xyz=(i_loc % plan["xyzpts_every"] == 0))
+                rows.append(row)
+                trials_truth[trial] = t_tr
+                sp.append(t_tr)
+            conditions.append({
+                "setup": setup, "amplitude": amp, "frequency_hz": float(f),
+                "mean_speed_mm_s": float(np.mean([x["mean_speed_mm_s"] for x in sp])),
+                "vertical_sd_mm": float(np.mean([x["vertical_sd_mm"] for x in sp])),
+            })
+    drag_pk, pull_pk, decel = [], [], []
+    for r in range(1, plan["drag_trials"] + 1):
+        row, pk = _drag(out_dir, f"drag_r{r}", p, d, eff, plan, seed)
+        rows.append(row)
+        drag_pk.append(pk)
+        trials_truth[row["trial"]] = {"peak_force_mN": float(np.mean(pk)) if len(pk) else None,
+                                      "n_peaks": len(pk)}
+    for r in range(1, plan["self_pull_trials"] + 1):
+        row, pk = _self_pull(out_dir, f"selfpull_f080_r{r}", p, d, eff, plan, seed)
+        rows.append(row)
+        pull_pk.append(pk)
+        trials_truth[row["trial"]] = {"peak_force_mN": float(np.mean(pk)), "n_cycles": len(pk)}
+    for r, v0 in enumerate(plan["stopping_speeds_mm_s"], start=1):
+        row, st = _stopping(out_dir, f"stop_v{int(v0):03d}_r{r}", v0, p, d, eff, plan, seed,
+                            coefs)
+        rows.append(row)
+        decel.append(st["deceleration_mm_s2"])
+        trials_truth[row["trial"]] = st
+    for r, a in enumerate(plan["bench_amplitudes"], start=1):
+        row, bt = _bench(out_dir, f"bench_a{int(round(a * 100)):03d}_r{r}", "bench",
+                         plan["bench_frequency_hz"], a, plan["bench_cycles"], p, eff, seed)
+        rows.append(row)
+        trials_truth[row["trial"]] = bt
+    sweep_f, sweep_a = [], []
+    for f in plan["sweep_frequencies_hz"]:
+        row, bt = _bench(out_dir, f"sweep_f{int(f):03d}", "sweep", float(f), 1.0,
+                         plan["sweep_cycles"], p, eff, seed)
+        rows.append(row)
+        trials_truth[row["trial"]] = bt
+        sweep_f.append(float(f))
+        sweep_a.append(bt["output_amplitude_mm"])
+
+    table = pd.DataFrame(rows, columns=["trial", "experiment", "setup", "frequency_hz",
+                                        "amplitude", "rate_hz", "file"])
+    write_csv(out_dir / "trials.csv", table)
+
+    truth = {
+        "version": f"{LAB_VERSION}+{_pkg_version}",
+        "seed": int(seed),
+        "preset": preset,
+        "randomize": bool(randomize),
+        "effects": eff,
+        "parameters": {**p, **d,
+                       "effective_length_mm": effective_length_mm(
+                           p, eff["transmission_compliance"])},
+        "quantities": _quantities(conditions, trials_truth, drag_pk, pull_pk, decel,
+                                  sweep_f, sweep_a, p, d, eff),
+        "trials": trials_truth,
+        "conditions": conditions,
+    }
+    q = truth["quantities"]
+    truth["quantity_sd"] = {
+        "friction.drag_peak_force_mN": _sd(drag_pk),
+        "friction.self_pull_peak_force_mN": _sd(pull_pk),
+    }
+    write_json(truth_path, truth)
+    return {**truth, "quantities": q}
+
+
+def _sd(chunks: list[np.ndarray]) -> float:
+    a = np.concatenate(chunks) if chunks else np.array([])
+    return float(np.std(a, ddof=1)) if a.size > 1 else float("nan")
+
+
+def _quantities(conditions, trials_truth, drag_pk, pull_pk, decel, sweep_f, sweep_a, p, d,
+                eff) -> dict:
+    q: dict = {}
+    sa = np.asarray(sweep_a)
+    sf = np.asarray(sweep_f)
+    mean_a = float(sa.mean())
+    q["transmission.effective_length_ratio"] = (
+        effective_length_mm(p, eff["transmission_compliance"]) / p["link_length_mm"])
+    q["transmission.amplitude_flatness"] = tr.linear_slope(sf, sa) * 100.0 / mean_a
+    q["transmission.amplitude_max_rel_deviation"] = float(np.max(np.abs(sa - mean_a)) / mean_a)
+    q["transmission.output_amplitude_mm"] = mean_a
+    dp = np.concatenate(drag_pk) if drag_pk else np.array([np.nan])
+    pp = np.concatenate(pull_pk) if pull_pk else np.array([np.nan])
+    q["friction.drag_peak_force_mN"] = float(np.mean(dp))
+    q["friction.self_pull_peak_force_mN"] = float(np.mean(pp))
+    q["friction.mu_plus"] = float(np.mean(pp)) / d["weight_mN"]
+    mu_minus = tr.mu_from_decel(float(np.mean(decel)))
+    q["friction.mu_minus"] = mu_minus
+    q["friction.resistive_force_mN"] = mu_minus * d["weight_mN"]
+    q["friction.force_asymmetry_ratio"] = q["friction.mu_plus"] / mu_minus
+    cond = pd.DataFrame(conditions)
+    tun = cond[(cond.setup == "tunnel") & (cond.amplitude == 1.0)].sort_values("frequency_hz")
+    full = cond[cond.amplitude == 1.0]
+    dip_set: set[float] = set()
+    for _, g in full.groupby("setup"):
+        g = g.sort_values("frequency_hz")
+        dip_set.update(tr.dips(g.frequency_hz.to_numpy(), g.mean_speed_mm_s.to_numpy()))
+    q["locomotion.dip_frequencies_hz"] = sorted(dip_set)
+    if len(tun) >= 6:
+        keep = ~tun.frequency_hz.isin(dip_set)
+        q["locomotion.breakpoints_hz"] = tr.two_breakpoints(
+            tun.frequency_hz[keep].to_numpy(), tun.mean_speed_mm_s[keep].to_numpy())
+    else:
+        q["locomotion.breakpoints_hz"] = [float("nan"), float("nan")]
+    q["locomotion.max_speed_mm_s"] = float(full.mean_speed_mm_s.max())
+    loc_full = [(k, v) for k, v in trials_truth.items()
+                if k.startswith("loc_") and v["amplitude"] == 1.0]
+    f_of = {k: v["frequency_hz"] for k, v in loc_full}
+    q["locomotion.vertical_sd_slope_mm_per_hz"] = tr.linear_slope(
+        [f_of[k] for k, _ in loc_full], [v["vertical_sd_mm"] for _, v in loc_full])
+    free = [(f_of[k], v["claw_fractions"]) for k, v in loc_full if v["setup"] == "free"]
+    ff = np.array([x[0] for x in free])
+    q["claws.p_forward"] = float(np.mean([x[1]["forward"] for x in free]))
+    q.update({f"claws.{k}": v for k, v in tr.fit_claw_curves(
+        ff, np.array([x[1]["stick"] for x in free]),
+        np.array([x[1]["backward"] for x in free])).items()})
+    return q

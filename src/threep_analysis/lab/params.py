@@ -1,0 +1,214 @@
+"""Physical constants, effect switches and presets of the virtual lab.
+
+Every constant the simulation uses lives in :data:`DEFAULT_PARAMETERS` (units in the
+names). ``--randomize`` redraws each of them from :data:`RANDOM_RANGES` (uniform, or
+log-uniform where marked). Effects are named switches with a strength
+(0 = off, 1 = default strength, other values scale the effect); see
+``docs/virtual-lab.md`` for what each one does.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from threep_analysis.units import weight_mN
+
+EFFECTS: dict[str, float] = {
+    "claw_slip": 1.0,  # stochastic claw engagement: asperity strength spread and search distance
+    "transmission_compliance": 1.0,  # flexure compliance: L_eff = L (1 - 0.4 s)
+    "amplitude_rolloff": 0.0,  # actuator low-pass: corner frequency = rolloff_corner_hz / s
+    "body_resonance": 1.0,  # vertical excitation of the 50 Hz body mode (pin angle + inertia)
+    "wall_contact": 1.0,  # tunnel wall collisions and rubbing
+    "velocity_drag": 0.0,  # resistance growing with speed
+}
+"""Default effect strengths (0 = off)."""
+
+DEFAULT_PARAMETERS: dict[str, float] = {
+    # body
+    "mass_mg": 500.0,
+    "body_length_mm": 18.0,
+    "vertical_mode_hz": 50.0,
+    "vertical_damping_ratio": 0.05,
+    "claw_load_share": 0.3,  # fraction of the normal load on each claw pair (skid: the rest)
+    # transmission (eqs. 1-3)
+    "link_length_mm": 5.0,
+    "alpha0_deg": 10.0,
+    "input_amplitude_um": 250.0,
+    "compliance_length_loss": 0.4,  # L_eff = L (1 - loss * strength)
+    "rolloff_corner_hz": 300.0,  # at amplitude_rolloff strength 1
+    "rolloff_damping_ratio": 0.7,
+    "claw_offset_mm": 7.0,  # claw pair distance from the body centre at rest
+    # contacts
+    "mu_skid": 0.33,  # chassis skid Coulomb friction
+    "mu_claw_forward": 0.33,  # claws sliding forward (away from the body)
+    "pin_stiffness_mN_per_mm": 2000.0,
+    "pin_damping_ratio": 0.3,
+    "asperity_strength_mN": 6.5,  # median holding strength per claw pair, nominal load, slow rate
+    "asperity_strength_cv": 0.25,  # lognormal spread (scaled by claw_slip)
+    "asperity_spacing_mm": 0.12,  # mean search distance to the next asperity (exponential)
+    "rate_strengthening": 2.0,  # H (1 + k ln(1 + rate / rate_ref)) (Bell-Evans-like)
+    "rate_ref_mN_s": 1000.0,
+    "kinetic_ratio": 0.4,  # ploughing force / median holding strength while slipping backward
+    "plough_speed_ref_mm_s": 30.0,  # ploughing strengthens as 1 + k ln(1 + |u| / this)
+    "forward_impact_drag_mN_s2_per_mm2": 2e-6,  # pins hitting asperities sliding forward
+    "catch_skip_speed_mm_s": 250.0,  # catch probability 1 / (1 + (|u| / this)^4) at an asperity
+    "pin_vertical_coupling": 0.12,  # vertical force per unit claw force (pin angle)
+    "inertial_coupling_mg": 20.0,  # effective moving mass coupling output accel to vertical
+    # walls (tunnel)
+    "wall_collision_rate_per_mm": 0.08,
+    "wall_collision_speed_loss": 0.12,
+    "wall_rub_force_mN": 0.5,
+    "wall_rub_length_mm": 2.0,
+    # drag
+    "velocity_drag_mN_per_mm_s": 0.004,
+    # free-run heading drift
+    "heading_curvature_sd_per_mm": 0.004,
+    "heading_correlation_mm": 25.0,
+    # instruments
+    "wire_stiffness_mN_per_mm": 200.0,
+    "stage_speed_mm_s": 2.3,
+    "force_noise_sd_mN": 0.12,
+    "force_drift_mN": 0.3,
+    "pixel_noise_px": 0.4,
+    "dropout_rate_per_frame": 0.003,
+    "dropout_mean_frames": 4.0,
+    "bench_mm_per_px": 0.005,
+}
+"""Default physical and instrument constants (units in the names)."""
+
+RANDOM_RANGES: dict[str, tuple[float, float, str]] = {
+    "mass_mg": (420.0, 580.0, "lin"),
+    "body_length_mm": (16.0, 20.0, "lin"),
+    "vertical_mode_hz": (40.0, 60.0, "lin"),
+    "vertical_damping_ratio": (0.03, 0.1, "log"),
+    "claw_load_share": (0.25, 0.35, "lin"),
+    "link_length_mm": (4.8, 5.2, "lin"),
+    "alpha0_deg": (8.0, 12.0, "lin"),
+    "input_amplitude_um": (220.0, 260.0, "lin"),
+    "compliance_length_loss": (0.3, 0.5, "lin"),
+    "rolloff_corner_hz": (200.0, 450.0, "lin"),
+    "rolloff_damping_ratio": (0.5, 0.9, "lin"),
+    "claw_offset_mm": (6.0, 8.0, "lin"),
+    "mu_skid": (0.25, 0.4, "lin"),
+    "mu_claw_forward": (0.25, 0.4, "lin"),
+    "pin_stiffness_mN_per_mm": (1500.0, 3000.0, "log"),
+    "pin_damping_ratio": (0.2, 0.5, "lin"),
+    "asperity_strength_mN": (5.0, 8.0, "lin"),
+    "asperity_strength_cv": (0.15, 0.35, "lin"),
+    "asperity_spacing_mm": (0.06, 0.2, "log"),
+    "rate_strengthening": (1.5, 2.5, "lin"),
+    "rate_ref_mN_s": (500.0, 2000.0, "log"),
+    "kinetic_ratio": (0.25, 0.55, "lin"),
+    "plough_speed_ref_mm_s": (15.0, 60.0, "log"),
+    "forward_impact_drag_mN_s2_per_mm2": (1e-6, 4e-6, "log"),
+    "catch_skip_speed_mm_s": (180.0, 350.0, "log"),
+    "pin_vertical_coupling": (0.08, 0.16, "lin"),
+    "inertial_coupling_mg": (10.0, 30.0, "lin"),
+    "wall_collision_rate_per_mm": (0.04, 0.15, "log"),
+    "wall_collision_speed_loss": (0.06, 0.2, "lin"),
+    "wall_rub_force_mN": (0.3, 0.8, "lin"),
+    "wall_rub_length_mm": (1.0, 4.0, "lin"),
+    "velocity_drag_mN_per_mm_s": (0.002, 0.008, "log"),
+    "heading_curvature_sd_per_mm": (0.002, 0.008, "log"),
+    "heading_correlation_mm": (15.0, 40.0, "lin"),
+    "wire_stiffness_mN_per_mm": (120.0, 300.0, "log"),
+    "stage_speed_mm_s": (2.2, 2.4, "lin"),
+    "force_noise_sd_mN": (0.06, 0.25, "log"),
+    "force_drift_mN": (0.0, 0.6, "lin"),
+    "pixel_noise_px": (0.3, 0.5, "lin"),
+    "dropout_rate_per_frame": (0.001, 0.006, "log"),
+    "dropout_mean_frames": (2.0, 6.0, "lin"),
+    "bench_mm_per_px": (0.004, 0.006, "lin"),
+}
+"""Ranges ``(low, high, 'lin'|'log')`` that ``--randomize`` draws every constant from."""
+
+PRESETS: dict[str, dict] = {
+    "paper": {
+        "loc_frequencies_hz": list(range(10, 251, 10)),
+        "loc_conditions": [("tunnel", 1.0), ("tunnel", 0.5), ("free", 1.0)],
+        "loc_trials": 3,
+        "loc_cycles": 40,
+        "warmup_cycles": 15,
+        "xyzpts_every": 3,  # every 3rd locomotion trial is handed over as xyzpts
+        "drag_trials": 3,
+        "drag_duration_s": 20.0,
+        "drag_rate_hz": 500.0,
+        "self_pull_trials": 3,
+        "self_pull_duration_s": 3.0,
+        "self_pull_rate_hz": 5000.0,
+        "self_pull_frequency_hz": 80.0,
+        "stopping_speeds_mm_s": [120.0, 160.0, 200.0, 240.0, 280.0],
+        "stopping_rate_hz": 2000.0,
+        "bench_amplitudes": [1.0, 0.6],
+        "bench_frequency_hz": 20.0,
+        "bench_cycles": 5,
+        "sweep_frequencies_hz": list(range(10, 251, 10)),
+        "sweep_cycles": 20,
+    },
+    "quick": {
+        "loc_frequencies_hz": [20, 50, 100, 150, 250],
+        "loc_conditions": [("tunnel", 1.0), ("tunnel", 0.5), ("free", 1.0)],
+        "loc_trials": 2,
+        "loc_cycles": 25,
+        "warmup_cycles": 12,
+        "xyzpts_every": 2,
+        "drag_trials": 1,
+        "drag_duration_s": 8.0,
+        "drag_rate_hz": 500.0,
+        "self_pull_trials": 1,
+        "self_pull_duration_s": 1.0,
+        "self_pull_rate_hz": 5000.0,
+        "self_pull_frequency_hz": 80.0,
+        "stopping_speeds_mm_s": [150.0, 250.0],
+        "stopping_rate_hz": 2000.0,
+        "bench_amplitudes": [1.0],
+        "bench_frequency_hz": 20.0,
+        "bench_cycles": 3,
+        "sweep_frequencies_hz": [10, 50, 100, 150, 200, 250],
+        "sweep_cycles": 10,
+    },
+}
+"""Experiment plans: which trials each preset generates and how long they are."""
+
+
+def resolve_effects(effects: dict[str, float] | None) -> dict[str, float]:
+    """Default strengths overridden by ``effects``; unknown names raise ``ValueError``."""
+    out = dict(EFFECTS)
+    for name, value in (effects or {}).items():
+        if name not in EFFECTS:
+            raise ValueError(f"unknown effect {name!r}; known: {', '.join(sorted(EFFECTS))}")
+        v = float(value)
+        if not np.isfinite(v) or v < 0:
+            raise ValueError(f"effect {name!r}: strength must be a finite number >= 0, got {value}")
+        out[name] = v
+    return out
+
+
+def draw_parameters(rng: np.random.Generator | None) -> dict[str, float]:
+    """Default constants, or (with an ``rng``) every constant drawn from its range."""
+    p = dict(DEFAULT_PARAMETERS)
+    if rng is not None:
+        for name in sorted(RANDOM_RANGES):
+            lo, hi, kind = RANDOM_RANGES[name]
+            u = rng.random()
+            p[name] = float(np.exp(np.log(lo) + u * (np.log(hi) - np.log(lo)))
+                            if kind == "log" else lo + u * (hi - lo))
+    return p
+
+
+def derived(p: dict[str, float]) -> dict[str, float]:
+    """Derived constants: weight, vertical stiffness/damping, resistive coefficient."""
+    m_eff = p["mass_mg"] * 1e-6  # mN s^2 / mm
+    w = weight_mN(p["mass_mg"])
+    k_z = m_eff * (2 * np.pi * p["vertical_mode_hz"]) ** 2
+    share_skid = 1.0 - 2.0 * p["claw_load_share"]
+    mu_minus = p["mu_skid"] * share_skid + p["mu_claw_forward"] * 2.0 * p["claw_load_share"]
+    return {
+        "weight_mN": w,
+        "vertical_stiffness_mN_per_mm": k_z,
+        "vertical_damping_mN_s_per_mm": 2 * p["vertical_damping_ratio"] * np.sqrt(k_z * m_eff),
+        "pin_damping_mN_s_per_mm": 2 * p["pin_damping_ratio"]
+        * np.sqrt(p["pin_stiffness_mN_per_mm"] * m_eff),
+        "mu_minus": mu_minus,
+        "resistive_force_mN": mu_minus * w,
+    }

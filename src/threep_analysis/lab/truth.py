@@ -1,0 +1,107 @@
+"""Ideal (noise-free) values of the quantities the pipeline estimates, computed from the
+virtual lab's true trajectories and forces with the paper's definitions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import curve_fit
+from scipy.signal import find_peaks
+
+from threep_analysis.units import G_MM_S2
+
+CLAW_THRESHOLD_MM_S = 35.0
+
+
+def claw_fractions(u_mm_s: np.ndarray) -> dict[str, float]:
+    """Fractions of samples with claw ground velocity > +35 (forward), < -35 (backward)
+    and in between (stick), pooled over the columns of ``u_mm_s``."""
+    u = np.asarray(u_mm_s, dtype=float).ravel()
+    fwd = float(np.mean(u > CLAW_THRESHOLD_MM_S))
+    back = float(np.mean(u < -CLAW_THRESHOLD_MM_S))
+    return {"forward": fwd, "stick": 1.0 - fwd - back, "backward": back}
+
+
+def drag_peaks(force_mN: np.ndarray) -> np.ndarray:
+    """Peaks of a stick-slip sawtooth: maxima with prominence >= 30 % of the 95th pct."""
+    f = np.asarray(force_mN, dtype=float)
+    idx, _ = find_peaks(f, prominence=0.3 * max(np.percentile(f, 95), 1e-9))
+    return f[idx]
+
+
+def cycle_peaks(force_mN: np.ndarray, samples_per_cycle: int, skip_cycles: int) -> np.ndarray:
+    """Per-drive-cycle maxima of a force trace, skipping the first cycles."""
+    f = np.asarray(force_mN, dtype=float)
+    n = (len(f) // samples_per_cycle) * samples_per_cycle
+    return f[:n].reshape(-1, samples_per_cycle).max(axis=1)[skip_cycles:]
+
+
+def stopping_deceleration(t_s: np.ndarray, x_mm: np.ndarray, v_mm_s: np.ndarray) -> float:
+    """Constant deceleration (mm/s^2) fitted to x(t) = x0 + v0 t - a t^2 / 2 while moving."""
+    m = v_mm_s > 1.0
+    if m.sum() < 3:
+        return float("nan")
+    coef = np.polyfit(t_s[m], x_mm[m], 2)
+    return float(-2.0 * coef[0])
+
+
+def _exp_fall(f, a, b, c):
+    return a * np.exp(-b * f) + c
+
+
+def _exp_rise(f, a, b, c):
+    return -a * np.exp(-b * f) + c
+
+
+def fit_claw_curves(freq_hz: np.ndarray, stick: np.ndarray, back: np.ndarray) -> dict:
+    """Fit P_stick = a e^(-b f) + c and P_backward = -a e^(-b f) + c (paper's forms)."""
+    out = {}
+    for key, fn, y in (("p_stick", _exp_fall, stick), ("p_backward", _exp_rise, back)):
+        try:
+            (a, b, c), _ = curve_fit(fn, freq_hz, y, p0=(0.4, 0.015, 0.1), maxfev=20000,
+                                     bounds=([-5, 0.0, -5], [5, 1.0, 5]))
+        except (RuntimeError, ValueError):
+            a = b = c = float("nan")
+        out[key] = {"a": float(a), "b_per_hz": float(b), "c": float(c)}
+    return out
+
+
+def two_breakpoints(freq_hz: np.ndarray, speed: np.ndarray, step_hz: float = 2.0) -> list:
+    """[f1, f2] of the continuous three-segment piecewise-linear least-squares fit
+    (grid search over breakpoints, at least 20 Hz apart)."""
+    f = np.asarray(freq_hz, dtype=float)
+    y = np.asarray(speed, dtype=float)
+    grid = np.arange(f.min() + 10, f.max() - 10 + 1e-9, step_hz)
+    best = (np.inf, float("nan"), float("nan"))
+    for i, b1 in enumerate(grid):  # per breakpoint pair; small grid
+        for b2 in grid[i:]:
+            if b2 - b1 < 20:
+                continue
+            a = np.column_stack([np.ones_like(f), f, np.maximum(f - b1, 0), np.maximum(f - b2, 0)])
+            coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+            r = float(np.sum((a @ coef - y) ** 2))
+            if r < best[0]:
+                best = (r, float(b1), float(b2))
+    return [best[1], best[2]]
+
+
+def dips(freq_hz: np.ndarray, speed: np.ndarray, depth: float = 0.12) -> list[float]:
+    """Frequencies whose speed is more than ``depth`` below the mean of both neighbours."""
+    f = np.asarray(freq_hz, dtype=float)
+    y = np.asarray(speed, dtype=float)
+    out = []
+    for i in range(1, len(f) - 1):
+        nb = 0.5 * (y[i - 1] + y[i + 1])
+        if y[i] < (1 - depth) * nb:
+            out.append(float(f[i]))
+    return out
+
+
+def linear_slope(x: np.ndarray, y: np.ndarray) -> float:
+    """Least-squares slope of y on x."""
+    return float(np.polyfit(np.asarray(x, float), np.asarray(y, float), 1)[0])
+
+
+def mu_from_decel(a_mm_s2: float) -> float:
+    """Deceleration (mm/s^2) as a friction coefficient a / g."""
+    return a_mm_s2 / G_MM_S2
