@@ -129,6 +129,7 @@ def test_entity_paths_and_rows_equal_frame_counts(trial):
     for cam in (1, 2):
         for r in ROLES:
             assert rows.get(f"/cameras/cam{cam}/points/{r}") == len(tracks)
+            assert rows.get(f"/cameras/cam{cam}/points/trail/{r}") == len(tracks)
     assert rows["/series/body_velocity/model"] == len(mt)
     for claw in CLAWS:
         s = kin[f"{claw}_state"].replace("", "unknown").to_numpy()

@@ -11,6 +11,7 @@ frame whose value is NaN gets an *empty* row so row counts equal frame counts):
                                   each coloured by the claw state at its own frame
 ``world/path/body``               static LineStrips3D, the whole body path (context)
 ``cameras/cam<j>/points/<role>``  Points2D, DLTdv image coordinates (px), when tracked in 2-D
+``cameras/cam<j>/points/trail/<role>``  Points2D trail, as in 3-D
 ``series/body_position/s_mm``     Scalars, body position along the path
 ``series/body_height/z_mm``       Scalars, body height
 ``series/body_velocity/{raw,kalman,reference,model}``  Scalars (mm/s)
@@ -25,6 +26,7 @@ The model velocity has its own time base and is only on ``time``.
 from __future__ import annotations
 
 import math
+import os
 import re
 import uuid
 from collections.abc import Mapping
@@ -329,7 +331,7 @@ def build_recording(
             }
             rec.send_property("trial", rr.AnyValues(**props))
             _send_world(rec, tr, track_codes, trail_frames)
-            _send_cameras(rec, tr, cams, track_codes)
+            _send_cameras(rec, tr, cams, track_codes, trail_frames)
             _send_series(rec, tr, kn, codes, m, amplitude_mm, threshold_mm_s)
             if model_time_s is not None:
                 ok = np.isfinite(mv)
@@ -342,6 +344,10 @@ def build_recording(
         finally:
             rec.flush()
             rec.disconnect()
+        # mkstemp creates 0600 files; give the recording the usual umask-based mode
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
     return out_path
 
 
@@ -382,6 +388,7 @@ def _send_cameras(
     tr: pd.DataFrame,
     cams: list[tuple[int, str]],
     track_codes: dict[str, np.ndarray],
+    trail_frames: int,
 ) -> None:
     if not cams:
         return
@@ -405,11 +412,16 @@ def _send_cameras(
             colors = STATE_COLOR_U32[track_codes[role]]
         else:
             colors = np.full(n, _rgba_u32(BODY_COLOR), dtype=np.uint32)
-        radii = np.full(int(ok.sum()), 3.0 if role == "body" else 2.0, dtype=np.float32)
+        # negative radii are UI points in rerun: markers stay visible at any zoom
+        radii = np.full(int(ok.sum()), -5.0 if role == "body" else -4.0, dtype=np.float32)
         cols = rr.Points2D.columns(positions=uv[ok], colors=colors[ok], radii=radii).partition(
             ok.astype(np.int64)
         )
         rec.send_columns(f"cameras/cam{cam}/points/{role}", indexes=idx, columns=cols)
+        tpos, tcol, tlen = _trail(uv, ok, colors, trail_frames)
+        trail_r = np.full(tpos.shape[0], -1.5, dtype=np.float32)
+        cols = rr.Points2D.columns(positions=tpos, colors=tcol, radii=trail_r).partition(tlen)
+        rec.send_columns(f"cameras/cam{cam}/points/trail/{role}", indexes=idx, columns=cols)
 
 
 def _send_series(
@@ -509,7 +521,7 @@ def make_blueprint(cam_ids: list[int] | tuple[int, ...] = ()) -> rrb.Blueprint:
             rrb.TimeSeriesView(origin="series/body_height", name="body height z (mm)"),
             rrb.TimeSeriesView(origin="series/residual", name="residual (px)"),
         ),
-        row_shares=[1.0, 1.2, 1.2, 0.6, 1.0],
+        row_shares=[1.0, 1.2, 1.2, 0.8, 1.0],
     )
     return rrb.Blueprint(
         rrb.Horizontal(spatial, series, column_shares=[1.1, 1.0]),
