@@ -1,0 +1,317 @@
+"""Locomotion estimators: per-trial path, heading, position along the path, raw and
+Kalman body velocity, mean speed, vertical oscillation, cycle count and usability; per
+condition aggregation; speed-vs-frequency summaries (max speed, vertical-sd slope)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from threep_analysis.measure.claws import (
+    classify_states,
+    claw_along_path_mm,
+    claw_velocity,
+    state_fractions,
+    state_labels,
+)
+from threep_analysis.measure.kalman import smooth_ca
+from threep_analysis.measure.stats import _percentile_ci
+
+KINEMATICS_COLUMNS = [
+    "trial",
+    "frame",
+    "time_s",
+    "body_s_mm",
+    "body_vel_raw_mm_s",
+    "body_vel_kf_mm_s",
+    "body_z_mm",
+    "claw_front_vel_mm_s",
+    "claw_rear_vel_mm_s",
+    "claw_front_state",
+    "claw_rear_state",
+]
+TRIALS_COLUMNS = [
+    "trial",
+    "setup",
+    "amplitude",
+    "frequency_hz",
+    "mean_speed_mm_s",
+    "vertical_sd_mm",
+    "n_cycles",
+    "used",
+    "reason",
+]
+
+
+def _fill_gaps(y: np.ndarray) -> np.ndarray:
+    """Linear interpolation over NaN (edges held); all-NaN stays NaN."""
+    ok = np.isfinite(y)
+    if ok.all() or not ok.any():
+        return y.copy()
+    idx = np.arange(y.size)
+    return np.interp(idx, idx[ok], y[ok])
+
+
+def cycle_average(y: np.ndarray, window: int) -> np.ndarray:
+    """Moving average over ``window`` samples, only where the window is complete (length
+    ``n - window + 1``; value i is the mean of samples i..i+window-1). A boxcar one drive
+    period long removes the drive frequency and all its harmonics exactly."""
+    y = np.asarray(y, dtype=float)
+    c = np.concatenate(([0.0], np.cumsum(y)))
+    return (c[window:] - c[:-window]) / window
+
+
+@dataclass(frozen=True)
+class PathResult:
+    """Cycle-averaged path of a trial.
+
+    ``path_xy_mm`` (n, 2) path point per frame (clamped at the ends), ``heading_xy`` (n, 2)
+    unit tangent, ``path_s_mm`` (n,) arc length at each frame, ``length_mm`` arc length of
+    the complete-window path, ``duration_s`` its time span, ``mean_speed_mm_s``."""
+
+    path_xy_mm: np.ndarray
+    heading_xy: np.ndarray
+    path_s_mm: np.ndarray
+    length_mm: float
+    duration_s: float
+    mean_speed_mm_s: float
+
+
+def cycle_averaged_path(xy_mm: np.ndarray, dt_s: float, frequency_hz: float) -> PathResult:
+    """Path of the body averaged over the drive period, and the speed along it.
+
+    The xy track (gaps linearly bridged) is boxcar-averaged over one drive period
+    (``round(1 / (f dt))`` samples), which removes the within-cycle surge and lateral sway
+    while keeping drift and turns. Mean speed = arc length of this path / its duration.
+    Why not the mean of |smoothed velocity|: that includes the within-cycle sway and the
+    noise (a positive bias), and for stop-start gaits it is not the progress made. The
+    arc length of the averaged path is biased only by the residual noise after averaging
+    (its step noise is ~sigma sqrt(2) / window per sample, small against the progress).
+    """
+    xy = np.asarray(xy_mm, dtype=float)
+    n = xy.shape[0]
+    window = max(int(round(1.0 / (frequency_hz * dt_s))), 1)
+    filled = np.stack([_fill_gaps(xy[:, 0]), _fill_gaps(xy[:, 1])], axis=1)
+    if n < window + 1 or not np.all(np.isfinite(filled)):
+        nan2 = np.full((n, 2), np.nan)
+        return PathResult(nan2, nan2, np.full(n, np.nan), float("nan"), float("nan"), float("nan"))
+    px = cycle_average(filled[:, 0], window)
+    py = cycle_average(filled[:, 1], window)
+    m = px.size
+    step = np.hypot(np.diff(px), np.diff(py))
+    s_full = np.concatenate(([0.0], np.cumsum(step)))
+    length = float(s_full[-1])
+    duration = (m - 1) * dt_s
+    # heading: tangent of the averaged path; where it does not move, the overall direction
+    gx, gy = np.gradient(px), np.gradient(py)
+    norm = np.hypot(gx, gy)
+    overall = np.array([px[-1] - px[0], py[-1] - py[0]])
+    on = np.linalg.norm(overall)
+    overall = overall / on if on > 0 else np.array([1.0, 0.0])
+    tiny = norm <= 1e-12 * max(length, 1e-12)
+    hx = np.where(tiny, overall[0], gx / np.where(tiny, 1.0, norm))
+    hy = np.where(tiny, overall[1], gy / np.where(tiny, 1.0, norm))
+    # per frame: frame k belongs to the window centred on it (clamped at the ends)
+    half = (window - 1) // 2
+    j = np.clip(np.arange(n) - half, 0, m - 1)
+    return PathResult(
+        path_xy_mm=np.stack([px[j], py[j]], axis=1),
+        heading_xy=np.stack([hx[j], hy[j]], axis=1),
+        path_s_mm=s_full[j],
+        length_mm=length,
+        duration_s=float(duration),
+        mean_speed_mm_s=float(length / duration) if duration > 0 else float("nan"),
+    )
+
+
+def vertical_sd_mm(time_s: np.ndarray, z_mm: np.ndarray) -> float:
+    """Sd (mm, ddof=1) of the vertical position after removing a least-squares linear
+    trend in time (valid frames only); NaN with fewer than 3 valid frames."""
+    t = np.asarray(time_s, dtype=float)
+    z = np.asarray(z_mm, dtype=float)
+    ok = np.isfinite(t) & np.isfinite(z)
+    if ok.sum() < 3:
+        return float("nan")
+    coef = np.polyfit(t[ok], z[ok], 1)
+    return float(np.std(z[ok] - np.polyval(coef, t[ok]), ddof=1))
+
+
+@dataclass
+class TrialResult:
+    """Per-trial locomotion result: the per-frame table (KINEMATICS_COLUMNS), the
+    per-trial row (TRIALS_COLUMNS) and claw state fractions (per claw)."""
+
+    frames: pd.DataFrame
+    row: dict
+    claw_fractions: dict = field(default_factory=dict)
+    noise: dict = field(default_factory=dict)
+
+
+def analyze_trial(
+    trial: str,
+    time_s: np.ndarray,
+    body_xyz_mm: np.ndarray,
+    frequency_hz: float,
+    setup: str = "",
+    amplitude: float = float("nan"),
+    claw_front_xyz_mm: np.ndarray | None = None,
+    claw_rear_xyz_mm: np.ndarray | None = None,
+    threshold_mm_s: float = 35.0,
+    min_cycles: float = 5.0,
+    max_lost_frac: float = 0.5,
+) -> TrialResult:
+    """Kinematics of one locomotion trial.
+
+    ``time_s`` (n,) frame times (uniform sampling assumed; dt = median step),
+    ``body_xyz_mm`` (n, 3) with NaN where untracked; claws likewise (optional).
+    Unusable trials (tracking lost in more than ``max_lost_frac`` of frames, or fewer than
+    ``min_cycles`` drive cycles tracked) get ``used = False`` and a reason; their frames
+    are still computed where possible. Body and claw velocities along the heading come from
+    the Kalman/RTS smoother (noise estimated per series); claw states use
+    ``threshold_mm_s`` (unknown where the velocity sd exceeds half the threshold).
+    """
+    t = np.asarray(time_s, dtype=float)
+    body = np.asarray(body_xyz_mm, dtype=float)
+    n = t.size
+    dt = float(np.median(np.diff(t))) if n > 1 else float("nan")
+    valid = np.all(np.isfinite(body[:, :2]), axis=1)
+    lost = 1.0 - float(valid.mean()) if n else 1.0
+    if valid.any():
+        tv = t[valid]
+        n_cycles = float((tv[-1] - tv[0]) * frequency_hz)
+    else:
+        n_cycles = 0.0
+    reasons = []
+    if lost > max_lost_frac:
+        reasons.append(f"tracking lost in {100 * lost:.0f}% of frames")
+    if n_cycles < min_cycles:
+        reasons.append(f"too few cycles tracked ({n_cycles:.1f} < {min_cycles:g})")
+    frames = pd.DataFrame(
+        {
+            "trial": np.full(n, trial, dtype=object),
+            "frame": np.arange(n, dtype=np.int64),
+            "time_s": t,
+        }
+    )
+    nan = np.full(n, np.nan)
+    noise = {}
+    path = cycle_averaged_path(body[:, :2], dt, frequency_hz) if n > 2 else None
+    if path is not None and np.isfinite(path.length_mm):
+        body_s = claw_along_path_mm(body[:, :2], path.path_xy_mm, path.heading_xy, path.path_s_mm)
+        with np.errstate(invalid="ignore"):
+            vraw = np.gradient(body_s, dt)
+        sm = smooth_ca(body_s, dt)
+        vkf = sm.velocity_mm_s
+        noise["body_sd_mm"] = sm.measurement_sd_mm
+        mean_speed = path.mean_speed_mm_s
+    else:
+        body_s, vraw, vkf = nan, nan, nan
+        mean_speed = float("nan")
+        if not reasons:
+            reasons.append("path could not be computed")
+    frames["body_s_mm"] = body_s
+    frames["body_vel_raw_mm_s"] = vraw
+    frames["body_vel_kf_mm_s"] = vkf
+    frames["body_z_mm"] = body[:, 2] if body.shape[1] > 2 else nan
+    claw_fr = {}
+    for name, claw in (("claw_front", claw_front_xyz_mm), ("claw_rear", claw_rear_xyz_mm)):
+        if claw is None or path is None or not np.isfinite(path.length_mm):
+            frames[f"{name}_vel_mm_s"] = nan
+            frames[f"{name}_state"] = np.full(n, "", dtype=object)
+            continue
+        cxy = np.asarray(claw, dtype=float)[:, :2]
+        if np.mean(np.all(np.isfinite(cxy), axis=1)) < 1.0 - max_lost_frac:
+            frames[f"{name}_vel_mm_s"] = nan
+            frames[f"{name}_state"] = np.full(n, "", dtype=object)
+            claw_fr[name] = {"used": False, "reason": f"{name} tracking lost"}
+            continue
+        cs = claw_along_path_mm(cxy, path.path_xy_mm, path.heading_xy, path.path_s_mm)
+        v, vsd = claw_velocity(cs, dt)
+        codes = classify_states(v, threshold_mm_s, vsd)
+        frames[f"{name}_vel_mm_s"] = v
+        frames[f"{name}_state"] = state_labels(codes)
+        claw_fr[name] = {**state_fractions(codes), "used": True, "reason": ""}
+    vsd_mm = vertical_sd_mm(t, body[:, 2]) if body.shape[1] > 2 else float("nan")
+    row = {
+        "trial": trial,
+        "setup": setup,
+        "amplitude": amplitude,
+        "frequency_hz": frequency_hz,
+        "mean_speed_mm_s": mean_speed,
+        "vertical_sd_mm": vsd_mm,
+        "n_cycles": n_cycles,
+        "used": not reasons,
+        "reason": "; ".join(reasons),
+    }
+    return TrialResult(
+        frames=frames[KINEMATICS_COLUMNS], row=row, claw_fractions=claw_fr, noise=noise
+    )
+
+
+def condition_table(trials: pd.DataFrame, value: str = "mean_speed_mm_s") -> pd.DataFrame:
+    """Mean, sd (ddof=1) and n of ``value`` over used trials per (setup, amplitude,
+    frequency_hz). Columns: setup, amplitude, frequency_hz, mean, sd, n."""
+    used = trials[trials["used"].astype(bool) & np.isfinite(trials[value])]
+    g = used.groupby(["setup", "amplitude", "frequency_hz"], sort=True)[value]
+    out = g.agg(mean="mean", sd="std", n="count").reset_index()
+    return out
+
+
+def max_condition_speed(
+    trials: pd.DataFrame, amplitude: float = 1.0, n_boot: int = 2000, seed: int = 0
+) -> dict:
+    """Highest condition-mean speed over setups at ``amplitude`` (mm/s) with a CI.
+
+    The CI bootstraps trials within every condition and takes the maximum of the
+    condition means in each replicate (so the selection of the fastest condition is part of
+    the uncertainty). Returns dict(value, ci95, setup, frequency_hz, n_trials)."""
+    used = trials[
+        trials["used"].astype(bool)
+        & np.isclose(trials["amplitude"].astype(float), amplitude)
+        & np.isfinite(trials["mean_speed_mm_s"])
+    ]
+    if used.empty:
+        raise ValueError(f"no used trials at amplitude {amplitude}")
+    rng = np.random.default_rng(seed)
+    groups = list(used.groupby(["setup", "frequency_hz"], sort=True))
+    means = np.array([g["mean_speed_mm_s"].mean() for _, g in groups])
+    reps = np.empty((n_boot, len(groups)))
+    for j, (_, g) in enumerate(groups):  # per condition
+        v = g["mean_speed_mm_s"].to_numpy(float)
+        reps[:, j] = v[rng.integers(0, v.size, size=(n_boot, v.size))].mean(axis=1)
+    k = int(np.argmax(means))
+    (setup, freq), gk = groups[k]
+    return {
+        "value": float(means[k]),
+        "ci95": _percentile_ci(reps.max(axis=1), 0.95),
+        "setup": setup,
+        "frequency_hz": float(freq),
+        "n_trials": int(len(gk)),
+    }
+
+
+def linear_slope_ci(x: np.ndarray, y: np.ndarray, n_boot: int = 2000, seed: int = 0) -> dict:
+    """LS slope of y vs x (e.g. vertical sd vs frequency, mm/Hz) with a pairs-bootstrap
+    percentile CI over the observations (trials). Returns dict(value, ci95, intercept, n)."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y = x[ok], y[ok]
+    if x.size < 3 or np.unique(x).size < 2:
+        raise ValueError("slope needs >= 3 observations at >= 2 distinct x")
+    slope, icpt = np.polyfit(x, y, 1)
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, x.size, size=(n_boot, x.size))
+    xb, yb = x[idx], y[idx]
+    xm = xb.mean(axis=1, keepdims=True)
+    ym = yb.mean(axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sb = np.sum((xb - xm) * (yb - ym), axis=1) / np.sum((xb - xm) ** 2, axis=1)
+    return {
+        "value": float(slope),
+        "ci95": _percentile_ci(sb, 0.95),
+        "intercept": float(icpt),
+        "n": int(x.size),
+    }
