@@ -285,7 +285,7 @@ def test_multi_trial_tables_are_filtered(tmp_path):
                 t,
                 k.assign(claw_front_state=k["claw_front_state"].where(k.index != 7, "slide")),
             ),
-            "row 7",
+            "frame 7: claw state .slide.",
         ),
         (lambda t, k: (pd.concat([t, t.iloc[[3]]]), k), "more than once"),
     ],

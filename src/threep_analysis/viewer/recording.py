@@ -103,11 +103,13 @@ def recording_id_for(dataset: str, trial: str) -> str:
     return str(uuid.uuid5(uuid.NAMESPACE_URL, f"threep-analysis/{dataset}/{trial}"))
 
 
-def claw_state_codes(states: pd.Series | np.ndarray, *, where: str = "kinematics") -> np.ndarray:
+def claw_state_codes(
+    states: pd.Series | np.ndarray, *, where: str = "kinematics", frames: np.ndarray | None = None
+) -> np.ndarray:
     """Map claw-state strings to codes 0..3 (stick, forward, backward, unknown).
 
     Empty strings, None and NaN are ``unknown``. Any other value raises DataError naming
-    ``where``, the first offending row and the value.
+    ``where``, the first offending row (or its frame, when ``frames`` is given) and the value.
     """
     s = pd.Series(states, copy=False)
     s = s.astype(object).where(s.notna(), "")
@@ -116,8 +118,9 @@ def claw_state_codes(states: pd.Series | np.ndarray, *, where: str = "kinematics
     bad = codes.isna().to_numpy()
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
+        loc = f"frame {frames[i]}" if frames is not None else f"row {i}"
         raise DataError(
-            f"{where}: row {i}: claw state {s.iloc[i]!r} is not one of stick, forward, "
+            f"{where}: {loc}: claw state {s.iloc[i]!r} is not one of stick, forward, "
             f"backward or empty ({int(bad.sum())} bad rows)"
         )
     return codes.to_numpy(dtype=np.int64)
@@ -289,7 +292,9 @@ def build_recording(
 
     codes = {
         c: claw_state_codes(
-            kn[f"{c}_state"], where=f"kinematics table (trial {trial}), column {c}_state"
+            kn[f"{c}_state"],
+            where=f"kinematics table (trial {trial}), column {c}_state",
+            frames=kn["frame"].to_numpy(),
         )
         for c in CLAWS
     }
