@@ -454,3 +454,14 @@ def test_web_viewer_binds_loopback_only(trial):
     finally:
         proc.terminate()
         proc.wait(timeout=20)
+
+
+def test_write_trial_to_any_path(tmp_path):
+    from threep_analysis.viewer.batch import write_trial
+
+    d, _ = _dataset(tmp_path)
+    out = write_trial(d / "tracks" / "locomotion.parquet", d / "locomotion" / "kinematics.parquet",
+                      d / "locomotion" / "trials.csv", "t_tun_50_a", tmp_path / "sub" / "mine.rrd",
+                      dataset="demo", amplitude_mm=0.8)  # fmt: skip
+    assert out.is_file() and sorted(p.name for p in out.parent.iterdir()) == ["mine.rrd"]
+    assert _rows_per_entity(out)["/world/body"] == 80

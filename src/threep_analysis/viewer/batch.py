@@ -186,3 +186,29 @@ def write_recordings(
     if write_index:
         write_json(out / "index.json", {"dataset": ds, "trials": index})
     return paths
+
+
+def write_trial(
+    tracks_parquet: str | os.PathLike,
+    kinematics_parquet: str | os.PathLike,
+    trials_csv: str | os.PathLike,
+    trial: str,
+    out_path: str | os.PathLike,
+    *,
+    dataset: str,
+    **kwargs: Any,
+) -> Path:
+    """Write one trial's recording to an arbitrary ``out_path`` (for ``threep view --save``).
+
+    Same inputs and keyword options as :func:`write_recordings` (``amplitude_mm``,
+    ``model_velocity``, ``threshold_mm_s``, ``trail_frames``); no index is written.
+    """
+    import tempfile  # noqa: PLC0415
+
+    out = Path(out_path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=".threep-view-", dir=out.parent) as d:
+        (path,) = write_recordings(tracks_parquet, kinematics_parquet, trials_csv, d, [trial],
+                                   dataset=dataset, write_index=False, **kwargs)  # fmt: skip
+        os.replace(path, out)
+    return out
