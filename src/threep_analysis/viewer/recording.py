@@ -26,7 +26,6 @@ The model velocity has its own time base and is only on ``time``.
 from __future__ import annotations
 
 import math
-import os
 import re
 import uuid
 from collections.abc import Mapping
@@ -349,10 +348,6 @@ def build_recording(
         finally:
             rec.flush()
             rec.disconnect()
-        # mkstemp creates 0600 files; give the recording the usual umask-based mode
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
     return out_path
 
 
