@@ -75,11 +75,11 @@ def kinematics_table(seed: int = 3, freqs=(30.0, 50.0, 110.0, 200.0)) -> tuple[p
         vmean = float(speed_shape(np.array([f]))[0])
         vel = vmean * (1 - np.cos(4 * np.pi * f * t)) * (1.0 if f < 100 else 0.3) + (0 if f < 100 else 0.7 * vmean)
         pos = np.concatenate([[0.0], np.cumsum(0.5 * (vel[1:] + vel[:-1]) / fs)])
-        meas = pos + 0.01 * rng.standard_normal(t.size)
+        meas = pos + 0.02 * rng.standard_normal(t.size)
         raw = np.gradient(meas, 1 / fs)
         name = f"loc_free_f{int(f):03d}_r1"
         parts.append(pd.DataFrame({"trial": name, "frame": np.arange(t.size), "time_s": t, "body_s_mm": meas,
-                                   "body_vel_raw_mm_s": raw, "body_vel_kf_mm_s": vel + 2 * rng.standard_normal(t.size)}))
+                                   "body_vel_raw_mm_s": raw, "body_vel_kf_mm_s": vel * (1 + 0.02 * np.sin(2 * np.pi * t / t[-1]))}))
         trials.append({"trial": name, "frequency_hz": f})
     return pd.concat(parts, ignore_index=True), pd.DataFrame(trials)
 

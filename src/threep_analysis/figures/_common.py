@@ -115,9 +115,10 @@ def style() -> Iterator[None]:
         yield
 
 
-def new_figure(width_in: float, height_in: float) -> Figure:
-    """A constrained-layout figure on an Agg canvas (call inside :func:`style`)."""
-    fig = Figure(figsize=(width_in, height_in), layout="constrained")
+def new_figure(width_in: float, height_in: float, layout: str = "constrained") -> Figure:
+    """A figure on an Agg canvas (call inside :func:`style`); ``layout="none"`` disables
+    the style's constrained layout."""
+    fig = Figure(figsize=(width_in, height_in), layout=layout)
     FigureCanvasAgg(fig)
     return fig
 
@@ -182,6 +183,8 @@ def text_problems(fig: Figure, min_font_pt: float = MIN_FONT_PT, gap_px: float =
     overlapping, so labels that merely touch ("1.000.00") are caught. Returns one message
     per problem (empty list: clean).
     """
+    if not hasattr(fig.canvas, "get_renderer"):
+        FigureCanvasAgg(fig)
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
     items = _texts(fig)
