@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
 _ANCH, _SLIP, _GLIDE = "anchored", "backward_slip", "forward_glide"
 
@@ -73,6 +74,8 @@ def reference_stroke(
     else:
         v = 0.0
         phase = _phase_at_contact(aref(0.0), a_plus, a_minus, vscale * omega)
+    watch_min = False
+    min_seen = False  # closest approach of the current glide already examined
     for _ in range(16):
         if tau >= half:
             break
@@ -103,19 +106,56 @@ def reference_stroke(
             ev_contact.direction = 1 if phase == _SLIP else -1
             events = [ev_contact]
             y0 = [x, v]
+            # a glide that still approaches v_ref (d/dt (v - v_ref) < 0) may touch it only
+            # briefly (two crossings within one step, invisible to sign checks): stop at
+            # the closest approach as well and look there
+            watch_min = phase == _GLIDE and not min_seen and acc - aref(tau) < 0.0
+            if watch_min:
+                def ev_min(t, y, acc=acc):
+                    return acc - aref(t)
+
+                ev_min.terminal, ev_min.direction = True, 1
+                events.append(ev_min)
+        # an explicit first step: scipy's automatic choice can be ~1e-17 s here (x starts
+        # at 0 with a tiny atol), and over such a step a contact event that starts at
+        # g = 0 cannot be told from a crossing
+        first = min(max_step / 8.0, half - tau)
+        dense = phase == _GLIDE and watch_min
         sol = solve_ivp(rhs, (tau, half), y0, method="DOP853", events=events,
-                        rtol=rtol, atol=atol, max_step=max_step)
+                        rtol=rtol, atol=atol, max_step=max_step, first_step=first,
+                        dense_output=dense)
         if not sol.success:
             raise RuntimeError(f"reference integration failed: {sol.message}")
         hit = [te for te in sol.t_events if te.size]
         x, v = float(sol.y[0, -1]), float(sol.y[1, -1])
         t_end = float(sol.t[-1])
+        if dense and sol.t_events[1].size and not sol.t_events[0].size and t_end < half:
+            # closest approach reached without a detected contact
+            def gap(t, sol=sol):
+                return float(sol.sol(t)[1]) - vref(t)
+
+            min_seen = True
+            if gap(t_end) <= 0.0 and t_end - tau > 1e-12 * half:
+                t_c = brentq(gap, tau, t_end, xtol=1e-16, rtol=4 * np.finfo(float).eps)
+                min_seen = False
+                if record is not None:
+                    record.append((tau, t_c, phase))
+                x = float(sol.sol(t_c)[0])
+                tau = t_c
+                v = vref(tau)
+                phase = _phase_at_contact(aref(tau), a_plus, a_minus, vscale * omega)
+            else:
+                if record is not None:
+                    record.append((tau, t_end, phase))
+                tau = t_end  # keep gliding; v - v_ref now grows, no minimum to watch
+            continue
         if record is not None:
             record.append((tau, t_end, phase))
         if not hit or t_end >= half:
             tau = half
             break
         tau = t_end
+        min_seen = False
         if phase == _ANCH:
             # left the friction cone: only the lower bound can be crossed (a_ref decreases)
             phase = _GLIDE if sol.t_events[0].size else _SLIP

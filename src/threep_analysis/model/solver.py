@@ -41,8 +41,9 @@ def _line_sin_root(p: float, q: float, a: float, b: float, x: float) -> float:
 
     Halley iterations (cubic convergence; g'' = -sin x is free), safeguarded by the
     bracket: a step that leaves it is replaced by bisection, so convergence is
-    guaranteed even at a tangential (double) root. Stops once the step is below 1e-9
-    (the error after such a Halley step is at the 1e-16 level)."""
+    guaranteed even at a tangential (double) root. Returns after the first Halley step
+    below 1e-9 (its error is O(step^3), i.e. at rounding level) or once the bracket is
+    narrower than 1e-15."""
     ga = math.sin(a) - p - q * a
     if ga == 0.0:
         return a
@@ -57,14 +58,21 @@ def _line_sin_root(p: float, q: float, a: float, b: float, x: float) -> float:
             a = x
         else:
             b = x
+        lo = min(a, b)
+        hi = max(a, b)
         d = c - q
         den = 2.0 * d * d + g * s
-        xn = x - 2.0 * g * d / den if den != 0.0 else 0.5 * (a + b)
-        if not (xn > min(a, b) and xn < max(a, b)):
+        if den != 0.0:
+            xn = x - 2.0 * g * d / den
+            if abs(xn - x) < 1e-9:
+                # converged: the error after this Halley step is O(step^3)
+                return min(max(xn, lo), hi)
+            if not (xn > lo and xn < hi):
+                xn = 0.5 * (a + b)
+        else:
             xn = 0.5 * (a + b)
-        step = xn - x
         x = xn
-        if abs(step) < 1e-9:
+        if hi - lo < 1e-15:
             break
     return x
 
