@@ -34,7 +34,7 @@ FREE, SEARCH, ENGAGED = 0, 1, 2
 (P_MASS, P_W, P_KZ, P_CZ, P_SHARE, P_LEFF, P_ALPHA0, P_LIMAX, P_OMEGA, P_PHASE,
  P_OFFSET, P_MU_S, P_MU_F, P_KP, P_CP, P_H0, P_KAPPA, P_R0, P_KIN, P_UREF, P_KV,
  P_MIN, P_RUBF, P_CV, P_KW, P_ANCH0, P_ANCHV, P_V0, P_SLIP, P_RES, P_INER, P_USKIP,
- P_CIMP, P_NP) = range(34)
+ P_CIMP, P_FOOT, P_KPL, P_MULAND, P_LSRCH, P_NP) = range(38)
 
 _V_REG = 0.5  # mm/s, Coulomb regularisation speed
 _U_HYS = 2.0  # mm/s, hysteresis to leave SEARCH for FREE
@@ -106,7 +106,7 @@ def _claw(c, x, u, nc, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx,
     if u >= 0.0:
         return -_fwd(u, nc, n_load, p)
     au = -u
-    return (p[P_KIN] * p[P_H0] * n_load * (1.0 + p[P_KAPPA] * math.log(1.0 + au / p[P_UREF]))
+    return (p[P_KIN] * p[P_H0] * n_load * (1.0 + p[P_KPL] * math.log(1.0 + au / p[P_UREF]))
             * min(1.0, au / _V_REG))
 
 
@@ -179,9 +179,16 @@ def simulate(p, dt, n_steps, rec_stride, h_draws_f, s_draws_f, r_draws_f, h_draw
         xr = x - p[P_OFFSET] - lo
         uf = v + vlo
         ur = v - vlo
-        ff = _claw(0, xf, uf, nc, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx_f,
+        # claw feet: the foot inertia modulates each claw's normal load (antisymmetric)
+        dn = p[P_FOOT] * 1e-6 * alo
+        ncf = nc - dn if nc - dn > 0.0 else 0.0
+        ncr = nc + dn if nc + dn > 0.0 else 0.0
+        if nc <= 0.0:
+            ncf = 0.0
+            ncr = 0.0
+        ff = _claw(0, xf, uf, ncf, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx_f,
                    h_draws_f, s_draws_f, r_draws_f, p)
-        fr = _claw(1, xr, ur, nc, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx_f,
+        fr = _claw(1, xr, ur, ncr, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx_f,
                    h_draws_r, s_draws_r, r_draws_r, p)
         fs = -p[P_MU_S] * ns * math.tanh(v / _V_REG)
         fd = -p[P_CV] * v
@@ -218,7 +225,25 @@ def simulate(p, dt, n_steps, rec_stride, h_draws_f, s_draws_f, r_draws_f, h_draw
         v += ax * dt
         x += v * dt
         vz += az * dt
+        z_old = z
         z += vz * dt
+        if z_old >= 0.0 and z < 0.0 and p[P_RES] > 0.0:
+            # touchdown after a bounce: the skid edge and pins strike the paper and
+            # dissipate forward momentum in proportion to the impact speed
+            dv = p[P_MULAND] * (-vz)
+            if dv > abs(v):
+                dv = abs(v)
+            v -= math.copysign(dv, v)
+            # the impact shakes the pins off their asperities: they must search again,
+            # skidding over the fibres for a longer distance before they can re-seat
+            for c in range(2):
+                if True:
+                    st[c] = SEARCH
+                    sst[c] = xf if c == 0 else xr
+                    kk = idx_f[c] % s_draws_f.shape[0]
+                    sd = s_draws_f[kk] if c == 0 else s_draws_r[kk]
+                    slen[c] = sd * p[P_SLIP] + p[P_LSRCH] * (-vz) / 30.0
+                    idx_f[c] += 1
     return out, states
 
 
@@ -251,7 +276,7 @@ def param_vector(p: dict, d: dict, effects: dict, *, frequency_hz: float = 1.0,
     v[P_R0] = p["rate_ref_mN_s"]
     v[P_KIN] = p["kinetic_ratio"]
     v[P_KV] = p["pin_vertical_coupling"]
-    v[P_MIN] = 0.05
+    v[P_MIN] = p["catch_min_load_ratio"]
     v[P_RUBF] = p["wall_rub_force_mN"] if tunnel else 0.0
     v[P_CV] = p["velocity_drag_mN_per_mm_s"] * effects["velocity_drag"]
     v[P_KW] = wire_stiffness_mN_per_mm
@@ -263,6 +288,10 @@ def param_vector(p: dict, d: dict, effects: dict, *, frequency_hz: float = 1.0,
     v[P_INER] = p["inertial_coupling_mg"]
     v[P_USKIP] = p["catch_skip_speed_mm_s"]
     v[P_UREF] = p["plough_speed_ref_mm_s"]
+    v[P_LSRCH] = p["landing_search_mm"]
+    v[P_MULAND] = p["landing_friction"]
+    v[P_KPL] = p["plough_strengthening"]
+    v[P_FOOT] = p["foot_load_coupling_mg"]
     v[P_CIMP] = p["forward_impact_drag_mN_s2_per_mm2"]
     return v
 

@@ -168,7 +168,7 @@ def _drag(out_dir, trial, p, d, eff, plan, seed):
     k = int(round(1.0 / (rate * DT_MAX_S)))
     dt = 1.0 / (rate * k)
     n = int(plan["drag_duration_s"] / dt)
-    pv = param_vector(p, d, eff, wire_stiffness_mN_per_mm=p["wire_stiffness_mN_per_mm"],
+    pv = param_vector(p, d, eff, wire_stiffness_mN_per_mm=p["drag_wire_stiffness_mN_per_mm"],
                       anchor_speed_mm_s=-p["stage_speed_mm_s"])
     o, _ = simulate(pv, dt, n, k, *_contacts(rng, p, eff), *_NO_WALL)
     t = np.arange(o.shape[0]) / rate

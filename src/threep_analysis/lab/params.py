@@ -28,7 +28,7 @@ DEFAULT_PARAMETERS: dict[str, float] = {
     "mass_mg": 500.0,
     "body_length_mm": 18.0,
     "vertical_mode_hz": 50.0,
-    "vertical_damping_ratio": 0.05,
+    "vertical_damping_ratio": 0.04,
     "claw_load_share": 0.3,  # fraction of the normal load on each claw pair (skid: the rest)
     # transmission (eqs. 1-3)
     "link_length_mm": 5.0,
@@ -43,21 +43,26 @@ DEFAULT_PARAMETERS: dict[str, float] = {
     "mu_claw_forward": 0.33,  # claws sliding forward (away from the body)
     "pin_stiffness_mN_per_mm": 2000.0,
     "pin_damping_ratio": 0.3,
-    "asperity_strength_mN": 6.5,  # median holding strength per claw pair, nominal load, slow rate
-    "asperity_strength_cv": 0.25,  # lognormal spread (scaled by claw_slip)
+    "asperity_strength_mN": 6.2,  # median holding strength per claw pair, nominal load, slow rate
+    "asperity_strength_cv": 0.2,  # lognormal spread (scaled by claw_slip)
     "asperity_spacing_mm": 0.12,  # mean search distance to the next asperity (exponential)
     "rate_strengthening": 2.0,  # H (1 + k ln(1 + rate / rate_ref)) (Bell-Evans-like)
     "rate_ref_mN_s": 1000.0,
     "kinetic_ratio": 0.4,  # ploughing force / median holding strength while slipping backward
+    "plough_strengthening": 1.5,
     "plough_speed_ref_mm_s": 30.0,  # ploughing strengthens as 1 + k ln(1 + |u| / this)
-    "forward_impact_drag_mN_s2_per_mm2": 2e-6,  # pins hitting asperities sliding forward
+    "forward_impact_drag_mN_s2_per_mm2": 5e-6,  # pins hitting asperities sliding forward
     "catch_skip_speed_mm_s": 250.0,  # catch probability 1 / (1 + (|u| / this)^4) at an asperity
-    "pin_vertical_coupling": 0.12,  # vertical force per unit claw force (pin angle)
-    "inertial_coupling_mg": 20.0,  # effective moving mass coupling output accel to vertical
+    "pin_vertical_coupling": 0.03,  # vertical force per unit claw force (pin angle)
+    "inertial_coupling_mg": 30.0,  # effective moving mass coupling output accel to vertical
+    "catch_min_load_ratio": 0.3,  # a pin cannot catch below this fraction of its static load
+    "landing_friction": 6.0,
+    "landing_search_mm": 0.4,  # extra search distance after touchdown at 30 mm/s  # forward speed lost per unit touchdown speed after a bounce
+    "foot_load_coupling_mg": 10.0,  # foot inertia: claw normal load -/+ this * output accel
     # walls (tunnel)
     "wall_collision_rate_per_mm": 0.08,
-    "wall_collision_speed_loss": 0.12,
-    "wall_rub_force_mN": 0.5,
+    "wall_collision_speed_loss": 0.25,
+    "wall_rub_force_mN": 1.0,
     "wall_rub_length_mm": 2.0,
     # drag
     "velocity_drag_mN_per_mm_s": 0.004,
@@ -65,7 +70,8 @@ DEFAULT_PARAMETERS: dict[str, float] = {
     "heading_curvature_sd_per_mm": 0.004,
     "heading_correlation_mm": 25.0,
     # instruments
-    "wire_stiffness_mN_per_mm": 200.0,
+    "wire_stiffness_mN_per_mm": 200.0,  # self-pull: short wire to the fixed sensor
+    "drag_wire_stiffness_mN_per_mm": 1200.0,  # drag: wire + sensor on the stage
     "stage_speed_mm_s": 2.3,
     "force_noise_sd_mN": 0.12,
     "force_drift_mN": 0.3,
@@ -93,25 +99,31 @@ RANDOM_RANGES: dict[str, tuple[float, float, str]] = {
     "mu_claw_forward": (0.25, 0.4, "lin"),
     "pin_stiffness_mN_per_mm": (1500.0, 3000.0, "log"),
     "pin_damping_ratio": (0.2, 0.5, "lin"),
-    "asperity_strength_mN": (5.0, 8.0, "lin"),
+    "asperity_strength_mN": (5.4, 7.0, "lin"),
     "asperity_strength_cv": (0.15, 0.35, "lin"),
     "asperity_spacing_mm": (0.06, 0.2, "log"),
-    "rate_strengthening": (1.5, 2.5, "lin"),
+    "rate_strengthening": (1.7, 2.3, "lin"),
     "rate_ref_mN_s": (500.0, 2000.0, "log"),
     "kinetic_ratio": (0.25, 0.55, "lin"),
+    "plough_strengthening": (1.0, 2.0, "lin"),
     "plough_speed_ref_mm_s": (15.0, 60.0, "log"),
-    "forward_impact_drag_mN_s2_per_mm2": (1e-6, 4e-6, "log"),
+    "forward_impact_drag_mN_s2_per_mm2": (2.5e-6, 6e-6, "log"),
     "catch_skip_speed_mm_s": (180.0, 350.0, "log"),
-    "pin_vertical_coupling": (0.08, 0.16, "lin"),
-    "inertial_coupling_mg": (10.0, 30.0, "lin"),
+    "pin_vertical_coupling": (0.0, 0.06, "lin"),
+    "inertial_coupling_mg": (20.0, 40.0, "lin"),
+    "catch_min_load_ratio": (0.2, 0.4, "lin"),
+    "landing_friction": (4.0, 8.0, "lin"),
+    "landing_search_mm": (0.25, 0.6, "lin"),
+    "foot_load_coupling_mg": (7.0, 14.0, "lin"),
     "wall_collision_rate_per_mm": (0.04, 0.15, "log"),
-    "wall_collision_speed_loss": (0.06, 0.2, "lin"),
-    "wall_rub_force_mN": (0.3, 0.8, "lin"),
+    "wall_collision_speed_loss": (0.15, 0.35, "lin"),
+    "wall_rub_force_mN": (0.6, 1.5, "lin"),
     "wall_rub_length_mm": (1.0, 4.0, "lin"),
     "velocity_drag_mN_per_mm_s": (0.002, 0.008, "log"),
     "heading_curvature_sd_per_mm": (0.002, 0.008, "log"),
     "heading_correlation_mm": (15.0, 40.0, "lin"),
     "wire_stiffness_mN_per_mm": (120.0, 300.0, "log"),
+    "drag_wire_stiffness_mN_per_mm": (800.0, 1800.0, "log"),
     "stage_speed_mm_s": (2.2, 2.4, "lin"),
     "force_noise_sd_mN": (0.06, 0.25, "log"),
     "force_drift_mN": (0.0, 0.6, "lin"),
@@ -137,7 +149,7 @@ PRESETS: dict[str, dict] = {
         "self_pull_duration_s": 3.0,
         "self_pull_rate_hz": 5000.0,
         "self_pull_frequency_hz": 80.0,
-        "stopping_speeds_mm_s": [120.0, 160.0, 200.0, 240.0, 280.0],
+        "stopping_speeds_mm_s": [80.0, 110.0, 140.0, 170.0, 200.0],
         "stopping_rate_hz": 2000.0,
         "bench_amplitudes": [1.0, 0.6],
         "bench_frequency_hz": 20.0,
@@ -159,7 +171,7 @@ PRESETS: dict[str, dict] = {
         "self_pull_duration_s": 1.0,
         "self_pull_rate_hz": 5000.0,
         "self_pull_frequency_hz": 80.0,
-        "stopping_speeds_mm_s": [150.0, 250.0],
+        "stopping_speeds_mm_s": [90.0, 160.0],
         "stopping_rate_hz": 2000.0,
         "bench_amplitudes": [1.0],
         "bench_frequency_hz": 20.0,
