@@ -4,13 +4,18 @@ Input column contracts (nondimensional where the paper is):
 
 * ``timeseries``: ``time_over_period, vel_over_aw, ref_over_aw, model, frequency_hz`` —
   body velocity and no-slip reference velocity, both divided by A*omega, vs time in
-  periods; ``model`` is ``deterministic`` or ``stochastic``; optional ``panel`` (``b`` or
-  ``c``, default ``b`` for deterministic and ``c`` for stochastic) and ``gamma``. One
-  axes per (panel, model, frequency_hz), at most eight.
+  periods; ``model`` is ``deterministic`` or ``stochastic``; optional ``panel`` (its
+  first letter ``b`` or ``c`` tags the axes; default ``b`` for deterministic and ``c`` for
+  stochastic) and ``gamma``. One axes per (panel, model, frequency_hz), at most eight.
+  The columns of ``model.two_anchor.velocity_trace`` (``cycle_phase, speed_norm,
+  ref_speed_norm``) are accepted as aliases, so ``model.fig10.fig10b_traces`` and
+  ``fig10c_traces`` (concatenated) can be passed directly.
 * ``sweeps``: ``model, gamma, beta, frequency_hz, mean_speed_mm_s`` — mean speed vs
   drive frequency. Panel (d1): deterministic, one line per gamma; (d2): stochastic at
   the main beta (``main_beta``, default 0.3 or the most common beta), one line per gamma;
-  (d3): stochastic at the largest gamma, one line per beta (the paper's inset).
+  (d3): stochastic at the largest gamma, one line per beta (the paper's inset). With a
+  ``series`` column (``model.fig10.fig10d_curves``) d2 takes the ``gamma`` rows and d3 the
+  ``beta`` rows.
 
 CSV beside the figure: ``panel, model, frequency_hz, gamma, beta, time_over_period,
 vel_over_aw, ref_over_aw, mean_speed_mm_s``.
@@ -36,6 +41,9 @@ from threep_analysis.figures._common import (
     style,
 )
 
+ALIASES: dict[str, str] = {"cycle_phase": "time_over_period", "speed_norm": "vel_over_aw", "ref_speed_norm": "ref_over_aw"}
+"""Column names of ``threep_analysis.model.two_anchor.velocity_trace`` accepted as aliases."""
+
 
 def _ramp(values: np.ndarray) -> dict[float, tuple]:
     """Colour per value from the (colour-blind-safe) viridis ramp, dark = small."""
@@ -54,6 +62,7 @@ def fig10(
     """Fig. 10 (b)-(d): model velocity examples (v/(A omega) vs t/T) and speed sweeps
     (mean speed in mm/s vs drive frequency in Hz) for the deterministic and stochastic
     models."""
+    timeseries = timeseries.rename(columns={k: v for k, v in ALIASES.items() if k in timeseries.columns and v not in timeseries.columns})
     require_columns(timeseries, ["time_over_period", "vel_over_aw", "ref_over_aw", "model", "frequency_hz"], "fig10 timeseries table")
     require_columns(sweeps, ["model", "gamma", "beta", "frequency_hz", "mean_speed_mm_s"], "fig10 sweeps table")
     ts = timeseries.copy()
@@ -61,8 +70,8 @@ def fig10(
     if "panel" not in ts.columns:
         ts["panel"] = np.where(ts["model"] == "deterministic", "b", "c")
     ts["panel"] = ts["panel"].astype(str)
-    keys = ts[["panel", "model", "frequency_hz"]].drop_duplicates().sort_values(["panel", "model", "frequency_hz"])
-    keys = [tuple(r) for r in keys.itertuples(index=False)][:8]
+    keys = ts[["panel", "model", "frequency_hz"]].drop_duplicates()
+    keys = sorted((tuple(r) for r in keys.itertuples(index=False)), key=lambda k: (k[0][:1], k[1], float(k[2]), k[0]))[:8]
     rows = []
     for p, m, f in keys:
         g = ts[(ts["panel"] == p) & (ts["model"] == m) & (ts["frequency_hz"] == f)].sort_values("time_over_period")
@@ -79,9 +88,14 @@ def fig10(
     if main_beta is None and len(sto):
         betas = sto["beta"].astype(float)
         main_beta = 0.3 if np.isclose(betas, 0.3).any() else float(betas.mode().iloc[0])
-    sto_main = sto[np.isclose(sto["beta"].astype(float), main_beta)] if len(sto) else sto
-    gmax = float(sto["gamma"].max()) if len(sto) else math.nan
-    sto_beta = sto[np.isclose(sto["gamma"].astype(float), gmax)] if len(sto) else sto
+    if "series" in sto.columns:  # model.fig10.fig10d_curves: gamma sweep and beta sweep rows
+        sto_main = sto[(sto["series"] == "gamma") & np.isclose(sto["beta"].astype(float), main_beta)]
+        sto_beta = sto[sto["series"] == "beta"]
+        gmax = float(sto_beta["gamma"].max()) if len(sto_beta) else math.nan
+    else:
+        sto_main = sto[np.isclose(sto["beta"].astype(float), main_beta)] if len(sto) else sto
+        gmax = float(sto["gamma"].max()) if len(sto) else math.nan
+        sto_beta = sto[np.isclose(sto["gamma"].astype(float), gmax)] if len(sto) else sto
     for p, d in (("d1", det), ("d2", sto_main), ("d3", sto_beta)):
         if len(d):
             d = d.sort_values(["gamma", "beta", "frequency_hz"])
@@ -100,8 +114,11 @@ def fig10(
         ts_axes = np.atleast_1d(top_fig.subplots(nrows_ts, ncols, squeeze=False)).ravel()
         for ax in ts_axes[n_ts:]:
             ax.set_visible(False)
+        seen: dict[str, int] = {}
         for i, (p, m, f) in enumerate(keys):
             c = i % 4
+            letter = p[:1]
+            seen[letter] = seen.get(letter, 0) + 1
             ax = ts_axes[i]
             g = table[(table["panel"] == p) & (table["model"] == m) & (table["frequency_hz"] == float(f))]
             ax.plot(g["time_over_period"], g["ref_over_aw"], color=OKABE_ITO["blue"], lw=0.9, label="No-slip reference")
@@ -113,7 +130,7 @@ def fig10(
             ax.set_xlabel("Time t/T (1)")
             if c == 0:
                 ax.set_ylabel("Velocity v/(Aω) (1)")
-            panel_tag(ax, f"{p}{i + 1}", f"{m}, {float(f):g} Hz")
+            panel_tag(ax, f"{letter}{seen[letter]}", f"{m}, {float(f):g} Hz")
             if i == 0:
                 ax.legend(loc="upper left", ncols=1, fontsize=7)
         sweep_axes = []
