@@ -112,6 +112,10 @@ def fig9(
     require_columns(fractions, ["frequency_hz", "p_stick", "p_forward", "p_backward"], "fig9 fractions table")
     pt = phase_table[np.isfinite(phase_table["claw_vel_mm_s"].to_numpy(float))]
     avail = np.unique(pt["frequency_hz"].to_numpy(float))
+    if avail.size == 0:
+        from threep_analysis.io.errors import DataError
+
+        raise DataError("fig9 phase table: column claw_vel_mm_s: no finite claw velocities")
     chosen = [float(avail[np.argmin(np.abs(avail - f))]) for f in frequencies_hz]
     rows = []
     for k, f in enumerate(chosen):

@@ -41,6 +41,7 @@ from threep_analysis.figures._common import (
     save_figure,
     style,
 )
+from threep_analysis.model.kinematics import output_displacement_mm as _model_eq3
 from threep_analysis.units import MM_TO_UM, UM_TO_MM
 
 PAPER_LINK_LENGTH_MM: float = 5.0
@@ -48,16 +49,15 @@ PAPER_ALPHAS_DEG: tuple[float, ...] = (10.0, 20.0, 30.0, 40.0, 50.0)
 PAPER_INPUT_MAX_UM: float = 250.0
 
 
-def output_displacement_mm(input_mm: np.ndarray | float, alpha0_deg: float, length_mm: float) -> np.ndarray:
+def output_displacement_mm(input_mm: np.ndarray | float, alpha0_deg: np.ndarray | float, length_mm: float) -> np.ndarray:
     """Eq. 3: transmission output Lo (mm) for input Li (mm), initial angle alpha0 (deg).
 
-    Ideal pin-joint quarter linkage of link length ``length_mm``; positive root. Private
-    copy for the figures (the model package owns the pipeline's version).
+    Ideal pin-joint quarter linkage of link length ``length_mm``; positive root, NaN where
+    the linkage cannot reach the input. Delegates to
+    :func:`threep_analysis.model.kinematics.output_displacement_mm` (argument order here:
+    input, alpha0, length).
     """
-    li = np.asarray(input_mm, dtype=float)
-    a0 = np.deg2rad(alpha0_deg)
-    s, c = np.sin(a0), np.cos(a0)
-    return np.sqrt(length_mm**2 * s**2 + 2.0 * length_mm * li * c - li**2) - length_mm * s
+    return _model_eq3(input_mm, link_length_mm=length_mm, alpha0_deg=alpha0_deg)
 
 
 def fig4_table(
