@@ -89,3 +89,17 @@ def test_paper_params():
     assert not TwoAnchorParams.paper("deterministic").stochastic
     with pytest.raises(ValueError):
         TwoAnchorParams(gamma=-1.0)
+
+
+def test_write_fig10(tmp_path):
+    import json
+
+    from threep_analysis.model.fig10 import write_fig10
+
+    paths = write_fig10(tmp_path, seeds=1)
+    for p in paths.values():
+        assert p.exists() and p.stat().st_size > 0
+    shapes = json.loads(paths["shapes"].read_text())["curves"]
+    by = {(s["series"], s["model"], s["gamma"], s["beta"]): s for s in shapes}
+    assert by[("gamma", "stochastic", 1.0, 0.3)]["linear_plateau_linear"]
+    assert not by[("gamma", "deterministic", 1.0, None)]["linear_plateau_linear"]

@@ -343,6 +343,9 @@ def mean_speed_batch(
     stochastic = slip_flags is not None
     if stochastic:
         flags = np.asarray(slip_flags, dtype=bool)
+        if flags.ndim < 1 or flags.ndim > len(shape) + 1:
+            raise ValueError(f"slip_flags must have shape (*sets, n_strokes) with sets broadcastable "
+                             f"to {shape}; got {flags.shape}")
         if flags.shape[-1] < n_strokes:
             raise ValueError(f"slip_flags needs {n_strokes} strokes per set, has {flags.shape[-1]}")
         flags = np.broadcast_to(flags[..., :n_strokes], (*shape, n_strokes)).reshape(-1, n_strokes)
