@@ -44,3 +44,8 @@ report: all
 
 clean:
 	rm -rf results .snakemake
+
+# Real-SLURM check of profiles/slurm (root; installs slurm-wlm + munge, starts and stops a
+# localhost SLURM by pid). Not part of `make test`. See docs/slurm.md.
+test-slurm: setup
+	bash tests/slurm/run_slurm_test.sh

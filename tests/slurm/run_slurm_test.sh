@@ -34,35 +34,56 @@ WROTE_CONF=0
 MADE_MUNGE_RUNDIR=0
 MADE_POLICY=0
 
+CHILD=""              # pid of the snakemake run in progress (ours; stopped on abort)
+
 say() { echo "[test-slurm] $*"; }
 die() { echo "[test-slurm] FAIL: $*" >&2; exit 1; }
 
+# stop_pid NAME PID SECONDS: SIGTERM one child of ours, SIGKILL it if still alive after SECONDS.
+stop_pid() {
+    local name=$1 pid=$2 n
+    kill -0 "$pid" 2>/dev/null || return 0
+    kill -TERM "$pid" 2>/dev/null || true
+    for ((n = 0; n < $3 * 10; n++)); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
+    if kill -0 "$pid" 2>/dev/null; then
+        say "$name (pid $pid) still running $3 s after SIGTERM; sending SIGKILL"
+        kill -KILL "$pid" 2>/dev/null || true
+    fi
+    wait "$pid" 2>/dev/null || true
+    say "stopped $name (pid $pid)"
+}
+
 stop_daemons() {
-    local i entry name pid n
+    local i entry
     for ((i = ${#STARTED[@]} - 1; i >= 0; i--)); do
-        entry="${STARTED[$i]}"; name="${entry%%:*}"; pid="${entry##*:}"
-        if kill -0 "$pid" 2>/dev/null; then
-            kill -TERM "$pid" 2>/dev/null || true
-            for ((n = 0; n < 100; n++)); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
-            if kill -0 "$pid" 2>/dev/null; then
-                say "$name (pid $pid) ignored SIGTERM for 10 s; sending SIGKILL"
-                kill -KILL "$pid" 2>/dev/null || true
-            fi
-            wait "$pid" 2>/dev/null || true
-            say "stopped $name (pid $pid)"
-        fi
+        entry="${STARTED[$i]}"
+        stop_pid "${entry%%:*}" "${entry##*:}" 10
     done
     STARTED=()
+}
+
+# Run a command in the background and wait for it, so INT/TERM traps fire at once
+# instead of after the command ends. Output goes to the file given first.
+run_logged() {
+    local logfile=$1; shift
+    "$@" > "$logfile" 2>&1 &
+    CHILD=$!
+    local rc=0
+    wait "$CHILD" || rc=$?
+    CHILD=""
+    return "$rc"
 }
 
 cleanup() {
     local rc=$?
     trap - EXIT INT TERM
     set +e
-    # SLURM jobs of this run die with slurmd; cancel first so nothing is left queued.
+    # Aborted mid-run: cancel this cluster's jobs (all ours: the partition exists only here),
+    # then stop snakemake (SIGTERM makes it wait for running jobs; they are cancelled).
     if ((${#STARTED[@]})) && command -v scancel >/dev/null; then
         scancel --partition "$PARTITION" >/dev/null 2>&1
     fi
+    [[ -n $CHILD ]] && stop_pid snakemake "$CHILD" 30
     stop_daemons
     if ((WROTE_CONF)) && [[ -f $CONF ]] && head -n1 "$CONF" | grep -qxF "$MARKER"; then
         rm -f "$CONF" && say "removed $CONF"
@@ -256,12 +277,12 @@ export THREEP_SLURM_PARTITION="$PARTITION"
 unset THREEP_SLURM_ACCOUNT
 say "running 'snakemake --profile profiles/slurm all' through SLURM"
 t0=$(date +%s.%N)
-if ! "$SMK" --profile profiles/slurm --jobs "${THREEP_SLURM_JOBS:-4}" \
+if ! run_logged "$WORK/snakemake_slurm.log" \
+    "$SMK" --profile profiles/slurm --jobs "${THREEP_SLURM_JOBS:-4}" \
     --slurm-status-command squeue --slurm-no-account \
     --slurm-init-seconds-before-status-checks 5 \
     --slurm-logdir "$WORK/slurm_logs" --slurm-keep-successful-logs \
-    --config "${CONFIG[@]}" results_dir="$WORK/results_slurm" -- all \
-    > "$WORK/snakemake_slurm.log" 2>&1; then
+    --config "${CONFIG[@]}" results_dir="$WORK/results_slurm" -- all; then
     tail -n 40 "$WORK/snakemake_slurm.log"
     die "snakemake through SLURM failed (log: $WORK/snakemake_slurm.log)"
 fi
@@ -292,9 +313,8 @@ say "all ${#SUBMITTED[@]} SLURM jobs COMPLETED; $nlogs job logs in $WORK/slurm_l
 # ---------------------------------------------------------------- 8. same workflow locally
 say "running 'snakemake --profile profiles/local --cores 2 all' locally"
 t2=$(date +%s.%N)
-if ! "$SMK" --profile profiles/local --cores 2 \
-    --config "${CONFIG[@]}" results_dir="$WORK/results_local" -- all \
-    > "$WORK/snakemake_local.log" 2>&1; then
+if ! run_logged "$WORK/snakemake_local.log" "$SMK" --profile profiles/local --cores 2 \
+    --config "${CONFIG[@]}" results_dir="$WORK/results_local" -- all; then
     tail -n 40 "$WORK/snakemake_local.log"
     die "local snakemake failed (log: $WORK/snakemake_local.log)"
 fi
