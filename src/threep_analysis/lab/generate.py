@@ -16,9 +16,11 @@ import numpy as np
 import pandas as pd
 
 from threep_analysis import __version__ as _pkg_version
-from threep_analysis.atomic import write_csv, write_json, write_text
+from threep_analysis.atomic import write_json
+from threep_analysis.io.dataset import write_dataset_yaml, write_trials_csv
 from threep_analysis.io.dlt import write_coefs
 from threep_analysis.io.dltdv import write_xypts, write_xyzpts, write_xyzres
+from threep_analysis.io.forces import write_force
 from threep_analysis.lab import instruments as ins
 from threep_analysis.lab import truth as tr
 from threep_analysis.lab.dynamics import draw_contacts, param_vector, simulate
@@ -175,8 +177,7 @@ def _drag(out_dir, trial, p, d, eff, plan, seed):
     srng = _rng(seed, trial + "/sensor")
     force = ins.force_trace(srng, o[:, 7], p["force_noise_sd_mN"], p["force_drift_mN"])
     file = f"force/{trial}.csv"
-    write_csv(out_dir / file, pd.DataFrame({"time_s": t, "force_mN": force,
-                                            "stage_mm": p["stage_speed_mm_s"] * t}))
+    write_force(out_dir / file, t, force, stage_mm=p["stage_speed_mm_s"] * t)
     row = {"trial": trial, "experiment": "claw_drag", "setup": "stage", "frequency_hz": None,
            "amplitude": 0.0, "rate_hz": rate, "file": file}
     return row, tr.drag_peaks(o[:, 7])
@@ -197,7 +198,7 @@ def _self_pull(out_dir, trial, p, d, eff, plan, seed):
     srng = _rng(seed, trial + "/sensor")
     force = ins.force_trace(srng, o[:, 7], p["force_noise_sd_mN"], p["force_drift_mN"])
     file = f"force/{trial}.csv"
-    write_csv(out_dir / file, pd.DataFrame({"time_s": t, "force_mN": force}))
+    write_force(out_dir / file, t, force)
     row = {"trial": trial, "experiment": "claw_self_pull", "setup": "stage",
            "frequency_hz": f, "amplitude": 1.0, "rate_hz": rate, "file": file}
     return row, tr.cycle_peaks(o[:, 7], spc, int(0.3 * f))
@@ -236,50 +237,36 @@ def _bench(out_dir, trial, kind, f, amp, n_cycles, p, eff, seed):
     return row, {"output_amplitude_mm": amp_out, "input_amplitude_mm": float(li.max())}
 
 
-def _dataset_yaml(name: str, p: dict) -> str:
-    return f"""format_version: 1
-name: {name}
-units:
-  length: mm
-  time: s
-  force: mN
-  mass: mg
-robot:
-  mass_mg: {p['mass_mg']:.6g}
-  body_length_mm: {p['body_length_mm']:.6g}
-  link_length_mm: {p['link_length_mm']:.6g}
-  alpha0_deg: {p['alpha0_deg']:.6g}
-  input_amplitude_um: {p['input_amplitude_um']:.6g}
-instruments:
-  cameras:
-    count: 2
-    calibration: calibration/rigDLTcoefs.csv
-    image_origin: bottom_left
-    image_height_px: [{ins.IMAGE_H_PX}, {ins.IMAGE_H_PX}]
-  bench_camera:
-    mm_per_px: {p['bench_mm_per_px']:.6g}
-  force_sensor:
-    rating_mN: 500.0
-  stage:
-    speed_mm_s: {p['stage_speed_mm_s']:.6g}
-points:
-  locomotion:
-    body: pt1
-    claw_front: pt2
-    claw_rear: pt3
-  stopping:
-    body: pt1
-  transmission_bench:
-    input: pt1
-    output: pt2
-  transmission_sweep:
-    output_front: pt1
-    output_rear: pt2
-coordinates:
-  x: fore-aft, forward positive
-  y: lateral
-  z: vertical, up positive
-"""
+def _dataset_meta(name: str, p: dict) -> dict:
+    """dataset.yaml content (docs/data-format.md)."""
+    return {
+        "format_version": 1,
+        "name": name,
+        "units": {"length": "mm", "time": "s", "force": "mN", "mass": "mg"},
+        "robot": {
+            "mass_mg": round(p["mass_mg"], 6),
+            "body_length_mm": round(p["body_length_mm"], 6),
+            "link_length_mm": round(p["link_length_mm"], 6),
+            "alpha0_deg": round(p["alpha0_deg"], 6),
+            "input_amplitude_um": round(p["input_amplitude_um"], 6),
+        },
+        "instruments": {
+            "cameras": {"count": 2, "calibration": "calibration/rigDLTcoefs.csv",
+                        "image_origin": "bottom_left",
+                        "image_height_px": [ins.IMAGE_H_PX, ins.IMAGE_H_PX]},
+            "bench_camera": {"mm_per_px": round(p["bench_mm_per_px"], 9)},
+            "force_sensor": {"rating_mN": 500.0},
+            "stage": {"speed_mm_s": round(p["stage_speed_mm_s"], 6)},
+        },
+        "points": {
+            "locomotion": {"body": "pt1", "claw_front": "pt2", "claw_rear": "pt3"},
+            "stopping": {"body": "pt1"},
+            "transmission_bench": {"input": "pt1", "output": "pt2"},
+            "transmission_sweep": {"output_front": "pt1", "output_rear": "pt2"},
+        },
+        "coordinates": {"x": "fore-aft, forward positive", "y": "lateral",
+                        "z": "vertical, up positive"},
+    }
 
 
 def _inside(child: Path, parent: Path) -> bool:
@@ -313,7 +300,7 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
     out_dir.mkdir(parents=True, exist_ok=True)
     coefs = ins.rig_coefs(_rng(seed, "rig"))
     write_coefs(out_dir / "calibration" / "rigDLTcoefs.csv", coefs)
-    write_text(out_dir / "dataset.yaml", _dataset_yaml(out_dir.name or "virtual-lab", p))
+    write_dataset_yaml(out_dir / "dataset.yaml", _dataset_meta(out_dir.name or "virtual-lab", p))
 
     rows: list[dict] = []
     trials_truth: dict[str, dict] = {}
@@ -370,7 +357,7 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
 
     table = pd.DataFrame(rows, columns=["trial", "experiment", "setup", "frequency_hz",
                                         "amplitude", "rate_hz", "file"])
-    write_csv(out_dir / "trials.csv", table)
+    write_trials_csv(out_dir / "trials.csv", table)
 
     truth = {
         "version": f"{LAB_VERSION}+{_pkg_version}",
@@ -445,5 +432,5 @@ def _quantities(conditions, trials_truth, drag_pk, pull_pk, decel, sweep_f, swee
     q["claws.p_forward"] = float(np.mean([x[1]["forward"] for x in free]))
     q.update({f"claws.{k}": v for k, v in tr.fit_claw_curves(
         ff, np.array([x[1]["stick"] for x in free]),
-        np.array([x[1]["backward"] for x in free])).items()})
+        np.array([x[1]["backward"] for x in free]), q["claws.p_forward"]).items()})
     return q

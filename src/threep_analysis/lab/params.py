@@ -35,7 +35,7 @@ DEFAULT_PARAMETERS: dict[str, float] = {
     "alpha0_deg": 10.0,
     "input_amplitude_um": 250.0,
     "compliance_length_loss": 0.4,  # L_eff = L (1 - loss * strength)
-    "rolloff_corner_hz": 300.0,  # at amplitude_rolloff strength 1
+    "rolloff_corner_hz": 250.0,  # at amplitude_rolloff strength 1
     "rolloff_damping_ratio": 0.7,
     "claw_offset_mm": 7.0,  # claw pair distance from the body centre at rest
     # contacts
@@ -65,7 +65,7 @@ DEFAULT_PARAMETERS: dict[str, float] = {
     "wall_rub_force_mN": 1.0,
     "wall_rub_length_mm": 2.0,
     # drag
-    "velocity_drag_mN_per_mm_s": 0.004,
+    "velocity_drag_mN_per_mm_s": 0.01,
     # free-run heading drift
     "heading_curvature_sd_per_mm": 0.004,
     "heading_correlation_mm": 25.0,
@@ -92,7 +92,7 @@ RANDOM_RANGES: dict[str, tuple[float, float, str]] = {
     "alpha0_deg": (8.0, 12.0, "lin"),
     "input_amplitude_um": (220.0, 260.0, "lin"),
     "compliance_length_loss": (0.3, 0.5, "lin"),
-    "rolloff_corner_hz": (200.0, 450.0, "lin"),
+    "rolloff_corner_hz": (180.0, 350.0, "lin"),
     "rolloff_damping_ratio": (0.5, 0.9, "lin"),
     "claw_offset_mm": (6.0, 8.0, "lin"),
     "mu_skid": (0.25, 0.4, "lin"),
@@ -119,7 +119,7 @@ RANDOM_RANGES: dict[str, tuple[float, float, str]] = {
     "wall_collision_speed_loss": (0.15, 0.35, "lin"),
     "wall_rub_force_mN": (0.6, 1.5, "lin"),
     "wall_rub_length_mm": (1.0, 4.0, "lin"),
-    "velocity_drag_mN_per_mm_s": (0.002, 0.008, "log"),
+    "velocity_drag_mN_per_mm_s": (0.005, 0.02, "log"),
     "heading_curvature_sd_per_mm": (0.002, 0.008, "log"),
     "heading_correlation_mm": (15.0, 40.0, "lin"),
     "wire_stiffness_mN_per_mm": (120.0, 300.0, "log"),

@@ -5,7 +5,6 @@ virtual lab's true trajectories and forces with the paper's definitions.
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import curve_fit
 from scipy.signal import find_peaks
 
 from threep_analysis.units import G_MM_S2
@@ -45,25 +44,27 @@ def stopping_deceleration(t_s: np.ndarray, x_mm: np.ndarray, v_mm_s: np.ndarray)
     return float(-2.0 * coef[0])
 
 
-def _exp_fall(f, a, b, c):
-    return a * np.exp(-b * f) + c
+def fit_claw_curves(freq_hz: np.ndarray, stick: np.ndarray, back: np.ndarray,
+                    p_forward: float) -> dict:
+    """Paper's constrained fit: P_stick = a e^(-b f) + c_s, P_backward = -a e^(-b f) + c_b
+    with shared ``a, b`` and ``c_s + c_b = 1 - p_forward`` (the three fractions sum to 1).
+    Least squares over both curves jointly."""
+    from scipy.optimize import least_squares
 
+    f = np.asarray(freq_hz, dtype=float)
+    ys = np.asarray(stick, dtype=float)
+    yb = np.asarray(back, dtype=float)
+    rest = 1.0 - p_forward
 
-def _exp_rise(f, a, b, c):
-    return -a * np.exp(-b * f) + c
+    def resid(th):
+        a, b, cs = th
+        e = a * np.exp(-b * f)
+        return np.concatenate([e + cs - ys, (rest - cs) - e - yb])
 
-
-def fit_claw_curves(freq_hz: np.ndarray, stick: np.ndarray, back: np.ndarray) -> dict:
-    """Fit P_stick = a e^(-b f) + c and P_backward = -a e^(-b f) + c (paper's forms)."""
-    out = {}
-    for key, fn, y in (("p_stick", _exp_fall, stick), ("p_backward", _exp_rise, back)):
-        try:
-            (a, b, c), _ = curve_fit(fn, freq_hz, y, p0=(0.4, 0.015, 0.1), maxfev=20000,
-                                     bounds=([-5, 0.0, -5], [5, 1.0, 5]))
-        except (RuntimeError, ValueError):
-            a = b = c = float("nan")
-        out[key] = {"a": float(a), "b_per_hz": float(b), "c": float(c)}
-    return out
+    r = least_squares(resid, x0=(0.4, 0.015, 0.05), bounds=([-2, 0.0, -1], [2, 0.5, 2]))
+    a, b, cs = (float(v) for v in r.x)
+    return {"p_stick": {"a": a, "b_per_hz": b, "c": cs},
+            "p_backward": {"a": a, "b_per_hz": b, "c": rest - cs}}
 
 
 def two_breakpoints(freq_hz: np.ndarray, speed: np.ndarray, step_hz: float = 2.0) -> list:
@@ -86,12 +87,14 @@ def two_breakpoints(freq_hz: np.ndarray, speed: np.ndarray, step_hz: float = 2.0
 
 
 def dips(freq_hz: np.ndarray, speed: np.ndarray, depth: float = 0.12) -> list[float]:
-    """Frequencies whose speed is more than ``depth`` below the mean of both neighbours."""
+    """Frequencies whose speed is more than ``depth`` below the linear interpolation
+    between both neighbouring frequencies."""
     f = np.asarray(freq_hz, dtype=float)
     y = np.asarray(speed, dtype=float)
     out = []
     for i in range(1, len(f) - 1):
-        nb = 0.5 * (y[i - 1] + y[i + 1])
+        w = (f[i] - f[i - 1]) / (f[i + 1] - f[i - 1])
+        nb = (1 - w) * y[i - 1] + w * y[i + 1]
         if y[i] < (1 - depth) * nb:
             out.append(float(f[i]))
     return out
