@@ -72,7 +72,11 @@ def _cmd_model_sweep(args: argparse.Namespace) -> int:
     from threep_analysis.atomic import write_csv
     from threep_analysis.model.sweep import parse_freqs, sweep
 
-    freqs = parse_freqs(args.freqs)
+    try:
+        freqs = parse_freqs(args.freqs)
+    except ValueError as exc:
+        print(f"threep model sweep: --freqs {args.freqs!r}: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     df = sweep(args.model, gamma=args.gamma, beta=args.beta, freqs_hz=freqs, seeds=args.seeds)
     write_csv(args.out, df)
     print(f"wrote {args.out} ({len(df)} frequencies)")
