@@ -22,7 +22,7 @@ def test_classify_thresholds_and_unknown():
     sd = np.array([1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 30.0])
     c = classify_states(v, 35.0, sd)
     assert c.tolist() == [STICK, STICK, FORWARD, BACKWARD, STICK, UNKNOWN, UNKNOWN]
-    assert state_labels(c).tolist() == ["stick", "stick", "forward", "backward", "stick", "", ""]
+    assert list(state_labels(c)) == ["stick", "stick", "forward", "backward", "stick", "", ""]
     fr = state_fractions(c)
     assert fr["n_known"] == 5 and fr["stick"] == pytest.approx(0.6)
 

@@ -92,6 +92,20 @@ def test_detect_dip_at_50hz():
     assert found >= 8
 
 
+def test_detect_dip_on_steep_rise_not_below_left_neighbour():
+    """A resonance dip on a steep rise can stay above the lower-frequency neighbour."""
+    fu = np.arange(10.0, 251.0, 10.0)
+    f = np.repeat(fu, 3)
+    rng = np.random.default_rng(3)
+    truth = _speed_curve(f, s1=2.0)
+    truth[f == 50.0] -= 0.12 * truth[f == 50.0]  # 50 Hz still above 40 Hz
+    y = truth + rng.normal(0, 1.0, f.size)
+    mean, sd, n = _condition_stats(fu, y, f)
+    assert mean[fu == 50.0][0] > mean[fu == 40.0][0]
+    res = detect_dips(fu, mean, sd, n)
+    assert res.loc[res.dip, "frequency_hz"].tolist() == [50.0]
+
+
 def test_detect_dips_false_positive_rate():
     """Noise only, with breakpoints (a convex kink at f2): family-wise rate <= ~alpha."""
     fu = np.arange(10.0, 251.0, 10.0)

@@ -6,6 +6,7 @@ P_backward = 1 - P_forward - P_stick)."""
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 
 from threep_analysis.measure.kalman import smooth_ca
 from threep_analysis.measure.stats import _percentile_ci
@@ -14,7 +15,6 @@ STICK = np.int8(0)
 FORWARD = np.int8(1)
 BACKWARD = np.int8(-1)
 UNKNOWN = np.int8(-128)
-_LABELS = {0: "stick", 1: "forward", -1: "backward", -128: ""}
 
 
 def claw_along_path_mm(
@@ -52,30 +52,39 @@ def classify_states(
     velocity_mm_s: np.ndarray,
     threshold_mm_s: float = 35.0,
     velocity_sd_mm_s: np.ndarray | None = None,
-    max_sd_frac: float = 0.5,
+    max_sd_ratio: float = 2.0,
 ) -> np.ndarray:
     """States per frame (int8): |v| < threshold -> STICK (0), v >= threshold -> FORWARD
     (1), v <= -threshold -> BACKWARD (-1); UNKNOWN (-128) where v is NaN or, when
-    ``velocity_sd_mm_s`` is given, where the velocity sd exceeds ``max_sd_frac *
-    threshold`` (e.g. inside a long tracking gap) so the state cannot be decided."""
+    ``velocity_sd_mm_s`` is given, where the velocity sd exceeds ``max_sd_ratio`` times
+    its median over the trial -- i.e. inside tracking gaps, where the smoother only
+    interpolates and the state cannot be observed."""
     v = np.asarray(velocity_mm_s, dtype=float)
     out = np.full(v.shape, STICK, dtype=np.int8)
     out[v >= threshold_mm_s] = FORWARD
     out[v <= -threshold_mm_s] = BACKWARD
     bad = ~np.isfinite(v)
     if velocity_sd_mm_s is not None:
-        bad |= ~(np.asarray(velocity_sd_mm_s, dtype=float) <= max_sd_frac * threshold_mm_s)
+        sd = np.asarray(velocity_sd_mm_s, dtype=float)
+        fin = np.isfinite(sd)
+        ref = float(np.median(sd[fin])) if fin.any() else np.inf
+        bad |= ~(sd <= max_sd_ratio * ref)
     out[bad] = UNKNOWN
     return out
 
 
-def state_labels(codes: np.ndarray) -> np.ndarray:
-    """String labels ('stick', 'forward', 'backward', '' for unknown) of state codes."""
+STATE_CATEGORIES = ["stick", "forward", "backward", ""]
+
+
+def state_labels(codes: np.ndarray) -> pd.Categorical:
+    """Labels 'stick', 'forward', 'backward' ('' for unknown) of state codes, as a pandas
+    Categorical (cheap to build and dictionary-encoded in Parquet; compares to strings)."""
     c = np.asarray(codes, dtype=np.int8)
-    lab = np.empty(c.shape, dtype=object)
-    for k, name in _LABELS.items():
-        lab[c == k] = name
-    return lab
+    idx = np.full(c.shape, 3, dtype=np.int8)
+    idx[c == STICK] = 0
+    idx[c == FORWARD] = 1
+    idx[c == BACKWARD] = 2
+    return pd.Categorical.from_codes(idx, categories=STATE_CATEGORIES)
 
 
 def state_fractions(codes: np.ndarray) -> dict[str, float]:

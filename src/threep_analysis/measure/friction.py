@@ -51,79 +51,40 @@ def drag_peaks(
     time_s: np.ndarray,
     force_mN_: np.ndarray,
     noise_k: float = 6.0,
-    rel_drop: float = 0.3,
+    rel_prominence: float = 0.3,
 ) -> PeakSet:
     """Stick-slip peaks of a slow-drag trace (slow rise, then a sudden drop).
 
-    A peak is a local maximum (prominence above the noise) whose drop to the lowest point
-    before the next peak exceeds a data-driven threshold. Threshold: ``max(noise_k * sigma, rel_drop * median drop of the
-    candidates)``, where ``sigma`` is the robust noise sd of the trace (MAD of first
-    differences) and the candidates are the maxima whose drop exceeds ``noise_k * sigma``.
-    The first rule rejects noise wiggles whatever the force scale; the second rejects
-    micro-slips that are small compared with this trace's typical slip, so the threshold
-    scales with each dataset rather than being a fixed mN value. A slip must also be
-    faster than the preceding rise (stick-slip asymmetry): the time from the peak to the
-    following trough must be shorter than the time from the previous trough to the peak.
-    Peak values come from a local linear fit of the end of the rise (see code), not the
-    raw maximum, which noise biases upward.
+    A peak is a local maximum whose topographic prominence (height above the higher of the
+    two lowest points separating it from higher peaks, scipy's definition) exceeds a
+    data-driven threshold ``max(noise_k * sigma, rel_prominence * F95)``: ``sigma`` is the
+    trace's robust noise sd (MAD of first differences, insensitive to the slips) and
+    ``F95`` its 95th-percentile force, the typical peak level. The first rule rejects
+    noise wiggles at any force scale; the second rejects micro-slips that release less than
+    a fraction of the typical peak force, so no threshold is a fixed mN value. Sensitivity:
+    on virtual-lab traces the mean peak moves by about +-5 % for ``rel_prominence`` between
+    0.2 and 0.4 -- the definition of "a peak" is a convention and is stated in the method.
+    A slip peak far below its predecessor can have a small prominence and be missed, which
+    truncates the low tail (mean slightly up, sd down).
+
+    Peak values are the sampled maxima. Noise biases a maximum upward, by up to ~2 noise
+    sd when the rise is slow compared with the noise (``noise_sd_mN`` is reported);
+    smoothing or local fits were tried and bias the peaks downward instead, because rises
+    are often concave near the peak (a local linear fit was ~10 % low on virtual-lab
+    traces, the raw maxima within 0.2 % of the noise-free ones).
     """
     t = np.asarray(time_s, dtype=float)
     f = np.asarray(force_mN_, dtype=float)
     ok = np.isfinite(t) & np.isfinite(f)
     t, f = t[ok], f[ok]
     sigma = noise_sd(f)
-    empty = PeakSet(np.empty(0), np.empty(0), float("nan"), sigma)
     if f.size < 5 or not np.isfinite(sigma):
-        return empty
-    sig_floor = max(sigma, 1e-12)
-    idx, _ = signal.find_peaks(f, prominence=noise_k * sig_floor)
-    if idx.size == 0:
-        return empty
-
-    def drops(pk):
-        """Drop to the trough before the next peak, rise from the trough before, and the
-        fall / rise durations (vectorised with reduceat over the inter-peak segments)."""
-        bounds = np.r_[pk, f.size]
-        seg_min = np.minimum.reduceat(f, bounds[:-1])
-        # argmin of each segment
-        seg_id = np.repeat(np.arange(pk.size), np.diff(bounds))
-        vals = f[pk[0] :]
-        is_min = vals == seg_min[seg_id]
-        first_min = np.full(pk.size, -1)
-        pos = np.flatnonzero(is_min)
-        first_min[seg_id[pos][::-1]] = pos[::-1] + pk[0]
-        drop = f[pk] - seg_min
-        t_fall = t[first_min] - t[pk]
-        prev_trough = np.r_[int(np.argmin(f[: pk[0] + 1])), first_min[:-1]]
-        rise = f[pk] - f[prev_trough]
-        t_rise = t[pk] - t[prev_trough]
-        return drop, rise, t_fall, t_rise
-
-    drop, rise, t_fall, t_rise = drops(idx)
-    cand = drop > noise_k * sig_floor
-    if not np.any(cand):
-        return empty
-    thr = max(noise_k * sig_floor, rel_drop * float(np.median(drop[cand])))
-    # keep the big slips, then recompute troughs between the kept peaks only
-    idx = idx[drop > thr]
+        return PeakSet(np.empty(0), np.empty(0), float("nan"), sigma)
+    thr = max(noise_k * max(sigma, 1e-12), rel_prominence * float(np.percentile(f, 95)))
+    idx, props = signal.find_peaks(f, prominence=thr)
     if idx.size == 0:
         return PeakSet(np.empty(0), np.empty(0), float(thr), sigma)
-    drop, rise, t_fall, t_rise = drops(idx)
-    keep = (drop > thr) & (t_fall < t_rise)
-    idx = idx[keep]
-    # de-noised peak value: local linear fit of the last part of the rise (a quarter of the
-    # rise samples, 3..25) evaluated at the peak sample. The raw maximum of a slowly rising
-    # noisy ramp is biased upward by ~1-2 noise sd; the fit is not (for a linear rise).
-    dt = float(np.median(np.diff(t)))
-    n_rise = np.maximum((t_rise[keep] / dt).astype(int), 1)
-    w = np.clip(n_rise // 4, 3, 25)
-    value = f[idx].copy()
-    for j, (p, m) in enumerate(zip(idx, w, strict=True)):  # per peak
-        lo = max(p - m + 1, 0)
-        if p - lo >= 2:
-            tt = t[lo : p + 1] - t[p]
-            coef = np.polyfit(tt, f[lo : p + 1], 1)
-            value[j] = coef[1]
+    value = f[idx]
     return PeakSet(t[idx], value, float(thr), sigma)
 
 

@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 
 from threep_analysis.measure.claws import (
+    UNKNOWN,
     classify_states,
     claw_along_path_mm,
     claw_velocity,
@@ -219,12 +220,12 @@ def analyze_trial(
     for name, claw in (("claw_front", claw_front_xyz_mm), ("claw_rear", claw_rear_xyz_mm)):
         if claw is None or path is None or not np.isfinite(path.length_mm):
             frames[f"{name}_vel_mm_s"] = nan
-            frames[f"{name}_state"] = np.full(n, "", dtype=object)
+            frames[f"{name}_state"] = state_labels(np.full(n, UNKNOWN))
             continue
         cxy = np.asarray(claw, dtype=float)[:, :2]
         if np.mean(np.all(np.isfinite(cxy), axis=1)) < 1.0 - max_lost_frac:
             frames[f"{name}_vel_mm_s"] = nan
-            frames[f"{name}_state"] = np.full(n, "", dtype=object)
+            frames[f"{name}_state"] = state_labels(np.full(n, UNKNOWN))
             claw_fr[name] = {"used": False, "reason": f"{name} tracking lost"}
             continue
         cs = claw_along_path_mm(cxy, path.path_xy_mm, path.heading_xy, path.path_s_mm)

@@ -294,24 +294,26 @@ def detect_dips(
 ) -> pd.DataFrame:
     """Narrow-band dips in a per-frequency mean curve (e.g. speed vs frequency).
 
-    Test at each interior frequency i (sorted), using the condition means, sds and trial
-    counts: the mean at i must be significantly below (a) its left neighbour, (b) its
-    right neighbour and (c) the straight line through the two neighbours evaluated at
-    f_i. Each comparison is a one-sided Welch t-test (standard error from sd^2/n of the
-    points involved, Welch-Satterthwaite degrees of freedom); the frequency's p-value is
-    the largest of the three (intersection-union test), and a dip is declared when it is
-    below ``alpha / m`` with m the number of tested frequencies (Bonferroni).
+    Test at each interior frequency i (sorted), from the condition means, sds and trial
+    counts: the depth ``d_i`` = (line through the two neighbours at f_i) - mean_i must be
+    significantly positive -- one-sided Welch t-test, standard error from sd^2/n of the
+    three points (propagated through the line), Welch-Satterthwaite degrees of freedom --
+    at level ``alpha / m`` (Bonferroni over the m testable frequencies). In addition the
+    shape must be that of a narrow dip, not of a kink: both neighbours must lie above
+    their own neighbour lines (``d_(i-1) < 0`` and ``d_(i+1) < 0`` where defined), as a
+    single low point makes them, whereas at a convex kink of a piecewise-linear trend
+    (plateau turning into a rise) the neighbours sit on straight segments (d ~ 0).
 
-    False positives: under no dip the chance that any frequency is flagged is at most
-    ``alpha`` (Bonferroni, exact if the t approximation holds), whatever the trend
-    shape: a linear or concave trend cannot satisfy (c), and a convex kink (a slope that
-    increases, e.g. a plateau turning into a rise) fails (a). A frequency with fewer than
-    2 trials, or with sd 0, at i or its neighbours cannot be tested (p = NaN). Only
-    single-frequency dips are detected; a dip spanning several adjacent frequencies would
-    need wider neighbourhoods.
+    False positives: the significance test alone keeps the family-wise rate at most
+    ``alpha`` for any locally linear or concave trend (the t approximation assumed); the
+    shape condition only removes detections. A convex kink could bias d_i upward; the
+    shape condition rejects it unless noise puts both neighbours above their chords.
+    A frequency with fewer than 2 trials or sd 0 at i or its neighbours cannot be tested
+    (p = NaN). A dip spanning several adjacent frequencies is not detected (the test is
+    for single-frequency dips, like the paper's 50 Hz resonance).
 
-    Returns a DataFrame with one row per frequency: ``frequency_hz, mean, depth`` (line
-    minus mean), ``t_left, t_right, t_line, p, dip`` (bool).
+    Returns a DataFrame, one row per frequency: ``frequency_hz, mean, depth, t_line, p,
+    dip`` (bool).
     """
     f = np.asarray(f_hz, dtype=float)
     order = np.argsort(f)
@@ -327,8 +329,6 @@ def detect_dips(
             "frequency_hz": f,
             "mean": m,
             "depth": np.nan,
-            "t_left": np.nan,
-            "t_right": np.nan,
             "t_line": np.nan,
             "p": np.nan,
             "dip": False,
@@ -340,35 +340,23 @@ def detect_dips(
     lft, rgt = i - 1, i + 1
     lam = (f[i] - f[lft]) / (f[rgt] - f[lft])
     line = (1 - lam) * m[lft] + lam * m[rgt]
-    df_i = nn[i] - 1
-
-    def welch(diff, var_a, df_a, var_b, df_b, var_c=None, df_c=None):
-        tot = var_a + var_b + (0.0 if var_c is None else var_c)
-        den = var_a**2 / df_a + var_b**2 / df_b + (0.0 if var_c is None else var_c**2 / df_c)
-        t = diff / np.sqrt(tot)
-        dof = tot**2 / den
-        return t, sps.t.sf(t, dof)
-
+    depth = line - m[i]
+    va = (1 - lam) ** 2 * se2[lft]
+    vb = lam**2 * se2[rgt]
+    vc = se2[i]
     with np.errstate(invalid="ignore", divide="ignore"):
-        t_l, p_l = welch(m[lft] - m[i], se2[lft], nn[lft] - 1, se2[i], df_i)
-        t_r, p_r = welch(m[rgt] - m[i], se2[rgt], nn[rgt] - 1, se2[i], df_i)
-        t_c, p_c = welch(
-            line - m[i],
-            (1 - lam) ** 2 * se2[lft],
-            nn[lft] - 1,
-            lam**2 * se2[rgt],
-            nn[rgt] - 1,
-            se2[i],
-            df_i,
-        )
-        p = np.fmax(np.fmax(p_l, p_r), p_c)
-        p = np.where(np.isfinite(t_l) & np.isfinite(t_r) & np.isfinite(t_c), p, np.nan)
+        tot = va + vb + vc
+        dof = tot**2 / (va**2 / (nn[lft] - 1) + vb**2 / (nn[rgt] - 1) + vc**2 / (nn[i] - 1))
+        t = depth / np.sqrt(tot)
+        p = np.where(np.isfinite(t), sps.t.sf(t, dof), np.nan)
+    full_depth = np.full(k, np.nan)
+    full_depth[i] = depth
+    left_ok = np.where(np.isfinite(full_depth[lft]), full_depth[lft] < 0, True)
+    right_ok = np.where(np.isfinite(full_depth[rgt]), full_depth[rgt] < 0, True)
     n_tested = int(np.sum(np.isfinite(p)))
-    out.loc[i, "depth"] = line - m[i]
-    out.loc[i, "t_left"] = t_l
-    out.loc[i, "t_right"] = t_r
-    out.loc[i, "t_line"] = t_c
+    out.loc[i, "depth"] = depth
+    out.loc[i, "t_line"] = t
     out.loc[i, "p"] = p
     if n_tested:
-        out.loc[i, "dip"] = np.nan_to_num(p, nan=1.0) < alpha / n_tested
+        out.loc[i, "dip"] = (np.nan_to_num(p, nan=1.0) < alpha / n_tested) & left_ok & right_ok
     return out

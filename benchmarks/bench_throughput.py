@@ -1,0 +1,142 @@
+"""Throughput of the locomotion chain: 3-D reconstruction -> smoothing -> claw states.
+
+Generates a large synthetic 2-camera dataset in memory (body + two claws per frame,
+projected with ideal pinhole DLT cameras from :mod:`threep_analysis.io.dlt`, pixel noise,
+dropouts), then times on one core:
+
+1. ``reconstruct``: DLT least-squares 3-D reconstruction of the three points, all frames;
+2. ``analyze``: per trial :func:`threep_analysis.measure.locomotion.analyze_trial` -- the
+   cycle-averaged path, position along the path, Kalman/RTS body velocity and both claw
+   velocities with data-driven noise, claw-state classification, the per-frame table.
+
+Prints frames per second of each stage and of the whole chain (goal >= 1e6 frames/s).
+Usage: ``python benchmarks/bench_throughput.py [--trials N] [--cycles C] [--repeat R]``.
+Numba kernels are compiled (or loaded from cache) in a warm-up run that is not timed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from threep_analysis.io.dlt import dlt_from_pinhole, project, reconstruct  # noqa: E402
+from threep_analysis.measure.locomotion import analyze_trial  # noqa: E402
+
+
+def _look_at(position_mm, target_mm, focal_px=3800.0, w=1280, h=1024):
+    pos = np.asarray(position_mm, dtype=float)
+    fwd = np.asarray(target_mm, dtype=float) - pos
+    fwd /= np.linalg.norm(fwd)
+    up0 = np.array([0.0, 0.0, 1.0]) if abs(fwd[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    right = np.cross(fwd, up0)
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    r = np.vstack([right, up, fwd])
+    return dlt_from_pinhole(focal_px, w / 2, h / 2, r, -r @ pos)
+
+
+def make_dataset(n_trials: int, cycles: int, seed: int = 0):
+    """List of trials: (time_s, uv dict role -> (n, 2 cams, 2), frequency_hz)."""
+    rng = np.random.default_rng(seed)
+    coefs = np.column_stack(
+        [
+            _look_at([60.0, -450.0, 20.0], [60.0, 0.0, 2.0]),
+            _look_at([60.0, 15.0, 450.0], [60.0, 0.0, 0.0]),
+        ]
+    )
+    trials = []
+    for k in range(n_trials):
+        f = float(rng.choice(np.arange(10.0, 251.0, 10.0)))
+        n = cycles * 20
+        t = np.arange(n) / (20 * f)
+        w = 2 * np.pi * f
+        speed = 0.4 * f
+        amp = speed * np.pi / (2 * w)
+        ph = w * t
+        kk = np.floor(ph / np.pi)
+        s = amp * (2 * kk + 1 - np.cos(ph - kk * np.pi))
+        heading = 0.2 * rng.normal() + 0.002 * s
+        body = np.stack(
+            [10 + s * np.cos(heading), s * np.sin(heading), 2 + 0.05 * np.sin(2 * ph)], axis=1
+        )
+        hvec = np.stack([np.cos(heading), np.sin(heading), 0 * heading], axis=1)
+        stroke = 0.4 * np.sin(ph)[:, None] * hvec
+        pts = {
+            "body": body,
+            "claw_front": body + 6 * hvec + stroke,
+            "claw_rear": body - 6 * hvec - stroke,
+        }
+        uv = {}
+        for role, xyz in pts.items():
+            p = project(coefs, xyz) + rng.normal(0, 0.5, (n, 2, 2))
+            drop = rng.random(n) < 0.02
+            p[drop, 0, :] = np.nan
+            uv[role] = p
+        trials.append((t, uv, f, k))
+    return coefs, trials
+
+
+def run(coefs, trials):
+    """Returns (seconds reconstruct, seconds analyze, frames)."""
+    roles = ("body", "claw_front", "claw_rear")
+    frames = sum(t[0].size for t in trials)
+    t0 = time.perf_counter()
+    # batched reconstruction of every frame of every trial
+    xyz = {}
+    for role in roles:
+        uv = np.concatenate([tr[1][role] for tr in trials], axis=0)
+        xyz[role], _ = reconstruct(coefs, uv)
+    t1 = time.perf_counter()
+    off = 0
+    n_rows = 0
+    for t, _, f, k in trials:
+        n = t.size
+        sl = slice(off, off + n)
+        res = analyze_trial(
+            f"t{k}",
+            t,
+            xyz["body"][sl],
+            f,
+            "free",
+            1.0,
+            xyz["claw_front"][sl],
+            xyz["claw_rear"][sl],
+            35.0,
+        )
+        n_rows += len(res.frames)
+        off += n
+    t2 = time.perf_counter()
+    assert n_rows == frames
+    return t1 - t0, t2 - t1, frames
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--trials", type=int, default=300)
+    ap.add_argument("--cycles", type=int, default=200)
+    ap.add_argument("--repeat", type=int, default=3)
+    a = ap.parse_args()
+    coefs, trials = make_dataset(a.trials, a.cycles)
+    run(coefs, trials[:3])  # warm-up: numba compile / cache load
+    best = None
+    for _ in range(a.repeat):
+        r = run(coefs, trials)
+        if best is None or sum(r[:2]) < sum(best[:2]):
+            best = r
+    t_rec, t_an, frames = best
+    print(f"frames: {frames} in {a.trials} trials of {a.cycles * 20} frames (20 per cycle)")
+    print(f"reconstruction (3 points, 2 cameras): {frames / t_rec:,.0f} frames/s")
+    print(f"path + Kalman/RTS (body, 2 claws) + claw states: {frames / t_an:,.0f} frames/s")
+    print(f"whole chain: {frames / (t_rec + t_an):,.0f} frames/s (goal >= 1,000,000)")
+
+
+if __name__ == "__main__":
+    main()

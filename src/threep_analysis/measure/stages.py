@@ -1,0 +1,703 @@
+"""Stage functions of the measurement pipeline (called by thin Snakemake rules).
+
+Each stage reads the tidy tracks / raw force files of one experiment family, runs the
+estimators of :mod:`threep_analysis.measure`, writes its tables and a ``<stage>.json``
+(summary entries + excluded trials with reasons) atomically. Bad data raise
+:class:`~threep_analysis.io.errors.DataError` (file, row/column, problem) or exclude the
+trial with a stated reason; nothing is dropped silently.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from threep_analysis.atomic import atomic_path, write_csv
+from threep_analysis.io.dataset import Dataset, load_dataset
+from threep_analysis.io.errors import DataError
+from threep_analysis.measure import claws as claws_mod
+from threep_analysis.measure import friction as fr
+from threep_analysis.measure import locomotion as loco
+from threep_analysis.measure import stats
+from threep_analysis.measure import transmission as tr
+from threep_analysis.measure.summary import entry, excluded, write_stage_json
+from threep_analysis.units import weight_mN
+
+PathLike = str | os.PathLike
+
+
+def _read_tracks(path: PathLike) -> pd.DataFrame:
+    p = Path(path)
+    try:
+        df = pd.read_parquet(p)
+    except Exception as exc:  # noqa: BLE001 - any unreadable file is bad input
+        raise DataError(f"{p}: cannot read tracks table ({exc})") from None
+    for c in ("trial", "frame", "time_s"):
+        if c not in df.columns:
+            raise DataError(f"{p}: missing column {c!r}")
+    return df
+
+
+def _cols(df: pd.DataFrame, role: str, path: PathLike, dims: str = "xyz") -> np.ndarray:
+    names = [f"{role}_{d}_mm" for d in dims]
+    missing = [c for c in names if c not in df.columns]
+    if missing:
+        raise DataError(f"{path}: missing column(s) {', '.join(missing)}")
+    return df[names].to_numpy(dtype=float)
+
+
+def _robot(ds: Dataset, key: str) -> float:
+    try:
+        return float(ds.meta["robot"][key])
+    except (KeyError, TypeError, ValueError):
+        raise DataError(f"dataset.yaml, key robot.{key}: missing or not a number") from None
+
+
+def _principal_projection(xy: np.ndarray) -> np.ndarray:
+    """Positions projected on the principal direction of motion (sign: net displacement
+    positive), relative to the first valid sample."""
+    ok = np.all(np.isfinite(xy), axis=1)
+    out = np.full(xy.shape[0], np.nan)
+    if ok.sum() < 2:
+        return out
+    c = xy[ok] - xy[ok].mean(axis=0)
+    _, _, vt = np.linalg.svd(c, full_matrices=False)
+    d = vt[0]
+    proj = (xy - xy[ok][0]) @ d
+    if np.nansum(np.diff(proj[ok])) < 0:
+        proj = -proj
+    out[ok] = proj[ok]
+    return out
+
+
+# --------------------------------------------------------------------------------------
+# transmission
+
+
+def run_transmission(
+    dataset_dir: PathLike,
+    tracks_bench_parquet: PathLike | None,
+    tracks_sweep_parquet: PathLike | None,
+    out_dir: PathLike,
+    n_boot: int = 2000,
+    seed: int = 0,
+) -> dict:
+    """Bench fit of eq. 3 and sweep flatness. Writes ``out_dir/bench.csv`` (per sample:
+    trial, time_s, input_mm, output_mm, fitted_mm), ``out_dir/sweep.csv`` (per trial and
+    output role: trial, role, frequency_hz, amplitude, amplitude_mm, n_cycles) and
+    ``out_dir/transmission.json``. Either tracks file may be None (stage part skipped)."""
+    out = Path(out_dir)
+    ds = load_dataset(dataset_dir, validate=False)
+    link = _robot(ds, "link_length_mm")
+    alpha0 = _robot(ds, "alpha0_deg")
+    q: dict[str, dict] = {}
+    excl: list[dict] = []
+    notes: list[str] = []
+    info = ds.trials.set_index("trial")
+    if tracks_bench_parquet is not None:
+        df = _read_tracks(tracks_bench_parquet)
+        li_all, lo_all, g_all, t_all, f_all = [], [], [], [], []
+        for trial, g in df.groupby("trial", sort=True):  # per trial
+            inp = _cols(g, "input", tracks_bench_parquet, "x")[:, 0]
+            outp = _cols(g, "output", tracks_bench_parquet, "y")[:, 0]
+            ok = np.isfinite(inp) & np.isfinite(outp)
+            if ok.sum() < 20:
+                excl.append(excluded(trial, "transmission", f"only {ok.sum()} tracked frames"))
+                continue
+            i0 = int(np.argmax(ok))
+            f_tr = float(info.loc[trial, "frequency_hz"])
+            tt_tr = g["time_s"].to_numpy(float)
+            if np.isfinite(f_tr) and f_tr > 0:
+                # rest = first tracked frame (data contract), taken from the periodic fit so
+                # the pixel noise of one sample does not become an input offset (eq. 3 is
+                # nonlinear, so an input offset biases L_eff; the output offset is fitted)
+                rest_in = tr.periodic_fit(tt_tr, inp, f_tr)[i0]
+                rest_out = tr.periodic_fit(tt_tr, outp, f_tr)[i0]
+            else:
+                rest_in, rest_out = inp[i0], outp[i0]
+            li_all.append(inp - rest_in)
+            lo_all.append(outp - rest_out)
+            g_all.append(np.full(g.shape[0], trial, dtype=object))
+            t_all.append(g["time_s"].to_numpy(float))
+            f_all.append(np.full(g.shape[0], float(info.loc[trial, "frequency_hz"])))
+        if li_all:
+            li = np.concatenate(li_all)
+            lo = np.concatenate(lo_all)
+            gg = np.concatenate(g_all).astype(str)
+            tt = np.concatenate(t_all)
+            ff = np.concatenate(f_all)
+            periodic = bool(np.all(np.isfinite(ff)) and np.all(ff > 0))
+            # sign conventions of the image axes are not fixed by the contract: fit all
+            # four sign combinations and keep the best (eq. 3 is strongly asymmetric)
+            best = None
+            for si in (1.0, -1.0):
+                for so in (1.0, -1.0):
+                    fit = tr.EffectiveLengthFit(alpha0, link, n_boot=50, seed=seed)
+                    try:
+                        fit.fit(
+                            si * li, so * lo, gg, tt if periodic else None, ff if periodic else None
+                        )
+                    except ValueError:
+                        continue
+                    if best is None or fit.rmse_mm_ < best[0]:
+                        best = (fit.rmse_mm_, si, so)
+            if best is None:
+                raise DataError(f"{tracks_bench_parquet}: eq. 3 fit failed for every sign")
+            _, si, so = best
+            fit = tr.EffectiveLengthFit(alpha0, link, n_boot=n_boot, seed=seed)
+            fit.fit(si * li, so * lo, gg, tt if periodic else None, ff if periodic else None)
+            q["transmission.effective_length_ratio"] = entry(
+                "transmission.effective_length_ratio",
+                fit.ratio_,
+                fit.ci95_,
+                fit.method_ + (f"; input sign {si:+.0f}, output sign {so:+.0f}"),
+                len(set(gg)),
+                se_ls=fit.se_ratio_ls_,
+                rmse_mm=fit.rmse_mm_,
+            )
+            fitted = np.full(li.size, np.nan)
+            okk = np.isfinite(li) & np.isfinite(lo)
+            offs = np.array([fit.offsets_mm_.get(x, 0.0) for x in gg])
+            fitted[okk] = fit.predict(si * li[okk]) + offs[okk]
+            write_csv(
+                out / "bench.csv",
+                pd.DataFrame(
+                    {
+                        "trial": gg,
+                        "time_s": tt,
+                        "input_mm": si * li,
+                        "output_mm": so * lo,
+                        "fitted_mm": fitted,
+                    }
+                ),
+            )
+    if tracks_sweep_parquet is not None:
+        df = _read_tracks(tracks_sweep_parquet)
+        rows = []
+        roles = sorted({c[: -len("_x_mm")] for c in df.columns if c.endswith("_x_mm")})
+        for trial, g in df.groupby("trial", sort=True):
+            f_hz = float(info.loc[trial, "frequency_hz"])
+            amp_cmd = float(info.loc[trial, "amplitude"])
+            t = g["time_s"].to_numpy(float)
+            for role in roles:
+                xy = _cols(g, role, tracks_sweep_parquet, "xy")
+                s = _principal_projection(xy)
+                if not np.isfinite(f_hz) or f_hz <= 0:
+                    excl.append(excluded(trial, "transmission", "sweep trial has no frequency"))
+                    break
+                amps = tr.output_amplitude(t, s, f_hz)
+                good = amps[np.isfinite(amps)]
+                if good.size < 3:
+                    excl.append(
+                        excluded(
+                            trial, "transmission", f"{role}: fewer than 3 complete tracked cycles"
+                        )
+                    )
+                    continue
+                rows.append(
+                    {
+                        "trial": trial,
+                        "role": role,
+                        "frequency_hz": f_hz,
+                        "amplitude": amp_cmd,
+                        "amplitude_mm": float(np.mean(good)),
+                        "n_cycles": int(good.size),
+                    }
+                )
+        sweep = pd.DataFrame(
+            rows, columns=["trial", "role", "frequency_hz", "amplitude", "amplitude_mm", "n_cycles"]
+        )
+        write_csv(out / "sweep.csv", sweep)
+        full = sweep[np.isclose(sweep["amplitude"].astype(float), 1.0)]
+        if full.empty and not sweep.empty:
+            full = sweep[sweep["amplitude"] == sweep["amplitude"].max()]
+            notes.append("no full-amplitude sweep trials; used the largest amplitude")
+        per_trial = full.groupby("trial", sort=True).agg(
+            frequency_hz=("frequency_hz", "first"), amplitude_mm=("amplitude_mm", "mean")
+        )
+        if len(per_trial) >= 3:
+            flat = tr.amplitude_flatness(
+                per_trial["frequency_hz"],
+                per_trial["amplitude_mm"],
+                per_trial.index.to_numpy(),
+                n_boot=n_boot,
+                seed=seed,
+            )
+            m = (
+                "output amplitude = half peak-to-peak of a 3-harmonic fit per cycle, mean of "
+                "the output roles per trial; " + flat.method
+            )
+            q["transmission.amplitude_flatness"] = entry(
+                "transmission.amplitude_flatness",
+                flat.rel_slope_per_100hz,
+                flat.rel_slope_ci95,
+                m,
+                flat.n_trials,
+            )
+            q["transmission.amplitude_max_rel_deviation"] = entry(
+                "transmission.amplitude_max_rel_deviation",
+                flat.max_rel_deviation,
+                flat.max_rel_deviation_ci95,
+                m + "; note: a max of |deviations| is biased upward by noise",
+                flat.n_trials,
+            )
+            q["transmission.output_amplitude_mm"] = entry(
+                "transmission.output_amplitude_mm",
+                flat.mean_amplitude_mm,
+                flat.mean_amplitude_ci95,
+                m,
+                flat.n_trials,
+                sd=float(per_trial["amplitude_mm"].std(ddof=1)),
+            )
+        else:
+            notes.append(f"only {len(per_trial)} usable sweep trials: flatness not estimated")
+    write_stage_json(out / "transmission.json", "transmission", q, excl, notes)
+    return q
+
+
+# --------------------------------------------------------------------------------------
+# friction
+
+
+def run_friction(
+    dataset_dir: PathLike,
+    tracks_stopping_parquet: PathLike | None,
+    out_dir: PathLike,
+    n_boot: int = 2000,
+    seed: int = 0,
+) -> dict:
+    """Drag peaks, self-pull per-cycle peaks, mu+, stopping fits (mu-, resistive force) and
+    the force asymmetry ratio. Force traces are read (and checked) with
+    :func:`threep_analysis.io.forces.load_force`. Writes ``out_dir/peaks.csv`` (trial,
+    experiment, time_s, force_mN), ``out_dir/stopping.csv`` (per trial fit) and
+    ``out_dir/friction.json``."""
+    from threep_analysis.io.forces import load_force
+
+    out = Path(out_dir)
+    ds = load_dataset(dataset_dir, validate=True, experiments=["claw_drag", "claw_self_pull"])
+    mass = _robot(ds, "mass_mg")
+    w = weight_mN(mass)
+    q: dict[str, dict] = {}
+    excl: list[dict] = []
+    notes: list[str] = []
+    peak_rows = []
+    trials = ds.trials
+    # drag
+    drag_ids = trials.loc[trials["experiment"] == "claw_drag", "trial"].tolist()
+    drag_vals = []
+    for tid in drag_ids:
+        f = load_force(ds, tid)
+        pk = fr.drag_peaks(f["time_s"].to_numpy(float), f["force_mN"].to_numpy(float))
+        if pk.n < 2:
+            excl.append(excluded(tid, "friction", f"drag trace: {pk.n} stick-slip peak(s) found"))
+            continue
+        drag_vals.append(pk.force_mN)
+        peak_rows += [
+            {"trial": tid, "experiment": "claw_drag", "time_s": a, "force_mN": b}
+            for a, b in zip(pk.time_s, pk.force_mN, strict=True)
+        ]
+    if drag_vals:
+        v = np.concatenate(drag_vals)
+        q["friction.drag_peak_force_mN"] = entry(
+            "friction.drag_peak_force_mN",
+            float(np.mean(v)),
+            stats.bootstrap_ci(v, np.mean, n_boot, seed),
+            f"stick-slip peaks (data-driven drop threshold); {v.size} peaks pooled; CI: "
+            f"percentile bootstrap over peaks ({n_boot} resamples)",
+            len(drag_vals),
+            sd=float(np.std(v, ddof=1)) if v.size > 1 else None,
+            n_peaks=v.size,
+        )
+    # self-pull
+    sp_ids = trials.loc[trials["experiment"] == "claw_self_pull", "trial"].tolist()
+    sp_vals = []
+    for tid in sp_ids:
+        f_hz = float(trials.loc[trials["trial"] == tid, "frequency_hz"].iloc[0])
+        if not np.isfinite(f_hz) or f_hz <= 0:
+            raise DataError(
+                f"trials.csv, trial {tid}, column frequency_hz: self-pull needs the drive frequency"
+            )
+        f = load_force(ds, tid)
+        _, pk = fr.cycle_peaks(f["time_s"].to_numpy(float), f["force_mN"].to_numpy(float), f_hz)
+        if pk.size < 3:
+            excl.append(excluded(tid, "friction", f"self-pull: only {pk.size} complete cycles"))
+            continue
+        sp_vals.append(pk)
+        peak_rows += [
+            {"trial": tid, "experiment": "claw_self_pull", "time_s": np.nan, "force_mN": b}
+            for b in pk
+        ]
+    num_reps = None
+    if sp_vals:
+        v = np.concatenate(sp_vals)
+        reps = stats.bootstrap_distribution(v, np.mean, n_boot, seed)
+        ci = stats._percentile_ci(reps, 0.95)
+        meth = (
+            f"max force per drive cycle; {v.size} cycles pooled; CI: percentile bootstrap "
+            f"over cycles ({n_boot} resamples)"
+        )
+        q["friction.self_pull_peak_force_mN"] = entry(
+            "friction.self_pull_peak_force_mN",
+            float(np.mean(v)),
+            ci,
+            meth,
+            len(sp_vals),
+            sd=float(np.std(v, ddof=1)),
+            n_cycles=v.size,
+        )
+        num_reps = reps / w
+        q["friction.mu_plus"] = entry(
+            "friction.mu_plus",
+            float(np.mean(v)) / w,
+            (ci[0] / w, ci[1] / w),
+            f"self-pull peak force / body weight ({mass:g} mg); " + meth,
+            len(sp_vals),
+        )
+    write_csv(
+        out / "peaks.csv",
+        pd.DataFrame(peak_rows, columns=["trial", "experiment", "time_s", "force_mN"]),
+    )
+    # stopping
+    stop_rows = []
+    fits = []
+    if tracks_stopping_parquet is not None:
+        df = _read_tracks(tracks_stopping_parquet)
+        for tid, g in df.groupby("trial", sort=True):
+            xy = _cols(g, "body", tracks_stopping_parquet, "xy")
+            s = _principal_projection(xy)
+            t = g["time_s"].to_numpy(float)
+            try:
+                r = fr.fit_stopping(t, s)
+            except ValueError as exc:
+                excl.append(excluded(tid, "friction", f"stopping fit: {exc}"))
+                continue
+            if not (r.t_stop_s < t[np.isfinite(s)][-1]):
+                excl.append(
+                    excluded(
+                        tid,
+                        "friction",
+                        "stopping: body not at rest before the end of the recording",
+                    )
+                )
+                continue
+            fits.append(r)
+            stop_rows.append(
+                {
+                    "trial": tid,
+                    "decel_mm_s2": r.decel_mm_s2,
+                    "se_decel_mm_s2": r.se_decel_mm_s2,
+                    "mu_minus": r.mu_minus,
+                    "v0_mm_s": r.v0_mm_s,
+                    "t_release_s": r.t_release_s,
+                    "t_stop_s": r.t_stop_s,
+                    "rmse_mm": r.rmse_mm,
+                }
+            )
+    write_csv(
+        out / "stopping.csv",
+        pd.DataFrame(
+            stop_rows,
+            columns=[
+                "trial",
+                "decel_mm_s2",
+                "se_decel_mm_s2",
+                "mu_minus",
+                "v0_mm_s",
+                "t_release_s",
+                "t_stop_s",
+                "rmse_mm",
+            ],
+        ),
+    )
+    if fits:
+        mm = fr.mu_minus_from_trials(fits, mass, n_boot, seed + 1)
+        q["friction.mu_minus"] = entry(
+            "friction.mu_minus", mm.mu_minus, mm.ci95, mm.method, mm.n_trials
+        )
+        q["friction.resistive_force_mN"] = entry(
+            "friction.resistive_force_mN",
+            mm.resistive_force_mN,
+            mm.resistive_force_ci95,
+            f"mu- m g with m = {mass:g} mg; " + mm.method,
+            mm.n_trials,
+        )
+        if num_reps is not None:
+            ratio = q["friction.mu_plus"]["value"] / mm.mu_minus
+            q["friction.force_asymmetry_ratio"] = entry(
+                "friction.force_asymmetry_ratio",
+                ratio,
+                fr.ratio_ci(num_reps, mm.replicates),
+                "mu+ / mu-; CI: percentile of the ratio of independent bootstrap replicates",
+                len(sp_vals) + mm.n_trials,
+            )
+    write_stage_json(out / "friction.json", "friction", q, excl, notes)
+    return q
+
+
+# --------------------------------------------------------------------------------------
+# locomotion
+
+
+def run_locomotion(
+    dataset_dir: PathLike,
+    tracks_parquet: PathLike,
+    out_dir: PathLike,
+    threshold_mm_s: float = 35.0,
+    n_boot: int = 2000,
+    seed: int = 0,
+    min_cycles: float = 5.0,
+    max_lost_frac: float = 0.5,
+) -> dict:
+    """Per-trial kinematics and the speed-vs-frequency summaries.
+
+    Writes ``out_dir/kinematics.parquet`` and ``out_dir/trials.csv`` (columns exactly as
+    docs/contributing.md), ``out_dir/conditions.csv`` (setup, amplitude, frequency_hz,
+    mean, sd, n of speed and vertical sd), ``out_dir/dips.csv`` and
+    ``out_dir/locomotion.json`` (breakpoints, max speed, dips, vertical-sd slope)."""
+    out = Path(out_dir)
+    ds = load_dataset(dataset_dir, validate=False)
+    df = _read_tracks(tracks_parquet)
+    info = ds.trials.set_index("trial")
+    has_claws = all(f"claw_{w}_x_mm" in df.columns for w in ("front", "rear"))
+    frames, rows, excl, notes = [], [], [], []
+    for tid, g in df.groupby("trial", sort=True):  # per trial
+        if tid not in info.index:
+            raise DataError(f"{tracks_parquet}: trial {tid!r} is not in trials.csv")
+        meta = info.loc[tid]
+        f_hz = float(meta["frequency_hz"])
+        if not np.isfinite(f_hz) or f_hz <= 0:
+            raise DataError(
+                f"trials.csv, trial {tid}, column frequency_hz: locomotion needs "
+                "a drive frequency > 0"
+            )
+        g = g.sort_values("frame")
+        res = loco.analyze_trial(
+            tid,
+            g["time_s"].to_numpy(float),
+            _cols(g, "body", tracks_parquet),
+            f_hz,
+            str(meta["setup"]),
+            float(meta["amplitude"]),
+            _cols(g, "claw_front", tracks_parquet) if has_claws else None,
+            _cols(g, "claw_rear", tracks_parquet) if has_claws else None,
+            threshold_mm_s,
+            min_cycles,
+            max_lost_frac,
+        )
+        frames.append(res.frames)
+        rows.append(res.row)
+        if not res.row["used"]:
+            excl.append(excluded(tid, "locomotion", res.row["reason"]))
+    kin = (
+        pd.concat(frames, ignore_index=True)
+        if frames
+        else pd.DataFrame(columns=loco.KINEMATICS_COLUMNS)
+    )
+    trials = pd.DataFrame(rows, columns=loco.TRIALS_COLUMNS)
+    with atomic_path(out / "kinematics.parquet") as tmp:
+        kin.to_parquet(tmp, index=False)
+    write_csv(out / "trials.csv", trials)
+    cond = loco.condition_table(trials, "mean_speed_mm_s")
+    vcond = loco.condition_table(trials, "vertical_sd_mm").rename(
+        columns={"mean": "vertical_sd_mean_mm", "sd": "vertical_sd_sd_mm", "n": "vertical_n"}
+    )
+    cond = cond.rename(columns={"mean": "speed_mean_mm_s", "sd": "speed_sd_mm_s"})
+    cond = cond.merge(vcond, on=["setup", "amplitude", "frequency_hz"], how="outer")
+    write_csv(out / "conditions.csv", cond)
+    q: dict[str, dict] = {}
+    used = trials[trials["used"].astype(bool)]
+    full = used[np.isclose(used["amplitude"].astype(float), 1.0)]
+    tunnel = full[full["setup"] == "tunnel"]
+    # max speed
+    if not full.empty:
+        ms = loco.max_condition_speed(trials, 1.0, n_boot, seed)
+        q["locomotion.max_speed_mm_s"] = entry(
+            "locomotion.max_speed_mm_s",
+            ms["value"],
+            ms["ci95"],
+            "highest condition-mean speed along the cycle-averaged path (full amplitude); CI: "
+            "bootstrap over trials within conditions of the max of condition means",
+            ms["n_trials"],
+            setup=ms["setup"],
+            frequency_hz=ms["frequency_hz"],
+        )
+    # dips: per setup at full amplitude, Bonferroni over setups as well
+    dip_rows = []
+    series = sorted(full["setup"].unique())
+    dips: list[float] = []
+    for setup in series:
+        c = cond[(cond["setup"] == setup) & np.isclose(cond["amplitude"].astype(float), 1.0)]
+        c = c[np.isfinite(c["speed_mean_mm_s"])]
+        r = stats.detect_dips(
+            c["frequency_hz"],
+            c["speed_mean_mm_s"],
+            c["speed_sd_mm_s"],
+            c["n"],
+            alpha=0.05 / max(len(series), 1),
+        )
+        r.insert(0, "setup", setup)
+        dip_rows.append(r)
+        dips += r.loc[r["dip"], "frequency_hz"].tolist()
+    if dip_rows:
+        write_csv(out / "dips.csv", pd.concat(dip_rows, ignore_index=True))
+        q["locomotion.dip_frequencies_hz"] = entry(
+            "locomotion.dip_frequencies_hz",
+            sorted(set(dips)),
+            None,
+            "condition mean significantly below both neighbours and the line through them "
+            "(one-sided Welch t, intersection-union), Bonferroni over frequencies and setups "
+            f"(family-wise alpha 0.05); setups: {', '.join(series)}",
+            len(full),
+        )
+    # breakpoints (tunnel, full amplitude), without the narrow-band dip frequencies
+    tunnel_dips = set()
+    for r in dip_rows:
+        if (r["setup"] == "tunnel").any():
+            tunnel_dips = set(r.loc[r["dip"], "frequency_hz"].tolist())
+    tfit = tunnel[~tunnel["frequency_hz"].isin(tunnel_dips)]
+    if tfit["frequency_hz"].nunique() >= 7:
+        bb = stats.bootstrap_breakpoints(
+            tfit["frequency_hz"], tfit["mean_speed_mm_s"], n_boot=min(n_boot, 1000), seed=seed
+        )
+        extra = f"; dip frequencies excluded: {sorted(tunnel_dips)}" if tunnel_dips else ""
+        if bb.singletons:
+            extra += f"; {bb.singletons} single-trial frequencies get pooled residuals"
+        q["locomotion.breakpoints_hz"] = entry(
+            "locomotion.breakpoints_hz",
+            [bb.fit.f1_hz, bb.fit.f2_hz],
+            [bb.f1_ci95, bb.f2_ci95],
+            bb.method + extra,
+            len(tfit),
+            slopes_mm_s_per_hz=list(bb.fit.slopes),
+        )
+    else:
+        notes.append("breakpoints need tunnel full-amplitude trials at >= 7 frequencies")
+    # vertical sd slope (full amplitude, all setups)
+    vv = full[np.isfinite(full["vertical_sd_mm"])]
+    if vv["frequency_hz"].nunique() >= 2 and len(vv) >= 3:
+        sl = loco.linear_slope_ci(vv["frequency_hz"], vv["vertical_sd_mm"], n_boot, seed)
+        q["locomotion.vertical_sd_slope_mm_per_hz"] = entry(
+            "locomotion.vertical_sd_slope_mm_per_hz",
+            sl["value"],
+            sl["ci95"],
+            "LS slope of per-trial vertical sd (linear trend removed) vs frequency, full "
+            "amplitude; CI: pairs bootstrap over trials",
+            sl["n"],
+            intercept_mm=sl["intercept"],
+        )
+    write_stage_json(out / "locomotion.json", "locomotion", q, excl, notes)
+    return q
+
+
+# --------------------------------------------------------------------------------------
+# claws
+
+
+def run_claws(
+    kinematics_parquet: PathLike,
+    trials_csv: PathLike,
+    out_dir: PathLike,
+    n_boot: int = 2000,
+    seed: int = 0,
+) -> dict:
+    """Claw-state fractions per trial and per frequency, and the constrained fit.
+
+    Uses the claw states of ``locomotion/kinematics.parquet`` (both claws pooled per trial)
+    for used trials; free-run trials only when there are any (the paper tracked claws in
+    free runs), otherwise all setups. Writes ``out_dir/fractions.csv`` (per trial),
+    ``out_dir/fractions_by_frequency.csv`` and ``out_dir/claws.json``."""
+    out = Path(out_dir)
+    kin = pd.read_parquet(kinematics_parquet)
+    trials = pd.read_csv(trials_csv)
+    excl, notes = [], []
+    states = pd.concat(
+        [
+            kin[["trial", "claw_front_state"]].rename(columns={"claw_front_state": "state"}),
+            kin[["trial", "claw_rear_state"]].rename(columns={"claw_rear_state": "state"}),
+        ],
+        ignore_index=True,
+    )
+    states["state"] = states["state"].fillna("").astype(str)
+    counts = pd.crosstab(states["trial"], states["state"])
+    for c in ("stick", "forward", "backward"):
+        if c not in counts.columns:
+            counts[c] = 0
+    known = counts[["stick", "forward", "backward"]].sum(axis=1)
+    used = trials[trials["used"].astype(bool)].set_index("trial")
+    rows = []
+    for tid in used.index:
+        n_known = int(known.get(tid, 0))
+        if n_known == 0:
+            excl.append(excluded(tid, "claws", "no claw frames with a known state"))
+            continue
+        rows.append(
+            {
+                "trial": tid,
+                "setup": used.loc[tid, "setup"],
+                "amplitude": used.loc[tid, "amplitude"],
+                "frequency_hz": used.loc[tid, "frequency_hz"],
+                "p_forward": counts.loc[tid, "forward"] / n_known,
+                "p_stick": counts.loc[tid, "stick"] / n_known,
+                "p_backward": counts.loc[tid, "backward"] / n_known,
+                "n_known": n_known,
+            }
+        )
+    fr_t = pd.DataFrame(
+        rows,
+        columns=[
+            "trial",
+            "setup",
+            "amplitude",
+            "frequency_hz",
+            "p_forward",
+            "p_stick",
+            "p_backward",
+            "n_known",
+        ],
+    )
+    write_csv(out / "fractions.csv", fr_t)
+    sel = fr_t[fr_t["setup"] == "free"] if (fr_t["setup"] == "free").any() else fr_t
+    if sel is not fr_t:
+        notes.append("claw fit uses free-run trials only")
+    byf = (
+        sel.groupby("frequency_hz", sort=True)
+        .agg(
+            p_forward=("p_forward", "mean"),
+            p_stick=("p_stick", "mean"),
+            p_backward=("p_backward", "mean"),
+            n_trials=("trial", "count"),
+        )
+        .reset_index()
+    )
+    write_csv(out / "fractions_by_frequency.csv", byf)
+    q: dict[str, dict] = {}
+    if sel["frequency_hz"].nunique() >= 3:
+        fit = claws_mod.ClawStateFit(n_boot=n_boot, seed=seed).fit(
+            sel["frequency_hz"], sel["p_forward"], sel["p_stick"], sel["p_backward"]
+        )
+        n = fit.n_trials_
+        q["claws.p_forward"] = entry(
+            "claws.p_forward", fit.p_forward_, fit.ci95_["p_forward"], fit.method_, n
+        )
+        ci = fit.ci95_
+        q["claws.p_stick"] = entry(
+            "claws.p_stick",
+            {"a": fit.a_, "b_per_hz": fit.b_per_hz_, "c": fit.c_},
+            {"a": ci["a"], "b_per_hz": ci["b_per_hz"], "c": ci["c"]},
+            "P_stick = a exp(-b f) + c; " + fit.method_,
+            n,
+        )
+        q["claws.p_backward"] = entry(
+            "claws.p_backward",
+            {"a": fit.a_, "b_per_hz": fit.b_per_hz_, "c": fit.c_backward_},
+            {"a": ci["a"], "b_per_hz": ci["b_per_hz"], "c": ci["c_backward"]},
+            "P_backward = -a exp(-b f) + c = 1 - P_forward - P_stick; " + fit.method_,
+            n,
+        )
+    else:
+        notes.append("claw fit needs trials at >= 3 frequencies")
+    write_stage_json(out / "claws.json", "claws", q, excl, notes)
+    return q
