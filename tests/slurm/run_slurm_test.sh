@@ -16,7 +16,8 @@
 #      slurm.conf it wrote and its state directory (kept on failure for inspection).
 # Refuses to run if a slurmctld/slurmd is already running or /etc/slurm/slurm.conf exists
 # and was not written by this script. Needs root. Packages stay installed.
-# Env: THREEP_SLURM_KEEP=1 keeps the work dir; THREEP_SLURM_JOBS (default 4) caps SLURM jobs.
+# Env: THREEP_SLURM_KEEP=1 keeps the work dir; THREEP_SLURM_JOBS (default 4) caps SLURM jobs;
+#      THREEP_SLURM_DATA=auto|quick|good picks the dataset (auto: quick, else make_good_dataset).
 set -Eeuo pipefail
 
 REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
@@ -184,8 +185,17 @@ fi
 # ---------------------------------------------------------------- 4. slurm.conf at the default path
 MEM_MB=$(awk '/^MemTotal:/ {print int($2 / 1024)}' /proc/meminfo)
 REAL_MB=$((MEM_MB * 9 / 10))   # below the detected total, else slurmd drains the node
-((REAL_MB >= 4096)) || die "only ${MEM_MB} MB RAM; the test needs >= 4.5 GB for one job"
-((CPUS = 2))
+CPUS=2
+# The largest request in profiles/slurm is 8000 MB x attempt 2. On a smaller machine
+# declare that much anyway: config_overrides makes slurmd trust slurm.conf over the
+# hardware, and nothing enforces memory here (no cgroups); the jobs themselves are small.
+NEED_MB=16000
+OVERRIDES=""
+if ((REAL_MB < NEED_MB || $(nproc) < CPUS)); then
+    say "machine has ${MEM_MB} MB / $(nproc) CPUs; declaring ${NEED_MB} MB / $CPUS CPUs"
+    REAL_MB=$((REAL_MB < NEED_MB ? NEED_MB : REAL_MB))
+    OVERRIDES="SlurmdParameters=config_overrides"
+fi
 mkdir -p "$WORK/ctld" "$WORK/spool"
 install -d -m 755 /etc/slurm
 WROTE_CONF=1
@@ -223,6 +233,7 @@ SelectType=select/cons_tres
 SelectTypeParameters=CR_Core_Memory
 ReturnToService=2
 SlurmdTimeout=60
+$OVERRIDES
 NodeName=$NODE NodeAddr=127.0.0.1 CPUs=$CPUS RealMemory=$REAL_MB State=UNKNOWN
 PartitionName=$PARTITION Nodes=$NODE Default=YES MaxTime=INFINITE State=UP
 EOF
@@ -254,8 +265,10 @@ say "sinfo: $(sinfo -h -o '%P %a %D %t %N')"
 # ---------------------------------------------------------------- 6. dataset
 RAW="$WORK/raw"
 DATASET=""
-if [[ -f src/threep_analysis/lab/generate.py ]] && .venv/bin/threep lab generate --help \
-    2>/dev/null | grep -q -- quick; then
+DATA_MODE="${THREEP_SLURM_DATA:-auto}"   # auto | quick | good
+[[ $DATA_MODE =~ ^(auto|quick|good)$ ]] || die "THREEP_SLURM_DATA must be auto, quick or good"
+if [[ $DATA_MODE != good && -f src/threep_analysis/lab/generate.py ]] \
+    && .venv/bin/threep lab generate --help 2>/dev/null | grep -q -- quick; then
     if .venv/bin/threep lab generate --out "$RAW/quick" --truth "$WORK/truth_quick.json" \
         --seed 0 --preset quick > "$WORK/generate.log" 2>&1; then
         DATASET=quick
@@ -264,6 +277,7 @@ if [[ -f src/threep_analysis/lab/generate.py ]] && .venv/bin/threep lab generate
         rm -rf "${RAW:?}/quick"
     fi
 fi
+[[ -z $DATASET && $DATA_MODE == quick ]] && die "the virtual lab 'quick' preset is unavailable"
 if [[ -z $DATASET ]]; then
     DATASET=slurmtest
     (cd tests && "$PY" -c "import sys; from io_helpers import make_good_dataset; \
@@ -278,7 +292,7 @@ unset THREEP_SLURM_ACCOUNT
 say "running 'snakemake --profile profiles/slurm all' through SLURM"
 t0=$(date +%s.%N)
 if ! run_logged "$WORK/snakemake_slurm.log" \
-    "$SMK" --profile profiles/slurm --jobs "${THREEP_SLURM_JOBS:-4}" \
+    "$SMK" --profile profiles/slurm --jobs "${THREEP_SLURM_JOBS:-4}" --max-threads "$CPUS" \
     --slurm-status-command squeue --slurm-no-account \
     --slurm-init-seconds-before-status-checks 5 \
     --slurm-logdir "$WORK/slurm_logs" --slurm-keep-successful-logs \
