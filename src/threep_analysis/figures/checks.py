@@ -511,8 +511,9 @@ def check_friction(
     csv: TableLike, summary: Mapping[str, Any] | None = None, rel_tol: float = 0.05, window: int = 3
 ) -> list[str]:
     """Friction panel CSV: every marked peak lies on the trace and is its maximum within
-    ±``window`` samples; the stopping fit is non-decreasing with constant deceleration
-    (concave quadratic until rest) and the data follow it; with ``summary``: mean peak
+    ±``window`` samples; the stopping fit is non-decreasing, its deceleration segment has
+    a constant second derivative (cruise and rest allowed before/after) and the data
+    follow it; with ``summary``: mean peak
     forces equal ``friction.drag_peak_force_mN`` / ``friction.self_pull_peak_force_mN``
     and the fitted deceleration / g equals ``friction.mu_minus`` within ``rel_tol``."""
     name = _name(csv)
@@ -543,14 +544,25 @@ def check_friction(
     tf, xf = fit["time_s"].to_numpy(float), fit["position_mm"].to_numpy(float)
     if np.any(np.diff(xf) < -1e-9):
         problems.append(f"{name}: stopping fit moves backwards")
-    moving = np.concatenate([[True], np.diff(xf) > 1e-9 * max(1.0, np.ptp(xf))])
-    if moving.sum() >= 4:
-        coef = np.polyfit(tf[moving], xf[moving], 2)
-        resid = xf[moving] - np.polyval(coef, tf[moving])
-        if np.max(np.abs(resid)) > 1e-3 * max(np.ptp(xf), 1e-12) or not coef[0] < 0:
-            problems.append(f"{name}: stopping fit is not a constant-deceleration parabola")
+    acc = np.gradient(np.gradient(xf, tf), tf)
+    scale = float(np.max(-acc)) if acc.size else 0.0
+    dec = -acc > 0.05 * scale
+    # interior of the deceleration segment: drop 4 samples at each corner (the double
+    # gradient smears a corner over +-2 samples, and the corner falls between samples)
+    inner = dec.copy()
+    for k in range(1, 5):
+        inner &= np.roll(dec, k) & np.roll(dec, -k)
+    inner[:4] = inner[-4:] = False
+    if not scale > 0 or inner.sum() < 3:
+        problems.append(f"{name}: stopping fit has no deceleration segment")
+    else:
+        a = -acc[inner]
+        decel = float(np.median(a))
+        if np.ptp(a) > 0.05 * decel:
+            problems.append(f"{name}: stopping fit deceleration is not constant ({a.min():.4g}-{a.max():.4g} mm/s^2)")
+        if np.any(acc[4:-4] > 0.05 * scale):
+            problems.append(f"{name}: stopping fit accelerates")
         mu = _quantity(summary, "friction.mu_minus")
-        decel = -2.0 * coef[0]
         if mu is not None and not np.isclose(decel / G_MM_S2, float(mu), rtol=rel_tol):
             problems.append(f"{name}: stopping fit deceleration / g = {decel / G_MM_S2:.3g} differs from summary mu_minus = {float(mu):.3g}")
     if len(d):
