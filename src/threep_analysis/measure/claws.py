@@ -74,6 +74,7 @@ def classify_states(
 
 
 STATE_CATEGORIES = ["stick", "forward", "backward", ""]
+STATE_DTYPE = pd.CategoricalDtype(STATE_CATEGORIES)
 
 
 def state_labels(codes: np.ndarray) -> pd.Categorical:
@@ -84,7 +85,7 @@ def state_labels(codes: np.ndarray) -> pd.Categorical:
     idx[c == STICK] = 0
     idx[c == FORWARD] = 1
     idx[c == BACKWARD] = 2
-    return pd.Categorical.from_codes(idx, categories=STATE_CATEGORIES)
+    return pd.Categorical.from_codes(idx, dtype=STATE_DTYPE)
 
 
 def state_fractions(codes: np.ndarray) -> dict[str, float]:

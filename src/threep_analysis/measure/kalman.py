@@ -336,18 +336,27 @@ def jerk_psd_whittle(y_mm: np.ndarray, dt_s: float, r_mm2: float, seg: int = 128
     # exact expected windowed periodogram of the MA(3) process diff^3 y:
     # E[P(w)] = sum_tau c(tau) rho_w(tau) cos(w tau), rho_w the window autocorrelation
     b, d = _whittle_basis(seg)
-    # lam = q dt^5 / r; scan a wide range of signal-to-noise ratios
-    log_lam = np.linspace(-8.0, 8.0, 321)
-    lam = 10.0**log_lam
-    s = r_mm2 * (lam[:, None] * b[None, :] + d[None, :])
-    nll = np.sum(np.log(s) + per[None, :] / s, axis=1)
+
+    # lam = q dt^5 / r: coarse scan over 16 decades of signal-to-noise ratio, then a fine
+    # scan around the coarse minimum, then a parabolic step
+    def nll_of(log_lam):
+        sm = lam_b(log_lam)
+        return np.sum(np.log(sm) + per[None, :] / sm, axis=1)
+
+    def lam_b(log_lam):
+        return r_mm2 * ((10.0**log_lam)[:, None] * b[None, :] + d[None, :])
+
+    coarse = np.linspace(-8.0, 8.0, 41)
+    i0 = int(np.argmin(nll_of(coarse)))
+    fine = np.linspace(coarse[max(i0 - 1, 0)], coarse[min(i0 + 1, coarse.size - 1)], 21)
+    nll = nll_of(fine)
     i = int(np.argmin(nll))
-    best = log_lam[i]
-    if 0 < i < log_lam.size - 1:
+    best = fine[i]
+    if 0 < i < fine.size - 1:
         y0, y1, y2 = nll[i - 1], nll[i], nll[i + 1]
         den = y0 - 2.0 * y1 + y2
         if den > 0:
-            best = log_lam[i] + 0.5 * (y0 - y2) / den * (log_lam[1] - log_lam[0])
+            best = fine[i] + 0.5 * (y0 - y2) / den * (fine[1] - fine[0])
     return float(10.0**best * r_mm2 / dt_s**5)
 
 

@@ -189,13 +189,11 @@ def analyze_trial(
         reasons.append(f"tracking lost in {100 * lost:.0f}% of frames")
     if n_cycles < min_cycles:
         reasons.append(f"too few cycles tracked ({n_cycles:.1f} < {min_cycles:g})")
-    frames = pd.DataFrame(
-        {
-            "trial": np.full(n, trial, dtype=object),
-            "frame": np.arange(n, dtype=np.int64),
-            "time_s": t,
-        }
-    )
+    frames: dict[str, object] = {
+        "trial": pd.Categorical.from_codes(np.zeros(n, dtype=np.int8), categories=[trial]),
+        "frame": np.arange(n, dtype=np.int64),
+        "time_s": t,
+    }
     nan = np.full(n, np.nan)
     noise = {}
     path = cycle_averaged_path(body[:, :2], dt, frequency_hz) if n > 2 else None
@@ -246,9 +244,8 @@ def analyze_trial(
         "used": not reasons,
         "reason": "; ".join(reasons),
     }
-    return TrialResult(
-        frames=frames[KINEMATICS_COLUMNS], row=row, claw_fractions=claw_fr, noise=noise
-    )
+    table = pd.DataFrame({c: frames[c] for c in KINEMATICS_COLUMNS}, copy=False)
+    return TrialResult(frames=table, row=row, claw_fractions=claw_fr, noise=noise)
 
 
 def condition_table(trials: pd.DataFrame, value: str = "mean_speed_mm_s") -> pd.DataFrame:
