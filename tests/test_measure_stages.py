@@ -1,0 +1,129 @@
+"""Integration test of the measurement stages on a small virtual-lab dataset (quick preset)
+and unit tests of the summary helpers. Recovery tolerances here are loose smoke checks;
+the per-estimator recovery tests are in the other test_measure_* files."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from threep_analysis.io.errors import DataError
+from threep_analysis.measure import stages
+from threep_analysis.measure.locomotion import KINEMATICS_COLUMNS, TRIALS_COLUMNS
+from threep_analysis.measure.summary import entry, excluded, write_stage_json, write_summary
+
+ENTRY_KEYS = {"value", "ci95", "units", "method", "n_trials"}
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    from threep_analysis.lab.generate import generate_dataset
+    from threep_analysis.pipeline import ingest
+
+    root = tmp_path_factory.mktemp("quick")
+    raw = root / "raw" / "q"
+    truth = generate_dataset(raw, root / "truth.json", seed=5, preset="quick")
+    res = root / "results"
+    for e in ("locomotion", "stopping", "transmission_bench", "transmission_sweep"):
+        ingest(raw, e, res / "tracks" / f"{e}.parquet")
+    tk = res / "tracks"
+    nb = 100
+    stages.run_transmission(
+        raw,
+        tk / "transmission_bench.parquet",
+        tk / "transmission_sweep.parquet",
+        res / "transmission",
+        n_boot=nb,
+    )
+    stages.run_friction(raw, tk / "stopping.parquet", res / "friction", n_boot=nb)
+    stages.run_locomotion(raw, tk / "locomotion.parquet", res / "locomotion", 35.0, n_boot=nb)
+    stages.run_claws(
+        res / "locomotion" / "kinematics.parquet",
+        res / "locomotion" / "trials.csv",
+        res / "claws",
+        n_boot=nb,
+    )
+    parts = [
+        res / "transmission" / "transmission.json",
+        res / "friction" / "friction.json",
+        res / "locomotion" / "locomotion.json",
+        res / "claws" / "claws.json",
+    ]
+    summary = write_summary(parts, res / "summary.json")
+    return raw, res, truth, summary
+
+
+def test_stage_outputs_and_summary_format(quick):
+    raw, res, truth, summary = quick
+    kin = pd.read_parquet(res / "locomotion" / "kinematics.parquet")
+    assert list(kin.columns) == KINEMATICS_COLUMNS
+    trials = pd.read_csv(res / "locomotion" / "trials.csv")
+    assert list(trials.columns) == TRIALS_COLUMNS
+    assert set(kin["claw_front_state"].astype(str).unique()) <= {"stick", "forward", "backward", ""}
+    on_disk = json.loads((res / "summary.json").read_text())
+    assert on_disk["quantities"].keys() == summary["quantities"].keys()
+    for key in (
+        "transmission.effective_length_ratio",
+        "transmission.amplitude_flatness",
+        "friction.drag_peak_force_mN",
+        "friction.self_pull_peak_force_mN",
+        "friction.mu_plus",
+        "friction.mu_minus",
+        "friction.resistive_force_mN",
+        "friction.force_asymmetry_ratio",
+        "locomotion.max_speed_mm_s",
+        "locomotion.dip_frequencies_hz",
+        "claws.p_forward",
+        "claws.p_stick",
+        "claws.p_backward",
+    ):
+        e = on_disk["quantities"][key]
+        assert ENTRY_KEYS <= e.keys(), key
+        assert e["n_trials"] >= 1
+    for e in on_disk["excluded_trials"]:
+        assert set(e) == {"trial", "stage", "reason"} and e["reason"]
+    # excluded locomotion trials are exactly the unused rows of trials.csv
+    unused = set(trials.loc[~trials["used"], "trial"])
+    assert unused == {e["trial"] for e in on_disk["excluded_trials"] if e["stage"] == "locomotion"}
+
+
+def test_stage_smoke_recovery(quick):
+    _, _, truth, summary = quick
+    q, t = summary["quantities"], truth["quantities"]
+    for key, rel in (
+        ("transmission.effective_length_ratio", 0.05),
+        ("transmission.output_amplitude_mm", 0.05),
+        ("friction.mu_plus", 0.2),
+        ("friction.mu_minus", 0.1),
+        ("locomotion.max_speed_mm_s", 0.05),
+        ("claws.p_forward", 0.1),
+    ):
+        assert q[key]["value"] == pytest.approx(t[key], rel=rel), key
+
+
+def test_bad_tracks_raise_data_error(quick, tmp_path):
+    raw, res, _, _ = quick
+    df = pd.read_parquet(res / "tracks" / "locomotion.parquet").drop(columns=["body_x_mm"])
+    bad = tmp_path / "bad.parquet"
+    df.to_parquet(bad)
+    with pytest.raises(DataError, match="body_x_mm"):
+        stages.run_locomotion(raw, bad, tmp_path / "out")
+    (tmp_path / "garbage.parquet").write_text("not parquet")
+    with pytest.raises(DataError, match="cannot read"):
+        stages.run_locomotion(raw, tmp_path / "garbage.parquet", tmp_path / "out")
+
+
+def test_summary_helpers(tmp_path):
+    e = entry("friction.mu_plus", np.float64(9.6), (8.1, float("nan")), "m", 3, sd=1.0)
+    assert e["units"] == "1" and e["ci95"] == [8.1, None] and e["sd"] == 1.0
+    write_stage_json(tmp_path / "a.json", "a", {"x": e}, [excluded("t2", "a", "r")])
+    write_stage_json(
+        tmp_path / "b.json", "b", {"y": e}, [excluded("t1", "b", "r"), excluded("t2", "a", "r")]
+    )
+    s = write_summary([tmp_path / "a.json", tmp_path / "b.json"], tmp_path / "s.json")
+    assert set(s["quantities"]) == {"x", "y"}
+    assert s["excluded_trials"] == [excluded("t2", "a", "r"), excluded("t1", "b", "r")]
+    write_stage_json(tmp_path / "c.json", "c", {"x": e})
+    with pytest.raises(DataError, match="already given"):
+        write_summary([tmp_path / "a.json", tmp_path / "c.json"], tmp_path / "s2.json")
