@@ -16,7 +16,7 @@ properties:
     pattern: "^$|^[0-9]*\\.?[0-9]+([eE][-+]?[0-9]+)?$"
   amplitude:
     type: string
-    pattern: "^[0-9]*\\.?[0-9]+([eE][-+]?[0-9]+)?$"
+    pattern: "^$|^[0-9]*\\.?[0-9]+([eE][-+]?[0-9]+)?$"
   rate_hz:
     type: string
     pattern: "^[0-9]*\\.?[0-9]+([eE][-+]?[0-9]+)?$"
