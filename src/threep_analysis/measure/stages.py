@@ -227,7 +227,7 @@ def run_transmission(
                 seed=seed,
             )
             m = (
-                "output amplitude = half peak-to-peak of a 3-harmonic fit per cycle, mean of "
+                "output amplitude = half peak-to-peak of a 5-harmonic fit per cycle, mean of "
                 "the output roles per trial; " + flat.method
             )
             q["transmission.amplitude_flatness"] = entry(

@@ -260,7 +260,7 @@ def periodic_fit(
 
 
 def output_amplitude(
-    t_s: np.ndarray, y_mm: np.ndarray, frequency_hz: float, n_harmonics: int = 3
+    t_s: np.ndarray, y_mm: np.ndarray, frequency_hz: float, n_harmonics: int = 5
 ) -> np.ndarray:
     """Half peak-to-peak output amplitude (mm) of each complete drive cycle.
 
@@ -268,7 +268,9 @@ def output_amplitude(
     ``n_harmonics`` harmonics of the drive frequency (the transmission output is periodic
     but asymmetric, eq. 3), and the amplitude is half the peak-to-peak of the fitted
     curve on a fine phase grid. Fitting instead of taking raw max - min removes the
-    upward bias that tracking noise gives to extremes. NaN samples are ignored; a cycle
+    upward bias that tracking noise gives to extremes. Truncation bias for the eq. 3
+    output of a (1 - cos) input: -0.2 % with 3 harmonics, -0.02 % with 5 (the default;
+    needs >= 10 samples per cycle). NaN samples are ignored; a cycle
     with fewer than ``2 n_harmonics + 4`` valid samples, or incomplete at either end of
     the trial, gives NaN. Vectorised over cycles (batched normal equations).
     """
