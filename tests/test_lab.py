@@ -253,6 +253,15 @@ def test_effect_changes_what_it_should_and_nothing_else(base, root, effect, stre
         assert fr1[250]["backward"] != fr0[250]["backward"]
 
 
+def test_every_constant_has_a_plausible_random_range():
+    from threep_analysis.lab.params import DEFAULT_PARAMETERS, RANDOM_RANGES
+
+    assert set(RANDOM_RANGES) == set(DEFAULT_PARAMETERS)
+    for name, (lo, hi, kind) in RANDOM_RANGES.items():
+        assert lo <= DEFAULT_PARAMETERS[name] <= hi, name
+        assert kind in ("lin", "log") and (kind == "lin" or lo > 0), name
+
+
 def test_randomize_draws_other_constants(root):
     _, t = _gen(root, "rand", randomize=True)
     _, t0 = _gen(root, "rand_default")

@@ -20,6 +20,7 @@ from threep_analysis.atomic import write_json
 from threep_analysis.io.dataset import write_dataset_yaml, write_trials_csv
 from threep_analysis.io.dlt import write_coefs
 from threep_analysis.io.dltdv import write_xypts, write_xyzpts, write_xyzres
+from threep_analysis.io.errors import DataError
 from threep_analysis.io.forces import write_force
 from threep_analysis.lab import instruments as ins
 from threep_analysis.lab import truth as tr
@@ -269,6 +270,21 @@ def _dataset_meta(name: str, p: dict) -> dict:
     }
 
 
+_LAB_DIRS = ("tracking", "stopping", "force", "transmission")
+
+
+def _remove_stale(out_dir: Path, table: pd.DataFrame) -> None:
+    """Delete data files a previous run left in the lab's own sub-folders (so that
+    regenerating into the same folder gives exactly this dataset)."""
+    keep = {str(Path(f)) for f in table.file}
+    keep |= {str(Path(f).with_name(Path(f).name.replace("xyzpts.csv", "xyzres.csv")))
+             for f in table.file if str(f).endswith("xyzpts.csv")}
+    for sub in _LAB_DIRS:
+        for path in sorted((out_dir / sub).glob("*.csv")):
+            if str(path.relative_to(out_dir)) not in keep:
+                path.unlink()
+
+
 def _inside(child: Path, parent: Path) -> bool:
     try:
         child.relative_to(parent)
@@ -290,11 +306,15 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
     out_dir = Path(out_dir)
     truth_path = Path(truth_path)
     if _inside(truth_path.resolve(), out_dir.resolve()):
-        raise ValueError(f"truth file {truth_path} must not be inside the dataset {out_dir}")
+        raise DataError(f"--truth {truth_path}: the truth file must not be inside the "
+                        f"dataset folder {out_dir} (the analysis must never see it)")
     if preset not in PRESETS:
-        raise ValueError(f"unknown preset {preset!r}; known: {', '.join(sorted(PRESETS))}")
+        raise DataError(f"--preset {preset!r}: unknown preset; known: {', '.join(sorted(PRESETS))}")
     plan = PRESETS[preset]
-    eff = resolve_effects(effects)
+    try:
+        eff = resolve_effects(effects)
+    except ValueError as exc:
+        raise DataError(f"--effect: {exc}") from None
     p = draw_parameters(_rng(seed, "parameters") if randomize else None)
     d = derived(p)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -358,6 +378,7 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
     table = pd.DataFrame(rows, columns=["trial", "experiment", "setup", "frequency_hz",
                                         "amplitude", "rate_hz", "file"])
     write_trials_csv(out_dir / "trials.csv", table)
+    _remove_stale(out_dir, table)
 
     truth = {
         "version": f"{LAB_VERSION}+{_pkg_version}",
