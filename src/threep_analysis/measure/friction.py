@@ -50,7 +50,7 @@ class PeakSet:
 def drag_peaks(
     time_s: np.ndarray,
     force_mN_: np.ndarray,
-    noise_k: float = 6.0,
+    noise_k: float = 3.0,
     rel_prominence: float = 0.3,
 ) -> PeakSet:
     """Stick-slip peaks of a slow-drag trace (slow rise, then a sudden drop).
@@ -60,7 +60,10 @@ def drag_peaks(
     data-driven threshold ``max(noise_k * sigma, rel_prominence * F95)``: ``sigma`` is the
     trace's robust noise sd (MAD of first differences, insensitive to the slips) and
     ``F95`` its 95th-percentile force, the typical peak level. The first rule rejects
-    noise wiggles at any force scale; the second rejects micro-slips that release less than
+    noise wiggles on flat, noise-only traces (it is only a floor: sigma also contains the
+    trace's own sample-to-sample roughness, so a high ``noise_k`` would raise the threshold
+    above the second rule and drop genuine low peaks -- +3.5 % bias with 6 on a
+    virtual-lab set); the second rejects micro-slips that release less than
     a fraction of the typical peak force, so no threshold is a fixed mN value. Sensitivity:
     on virtual-lab traces the mean peak moves by about +-5 % for ``rel_prominence`` between
     0.2 and 0.4 -- the definition of "a peak" is a convention and is stated in the method.
