@@ -36,6 +36,10 @@ def ingest(dataset_dir: Path, experiment: str, out_path: Path) -> None:
         df.to_parquet(tmp, index=False)
 
 
+def _opt(path: str | None) -> Path | None:
+    return Path(path) if path else None
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m threep_analysis.pipeline")
     sub = p.add_subparsers(dest="stage", required=True)
@@ -45,7 +49,62 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--experiment", required=True)
     s.add_argument("--out", required=True, type=Path)
     s.set_defaults(func=lambda a: ingest(a.dataset, a.experiment, a.out))
+
+    def boot(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--n-boot", type=int, default=2000)
+        sp.add_argument("--seed", type=int, default=0)
+
+    s = sub.add_parser("transmission")
+    s.add_argument("--dataset", required=True, type=Path)
+    s.add_argument("--bench", default="")
+    s.add_argument("--sweep", default="")
+    s.add_argument("--out", required=True, type=Path)
+    boot(s)
+    s.set_defaults(func=lambda a: _stages().run_transmission(
+        a.dataset, _opt(a.bench), _opt(a.sweep), a.out, n_boot=a.n_boot, seed=a.seed))
+
+    s = sub.add_parser("friction")
+    s.add_argument("--dataset", required=True, type=Path)
+    s.add_argument("--stopping", default="")
+    s.add_argument("--out", required=True, type=Path)
+    boot(s)
+    s.set_defaults(func=lambda a: _stages().run_friction(
+        a.dataset, _opt(a.stopping), a.out, n_boot=a.n_boot, seed=a.seed))
+
+    s = sub.add_parser("locomotion")
+    s.add_argument("--dataset", required=True, type=Path)
+    s.add_argument("--tracks", required=True, type=Path)
+    s.add_argument("--out", required=True, type=Path)
+    s.add_argument("--threshold", type=float, default=35.0)
+    boot(s)
+    s.set_defaults(func=lambda a: _stages().run_locomotion(
+        a.dataset, a.tracks, a.out, threshold_mm_s=a.threshold, n_boot=a.n_boot, seed=a.seed))
+
+    s = sub.add_parser("claws")
+    s.add_argument("--kinematics", required=True, type=Path)
+    s.add_argument("--trials", required=True, type=Path)
+    s.add_argument("--out", required=True, type=Path)
+    boot(s)
+    s.set_defaults(func=lambda a: _stages().run_claws(
+        a.kinematics, a.trials, a.out, n_boot=a.n_boot, seed=a.seed))
+
+    s = sub.add_parser("summary")
+    s.add_argument("parts", nargs="+", type=Path)
+    s.add_argument("--out", required=True, type=Path)
+    s.set_defaults(func=lambda a: _summary().write_summary(a.parts, a.out))
     return p
+
+
+def _stages():
+    from threep_analysis.measure import stages
+
+    return stages
+
+
+def _summary():
+    from threep_analysis.measure import summary
+
+    return summary
 
 
 def main(argv: Sequence[str] | None = None) -> int:

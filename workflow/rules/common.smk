@@ -53,6 +53,8 @@ def meta_files():
 def trial_files(experiment):
     """Raw data files of one experiment type (plus DLTdv siblings when present)."""
     out = []
+    if TRIALS is None:
+        return out
     for rel in TRIALS.loc[TRIALS["experiment"] == experiment, "file"]:
         p = RAW / rel
         out.append(str(p))
@@ -65,6 +67,26 @@ def trial_files(experiment):
     return sorted(set(out))
 
 
+BOOT = f"--n-boot {config['bootstrap']['n_resamples']} --seed {config['bootstrap']['seed']}"
+
+
+def tracks_of(experiment):
+    """The tracks table of an experiment, or nothing when the dataset has none."""
+    return str(RES / "tracks" / f"{experiment}.parquet") if experiment in TRACKED else []
+
+
+def stage_jsons():
+    """The per-stage JSON files that make up summary.json, for the experiments present."""
+    parts = []
+    if {"transmission_bench", "transmission_sweep"} & set(EXPERIMENTS):
+        parts.append(RES / "transmission" / "transmission.json")
+    if {"claw_drag", "claw_self_pull", "stopping"} & set(EXPERIMENTS):
+        parts.append(RES / "friction" / "friction.json")
+    if "locomotion" in EXPERIMENTS:
+        parts += [RES / "locomotion" / "locomotion.json", RES / "claws" / "claws.json"]
+    return [str(p) for p in parts]
+
+
 def all_outputs(wildcards):
     """Everything `snakemake all` builds for the configured dataset."""
     if TRIALS is None:
@@ -72,5 +94,5 @@ def all_outputs(wildcards):
             f"dataset '{DATASET}': {RAW / 'trials.csv'} not found. Generate the demo with "
             f"`make demo`, or pass --config dataset=NAME for a folder under {config['raw_dir']}/."
         )
-    targets = [RES / "tracks" / f"{e}.parquet" for e in TRACKED]
+    targets = [RES / "summary.json"]
     return [str(t) for t in targets]

@@ -1,1 +1,117 @@
 # Stages 2-6 - measurements: transmission, friction, locomotion, claws, summary.
+# Each rule is one job per experiment family (not per trial) and one call into
+# threep_analysis.measure.stages via `python -m threep_analysis.pipeline`.
+
+rule transmission:
+    """Effective link length from the bench test; amplitude flatness from the sweep."""
+    input:
+        bench=tracks_of("transmission_bench"),
+        sweep=tracks_of("transmission_sweep"),
+        meta=meta_files(),
+    output:
+        bench=RES / "transmission" / "bench.csv",
+        sweep=RES / "transmission" / "sweep.csv",
+        json=RES / "transmission" / "transmission.json",
+    params:
+        stage=STAGE,
+        dataset=RAW,
+        boot=BOOT,
+        outdir=lambda wc, output: Path(output.json).parent,
+    conda:
+        ENV
+    log:
+        RES / "logs" / "transmission.log",
+    shell:
+        "{params.stage} transmission --dataset {params.dataset:q} --bench '{input.bench}' "
+        "--sweep '{input.sweep}' --out {params.outdir:q} {params.boot} 2> {log:q} "
+        "|| (cat {log:q} >&2; exit 1)"
+
+
+rule friction:
+    """Drag and self-pull peak forces, mu+, stopping fits (mu-, resistive force)."""
+    input:
+        stopping=tracks_of("stopping"),
+        forces=trial_files("claw_drag") + trial_files("claw_self_pull"),
+        meta=meta_files(),
+    output:
+        peaks=RES / "friction" / "peaks.csv",
+        stopping=RES / "friction" / "stopping.csv",
+        json=RES / "friction" / "friction.json",
+    params:
+        stage=STAGE,
+        dataset=RAW,
+        boot=BOOT,
+        outdir=lambda wc, output: Path(output.json).parent,
+    conda:
+        ENV
+    log:
+        RES / "logs" / "friction.log",
+    shell:
+        "{params.stage} friction --dataset {params.dataset:q} --stopping '{input.stopping}' "
+        "--out {params.outdir:q} {params.boot} 2> {log:q} || (cat {log:q} >&2; exit 1)"
+
+
+rule locomotion:
+    """Kalman/RTS body velocity, per-trial speed, speed vs frequency, breakpoints, dips."""
+    input:
+        tracks=RES / "tracks" / "locomotion.parquet",
+        meta=meta_files(),
+    output:
+        kin=RES / "locomotion" / "kinematics.parquet",
+        trials=RES / "locomotion" / "trials.csv",
+        conditions=RES / "locomotion" / "conditions.csv",
+        dips=RES / "locomotion" / "dips.csv",
+        json=RES / "locomotion" / "locomotion.json",
+    params:
+        stage=STAGE,
+        dataset=RAW,
+        boot=BOOT,
+        threshold=config["claw_threshold_mm_s"],
+        outdir=lambda wc, output: Path(output.json).parent,
+    conda:
+        ENV
+    log:
+        RES / "logs" / "locomotion.log",
+    shell:
+        "{params.stage} locomotion --dataset {params.dataset:q} --tracks {input.tracks:q} "
+        "--out {params.outdir:q} --threshold {params.threshold} {params.boot} 2> {log:q} "
+        "|| (cat {log:q} >&2; exit 1)"
+
+
+rule claws:
+    """Claw-state fractions per trial and frequency; constrained fit of the three curves."""
+    input:
+        kin=RES / "locomotion" / "kinematics.parquet",
+        trials=RES / "locomotion" / "trials.csv",
+    output:
+        fractions=RES / "claws" / "fractions.csv",
+        by_freq=RES / "claws" / "fractions_by_frequency.csv",
+        json=RES / "claws" / "claws.json",
+    params:
+        stage=STAGE,
+        boot=BOOT,
+        outdir=lambda wc, output: Path(output.json).parent,
+    conda:
+        ENV
+    log:
+        RES / "logs" / "claws.log",
+    shell:
+        "{params.stage} claws --kinematics {input.kin:q} --trials {input.trials:q} "
+        "--out {params.outdir:q} {params.boot} 2> {log:q} || (cat {log:q} >&2; exit 1)"
+
+
+rule summary:
+    """The headline numbers of every stage, with CIs and excluded trials, in one JSON."""
+    input:
+        stage_jsons(),
+    output:
+        RES / "summary.json",
+    params:
+        stage=STAGE,
+    conda:
+        ENV
+    log:
+        RES / "logs" / "summary.log",
+    shell:
+        "{params.stage} summary {input:q} --out {output:q} 2> {log:q} "
+        "|| (cat {log:q} >&2; exit 1)"
