@@ -100,10 +100,13 @@ def test_path_mean_speed_not_biased_by_sway_or_noise():
     assert abs(p.mean_speed_mm_s - 40.0) < abs(naive - 40.0)
 
 
-def test_vertical_sd_removes_trend():
-    t = np.linspace(0, 1, 500)
-    z = 3 * t + np.random.default_rng(0).normal(0, 0.1, t.size)
-    assert vertical_sd_mm(t, z) == pytest.approx(0.1, rel=0.1)
+def test_vertical_sd_removes_trend_and_noise():
+    rng = np.random.default_rng(0)
+    t = np.arange(2000) / 2000.0
+    osc = 0.02 * np.sqrt(2) * np.sin(2 * np.pi * 100 * t)  # sd 0.02 mm at 10 samples/period
+    z = 3 * t + osc + rng.normal(0, 0.03, t.size)  # noise larger than the oscillation
+    assert vertical_sd_mm(t, z) == pytest.approx(0.02, rel=0.15)
+    assert vertical_sd_mm(t, z, noise_sd=0.0) == pytest.approx(np.hypot(0.02, 0.03), rel=0.1)
 
 
 def test_condition_aggregation_and_summaries():

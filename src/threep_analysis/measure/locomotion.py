@@ -17,7 +17,7 @@ from threep_analysis.measure.claws import (
     state_fractions,
     state_labels,
 )
-from threep_analysis.measure.kalman import smooth_ca
+from threep_analysis.measure.kalman import measurement_sd_mm, smooth_ca
 from threep_analysis.measure.stats import _percentile_ci
 
 KINEMATICS_COLUMNS = [
@@ -127,16 +127,25 @@ def cycle_averaged_path(xy_mm: np.ndarray, dt_s: float, frequency_hz: float) -> 
     )
 
 
-def vertical_sd_mm(time_s: np.ndarray, z_mm: np.ndarray) -> float:
-    """Sd (mm, ddof=1) of the vertical position after removing a least-squares linear
-    trend in time (valid frames only); NaN with fewer than 3 valid frames."""
+def vertical_sd_mm(time_s: np.ndarray, z_mm: np.ndarray, noise_sd: float | None = None) -> float:
+    """Sd (mm) of the vertical position after removing a least-squares linear trend in
+    time (valid frames only), corrected for tracking noise: ``sqrt(max(var - sigma^2,
+    0))`` with ``sigma`` the measurement-noise sd of z (estimated from the 4th difference,
+    :func:`threep_analysis.measure.kalman.measurement_sd_mm`, when ``noise_sd`` is None;
+    pass 0 for no correction). Without the correction the sd of a small vertical
+    oscillation would be dominated by reconstruction noise (it doubled the sd on
+    virtual-lab tracks). NaN with fewer than 3 valid frames."""
     t = np.asarray(time_s, dtype=float)
     z = np.asarray(z_mm, dtype=float)
     ok = np.isfinite(t) & np.isfinite(z)
     if ok.sum() < 3:
         return float("nan")
     coef = np.polyfit(t[ok], z[ok], 1)
-    return float(np.std(z[ok] - np.polyval(coef, t[ok]), ddof=1))
+    var = float(np.var(z[ok] - np.polyval(coef, t[ok]), ddof=1))
+    sig = measurement_sd_mm(z) if noise_sd is None else float(noise_sd)
+    if not np.isfinite(sig):
+        sig = 0.0
+    return float(np.sqrt(max(var - sig**2, 0.0)))
 
 
 @dataclass
