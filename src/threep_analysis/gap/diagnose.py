@@ -1,0 +1,453 @@
+"""``threep gap diagnose``: where the sim-to-real gap lies, which candidate effect explains
+it, and how much of the held-out gap it closes. Reads only measured outputs
+(``results/<dataset>/``) and the raw dataset's geometry; writes ``gap/report.json`` and
+figures (residual map, before/after overlays, candidate ranking).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from threep_analysis.atomic import write_json
+from threep_analysis.gap import sim
+from threep_analysis.gap import stats as gst
+from threep_analysis.gap.effects import (
+    LOCOMOTION_EFFECTS,
+    TOLERANCE_REL,
+    TRANSMISSION_EFFECTS,
+    LocomotionModel,
+    TransmissionModel,
+)
+from threep_analysis.gap.observables import Observations, fold_waveform, load_observations
+from threep_analysis.gap.split import Split, make_split
+from threep_analysis.io.errors import DataError
+from threep_analysis.model.params import TwoAnchorParams
+from threep_analysis.model.two_anchor import velocity_trace
+
+PathLike = str | os.PathLike
+ALPHA: float = 0.05
+"""Level of the absolute test: a model is rejected when its Monte Carlo p <= ALPHA (with
+19 replicates the smallest possible p is exactly 0.05)."""
+MIN_REL_IMPROVEMENT: float = 0.10
+"""Forward selection adds an effect only if it lowers the held-out statistic T by >= 10 %
+and by more than 4 (about two standard deviations of a chi-square difference)."""
+CLAW_THRESHOLD_MM_S: float = 35.0
+
+
+# --------------------------------------------------------------------------------------
+# independent evidence
+
+
+def _evidence(obs: Observations, name: str, base: LocomotionModel | None, fitted: dict) -> dict:
+    """Independent observable that should agree with an effect; ``supports`` True/False/None
+    (None: the dataset lacks the observable)."""
+    rng = np.random.default_rng(1)
+    lo = obs.loco
+    if name == "wall_contact":
+        full = lo[np.isclose(lo["amplitude"], lo["amplitude"].max())]
+        if not {"tunnel", "free"} <= set(full["setup"]):
+            return {"observable": "tunnel-vs-free speed", "supports": None,
+                    "detail": "dataset has no free runs to compare with"}
+        c = sim.condition_means(full)
+        pv = c.pivot_table(index="frequency_hz", columns="setup", values="mean").dropna()
+        ratio = (pv["tunnel"] / pv["free"]).to_numpy()
+        bs = [np.mean(rng.choice(ratio, ratio.size)) for _ in range(500)]
+        ci = [float(np.percentile(bs, 2.5)), float(np.percentile(bs, 97.5))]
+        return {"observable": "tunnel-vs-free speed ratio (full amplitude, matched frequencies)",
+                "value": float(np.mean(ratio)), "ci95": ci, "supports": bool(ci[1] < 1.0), "gate": True}
+    if name == "claw_slip":
+        if obs.claws is None or obs.claws.empty or base is None:
+            return {"observable": "claw backward-slip fraction", "supports": None,
+                    "detail": "no claw-state fractions"}
+        c = obs.claws
+        fs = np.unique(c["frequency_hz"])
+        hi = c[c["frequency_hz"] >= np.quantile(fs, 2 / 3)]
+        pred = _sim_claw_backward(base, obs, np.unique(hi["frequency_hz"]), hi["setup"].iloc[0])
+        ex = hi["p_backward"].to_numpy(float) - hi["frequency_hz"].map(pred).to_numpy(float)
+        bs = [np.mean(rng.choice(ex, ex.size)) for _ in range(500)]
+        ci = [float(np.percentile(bs, 2.5)), float(np.percentile(bs, 97.5))]
+        return {"observable": "claw backward-slip fraction minus the recalibrated sim's, upper "
+                "third of frequencies", "value": float(np.mean(ex)), "ci95": ci,
+                "supports": bool(ci[0] > 0.0)}
+    if name == "body_resonance":
+        v = lo[np.isfinite(lo["vertical_sd_mm"])]
+        if v.empty or name not in fitted:
+            return {"observable": "vertical oscillation sd", "supports": None}
+        f0 = fitted[name]["f0_hz"]
+        c = sim.condition_means(v, "vertical_sd_mm").groupby("frequency_hz")["mean"].mean()
+        fs = c.index.to_numpy(float)
+        k = int(np.argmin(np.abs(fs - f0)))
+        trend = np.median(c.to_numpy())
+        mad = np.median(np.abs(c.to_numpy() - trend)) * 1.4826 + 1e-9
+        z = float((c.iloc[k] - trend) / mad)
+        return {"observable": "vertical oscillation sd at the fitted mode vs its median over "
+                "frequencies (robust z)", "frequency_hz": float(fs[k]), "value": z,
+                "supports": bool(z > 3.0)}
+    if name == "transmission_compliance":
+        return {"observable": "transmission bench output vs eq. 3 (rigid link)",
+                "supports": obs.bench is not None and not obs.bench.empty}
+    if name == "amplitude_rolloff":
+        s = obs.sweep
+        if s is None or len(s) < 4:
+            return {"observable": "sweep amplitude vs frequency", "supports": None}
+        f, a = s["frequency_hz"].to_numpy(float), s["amplitude_mm"].to_numpy(float)
+        hi = a[f >= np.quantile(f, 2 / 3)].mean()
+        lo_ = a[f <= np.quantile(f, 1 / 3)].mean()
+        rel = float(hi / lo_ - 1.0)
+        return {"observable": "sweep amplitude, upper vs lower third of frequencies (relative)",
+                "value": rel, "supports": bool(rel < -0.01), "gate": True}
+    return {"observable": None, "supports": None, "detail": "no independent observable"}
+
+
+def _sim_claw_backward(model: LocomotionModel, obs: Observations, freqs: np.ndarray,
+                       setup: str) -> dict[float, float]:
+    """Backward-slip fraction (both claws pooled, ground velocity < -35 mm/s) of the
+    recalibrated deterministic sim at full amplitude."""
+    ls = model.state()
+    out = {}
+    for f in freqs:
+        A = float(sim.claw_amplitude_mm(obs.geometry, model.ts, np.array([1.0]), np.array([f]))[0])
+        p = TwoAnchorParams(amplitude_mm=A, a_plus_mm_s2=ls.a_plus_mm_s2, gamma=ls.gamma)
+        tr = velocity_trace(p, float(f), n_cycles=2, n_warmup=30, samples_per_cycle=200)
+        th = 2 * np.pi * tr["cycle_phase"].to_numpy()
+        v = tr["speed_mm_s"].to_numpy()
+        aw = A * 2 * np.pi * f
+        c1, c2 = v - aw * np.sin(th), v + aw * np.sin(th)
+        out[float(f)] = float(np.mean(np.concatenate([c1, c2]) < -CLAW_THRESHOLD_MM_S))
+    return out
+
+
+# --------------------------------------------------------------------------------------
+# where
+
+
+def _where(obs: Observations, lm: LocomotionModel, tm: TransmissionModel | None) -> dict:
+    """Residuals of the recalibrated sim for every observable, with uncertainty, and the
+    significant conditions / bands / phases (|z| > 1.96 where z = residual / sqrt(se^2 +
+    (tol * prediction)^2))."""
+    out: dict = {}
+    rows = []
+    tol = lm.tolerance_rel
+    cond = sim.condition_means(obs.loco)
+    p = lm.predict_conditions(cond, obs.geometry)
+    s0, r = lm.noise_
+    se = np.sqrt((s0**2 + (r * p) ** 2) / cond["n"].to_numpy(float))
+    z = (cond["mean"].to_numpy(float) - p) / np.sqrt(se**2 + (tol * p) ** 2)
+    cond = cond.assign(pred=p, resid=cond["mean"] - p, se=se, z=z)
+    sp = []
+    for (setup, amp), g in cond.groupby(["setup", "amplitude"], sort=True):
+        bands = gst.significant_bands(g["frequency_hz"], g["z"])
+        sp.append({"setup": setup, "amplitude": float(amp), "bands_hz": bands,
+                   "max_abs_resid_mm_s": float(np.max(np.abs(g["resid"])))})
+        rows += [{"observable": f"speed {setup} a={amp:g}", "frequency_hz": f, "z": zz}
+                 for f, zz in zip(g["frequency_hz"], g["z"], strict=True)]
+    out["speed_vs_frequency"] = {"observable": "locomotion/trials.csv mean_speed_mm_s (condition means)",
+                                 "conditions": sp, "residuals": cond.to_dict("records")}
+    # vertical oscillation: the sim has no vertical mode; reference = linear trend in f
+    v = obs.loco[np.isfinite(obs.loco["vertical_sd_mm"])]
+    if not v.empty:
+        vc = sim.condition_means(v, "vertical_sd_mm")
+        vc = vc[np.isclose(vc["amplitude"], vc["amplitude"].max())].groupby("frequency_hz").agg(
+            mean=("mean", "mean"), sd=("sd", "mean"), n=("n", "sum")).reset_index()
+        f = vc["frequency_hz"].to_numpy(float)
+        coef = np.polynomial.polynomial.polyfit(f, vc["mean"], 1)
+        res = vc["mean"] - np.polynomial.polynomial.polyval(f, coef)
+        mad = np.median(np.abs(res - np.median(res))) * 1.4826 + 1e-12
+        zz = (res / mad).to_numpy()
+        out["vertical_oscillation"] = {
+            "observable": "locomotion/trials.csv vertical_sd_mm vs a linear trend in f (the sim has "
+                          "no vertical mode); robust z", "bands_hz": gst.significant_bands(f, zz, 3.0),
+            "peak_frequency_hz": float(f[int(np.argmax(zz))])}
+        rows += [{"observable": "vertical sd", "frequency_hz": ff, "z": x} for ff, x in zip(f, zz, strict=True)]
+    # claw fractions
+    if obs.claws is not None and not obs.claws.empty:
+        c = obs.claws.groupby("frequency_hz")["p_backward"].agg(["mean", "std", "count"]).reset_index()
+        pred = _sim_claw_backward(lm, obs, c["frequency_hz"].to_numpy(float), obs.claws["setup"].iloc[0])
+        pr = c["frequency_hz"].map(pred).to_numpy(float)
+        se_c = np.nan_to_num(c["std"].to_numpy(float), nan=0.02) / np.sqrt(c["count"]) + 0.01
+        zc = (c["mean"].to_numpy(float) - pr) / se_c
+        out["claw_backward_fraction"] = {
+            "observable": "claws/fractions.csv p_backward vs the sim's backward-slip fraction "
+                          f"({CLAW_THRESHOLD_MM_S:g} mm/s threshold)",
+            "bands_hz": gst.significant_bands(c["frequency_hz"], zc),
+            "residuals": [{"frequency_hz": float(a), "measured": float(b), "sim": float(d)}
+                          for a, b, d in zip(c["frequency_hz"], c["mean"], pr, strict=True)]}
+        rows += [{"observable": "claw p_backward", "frequency_hz": ff, "z": x}
+                 for ff, x in zip(c["frequency_hz"], zc, strict=True)]
+    # waveform
+    if obs.waveform is not None and not obs.waveform.empty:
+        wf = obs.waveform.merge(obs.loco[["trial", "setup", "amplitude", "frequency_hz"]], on="trial")
+        wf = wf[np.isclose(wf["amplitude"], wf["amplitude"].max())]
+        wcols = [c for c in wf.columns if c.startswith("w") and c[1:].isdigit()]
+        ls = lm.state()
+        sig_phase = np.zeros(len(wcols))
+        zmax = []
+        for f, g in wf.groupby("frequency_hz", sort=True):
+            A = float(sim.claw_amplitude_mm(obs.geometry, lm.ts, np.array([1.0]), np.array([f]))[0])
+            tr = velocity_trace(TwoAnchorParams(amplitude_mm=A, a_plus_mm_s2=ls.a_plus_mm_s2,
+                                                gamma=ls.gamma), float(f), n_cycles=2, n_warmup=30,
+                                samples_per_cycle=400)
+            ws = fold_waveform(tr["time_s"].to_numpy(), tr["speed_mm_s"].to_numpy(), float(f), len(wcols))
+            m = g[wcols].to_numpy(float)
+            mu = np.nanmean(m, axis=0)
+            sd = np.nanstd(m, axis=0, ddof=1) if len(m) > 1 else np.full(len(wcols), 0.05)
+            zz = (mu - ws) / np.sqrt((np.nan_to_num(sd, nan=0.05) / np.sqrt(len(m))) ** 2 + 0.1**2)
+            sig_phase += np.abs(zz) > 1.96
+            zmax.append(float(np.nanmax(np.abs(zz))))
+            rows.append({"observable": "waveform (max over phase)", "frequency_hz": f,
+                         "z": float(np.nanmax(np.abs(zz)))})
+        n_f = wf["frequency_hz"].nunique()
+        phases = [[i / len(wcols), (i + 1) / len(wcols)] for i in range(len(wcols)) if sig_phase[i] > n_f / 3]
+        out["velocity_waveform"] = {
+            "observable": "locomotion/kinematics.parquet body_vel_kf_mm_s folded on the stroke phase "
+                          "(normalized by the trial mean, aligned to |sin|; tolerance 0.1 of the mean)",
+            "gait_phases_significant": phases,
+            "note": "stroke phase 0 = minimum of the |sin| reference (claw reversal)"}
+    # transmission
+    if tm is not None:
+        tr_out = {}
+        if obs.bench is not None and not obs.bench.empty:
+            bp, _ = tm.predict(obs)
+            res = obs.bench["output_mm"].to_numpy(float) - bp
+            sb, _ = tm._sig()
+            bins = pd.qcut(obs.bench["input_mm"], 5, duplicates="drop")
+            g = pd.DataFrame({"res": res, "b": bins}).groupby("b", observed=True)["res"].mean()
+            tr_out["bench_output"] = {
+                "observable": "transmission/bench.csv output_mm vs eq. 3 (rigid link)",
+                "rmse_mm": float(np.sqrt(np.mean(res**2))),
+                "significant": bool(np.sqrt(np.mean(res**2)) > 1.96 * sb),
+                "mean_residual_by_input_quintile_mm": [float(x) for x in g.to_numpy()]}
+        if obs.sweep is not None and not obs.sweep.empty:
+            _, spp = tm.predict(obs)
+            res = obs.sweep["amplitude_mm"].to_numpy(float) - spp
+            _, ss = tm._sig()
+            zz = res / ss
+            tr_out["sweep_amplitude"] = {
+                "observable": "transmission/sweep.csv amplitude_mm vs the rigid link (flat)",
+                "bands_hz": gst.significant_bands(obs.sweep["frequency_hz"], zz),
+                "max_abs_resid_mm": float(np.max(np.abs(res)))}
+            rows += [{"observable": "sweep amplitude", "frequency_hz": ff, "z": x}
+                     for ff, x in zip(obs.sweep["frequency_hz"], zz, strict=True)]
+        out["transmission"] = tr_out
+    out["_map"] = rows
+    return out
+
+
+# --------------------------------------------------------------------------------------
+# which
+
+
+def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, test_fn,
+            evidence_fn) -> dict:
+    """Fit the baseline and each candidate on train, score on held-out, test; forward
+    selection until the absolute test passes or nothing more helps (with evidence gate)."""
+    base = fit_fn(())
+    st0 = base.statistic(split.heldout)
+    test0 = test_fn(base)
+    per = {}
+    fitted_models = {(): base}
+    for name in candidates:
+        m = fit_fn((name,))
+        fitted_models[(name,)] = m
+        ev = evidence_fn(name, base, m.params_)
+        per[name] = {"heldout_score": m.score(split.heldout), "heldout": m.statistic(split.heldout),
+                     "params": m.params_, "evidence": ev}
+    steps = []
+    chosen: tuple[str, ...] = ()
+    cur, cur_stat, cur_test = base, st0, test0
+    if test0["p_value"] <= ALPHA:
+        while True:
+            best = None
+            for name in candidates:
+                if name in chosen or (per[name]["evidence"].get("gate") and per[name]["evidence"].get("supports") is False):
+                    continue
+                key = chosen + (name,)
+                m = fitted_models.get(key) or fit_fn(key)
+                fitted_models[key] = m
+                s = m.statistic(split.heldout)
+                if best is None or s["T"] < best[1]["T"]:
+                    best = (name, s, m)
+            if best is None:
+                break
+            name, s, m = best
+            gain = cur_stat["T"] - s["T"]
+            if not (gain > 4.0 and gain >= MIN_REL_IMPROVEMENT * cur_stat["T"]):
+                steps.append({"tried": name, "heldout_T": s["T"], "accepted": False,
+                              "reason": "held-out improvement too small"})
+                break
+            chosen = chosen + (name,)
+            cur, cur_stat = m, s
+            cur_test = test_fn(m)
+            steps.append({"added": name, "heldout_T": s["T"], "p_value": cur_test["p_value"],
+                          "accepted": True})
+            if cur_test["p_value"] > ALPHA:
+                break
+    for name in candidates:  # per-candidate absolute tests
+        per[name]["test"] = test_fn(fitted_models[(name,)]) if (name,) != chosen else cur_test
+    if test0["p_value"] > ALPHA:
+        status = "no_gap"
+    elif cur_test["p_value"] > ALPHA and chosen:
+        status = "explained"
+    else:
+        status = "unexplained"
+    # share of the gap closed by each chosen effect (sequential, in order of selection)
+    shares = {}
+    prev = st0["T"]
+    for i, name in enumerate(chosen):
+        T_i = fitted_models[chosen[:i + 1]].statistic(split.heldout)["T"]
+        shares[name] = (prev - T_i) / st0["T"] if st0["T"] > 0 else 0.0
+        prev = T_i
+    return {"status": status, "effects": list(chosen) if status == "explained" else [],
+            "selected": list(chosen), "baseline": {"heldout": st0, "test": test0, "params": base.params_},
+            "final": {"heldout": cur_stat, "test": cur_test, "params": cur.params_},
+            "candidates": per, "selection_steps": steps,
+            "share_of_statistic_closed": shares, "_models": (base, cur)}
+
+
+def diagnose(results_dir: PathLike, raw_dir: PathLike, out_dir: PathLike, *,
+             tolerance_rel: float = TOLERANCE_REL, n_boot_test: int = gst.DEFAULT_N_BOOT_TEST,
+             figures: bool = True, seed: int = 0) -> dict:
+    """Run the whole diagnosis of one dataset; writes ``out_dir/report.json`` (+ figures).
+
+    ``results_dir`` = results/<dataset> (measured tables), ``raw_dir`` = the raw dataset
+    folder (geometry only). Returns the report dict."""
+    t0 = time.perf_counter()
+    obs = load_observations(results_dir, raw_dir)
+    split = make_split(obs)
+    if split.train.loco.empty or split.heldout.loco.empty:
+        raise DataError(f"{results_dir}/locomotion/trials.csv: too few trials for a train/held-out split")
+    report: dict = {"dataset": obs.name, "split": split.rule, "tolerance_rel": tolerance_rel,
+                    "alpha": ALPHA, "notes": list(obs.notes), "subsystems": {}}
+    # ---- transmission
+    has_tr = (obs.bench is not None and not obs.bench.empty) or (obs.sweep is not None and not obs.sweep.empty)
+    tm_final = None
+    ts = sim.TransmissionState()
+    if has_tr:
+        def fit_t(effs):
+            m = TransmissionModel(effs, tolerance_rel).set_noise(split.train)
+            return m.fit(split.train)
+
+        sel_t = _select("transmission", TRANSMISSION_EFFECTS, split, fit_t,
+                        lambda m: gst.transmission_test(m, split, n_boot_test, seed),
+                        lambda n, b, p: _evidence(obs, n, None, p))
+        tm_base, tm_final = sel_t.pop("_models")
+        ts = tm_final.state()
+        b0, b1 = sel_t["baseline"]["heldout"], sel_t["final"]["heldout"]
+        gap_t = {"metric": "held-out bench-output RMSE (mm)", "before": b0["bench_rmse_mm"],
+                 "after": b1["bench_rmse_mm"],
+                 "closed_fraction": (1 - b1["bench_rmse_mm"] / b0["bench_rmse_mm"])
+                 if b0["bench_rmse_mm"] and np.isfinite(b0["bench_rmse_mm"]) else None,
+                 "sweep_rmse_mm_before": b0["sweep_rmse_mm"], "sweep_rmse_mm_after": b1["sweep_rmse_mm"],
+                 "closed_fraction_ci95": None,
+                 "note": "bench CI not computed (measurement noise << gap); see statistic"}
+        sel_t["gap"] = gap_t
+        sel_t["parameter_gap"] = {"note": "the rigid link has no free parameter besides per-trial "
+                                  "offsets: the whole transmission gap is structural"}
+        report["subsystems"]["transmission"] = sel_t
+    else:
+        report["notes"].append("no transmission bench or sweep: transmission not diagnosed, rigid link assumed")
+    # ---- locomotion
+    def fit_l(effs):
+        return LocomotionModel(effs, ts, tolerance_rel).fit(split.train)
+
+    paper = LocomotionModel((), ts, tolerance_rel, fixed_base=(sim.PAPER_A_PLUS_MM_S2, sim.PAPER_GAMMA))
+    paper.fit(split.train)
+    sel_l = _select("locomotion", LOCOMOTION_EFFECTS, split, fit_l,
+                    lambda m: gst.loco_test(m, split, n_boot_test, seed),
+                    lambda n, b, p: _evidence(obs, n, b, p))
+    lm_base, lm_final = sel_l.pop("_models")
+    cond_h = sim.condition_means(split.heldout.loco)
+    p_paper = paper.predict_conditions(cond_h, obs.geometry)
+    p_base = lm_base.predict_conditions(cond_h, obs.geometry)
+    p_fin = lm_final.predict_conditions(cond_h, obs.geometry)
+    gap_l = gst.rmse_closure(split.heldout.loco, p_base, p_fin, cond_h, seed=seed)
+    gap_l["metric"] = "held-out locomotion speed-vs-frequency RMSE (mm/s), recalibrated sim -> sim + effects"
+    par = gst.rmse_closure(split.heldout.loco, p_paper, p_base, cond_h, n_boot=200, seed=seed)
+    sel_l["parameter_gap"] = {"paper_default_params": paper.params_["sim"],
+                              "recalibrated_params": lm_base.params_["sim"],
+                              "heldout_rmse_mm_s_paper_default": par["before"],
+                              "heldout_rmse_mm_s_recalibrated": par["after"],
+                              "closed_by_recalibration": par["closed_fraction"],
+                              "observable": "locomotion/trials.csv mean_speed_mm_s"}
+    sel_l["structural_gap"] = {"heldout_rmse_mm_s": gap_l["before"],
+                               "observable": "locomotion/trials.csv mean_speed_mm_s"}
+    sel_l["gap"] = gap_l
+    report["subsystems"]["locomotion"] = sel_l
+    # ---- where
+    where = _where(obs, lm_base, tm_base if has_tr else None)
+    rmap = pd.DataFrame(where.pop("_map"))
+    report["where"] = where
+    # ---- verdict
+    subs = report["subsystems"]
+    statuses = [s["status"] for s in subs.values()]
+    if all(s == "no_gap" for s in statuses):
+        status = "no_gap"
+    elif any(s == "unexplained" for s in statuses):
+        status = "unexplained"
+    else:
+        status = "explained"
+    effs = [e for s in subs.values() for e in s["effects"]] if status == "explained" else []
+    report["verdict"] = {"status": status, "effects": effs,
+                         "per_subsystem": {k: v["status"] for k, v in subs.items()},
+                         "claims": _claims(report)}
+    report["gap"] = {k: v for k, v in gap_l.items()}
+    report["timing_s"] = round(time.perf_counter() - t0, 1)
+    out = Path(out_dir)
+    if figures:
+        from threep_analysis.gap.figures import write_figures
+
+        report["figures"] = write_figures(out, report, rmap, obs, split, lm_base, lm_final)
+    write_json(out / "report.json", _clean(report))
+    return report
+
+
+def _claims(report: dict) -> list[str]:
+    out = []
+    for name, s in report["subsystems"].items():
+        for e in s["selected"]:
+            ev = s["candidates"][e]["evidence"]
+            out.append(f"{name}: {e} selected on held-out {'bench/sweep' if name == 'transmission' else 'speed-vs-frequency'}"
+                       f" (observable: {'transmission/bench.csv, sweep.csv' if name == 'transmission' else 'locomotion/trials.csv mean_speed_mm_s'}); "
+                       f"independent evidence: {ev.get('observable')} supports={ev.get('supports')}")
+        out.append(f"{name}: status {s['status']} (absolute test p = {s['final']['test']['p_value']:.3f} "
+                   "on held-out data)")
+    return out
+
+
+def _clean(obj):
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items() if not str(k).startswith("_")}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
+
+
+def diagnose_cli(args: argparse.Namespace) -> int:
+    """CLI entry: ``args.dataset`` (a name under ``args.results``, or a raw dataset folder),
+    ``args.results``, ``args.out`` (default results/<dataset>/gap). Exit code 0, or 2 on
+    bad input (message names file and problem)."""
+    import sys
+
+    ds = Path(args.dataset)
+    if (ds / "dataset.yaml").is_file():
+        raw, name = ds, ds.name
+    else:
+        raw, name = Path("data/raw") / args.dataset, args.dataset
+    res = Path(args.results) / name
+    out = Path(args.out) if getattr(args, "out", None) else res / "gap"
+    try:
+        rep = diagnose(res, raw, out)
+    except DataError as exc:
+        print(f"[gap diagnose] bad input:\n{exc}", file=sys.stderr)
+        return 2
+    v = rep["verdict"]
+    print(f"{name}: {v['status']} {v['effects']} (report: {out / 'report.json'})")
+    return 0

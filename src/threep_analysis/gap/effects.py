@@ -1,0 +1,443 @@
+"""The effect library: candidate unmodelled effects, each an extension of the sim with a few
+physical parameters, and the composite model (sim + effects) in scikit-learn style.
+
+Effects (fitting coordinates in brackets; see docs/gap.md for the physics):
+
+- ``transmission_compliance`` (transmission): effective link L_eff = r L [r]; changes the
+  bench output and, through the claw amplitude, the locomotion.
+- ``amplitude_rolloff`` (transmission): actuator second-order low-pass with corner f_c
+  (damping ratio fixed at 0.7) [log10 f_c]; output amplitude falls with frequency.
+- ``claw_slip`` (locomotion): the stochastic model (eqs. 17-19): a stroke slips with
+  probability p(f) = p_max (1 - exp(-f / f_slip)) and then has thrust beta F+max
+  [p_max, log10 f_slip, beta].
+- ``body_resonance`` (locomotion): thrust (speed) loss around a vertical body mode,
+  factor 1 - d exp(-(f - f0)^2 / (2 w^2)) [f0, log10 w, d] (an effective model).
+- ``wall_contact`` (locomotion): extra resistance in tunnel runs only, speed factor 1 - c
+  [c] (an effective model of collision/rubbing losses).
+- ``velocity_drag`` (locomotion): resistance k v growing with speed, in the exact solver
+  as a constant resistive acceleration k v_mean per phase, iterated to a fixed point
+  [log10 k (1/s)].
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from threep_analysis.gap import sim
+from threep_analysis.gap.observables import Observations
+
+TOLERANCE_REL: float = 0.03
+"""Default gap resolution: discrepancies below 3 % of the predicted value (speed, output
+amplitude, bench output range) count as no gap (see docs/gap.md, "tolerance")."""
+
+
+class Effect:
+    """Base class of an effect: parameter names, bounds and starting points in fitting
+    coordinates, and ``apply`` that modifies the transmission or locomotion state."""
+
+    name: str = ""
+    subsystem: str = ""
+    names: tuple[str, ...] = ()
+    lower: tuple[float, ...] = ()
+    upper: tuple[float, ...] = ()
+
+    def starts(self, obs: Observations) -> list[np.ndarray]:
+        """Starting points (fitting coordinates); may depend on the data design."""
+        return [0.5 * (np.asarray(self.lower) + np.asarray(self.upper))]
+
+    def apply(self, x: np.ndarray, ts: sim.TransmissionState | None, ls: sim.LocoState | None) -> None:
+        """Modify the states in place with this effect's parameters ``x``."""
+        raise NotImplementedError
+
+    def physical(self, x: np.ndarray) -> dict[str, float]:
+        """Fitted values in physical units (names carry the units)."""
+        return dict(zip(self.names, map(float, x), strict=True))
+
+
+class TransmissionCompliance(Effect):
+    name = "transmission_compliance"
+    subsystem = "transmission"
+    names = ("length_ratio",)
+    lower = (0.2,)
+    upper = (1.3,)
+
+    def starts(self, obs):
+        return [np.array([v]) for v in (0.5, 0.7, 0.9)]
+
+    def apply(self, x, ts, ls):
+        ts.length_ratio = float(x[0])
+
+    def physical(self, x):
+        return {"effective_length_ratio": float(x[0])}
+
+
+class AmplitudeRolloff(Effect):
+    name = "amplitude_rolloff"
+    subsystem = "transmission"
+    names = ("log10_corner_hz",)
+    lower = (1.5,)
+    upper = (4.0,)
+
+    def __init__(self, damping_ratio: float = 0.7) -> None:
+        self.damping_ratio = damping_ratio
+
+    def starts(self, obs):
+        return [np.array([v]) for v in (2.2, 2.6, 3.2)]
+
+    def apply(self, x, ts, ls):
+        ts.corner_hz = float(10 ** x[0])
+        ts.damping_ratio = self.damping_ratio
+
+    def physical(self, x):
+        return {"corner_hz": float(10 ** x[0]), "damping_ratio": self.damping_ratio}
+
+
+class ClawSlip(Effect):
+    name = "claw_slip"
+    subsystem = "locomotion"
+    names = ("p_max", "log10_f_slip_hz", "beta")
+    lower = (0.0, 1.0, 0.0)
+    upper = (1.0, 3.5, 1.0)
+
+    def starts(self, obs):
+        return [np.array(s) for s in ((0.5, 2.0, 0.3), (0.8, 2.3, 0.5), (0.3, 1.7, 0.1),
+                                      (0.6, 2.6, 0.3))]
+
+    def apply(self, x, ts, ls):
+        ls.slip = (float(x[0]), float(10 ** x[1]), float(x[2]))
+
+    def physical(self, x):
+        return {"p_max": float(x[0]), "f_slip_hz": float(10 ** x[1]), "beta": float(x[2])}
+
+
+class BodyResonance(Effect):
+    name = "body_resonance"
+    subsystem = "locomotion"
+    names = ("f0_hz", "log10_width_hz", "depth")
+    lower = (5.0, 0.3, 0.0)
+    upper = (300.0, 1.6, 0.95)
+
+    def starts(self, obs):
+        fs = np.unique(obs.loco["frequency_hz"].to_numpy(float))
+        return [np.array([f, 0.8, 0.2]) for f in fs]
+
+    def apply(self, x, ts, ls):
+        f0, w, d = float(x[0]), float(10 ** x[1]), float(x[2])
+        ls.factors.append(lambda c: 1.0 - d * np.exp(-0.5 * ((c.frequency_hz - f0) / w) ** 2))
+
+    def physical(self, x):
+        return {"f0_hz": float(x[0]), "width_hz": float(10 ** x[1]), "depth": float(x[2])}
+
+
+class WallContact(Effect):
+    name = "wall_contact"
+    subsystem = "locomotion"
+    names = ("speed_loss",)
+    lower = (-0.2,)
+    upper = (0.9,)
+
+    def starts(self, obs):
+        return [np.array([v]) for v in (0.0, 0.05, 0.2)]
+
+    def apply(self, x, ts, ls):
+        c = float(x[0])
+        ls.factors.append(lambda cc: np.where(cc.setup == "tunnel", 1.0 - c, 1.0))
+
+    def physical(self, x):
+        return {"tunnel_speed_loss": float(x[0])}
+
+
+class VelocityDrag(Effect):
+    name = "velocity_drag"
+    subsystem = "locomotion"
+    names = ("log10_k_per_s",)
+    lower = (-1.0, )
+    upper = (3.5,)
+
+    def starts(self, obs):
+        return [np.array([v]) for v in (0.0, 1.0, 2.0)]
+
+    def apply(self, x, ts, ls):
+        ls.drag_per_s = float(10 ** x[0])
+
+    def physical(self, x):
+        return {"drag_k_per_s": float(10 ** x[0])}
+
+
+LIBRARY: dict[str, type[Effect]] = {c.name: c for c in (
+    TransmissionCompliance, AmplitudeRolloff, ClawSlip, BodyResonance, WallContact, VelocityDrag)}
+"""All candidate effects by name."""
+TRANSMISSION_EFFECTS = ("transmission_compliance", "amplitude_rolloff")
+LOCOMOTION_EFFECTS = ("claw_slip", "body_resonance", "wall_contact", "velocity_drag")
+
+
+def make_effects(names: Sequence[str]) -> list[Effect]:
+    """Effect instances by name (unknown names raise ``ValueError``)."""
+    bad = [n for n in names if n not in LIBRARY]
+    if bad:
+        raise ValueError(f"unknown effect(s) {bad}; known: {sorted(LIBRARY)}")
+    return [LIBRARY[n]() for n in names]
+
+
+# --------------------------------------------------------------------------------------
+# composite models
+
+
+@dataclass
+class FitResult:
+    theta: np.ndarray
+    cost: float
+
+
+class TransmissionModel:
+    """Rigid-link transmission + transmission effects (scikit-learn style).
+
+    ``fit(obs_train)`` fits the effects' parameters on the training bench samples and sweep
+    trials (weighted LS; each observable's squared residuals divided by its noise variance
+    plus (tolerance * scale)^2 and by its number of points, so the bench's many samples do
+    not drown the sweep); ``predict(obs)`` returns (bench output per sample, sweep
+    amplitude per trial); ``score(obs)`` the held-out statistic (see :meth:`statistic`).
+    Fitted: ``theta_``, ``params_``, ``offsets_`` (per bench trial, mm), ``noise_``.
+    """
+
+    subsystem = "transmission"
+
+    def __init__(self, effects: Sequence[str] = (), tolerance_rel: float = TOLERANCE_REL) -> None:
+        self.effects = tuple(effects)
+        self.tolerance_rel = tolerance_rel
+
+    def _effects(self) -> list[Effect]:
+        return make_effects(self.effects)
+
+    def state(self, theta: np.ndarray | None = None) -> sim.TransmissionState:
+        """Transmission state for parameters ``theta`` (default: the fitted ones)."""
+        th = self.theta_ if theta is None else theta
+        ts = sim.TransmissionState()
+        i = 0
+        for e in self._effects():
+            k = len(e.names)
+            e.apply(th[i:i + k], ts, None)
+            i += k
+        return ts
+
+    def set_noise(self, obs: Observations) -> TransmissionModel:
+        """Estimate the noise levels (model-free) from ``obs``; call before ``fit``."""
+        nb = sim.bench_noise_mm(obs.bench) if obs.bench is not None and not obs.bench.empty else (1e-3, 1e-3)
+        ss = 1e-3
+        if obs.sweep is not None and len(obs.sweep) >= 3:
+            a = obs.sweep.sort_values("frequency_hz")["amplitude_mm"].to_numpy(float)
+            d = np.diff(a)
+            ss = float(max(np.median(np.abs(d - np.median(d))) * 1.4826 / np.sqrt(2), 1e-5))
+        scale_b = float(np.ptp(obs.bench["output_mm"])) if obs.bench is not None and not obs.bench.empty else 1.0
+        scale_s = float(np.mean(obs.sweep["amplitude_mm"])) if obs.sweep is not None and not obs.sweep.empty else 1.0
+        self.noise_ = {"bench_input_mm": nb[0], "bench_output_mm": nb[1], "sweep_mm": ss,
+                       "bench_scale_mm": scale_b, "sweep_scale_mm": scale_s}
+        return self
+
+    def _sig(self, tol: float | None = None) -> tuple[float, float]:
+        t = self.tolerance_rel if tol is None else tol
+        n = self.noise_
+        sb = np.sqrt(n["bench_output_mm"] ** 2 + n["bench_input_mm"] ** 2 + (t * n["bench_scale_mm"]) ** 2)
+        ss = np.sqrt(n["sweep_mm"] ** 2 + (t * n["sweep_scale_mm"]) ** 2)
+        return float(sb), float(ss)
+
+    def residuals(self, theta: np.ndarray, obs: Observations, offsets: dict | None = None,
+                  tol: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Standardized residuals (bench samples, sweep trials) at ``theta``."""
+        bp, sp, _ = sim.transmission_baseline_predict(obs.geometry, self.state(theta), obs, offsets)
+        sb, ss = self._sig(tol)
+        rb = np.zeros(0) if bp is None else (obs.bench["output_mm"].to_numpy(float) - bp) / sb
+        rs = np.zeros(0) if sp is None else (obs.sweep["amplitude_mm"].to_numpy(float) - sp) / ss
+        return rb, rs
+
+    def fit(self, obs: Observations, start: np.ndarray | None = None, max_nfev: int = 100
+            ) -> TransmissionModel:
+        """Fit on ``obs`` (training split). ``start`` warm-starts (bootstrap refits)."""
+        if not hasattr(self, "noise_"):
+            self.set_noise(obs)
+        effs = self._effects()
+        names = [f"{e.name}.{n}" for e in effs for n in e.names]
+        lo = np.array([v for e in effs for v in e.lower], float)
+        hi = np.array([v for e in effs for v in e.upper], float)
+        if start is not None:
+            starts = [np.asarray(start, float)]
+        else:
+            per = [e.starts(obs) for e in effs]
+            starts = [np.concatenate(c) for c in _product(per)] if per else [np.zeros(0)]
+
+        def resid(th):
+            rb, rs = self.residuals(th, obs)
+            return np.concatenate([rb / np.sqrt(max(rb.size, 1)), rs / np.sqrt(max(rs.size, 1))])
+
+        th, cost = sim.fit_least_squares(resid, sim.ParamSpec(names, lo, hi, starts), max_nfev)
+        self.theta_ = th
+        self.param_names_ = names
+        self.cost_ = cost
+        _, _, self.offsets_ = sim.transmission_baseline_predict(obs.geometry, self.state(th), obs)
+        self.params_ = self.physical()
+        return self
+
+    def physical(self) -> dict[str, dict[str, float]]:
+        out, i = {}, 0
+        for e in self._effects():
+            k = len(e.names)
+            out[e.name] = e.physical(self.theta_[i:i + k])
+            i += k
+        return out
+
+    def predict(self, obs: Observations) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """(bench output per sample of ``obs``, sweep amplitude per trial of ``obs``), mm.
+        Bench offsets: the fitted per-trial offsets (trials fitted on train)."""
+        bp, sp, _ = sim.transmission_baseline_predict(obs.geometry, self.state(), obs, self.offsets_)
+        return bp, sp
+
+    def statistic(self, obs: Observations, tol: float | None = None) -> dict[str, float]:
+        """Held-out statistic: T = mean squared standardized residual of the bench plus
+        that of the sweep (each observable weighted equally), and RMSEs in mm."""
+        rb, rs = self.residuals(self.theta_, obs, self.offsets_, tol)
+        sb, ss = self._sig(tol)
+        t = (float(np.mean(rb**2)) if rb.size else 0.0) + (float(np.mean(rs**2)) if rs.size else 0.0)
+        return {"T": t, "bench_rmse_mm": float(np.sqrt(np.mean((rb * sb) ** 2))) if rb.size else float("nan"),
+                "sweep_rmse_mm": float(np.sqrt(np.mean((rs * ss) ** 2))) if rs.size else float("nan"),
+                "n_bench": int(rb.size), "n_sweep": int(rs.size)}
+
+    def score(self, obs: Observations) -> float:
+        """Held-out score: sqrt(T) (standardized RMS; lower is better)."""
+        return float(np.sqrt(self.statistic(obs)["T"]))
+
+
+class LocomotionModel:
+    """Deterministic two-anchor sim + locomotion effects (scikit-learn style).
+
+    The claw amplitude comes from a fixed, already fitted transmission state ``ts``.
+    Parameters: log10 F+max/m (mm/s^2), log10 gamma, then the effects'. ``fit(obs_train)``
+    is weighted LS on training trials, weights 1/sigma with sigma^2 = noise(v)^2 +
+    (tolerance v)^2 (``sim.noise_model``); fitted ``theta_``, ``params_``; ``predict``
+    gives the mean speed (mm/s) per condition; ``score`` the held-out standardized RMS.
+    """
+
+    subsystem = "locomotion"
+
+    def __init__(self, effects: Sequence[str] = (), ts: sim.TransmissionState | None = None,
+                 tolerance_rel: float = TOLERANCE_REL, fixed_base: tuple[float, float] | None = None
+                 ) -> None:
+        self.effects = tuple(effects)
+        self.ts = ts or sim.TransmissionState()
+        self.tolerance_rel = tolerance_rel
+        self.fixed_base = fixed_base
+
+    def _effects(self) -> list[Effect]:
+        return make_effects(self.effects)
+
+    def state(self, theta: np.ndarray | None = None) -> sim.LocoState:
+        th = self.theta_ if theta is None else theta
+        if self.fixed_base is not None:
+            ap, g, i = self.fixed_base[0], self.fixed_base[1], 0
+        else:
+            ap, g, i = 10 ** th[0], 10 ** th[1], 2
+        ls = sim.LocoState(a_plus_mm_s2=float(ap), gamma=float(g))
+        for e in self._effects():
+            k = len(e.names)
+            e.apply(th[i:i + k], None, ls)
+            i += k
+        return ls
+
+    def predict_conditions(self, cond: pd.DataFrame, geo, theta: np.ndarray | None = None) -> np.ndarray:
+        """Mean speed (mm/s) for each row (setup, amplitude, frequency_hz) of ``cond``."""
+        return sim.loco_speed(geo, self.ts, self.state(theta), sim.loco_inputs(cond))
+
+    def sigma(self, v: np.ndarray, tol: float | None = None) -> np.ndarray:
+        t = self.tolerance_rel if tol is None else tol
+        s0, r = self.noise_
+        return np.sqrt(s0**2 + (r * v) ** 2 + (t * np.abs(v)) ** 2)
+
+    def fit(self, obs: Observations, start: np.ndarray | None = None, max_nfev: int = 60,
+            noise: tuple[float, float] | None = None) -> LocomotionModel:
+        """Fit on the training trials of ``obs``. ``start`` warm-starts (bootstrap refits)."""
+        self.noise_ = noise if noise is not None else sim.noise_model(obs.loco)
+        cond = sim.condition_means(obs.loco)
+        y, n = cond["mean"].to_numpy(float), cond["n"].to_numpy(float)
+        effs = self._effects()
+        base_names = [] if self.fixed_base is not None else ["log10_a_plus_mm_s2", "log10_gamma"]
+        names = base_names + [f"{e.name}.{k}" for e in effs for k in e.names]
+        lo = np.array(([] if self.fixed_base else [2.5, -2.0]) + [v for e in effs for v in e.lower])
+        hi = np.array(([] if self.fixed_base else [6.5, 1.0]) + [v for e in effs for v in e.upper])
+        geo = obs.geometry
+
+        def resid(th):
+            p = self.predict_conditions(cond, geo, th)
+            s0, r = self.noise_
+            sig = np.sqrt((s0**2 + (r * p) ** 2) / n + (self.tolerance_rel * p) ** 2)
+            return (y - p) / sig
+
+        if start is not None:
+            starts = [np.asarray(start, float)]
+        else:
+            base = [np.zeros(0)] if self.fixed_base else [
+                np.array([a, g]) for a in np.linspace(3.0, 6.0, 7) for g in (-1.0, -0.5, 0.0, 0.5)]
+            if effs:
+                # best base starts of the plain sim, then combined with the effects' starts
+                base_costs = [float(np.sum(resid_base(b, cond, geo, self, y, n) ** 2)) for b in base]
+                base = [base[i] for i in np.argsort(base_costs)[:2]]
+                per = [[b] for b in base]
+                starts = [np.concatenate(c) for b in per for c in _product([b] + [e.starts(obs) for e in effs])]
+            else:
+                starts = base
+        th, cost = sim.fit_least_squares(resid, sim.ParamSpec(names, lo, hi, starts), max_nfev,
+                                         diff_step=2e-3)
+        self.theta_ = th
+        self.param_names_ = names
+        self.cost_ = cost
+        self.params_ = self.physical()
+        return self
+
+    def physical(self) -> dict[str, dict[str, float]]:
+        th = self.theta_
+        if self.fixed_base is not None:
+            out = {"sim": {"a_plus_mm_s2": self.fixed_base[0], "gamma": self.fixed_base[1]}}
+            i = 0
+        else:
+            out = {"sim": {"a_plus_mm_s2": float(10 ** th[0]), "gamma": float(10 ** th[1])}}
+            i = 2
+        for e in self._effects():
+            k = len(e.names)
+            out[e.name] = e.physical(th[i:i + k])
+            i += k
+        return out
+
+    def statistic(self, obs: Observations, tol: float | None = None) -> dict[str, float]:
+        """Held-out statistic over conditions c: T = sum_c (mean_c - pred_c)^2 /
+        (noise(pred_c)^2 / n_c + (tol pred_c)^2), plus the unweighted RMSE (mm/s) of the
+        condition means (the speed-vs-frequency gap metric)."""
+        cond = sim.condition_means(obs.loco)
+        p = self.predict_conditions(cond, obs.geometry)
+        y, n = cond["mean"].to_numpy(float), cond["n"].to_numpy(float)
+        t = self.tolerance_rel if tol is None else tol
+        s0, r = self.noise_
+        sig2 = (s0**2 + (r * p) ** 2) / n + (t * p) ** 2
+        return {"T": float(np.sum((y - p) ** 2 / sig2)), "n_conditions": int(len(y)),
+                "rmse_mm_s": float(np.sqrt(np.mean((y - p) ** 2))) if len(y) else float("nan")}
+
+    def score(self, obs: Observations) -> float:
+        """Held-out score sqrt(T / n_conditions) (standardized RMS; lower is better)."""
+        s = self.statistic(obs)
+        return float(np.sqrt(s["T"] / max(s["n_conditions"], 1)))
+
+
+def resid_base(b, cond, geo, model: LocomotionModel, y, n) -> np.ndarray:
+    """Standardized residuals of the plain sim at base parameters ``b`` (for starts)."""
+    ls = sim.LocoState(a_plus_mm_s2=float(10 ** b[0]), gamma=float(10 ** b[1]))
+    p = sim.loco_speed(geo, model.ts, ls, sim.loco_inputs(cond))
+    s0, r = model.noise_
+    return (y - p) / np.sqrt((s0**2 + (r * p) ** 2) / n + (model.tolerance_rel * p) ** 2)
+
+
+def _product(lists: list[list[np.ndarray]]) -> list[tuple[np.ndarray, ...]]:
+    out: list[tuple[np.ndarray, ...]] = [()]
+    for lst in lists:
+        out = [o + (x,) for o in out for x in lst]
+    return out

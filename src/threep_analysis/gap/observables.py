@@ -1,0 +1,232 @@
+"""Observables of one dataset for the sim-to-real gap diagnosis, read from measured outputs.
+
+Everything here comes from ``results/<dataset>/`` (the measurement stages' tables) plus
+the robot geometry in the raw ``dataset.yaml`` (design link length, alpha0, input
+amplitude) and the bench drive frequency in the raw ``trials.csv``. Never from the
+virtual lab. Each optional observable is ``None`` when the dataset lacks it.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from threep_analysis.io.errors import DataError
+
+PathLike = str | os.PathLike
+
+N_PHASE_BINS: int = 20
+"""Bins of the phase-resolved body-velocity waveform over one stroke (half drive cycle)."""
+
+LOCO_COLUMNS = ("trial", "setup", "amplitude", "frequency_hz", "speed_mm_s", "vertical_sd_mm")
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Design geometry of the transmission (from dataset.yaml ``robot``)."""
+
+    link_length_mm: float
+    alpha0_deg: float
+    input_amplitude_mm: float
+    bench_frequency_hz: float = float("nan")
+
+
+@dataclass(frozen=True)
+class Observations:
+    """All observables of one dataset (or of a split of it).
+
+    - ``loco``: one row per used locomotion trial: ``trial, setup, amplitude,
+      frequency_hz, speed_mm_s, vertical_sd_mm``.
+    - ``claws``: per trial ``trial, setup, amplitude, frequency_hz, p_forward, p_stick,
+      p_backward`` (or None).
+    - ``bench``: per sample ``trial, cycle, input_mm, output_mm`` (or None).
+    - ``sweep``: per trial ``trial, frequency_hz, amplitude, amplitude_mm`` (mean over the
+      output roles; or None).
+    - ``waveform``: per trial ``trial`` + ``w00..w19``: body velocity folded on the stroke
+      phase (period 1/(2f)), divided by the trial mean speed, aligned so the fundamental
+      of the stroke has the phase of |sin| (the drive phase itself is unknown) (or None).
+    """
+
+    name: str
+    geometry: Geometry
+    loco: pd.DataFrame
+    claws: pd.DataFrame | None = None
+    bench: pd.DataFrame | None = None
+    sweep: pd.DataFrame | None = None
+    waveform: pd.DataFrame | None = None
+    notes: list[str] = field(default_factory=list)
+
+    def subset(self, loco_trials: set[str] | None = None, bench_cycles: set[tuple[str, int]] | None = None,
+               sweep_trials: set[str] | None = None) -> Observations:
+        """Copy restricted to the given locomotion trials (also filters claws, waveform),
+        bench (trial, cycle) pairs and sweep trials; ``None`` keeps everything."""
+        ch: dict = {}
+        if loco_trials is not None:
+            ch["loco"] = self.loco[self.loco["trial"].isin(loco_trials)].reset_index(drop=True)
+            for k in ("claws", "waveform"):
+                df = getattr(self, k)
+                if df is not None:
+                    ch[k] = df[df["trial"].isin(loco_trials)].reset_index(drop=True)
+        if bench_cycles is not None and self.bench is not None:
+            key = list(zip(self.bench["trial"], self.bench["cycle"], strict=True))
+            ch["bench"] = self.bench[[k in bench_cycles for k in key]].reset_index(drop=True)
+        if sweep_trials is not None and self.sweep is not None:
+            ch["sweep"] = self.sweep[self.sweep["trial"].isin(sweep_trials)].reset_index(drop=True)
+        return replace(self, **ch)
+
+
+def _read_csv(path: Path, required: tuple[str, ...]) -> pd.DataFrame:
+    try:
+        df = pd.read_csv(path)
+    except Exception as exc:  # noqa: BLE001 - unreadable file is bad input
+        raise DataError(f"{path}: cannot read table ({exc})") from None
+    miss = [c for c in required if c not in df.columns]
+    if miss:
+        raise DataError(f"{path}: missing column(s) {', '.join(miss)}")
+    return df
+
+
+def read_geometry(raw_dir: PathLike) -> Geometry:
+    """Design geometry from ``raw_dir/dataset.yaml`` and the bench drive frequency from
+    ``raw_dir/trials.csv`` (NaN when there is no bench trial). Lengths in mm."""
+    import yaml
+
+    raw = Path(raw_dir)
+    p = raw / "dataset.yaml"
+    try:
+        meta = yaml.safe_load(p.read_text(encoding="utf-8"))
+        rob = meta["robot"]
+        geo = Geometry(float(rob["link_length_mm"]), float(rob["alpha0_deg"]),
+                       float(rob["input_amplitude_um"]) * 1e-3)
+    except FileNotFoundError:
+        raise DataError(f"{p}: not found (needed for the transmission geometry)") from None
+    except (KeyError, TypeError, ValueError, yaml.YAMLError):
+        raise DataError(f"{p}, key robot.link_length_mm / alpha0_deg / input_amplitude_um: "
+                        "missing or not a number") from None
+    tp = raw / "trials.csv"
+    if tp.is_file():
+        t = pd.read_csv(tp)
+        if {"experiment", "frequency_hz"} <= set(t.columns):
+            fb = pd.to_numeric(t.loc[t["experiment"] == "transmission_bench", "frequency_hz"],
+                               errors="coerce")
+            if fb.notna().any():
+                geo = replace(geo, bench_frequency_hz=float(fb.median()))
+    return geo
+
+
+def fold_waveform(time_s: np.ndarray, vel_mm_s: np.ndarray, frequency_hz: float,
+                  n_bins: int = N_PHASE_BINS) -> np.ndarray:
+    """Body velocity folded on the stroke phase, normalized by its mean, aligned to |sin|.
+
+    The stroke period is 1/(2 f) (two mirror-image strokes per drive cycle). The phase
+    origin is set by the complex amplitude of the stroke fundamental: after alignment
+    its phase equals that of |sin(theta)| (minimum speed at phase 0). NaN samples are
+    ignored. Returns ``n_bins`` values (NaN where a bin is empty or the mean is ~0).
+    """
+    t = np.asarray(time_s, float)
+    v = np.asarray(vel_mm_s, float)
+    ok = np.isfinite(t) & np.isfinite(v)
+    out = np.full(n_bins, np.nan)
+    if ok.sum() < 4 * n_bins:
+        return out
+    t, v = t[ok], v[ok]
+    m = float(np.mean(v))
+    if abs(m) < 1e-9:
+        return out
+    ph = 2.0 * np.pi * 2.0 * frequency_hz * t  # stroke phase (rad)
+    c = np.mean((v - m) * np.exp(-1j * ph))
+    # |sin(theta)| - 2/pi has fundamental -(4/(3 pi)) cos(2 theta): phase pi
+    shift = np.angle(c) - np.pi
+    x = np.mod((ph - shift) / (2.0 * np.pi), 1.0)
+    b = np.minimum((x * n_bins).astype(int), n_bins - 1)
+    s = np.bincount(b, weights=v, minlength=n_bins)
+    n = np.bincount(b, minlength=n_bins)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.where(n > 0, s / np.maximum(n, 1), np.nan) / m
+    return out
+
+
+def _waveforms(kin_path: Path, trials: pd.DataFrame) -> pd.DataFrame | None:
+    if not kin_path.is_file():
+        return None
+    kin = pd.read_parquet(kin_path, columns=["trial", "time_s", "body_vel_kf_mm_s"])
+    fmap = trials.set_index("trial")["frequency_hz"].to_dict()
+    rows = []
+    for tid, g in kin.groupby("trial", sort=True):  # per trial (vectorized inside)
+        if tid not in fmap:
+            continue
+        w = fold_waveform(g["time_s"].to_numpy(float), g["body_vel_kf_mm_s"].to_numpy(float),
+                          float(fmap[tid]))
+        rows.append([tid, *w])
+    cols = ["trial"] + [f"w{i:02d}" for i in range(N_PHASE_BINS)]
+    return pd.DataFrame(rows, columns=cols)
+
+
+def load_observations(results_dir: PathLike, raw_dir: PathLike, name: str | None = None,
+                      waveform: bool = True) -> Observations:
+    """Read the measured observables of one dataset.
+
+    ``results_dir`` is ``results/<dataset>`` (needs ``locomotion/trials.csv``; optional
+    ``claws/fractions.csv``, ``transmission/bench.csv``, ``transmission/sweep.csv``,
+    ``locomotion/kinematics.parquet``); ``raw_dir`` the raw dataset folder (geometry).
+    Only trials with ``used`` true enter. Bench samples get a ``cycle`` index from the
+    bench drive frequency (or 10 equal time blocks per trial when it is unknown).
+    """
+    res = Path(results_dir)
+    geo = read_geometry(raw_dir)
+    notes: list[str] = []
+    tp = res / "locomotion" / "trials.csv"
+    if not tp.is_file():
+        raise DataError(f"{tp}: not found (run the locomotion stage first)")
+    t = _read_csv(tp, ("trial", "setup", "amplitude", "frequency_hz", "mean_speed_mm_s",
+                       "vertical_sd_mm", "used"))
+    used = t["used"].astype(str).str.lower().isin(("true", "1"))
+    n_ex = int((~used).sum())
+    if n_ex:
+        notes.append(f"{n_ex} locomotion trial(s) not used by the measurement stage (reasons in "
+                     "locomotion/trials.csv)")
+    t = t[used & np.isfinite(t["mean_speed_mm_s"].astype(float))].copy()
+    if t.empty:
+        raise DataError(f"{tp}: no usable locomotion trial")
+    loco = pd.DataFrame({
+        "trial": t["trial"].astype(str), "setup": t["setup"].astype(str),
+        "amplitude": t["amplitude"].astype(float), "frequency_hz": t["frequency_hz"].astype(float),
+        "speed_mm_s": t["mean_speed_mm_s"].astype(float),
+        "vertical_sd_mm": t["vertical_sd_mm"].astype(float)}).sort_values("trial").reset_index(drop=True)
+    claws = None
+    cp = res / "claws" / "fractions.csv"
+    if cp.is_file():
+        c = _read_csv(cp, ("trial", "frequency_hz", "p_forward", "p_stick", "p_backward"))
+        c["trial"] = c["trial"].astype(str)
+        claws = c.merge(loco[["trial", "setup", "amplitude"]], on="trial", how="inner",
+                        suffixes=("_x", ""))
+        claws = claws[["trial", "setup", "amplitude", "frequency_hz", "p_forward", "p_stick",
+                       "p_backward"]].sort_values("trial").reset_index(drop=True)
+    bench = None
+    bp = res / "transmission" / "bench.csv"
+    if bp.is_file():
+        b = _read_csv(bp, ("trial", "time_s", "input_mm", "output_mm"))
+        b = b[np.isfinite(b["input_mm"]) & np.isfinite(b["output_mm"])].copy()
+        b["trial"] = b["trial"].astype(str)
+        if np.isfinite(geo.bench_frequency_hz) and geo.bench_frequency_hz > 0:
+            t0 = b.groupby("trial")["time_s"].transform("min")
+            b["cycle"] = np.floor((b["time_s"] - t0) * geo.bench_frequency_hz).astype(int)
+        else:
+            r = b.groupby("trial")["time_s"].rank(pct=True)
+            b["cycle"] = np.minimum((r * 10).astype(int), 9)
+        bench = b[["trial", "cycle", "time_s", "input_mm", "output_mm"]].reset_index(drop=True)
+    sweep = None
+    sp = res / "transmission" / "sweep.csv"
+    if sp.is_file():
+        s = _read_csv(sp, ("trial", "frequency_hz", "amplitude", "amplitude_mm"))
+        if not s.empty:
+            sweep = s.groupby("trial", sort=True).agg(
+                frequency_hz=("frequency_hz", "first"), amplitude=("amplitude", "first"),
+                amplitude_mm=("amplitude_mm", "mean")).reset_index()
+            sweep["trial"] = sweep["trial"].astype(str)
+    wf = _waveforms(res / "locomotion" / "kinematics.parquet", loco) if waveform else None
+    return Observations(name or res.name, geo, loco, claws, bench, sweep, wf, notes)

@@ -1,0 +1,155 @@
+"""Statistics of the gap diagnosis: absolute goodness-of-fit test on held-out data
+(parametric bootstrap from the fitted model itself, with refits), gap closure with a
+bootstrap CI, and residual significance helpers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pandas as pd
+
+from threep_analysis.gap import sim
+from threep_analysis.gap.effects import LocomotionModel, TransmissionModel
+from threep_analysis.gap.split import Split
+
+DEFAULT_N_BOOT_TEST: int = 19
+"""Replicates of the parametric-bootstrap test (p-value resolution 1/20)."""
+
+
+def _p_value(t_obs: float, t_rep: np.ndarray) -> float:
+    return float((1 + np.sum(t_rep >= t_obs)) / (1 + t_rep.size))
+
+
+def loco_test(model: LocomotionModel, split: Split, n_boot: int = DEFAULT_N_BOOT_TEST,
+              seed: int = 0, refit_nfev: int = 3) -> dict:
+    """Absolute test of a fitted locomotion model on the held-out split.
+
+    Statistic T (``LocomotionModel.statistic``) on held-out condition means. Replicates:
+    every trial (train and held-out) = fitted prediction + a per-condition discrepancy
+    N(0, (tol * pred)^2) (the declared gap resolution) + per-trial noise from the fitted
+    noise model; the model is refitted on the replicate training split (warm start at the
+    fitted parameters, ``refit_nfev`` Gauss-Newton iterations) and T recomputed on the
+    replicate held-out split. p = (1 + #{T* >= T}) / (1 + B). Also returns the strict
+    p-value with zero tolerance (noise only) from the same replicates rescaled."""
+    rng = np.random.default_rng(seed)
+    obs_t, obs_h = split.train, split.heldout
+    t_obs = model.statistic(obs_h)["T"]
+    t_strict = model.statistic(obs_h, tol=0.0)["T"]
+    s0, r = model.noise_
+    t_rep, t_rep_strict = [], []
+    for _ in range(n_boot):
+        reps = []
+        for o in (obs_t, obs_h):
+            cond = sim.condition_means(o.loco)
+            p = model.predict_conditions(cond, o.geometry)
+            key = list(zip(cond["setup"], cond["amplitude"], cond["frequency_hz"], strict=True))
+            disc = dict(zip(key, rng.normal(0.0, 1.0, len(key)) * model.tolerance_rel * p, strict=True))
+            pm = dict(zip(key, p, strict=True))
+            k = list(zip(o.loco["setup"], o.loco["amplitude"], o.loco["frequency_hz"], strict=True))
+            mu = np.array([pm[x] for x in k])
+            d = np.array([disc[x] for x in k])
+            y = mu + d + rng.normal(0.0, 1.0, len(k)) * np.sqrt(s0**2 + (r * mu) ** 2)
+            reps.append(replace(o, loco=o.loco.assign(speed_mm_s=y)))
+        m2 = LocomotionModel(model.effects, model.ts, model.tolerance_rel, model.fixed_base)
+        m2.fit(reps[0], start=model.theta_, max_nfev=refit_nfev, noise=model.noise_)
+        t_rep.append(m2.statistic(reps[1])["T"])
+        t_rep_strict.append(m2.statistic(reps[1], tol=0.0)["T"])
+    t_rep = np.asarray(t_rep)
+    return {"statistic": t_obs, "p_value": _p_value(t_obs, t_rep), "n_boot": int(n_boot),
+            "statistic_strict": t_strict,
+            "p_value_strict_upper_bound": _p_value(t_strict, np.asarray(t_rep_strict)),
+            "method": "parametric bootstrap from the fitted model (refit on replicate train, "
+                      "T on replicate held-out); T = sum over held-out conditions of squared "
+                      "residual / (noise^2/n + (tolerance*pred)^2)"}
+
+
+def transmission_test(model: TransmissionModel, split: Split, n_boot: int = DEFAULT_N_BOOT_TEST,
+                      seed: int = 0) -> dict:
+    """Absolute test of a fitted transmission model on held-out bench cycles and sweep
+    frequencies (same construction as :func:`loco_test`: replicate = prediction + a
+    per-trial relative gain discrepancy N(0, tol^2) + measurement noise; refit; T)."""
+    rng = np.random.default_rng(seed)
+    t_obs = model.statistic(split.heldout)["T"]
+    t_strict = model.statistic(split.heldout, tol=0.0)["T"]
+    n = model.noise_
+    t_rep, t_rep_s = [], []
+    for _ in range(n_boot):
+        reps = []
+        for o in (split.train, split.heldout):
+            bp, sp, _ = sim.transmission_baseline_predict(o.geometry, model.state(), o, model.offsets_)
+            ch = {}
+            if bp is not None:
+                trials = o.bench["trial"].to_numpy()
+                g = {t: rng.normal(0.0, model.tolerance_rel) for t in sorted(set(trials))}
+                gain = np.array([g[t] for t in trials])
+                y = bp + gain * (bp - np.mean(bp)) + rng.normal(0.0, n["bench_output_mm"], bp.size)
+                ch["bench"] = o.bench.assign(output_mm=y)
+            if sp is not None:
+                y = sp * (1 + rng.normal(0.0, model.tolerance_rel, sp.size)) + rng.normal(0.0, n["sweep_mm"], sp.size)
+                ch["sweep"] = o.sweep.assign(amplitude_mm=y)
+            reps.append(replace(o, **ch))
+        m2 = TransmissionModel(model.effects, model.tolerance_rel)
+        m2.noise_ = dict(model.noise_)
+        m2.fit(reps[0], start=model.theta_ if model.theta_.size else None, max_nfev=5)
+        t_rep.append(m2.statistic(reps[1])["T"])
+        t_rep_s.append(m2.statistic(reps[1], tol=0.0)["T"])
+    return {"statistic": t_obs, "p_value": _p_value(t_obs, np.asarray(t_rep)), "n_boot": int(n_boot),
+            "statistic_strict": t_strict,
+            "p_value_strict_upper_bound": _p_value(t_strict, np.asarray(t_rep_s)),
+            "method": "parametric bootstrap from the fitted model (refit on replicate train); T = "
+                      "mean squared standardized residual of held-out bench samples + that of "
+                      "held-out sweep trials"}
+
+
+def rmse_closure(loco_heldout: pd.DataFrame, pred_before: np.ndarray, pred_after: np.ndarray,
+                 cond: pd.DataFrame, n_boot: int = 500, seed: int = 0) -> dict:
+    """Held-out speed-vs-frequency RMSE (mm/s, over condition means) before and after, the
+    closed fraction 1 - after/before, and its 95 % CI by bootstrap over held-out trials
+    within conditions (predictions held fixed)."""
+    key = ["setup", "amplitude", "frequency_hz"]
+    lo = loco_heldout.merge(cond.assign(_pb=pred_before, _pa=pred_after)[key + ["_pb", "_pa"]], on=key)
+    gid = lo.groupby(key, sort=True).ngroup().to_numpy()
+    y = lo["speed_mm_s"].to_numpy(float)
+    pb = lo.groupby(gid)["_pb"].first().to_numpy()
+    pa = lo.groupby(gid)["_pa"].first().to_numpy()
+    ng = gid.max() + 1 if gid.size else 0
+
+    def metric(yy):
+        m = np.bincount(gid, yy, ng) / np.bincount(gid, minlength=ng)
+        b = float(np.sqrt(np.mean((m - pb) ** 2)))
+        a = float(np.sqrt(np.mean((m - pa) ** 2)))
+        return b, a
+
+    b, a = metric(y)
+    rng = np.random.default_rng(seed)
+    idx_by_g = [np.flatnonzero(gid == g) for g in range(ng)]
+    fr = []
+    for _ in range(n_boot):
+        take = np.concatenate([rng.choice(ix, ix.size) for ix in idx_by_g])
+        yy = np.empty_like(y)
+        yy[np.concatenate(idx_by_g)] = y[take]
+        bb, aa = metric(yy)
+        fr.append(1.0 - aa / bb if bb > 0 else np.nan)
+    fr = np.asarray(fr)
+    ci = [float(np.nanpercentile(fr, 2.5)), float(np.nanpercentile(fr, 97.5))] if np.isfinite(fr).any() else [None, None]
+    return {"before": b, "after": a, "closed_fraction": (1.0 - a / b) if b > 0 else 0.0,
+            "closed_fraction_ci95": ci, "units": "mm/s",
+            "method": "RMSE over held-out conditions of condition-mean speed vs prediction; CI: "
+                      f"bootstrap over held-out trials within conditions ({n_boot} resamples)"}
+
+
+def significant_bands(freqs: np.ndarray, z: np.ndarray, thr: float = 1.96) -> list[list[float]]:
+    """Contiguous runs of frequencies with |z| > thr, as [first, last] edges (Hz)."""
+    f = np.asarray(freqs, float)
+    s = np.abs(np.asarray(z, float)) > thr
+    out, start = [], None
+    for i in range(f.size):
+        if s[i] and start is None:
+            start = i
+        if start is not None and (not s[i] or i == f.size - 1):
+            end = i if s[i] else i - 1
+            out.append([float(f[start]), float(f[end])])
+            start = None
+    return out
