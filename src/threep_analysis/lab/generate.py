@@ -394,13 +394,12 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
         "trials": trials_truth,
         "conditions": conditions,
     }
-    q = truth["quantities"]
     truth["quantity_sd"] = {
         "friction.drag_peak_force_mN": _sd(drag_pk),
         "friction.self_pull_peak_force_mN": _sd(pull_pk),
     }
     write_json(truth_path, truth)
-    return {**truth, "quantities": q}
+    return truth
 
 
 def _sd(chunks: list[np.ndarray]) -> float:
