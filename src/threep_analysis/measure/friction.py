@@ -8,8 +8,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import optimize, signal
+from scipy import stats as sps
 
-from threep_analysis.measure.stats import _percentile_ci, bootstrap_distribution
+from threep_analysis.measure.stats import _percentile_ci
 from threep_analysis.units import G_MM_S2, force_mN, weight_mN
 
 
@@ -246,27 +247,38 @@ def mu_minus_from_trials(
 ) -> MuMinusResult:
     """Combine per-trial stopping fits: mu- = mean(a_i) / g, resistive force = mu- m g.
 
-    CI: percentile bootstrap over trials when there are >= 3 trials; with 1-2 trials the
-    between-trial spread cannot be estimated, so replicates are drawn from the per-trial LS
-    normal approximations ``N(a_i, se_i^2)`` (stated in ``method``).
+    The estimand is the unweighted mean over trials (the deceleration may depend on the
+    initial speed, so weighting by precision would change what is estimated). CI: Student-t
+    interval over trials when there are >= 3 (``replicates`` drawn from the same t
+    distribution, for ratios); with 1-2 trials the between-trial spread cannot be
+    estimated, so replicates come from the per-trial LS normal approximations
+    ``N(a_i, se_i^2)`` (stated in ``method``).
     """
     a = np.array([f.decel_mm_s2 for f in fits], dtype=float)
     se = np.array([f.se_decel_mm_s2 for f in fits], dtype=float)
     if a.size == 0:
         raise ValueError("no stopping trials")
     mu = float(np.mean(a) / G_MM_S2)
+    rng = np.random.default_rng(seed)
     if a.size >= 3:
-        reps = bootstrap_distribution(a, np.mean, n_boot, seed) / G_MM_S2
-        method = f"constant-deceleration LS fit per trial; percentile bootstrap over trials ({n_boot} resamples)"
+        # Student-t interval over trials (a percentile bootstrap of 3-6 trials undercovers);
+        # replicates for error propagation are drawn from the same t distribution
+        se_mean = float(np.std(a, ddof=1) / np.sqrt(a.size))
+        reps = (np.mean(a) + se_mean * rng.standard_t(a.size - 1, n_boot)) / G_MM_S2
+        half = float(sps.t.ppf(0.975, a.size - 1)) * se_mean / G_MM_S2
+        ci = (mu - half, mu + half)
+        method = (
+            "constant-deceleration LS fit per trial, mean over trials; CI: Student-t over "
+            f"trials (n = {a.size})"
+        )
     else:
-        rng = np.random.default_rng(seed)
         draws = a[None, :] + rng.normal(size=(n_boot, a.size)) * se[None, :]
         reps = draws.mean(axis=1) / G_MM_S2
+        ci = _percentile_ci(reps, 0.95)
         method = (
             "constant-deceleration LS fit per trial; CI from the LS standard errors "
             f"(normal, {n_boot} draws) because fewer than 3 trials"
         )
-    ci = _percentile_ci(reps, 0.95)
     w = weight_mN(mass_mg)
     return MuMinusResult(
         mu_minus=mu,

@@ -450,8 +450,12 @@ def run_locomotion(
     seed: int = 0,
     min_cycles: float = 5.0,
     max_lost_frac: float = 0.5,
+    dip_min_rel_depth: float = 0.0,
 ) -> dict:
     """Per-trial kinematics and the speed-vs-frequency summaries.
+
+    ``dip_min_rel_depth``: effect-size requirement of the dip test (fraction of the
+    neighbour-line speed; 0 = significance only), see :func:`stats.detect_dips`.
 
     Writes ``out_dir/kinematics.parquet`` and ``out_dir/trials.csv`` (columns exactly as
     docs/contributing.md), ``out_dir/conditions.csv`` (setup, amplitude, frequency_hz,
@@ -537,6 +541,7 @@ def run_locomotion(
             c["speed_sd_mm_s"],
             c["n"],
             alpha=0.05 / max(len(series), 1),
+            min_rel_depth=dip_min_rel_depth,
         )
         r.insert(0, "setup", setup)
         dip_rows.append(r)
@@ -547,9 +552,11 @@ def run_locomotion(
             "locomotion.dip_frequencies_hz",
             sorted(set(dips)),
             None,
-            "condition mean significantly below both neighbours and the line through them "
-            "(one-sided Welch t, intersection-union), Bonferroni over frequencies and setups "
-            f"(family-wise alpha 0.05); setups: {', '.join(series)}",
+            "condition mean significantly below the line through its two neighbours "
+            "(one-sided Welch t on the depth, Bonferroni over frequencies and setups, "
+            "family-wise alpha 0.05) with the dip shape (both neighbours above their own "
+            f"neighbour lines); min relative depth {dip_min_rel_depth:g}; setups: "
+            f"{', '.join(series)}",
             len(full),
         )
     # breakpoints (tunnel, full amplitude), without the narrow-band dip frequencies

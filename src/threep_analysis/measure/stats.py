@@ -291,6 +291,7 @@ def detect_dips(
     sd: np.ndarray,
     n: np.ndarray,
     alpha: float = 0.05,
+    min_rel_depth: float = 0.0,
 ) -> pd.DataFrame:
     """Narrow-band dips in a per-frequency mean curve (e.g. speed vs frequency).
 
@@ -311,6 +312,10 @@ def detect_dips(
     A frequency with fewer than 2 trials or sd 0 at i or its neighbours cannot be tested
     (p = NaN). A dip spanning several adjacent frequencies is not detected (the test is
     for single-frequency dips, like the paper's 50 Hz resonance).
+
+    ``min_rel_depth`` optionally also requires an effect size: depth >= min_rel_depth x
+    the line value (0 = significance only). With precise data a statistically clear but
+    small depression (a few %) is reported as a dip unless an effect size is required.
 
     Returns a DataFrame, one row per frequency: ``frequency_hz, mean, depth, t_line, p,
     dip`` (bool).
@@ -358,5 +363,8 @@ def detect_dips(
     out.loc[i, "t_line"] = t
     out.loc[i, "p"] = p
     if n_tested:
-        out.loc[i, "dip"] = (np.nan_to_num(p, nan=1.0) < alpha / n_tested) & left_ok & right_ok
+        big = depth >= min_rel_depth * np.abs(line)
+        out.loc[i, "dip"] = (
+            (np.nan_to_num(p, nan=1.0) < alpha / n_tested) & left_ok & right_ok & big
+        )
     return out
