@@ -1,0 +1,74 @@
+"""The Snakemake workflow end to end on a quick virtual-lab dataset.
+
+Checks the outputs contract (summary keys with value/CI/units), that a second run does
+nothing, and that changing one raw file re-runs only the jobs that depend on it.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+from pathlib import Path
+
+from conftest import run_snakemake
+
+REQUIRED_KEYS = [
+    "transmission.effective_length_ratio", "transmission.amplitude_flatness",
+    "friction.drag_peak_force_mN", "friction.self_pull_peak_force_mN", "friction.mu_plus",
+    "friction.mu_minus", "friction.resistive_force_mN", "locomotion.breakpoints_hz",
+    "locomotion.max_speed_mm_s", "locomotion.dip_frequencies_hz", "claws.p_forward",
+    "claws.p_stick", "claws.p_backward",
+]
+
+
+def _planned_jobs(res_stdout: str) -> dict[str, int]:
+    """Parse the 'Job stats' table of a dry run into {rule: count}."""
+    jobs: dict[str, int] = {}
+    m = re.search(r"Job stats:\n(.*?)\n\n", res_stdout + "\n\n", re.S)
+    if not m:
+        return jobs
+    for line in m.group(1).splitlines():
+        parts = line.split()
+        if len(parts) == 2 and parts[1].isdigit() and parts[0] != "total":
+            jobs[parts[0]] = int(parts[1])
+    return jobs
+
+
+def test_summary_has_every_headline_key(quick_run) -> None:
+    summary = json.loads((quick_run["results"] / "summary.json").read_text())
+    q = summary["quantities"]
+    notes = " ".join(summary.get("notes", []))
+    for key in REQUIRED_KEYS:
+        if key not in q:  # allowed only when the summary says why it could not be estimated
+            assert key.split(".")[1].split("_")[0] in notes, key
+            continue
+        entry = q[key]
+        for field in ("value", "ci95", "units", "method", "n_trials"):
+            assert field in entry, (key, field)
+    assert isinstance(summary["excluded_trials"], list)
+    for e in summary["excluded_trials"]:
+        assert e["reason"] and e["trial"] and e["stage"]
+
+
+def test_second_run_does_nothing(quick_run) -> None:
+    res = run_snakemake(quick_run["work"], "quick", quick_run["raw"],
+                        quick_run["results"].parent, "all", "--dry-run")
+    assert "Nothing to be done" in res.stdout + res.stderr
+
+
+def test_changing_one_force_file_reruns_only_friction(quick_run, tmp_path: Path) -> None:
+    # work on a copy (mtimes preserved) so the shared run stays untouched
+    root = tmp_path / "copy"
+    shutil.copytree(quick_run["root"], root, symlinks=True)
+    raw = root / "raw" / "quick"
+    trials = (raw / "trials.csv").read_text().splitlines()
+    header = trials[0].split(",")
+    row = next(r.split(",") for r in trials[1:] if ",claw_drag," in r)
+    force_file = raw / row[header.index("file")]
+    force_file.write_text(force_file.read_text())  # same content, new mtime
+    res = run_snakemake(root / "work", "quick", root / "raw", root / "results", "all",
+                        "--dry-run")
+    jobs = _planned_jobs(res.stdout)
+    jobs.pop("all", None)
+    assert jobs == {"friction": 1, "summary": 1}, res.stdout
