@@ -13,6 +13,8 @@ the small reshaping in one tested place so the Snakemake rules stay thin:
 * :func:`example_trials` — pick the Fig. 7 example trials from ``locomotion/trials.csv``.
 * :func:`fractions_for_fig9` — ``claws/fractions.csv`` (per trial) -> mean ± sd per
   frequency; :func:`claw_phase_table` — phase-folded claw velocity from the kinematics.
+* :func:`cycle_peaks_for_figure` — per-cycle maxima of a self-pull trace at their times
+  (``friction/peaks.csv`` has no time for self-pull peaks).
 * :func:`stopping_for_friction` — a stopping trial and its constant-deceleration fit
   (any object with ``x_stop_mm, t_stop_s, decel_mm_s2, v0_mm_s``, e.g.
   ``measure.friction.StoppingResult``) -> the friction panel's stopping table.
@@ -144,6 +146,36 @@ def claw_phase_table(
         parts.append(pd.DataFrame({"trial": tr, "frequency_hz": f,
                                    "phase": np.mod(g["time_s"].to_numpy(float)[ok] * f, 1.0), "claw_vel_mm_s": v[ok]}))
     return pd.concat(parts, ignore_index=True)
+
+
+def cycle_peaks_for_figure(trace: pd.DataFrame, frequency_hz: float) -> pd.DataFrame:
+    """Per drive cycle, the time and value of the trace maximum (``time_s, force_mN``).
+
+    Cycles are ``floor((t - t0) f)`` as in ``measure.friction.cycle_peaks`` (which reports
+    the cycle *start* time with the maximum force); the last cycle is dropped when it has
+    fewer than 90 % of the median number of samples. Use this to mark self-pull peaks
+    where they are on the trace.
+    """
+    require_columns(trace, ["time_s", "force_mN"], "force trace")
+    t = trace["time_s"].to_numpy(float)
+    y = trace["force_mN"].to_numpy(float)
+    ok = np.isfinite(t) & np.isfinite(y)
+    t, y = t[ok], y[ok]
+    order = np.argsort(t, kind="stable")
+    t, y = t[order], y[order]
+    if t.size < 2:
+        return pd.DataFrame({"time_s": [], "force_mN": []})
+    cyc = np.floor((t - t[0]) * float(frequency_hz) + 1e-9).astype(np.int64)
+    # index of the maximum of each cycle: sort by (cycle, value) and take each group's last
+    idx = np.lexsort((y, cyc))
+    last = np.r_[np.diff(cyc[idx]) != 0, True]
+    best = idx[last]
+    counts = np.bincount(cyc - cyc[0])
+    counts = counts[counts > 0]
+    keep = np.ones(best.size, bool)
+    if counts[-1] < 0.9 * np.median(counts):
+        keep[-1] = False
+    return pd.DataFrame({"time_s": t[best[keep]], "force_mN": y[best[keep]]})
 
 
 def stopping_for_friction(time_s: np.ndarray, position_mm: np.ndarray, fit: Any) -> pd.DataFrame:

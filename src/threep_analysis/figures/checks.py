@@ -396,7 +396,7 @@ def check_claw_fractions(
 
 
 def check_claw_velocity(csv: TableLike, threshold_mm_s: float = 35.0) -> list[str]:
-    """Fig. 9(a): threshold drawn at ±``threshold_mm_s``; phases in [0, 1); claw velocity
+    """Fig. 9(a): threshold drawn at ±``threshold_mm_s``; phases in [0, 1]; claw velocity
     swing (max - min of the phase-binned mean) grows with frequency."""
     name = _name(csv)
     df = _table(csv)
@@ -407,8 +407,8 @@ def check_claw_velocity(csv: TableLike, threshold_mm_s: float = 35.0) -> list[st
         problems.append(f"{name}: threshold lines {thr.tolist()} mm/s, expected ±{threshold_mm_s:g}")
     d = a[a["kind"] == "data"]
     ph = d["phase"].to_numpy(float)
-    if ph.size == 0 or np.any(ph < 0) or np.any(ph >= 1):
-        problems.append(f"{name}: phases missing or outside [0, 1)")
+    if ph.size == 0 or np.any(ph < 0) or np.any(ph > 1):
+        problems.append(f"{name}: phases missing or outside [0, 1]")
     swing = d.groupby("frequency_hz")["claw_vel_mm_s"].agg(lambda s: float(np.nanmax(s) - np.nanmin(s)))
     if len(swing) >= 2 and not np.all(np.diff(swing.sort_index().to_numpy()) > 0):
         problems.append(f"{name}: claw-velocity swing does not grow with frequency ({swing.round(1).to_dict()})")
@@ -467,13 +467,14 @@ def check_bench(
     e_fit, e_rig = np.sqrt(np.nanmean((m - fi) ** 2)), np.sqrt(np.nanmean((m - r) ** 2))
     if not e_fit < e_rig:
         problems.append(f"{name}: measured output is not closer to the fit ({e_fit:.3g} mm RMS) than to the rigid model ({e_rig:.3g} mm)")
-    if not np.ptp(fi) < np.ptp(r):
-        problems.append(f"{name}: effective-length fit swing {np.ptp(fi):.3g} mm not below rigid-link swing {np.ptp(r):.3g} mm")
+    ptp = lambda a: float(np.nanmax(a) - np.nanmin(a)) if np.isfinite(a).any() else float("nan")  # noqa: E731
+    if not ptp(fi) < ptp(r):
+        problems.append(f"{name}: effective-length fit swing {ptp(fi):.3g} mm not below rigid-link swing {ptp(r):.3g} mm")
     if effective_length_ratio is not None:
         li = df[(df["panel"] == "a")]["displacement_mm"].to_numpy(float)
         li_max = float(np.nanmax(li))
         want = output_displacement_mm(li_max, alpha0_deg, effective_length_ratio * length_mm) / output_displacement_mm(li_max, alpha0_deg, length_mm)
-        got = np.ptp(fi) / np.ptp(r)
+        got = ptp(fi) / ptp(r)
         if not np.isclose(got, want, rtol=rel_tol):
             problems.append(f"{name}: fit/rigid swing ratio {got:.3f} does not match L_eff/L = {effective_length_ratio:g} (eq. 3 gives {want:.3f})")
     return problems
@@ -508,7 +509,7 @@ def check_amplitude_sweep(
 
 
 def check_friction(
-    csv: TableLike, summary: Mapping[str, Any] | None = None, rel_tol: float = 0.05, window: int = 3
+    csv: TableLike, summary: Mapping[str, Any] | None = None, rel_tol: float = 0.05, window: int = 1
 ) -> list[str]:
     """Friction panel CSV: every marked peak lies on the trace and is its maximum within
     ±``window`` samples; the stopping fit is non-decreasing, its deceleration segment has
@@ -534,8 +535,10 @@ def check_friction(
         if bad.any():
             problems.append(f"{name}: panel {panel}: {int(bad.sum())} of {bad.size} marked peaks are not local maxima of the trace")
         want = _quantity(summary, key)
-        if want is not None and not np.isclose(float(pk["force_mN"].mean()), float(want), rtol=rel_tol):
-            problems.append(f"{name}: panel {panel}: mean peak {pk['force_mN'].mean():.3g} mN differs from summary {key} = {float(want):.3g} mN")
+        mrow = df[(df["panel"] == panel) & (df["series"] == "mean_peak")]
+        shown = float(mrow["force_mN"].iloc[0]) if len(mrow) else float(pk["force_mN"].mean())
+        if want is not None and not np.isclose(shown, float(want), rtol=rel_tol):
+            problems.append(f"{name}: panel {panel}: mean peak {shown:.3g} mN differs from summary {key} = {float(want):.3g} mN")
     c = df[df["panel"] == "c"]
     d = c[c["series"] == "data"].sort_values("time_s")
     fit = c[c["series"] == "fit"].sort_values("time_s")

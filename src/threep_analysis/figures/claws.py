@@ -81,16 +81,23 @@ def claw_fit_curves(fit: Mapping[str, Any], frequency_hz: np.ndarray) -> dict[st
 
 
 def _phase_bins(phase: np.ndarray, vel: np.ndarray, n_bins: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean and sd of ``vel`` in ``n_bins`` phase bins centred on k / n_bins.
+
+    The number of bins is reduced to the number of distinct sampled phases (video at 20x
+    the drive frequency samples only 20 phases), so no bin is empty by construction.
+    The first bin is repeated at phase 1 so the curve closes over the period.
+    """
     ph = np.mod(phase, 1.0)
-    idx = np.minimum((ph * n_bins).astype(int), n_bins - 1)
-    cnt = np.bincount(idx, minlength=n_bins).astype(float)
-    s1 = np.bincount(idx, weights=vel, minlength=n_bins)
-    s2 = np.bincount(idx, weights=vel * vel, minlength=n_bins)
+    n = int(max(2, min(n_bins, np.unique(np.round(ph, 6)).size)))
+    idx = np.floor(ph * n + 0.5).astype(int) % n
+    cnt = np.bincount(idx, minlength=n).astype(float)
+    s1 = np.bincount(idx, weights=vel, minlength=n)
+    s2 = np.bincount(idx, weights=vel * vel, minlength=n)
     with np.errstate(invalid="ignore", divide="ignore"):
         mean = s1 / cnt
         sd = np.sqrt(np.maximum(s2 / cnt - mean**2, 0.0))
-    centers = (np.arange(n_bins) + 0.5) / n_bins
-    return centers, mean, sd
+    centers = np.arange(n + 1) / n
+    return centers, np.r_[mean, mean[0]], np.r_[sd, sd[0]]
 
 
 def fig9(

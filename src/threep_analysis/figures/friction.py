@@ -6,10 +6,12 @@ Input column contracts (units in names):
 * ``drag_peaks``, ``self_pull_peaks``: detected peaks ``time_s, force_mN``.
 * ``stopping``: ``time_s, position_mm, fit_mm`` — measured position of a stopping trial
   and the constant-deceleration fit evaluated at the same times.
+* Every peak must have a finite ``time_s`` and ``force_mN`` (DataError otherwise).
 
-CSV beside the figure: ``panel, series, time_s, force_mN, position_mm`` with series
-``trace``/``peak``/``mean_peak`` (panels a, b; ``mean_peak`` rows carry the mean peak force
-drawn as a dashed line) and ``data``/``fit`` (panel c).
+CSV beside the figure: ``panel, series, time_s, force_mN, position_mm, n_peaks`` with
+series ``trace``/``peak``/``mean_peak`` (panels a, b; the ``mean_peak`` row carries the
+mean over all peaks, drawn dashed, and their number) and ``data``/``fit`` (panel c,
+position relative to the first fit value).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from threep_analysis.figures._common import (
     save_figure,
     style,
 )
+from threep_analysis.io.errors import DataError
 
 
 def friction_figure(
@@ -40,30 +43,52 @@ def friction_figure(
     out_stem: str | Path,
     mu_minus: float | None = None,
     self_pull_frequency_hz: float | None = None,
+    max_peaks_shown: int | None = 30,
 ) -> FigureResult:
     """Friction panel: (a) drag force (mN) vs time (s) with peaks, (b) self-pull force
     with peaks, (c) stopping position (mm) vs time (s) with the constant-deceleration fit
     (``mu_minus`` shown in the legend and the self-pull drive frequency in the title when
-    given)."""
+    given). When a trace has more than ``max_peaks_shown`` peaks only the stretch holding
+    the first ones is drawn (None: everything); the dashed mean is over all peaks. Times
+    and the stopping position start at zero."""
     for name, df in (("drag", drag), ("drag_peaks", drag_peaks), ("self_pull", self_pull), ("self_pull_peaks", self_pull_peaks)):
         require_columns(df, ["time_s", "force_mN"], f"friction figure {name} table")
     require_columns(stopping, ["time_s", "position_mm", "fit_mm"], "friction figure stopping table")
+    for name, df in (("drag_peaks", drag_peaks), ("self_pull_peaks", self_pull_peaks)):
+        bad = ~(np.isfinite(df["time_s"].to_numpy(float)) & np.isfinite(df["force_mN"].to_numpy(float)))
+        if bad.any():
+            rows = np.flatnonzero(bad)
+            raise DataError(
+                f"friction figure {name} table: rows {rows[:5].tolist()}{'...' if rows.size > 5 else ''}: "
+                f"{rows.size} peak(s) without a finite time_s/force_mN (a peak must be drawn where it is; "
+                "see figures.adapters.cycle_peaks_for_figure)"
+            )
     rows = []
     for panel, tr, pk in (("a", drag, drag_peaks), ("b", self_pull, self_pull_peaks)):
         tr = tr.sort_values("time_s")
         pk = pk.sort_values("time_s")
+        mean_all = float(pk["force_mN"].mean())
+        n_all = len(pk)
+        if max_peaks_shown is not None and len(pk) > max_peaks_shown:
+            # show the stretch of trace holding the first max_peaks_shown peaks (legibility);
+            # the mean line stays the mean over all peaks
+            t_pk = pk["time_s"].to_numpy(float)
+            t_end = 0.5 * (t_pk[max_peaks_shown - 1] + t_pk[max_peaks_shown])
+            pk = pk[pk["time_s"] < t_end]
+            tr = tr[tr["time_s"] <= t_end]
         rows.append(pd.DataFrame({"panel": panel, "series": "trace", "time_s": tr["time_s"].to_numpy(float),
                                   "force_mN": tr["force_mN"].to_numpy(float)}))
         rows.append(pd.DataFrame({"panel": panel, "series": "peak", "time_s": pk["time_s"].to_numpy(float),
                                   "force_mN": pk["force_mN"].to_numpy(float)}))
         rows.append(pd.DataFrame({"panel": panel, "series": "mean_peak", "time_s": [np.nan],
-                                  "force_mN": [float(pk["force_mN"].mean())]}))
+                                  "force_mN": [mean_all], "n_peaks": [n_all]}))
     st = stopping.sort_values("time_s")
     t0 = float(st["time_s"].iloc[0])
+    x0 = float(st["fit_mm"].iloc[0])
     for series, col in (("data", "position_mm"), ("fit", "fit_mm")):
         rows.append(pd.DataFrame({"panel": "c", "series": series, "time_s": st["time_s"].to_numpy(float) - t0,
-                                  "position_mm": st[col].to_numpy(float)}))
-    table = pd.concat(rows, ignore_index=True)[["panel", "series", "time_s", "force_mN", "position_mm"]]
+                                  "position_mm": st[col].to_numpy(float) - x0}))
+    table = pd.concat(rows, ignore_index=True)[["panel", "series", "time_s", "force_mN", "position_mm", "n_peaks"]]
     with style():
         fig = new_figure(DOUBLE_COLUMN_IN, 2.5)
         axes = fig.subplots(1, 3)
@@ -73,7 +98,8 @@ def friction_figure(
             mean_pk = float(t.loc[t["series"] == "mean_peak", "force_mN"].iloc[0])
             ax.plot(tr["time_s"], tr["force_mN"], color=OKABE_ITO["black"], lw=0.6, label="Force")
             ax.plot(pk["time_s"], pk["force_mN"], "v", color=OKABE_ITO["vermillion"], ms=3.5, label="Detected peaks")
-            ax.axhline(mean_pk, color=OKABE_ITO["blue"], ls="--", lw=0.9, label=f"Mean peak {mean_pk:.1f} mN")
+            n_pk = int(t.loc[t["series"] == "mean_peak", "n_peaks"].iloc[0])
+            ax.axhline(mean_pk, color=OKABE_ITO["blue"], ls="--", lw=0.9, label=f"Mean peak {mean_pk:.1f} mN (n = {n_pk})")
             top = float(np.nanmax(tr["force_mN"]))
             bot = min(0.0, float(np.nanmin(tr["force_mN"])))
             ax.set_ylim(bot, bot + 1.45 * (top - bot))

@@ -187,7 +187,9 @@ def fig8(
         top = float(np.nanmax(table["speed_mm_s"] + table["sd_mm_s"].fillna(0)))
         for k, (ax, setup) in enumerate(zip(axes, setups, strict=True)):
             t = table[table["setup"] == setup]
-            for amp, g in t[t["series"] == "data"].groupby("amplitude", sort=False):
+            data_rows = t[t["series"] == "data"]
+            for amp in sorted(data_rows["amplitude"].astype(float).unique(), reverse=True):  # full first
+                g = data_rows[np.isclose(data_rows["amplitude"].astype(float), amp)]
                 lab = amplitude_label(amp)
                 color, marker = SERIES_STYLE.get((setup, lab), (OKABE_ITO["black"], "s"))
                 ax.errorbar(g["frequency_hz"], g["speed_mm_s"], yerr=g["sd_mm_s"], fmt=marker, color=color, ms=3.2,
