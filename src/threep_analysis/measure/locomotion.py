@@ -140,8 +140,13 @@ def vertical_sd_mm(time_s: np.ndarray, z_mm: np.ndarray, noise_sd: float | None 
     ok = np.isfinite(t) & np.isfinite(z)
     if ok.sum() < 3:
         return float("nan")
-    coef = np.polyfit(t[ok], z[ok], 1)
-    var = float(np.var(z[ok] - np.polyval(coef, t[ok]), ddof=1))
+    tt, zz = t[ok], z[ok]
+    tc = tt - tt.mean()
+    zc = zz - zz.mean()
+    sxx = float(tc @ tc)
+    slope = float(tc @ zc) / sxx if sxx > 0 else 0.0
+    resid = zc - slope * tc  # closed-form LS line (np.polyfit is ~10x slower here)
+    var = float(resid @ resid) / (zz.size - 1)
     sig = measurement_sd_mm(z) if noise_sd is None else float(noise_sd)
     if not np.isfinite(sig):
         sig = 0.0
