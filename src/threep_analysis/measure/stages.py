@@ -49,6 +49,11 @@ def _cols(df: pd.DataFrame, role: str, path: PathLike, dims: str = "xyz") -> np.
     return df[names].to_numpy(dtype=float)
 
 
+def _known(info: pd.DataFrame, trial: str, path: PathLike) -> None:
+    if trial not in info.index:
+        raise DataError(f"{path}: trial {trial!r} is not in trials.csv")
+
+
 def _robot(ds: Dataset, key: str) -> float:
     try:
         return float(ds.meta["robot"][key])
@@ -101,6 +106,7 @@ def run_transmission(
         df = _read_tracks(tracks_bench_parquet)
         li_all, lo_all, g_all, t_all, f_all = [], [], [], [], []
         for trial, g in df.groupby("trial", sort=True):  # per trial
+            _known(info, trial, tracks_bench_parquet)
             inp = _cols(g, "input", tracks_bench_parquet, "x")[:, 0]
             outp = _cols(g, "output", tracks_bench_parquet, "y")[:, 0]
             ok = np.isfinite(inp) & np.isfinite(outp)
@@ -179,6 +185,7 @@ def run_transmission(
         rows = []
         roles = sorted({c[: -len("_x_mm")] for c in df.columns if c.endswith("_x_mm")})
         for trial, g in df.groupby("trial", sort=True):
+            _known(info, trial, tracks_sweep_parquet)
             f_hz = float(info.loc[trial, "frequency_hz"])
             amp_cmd = float(info.loc[trial, "amplitude"])
             t = g["time_s"].to_numpy(float)
