@@ -139,9 +139,9 @@ def fold_waveform(time_s: np.ndarray, vel_mm_s: np.ndarray, frequency_hz: float,
         return out
     ph = 2.0 * np.pi * 2.0 * frequency_hz * t  # stroke phase (rad)
     c = np.mean((v - m) * np.exp(-1j * ph))
-    # |sin(theta)| - 2/pi has fundamental -(4/(3 pi)) cos(2 theta): phase pi
-    shift = np.angle(c) - np.pi
-    x = np.mod((ph - shift) / (2.0 * np.pi), 1.0)
+    # fundamental of v is ~ cos(ph + arg c); |sin| - 2/pi has fundamental ~ -cos(x), so
+    # the aligned stroke phase is x = ph + arg(c) - pi
+    x = np.mod((ph + np.angle(c) - np.pi) / (2.0 * np.pi), 1.0)
     b = np.minimum((x * n_bins).astype(int), n_bins - 1)
     s = np.bincount(b, weights=v, minlength=n_bins)
     n = np.bincount(b, minlength=n_bins)

@@ -1,0 +1,175 @@
+"""Blind benchmark of the gap diagnosis on virtual-lab datasets (orchestration only).
+
+This is the one gap module allowed to import the virtual lab. Each dataset is an
+independent job: :func:`run_one` draws a hidden cause (no effect, one library effect, or
+two, at random strengths, with randomized physical constants), generates the raw data,
+runs the measurement stages and :func:`threep_analysis.gap.diagnose.diagnose` on the
+results folder only (the truth is written outside the dataset and read back here, after
+the diagnosis, for scoring); :func:`aggregate` scores all of them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from threep_analysis.atomic import write_json
+from threep_analysis.gap.effects import LIBRARY
+
+PathLike = str | os.PathLike
+
+BENCH_PRESET = "gap_bench"
+"""Preset used by the benchmark (registered at run time if the lab does not define it;
+the lead should move it into lab/params.py PRESETS)."""
+BENCH_PLAN: dict = {
+    "loc_frequencies_hz": list(range(10, 251, 20)),
+    "loc_conditions": [("tunnel", 1.0), ("tunnel", 0.5), ("free", 1.0)],
+    "loc_trials": 2, "loc_cycles": 20, "warmup_cycles": 10, "xyzpts_every": 3,
+    "drag_trials": 1, "drag_duration_s": 6.0, "drag_rate_hz": 500.0,
+    "self_pull_trials": 1, "self_pull_duration_s": 0.5, "self_pull_rate_hz": 5000.0,
+    "self_pull_frequency_hz": 80.0, "stopping_speeds_mm_s": [150.0, 250.0],
+    "stopping_rate_hz": 2000.0, "bench_amplitudes": [1.0], "bench_frequency_hz": 20.0,
+    "bench_cycles": 3, "sweep_frequencies_hz": list(range(10, 251, 30)), "sweep_cycles": 10,
+}
+STRENGTH_RANGE: tuple[float, float] = (0.6, 1.5)
+"""Strengths of the hidden effects (uniform)."""
+EFFECT_NAMES: tuple[str, ...] = tuple(sorted(LIBRARY))
+
+
+def draw_cause(index: int, seed: int) -> dict[str, float]:
+    """Hidden cause of dataset ``index``: {} (p 1/3), one effect (1/3) or two (1/3), each
+    at a strength drawn from :data:`STRENGTH_RANGE`. Every other effect is off."""
+    rng = np.random.default_rng([int(seed), int(index), 7])
+    k = int(rng.integers(0, 3))
+    names = sorted(rng.choice(EFFECT_NAMES, size=k, replace=False).tolist()) if k else []
+    return {n: float(rng.uniform(*STRENGTH_RANGE)) for n in names}
+
+
+def _measure(raw: Path, res: Path) -> None:
+    from threep_analysis.measure import stages
+    from threep_analysis.pipeline import ingest
+
+    for e in ("locomotion", "transmission_bench", "transmission_sweep"):
+        ingest(raw, e, res / "tracks" / f"{e}.parquet")
+    stages.run_transmission(raw, res / "tracks/transmission_bench.parquet",
+                            res / "tracks/transmission_sweep.parquet", res / "transmission", n_boot=100)
+    stages.run_locomotion(raw, res / "tracks/locomotion.parquet", res / "locomotion", n_boot=100)
+    stages.run_claws(res / "locomotion/kinematics.parquet", res / "locomotion/trials.csv",
+                     res / "claws", n_boot=100)
+
+
+def run_one(index: int, seed: int, work_dir: PathLike, n_boot_test: int = 19) -> dict:
+    """Generate, measure and diagnose dataset ``index``; score it against its hidden cause.
+
+    Layout under ``work_dir``: ``raw/bNNN`` (dataset), ``hidden/bNNN.json`` (kept apart,
+    read only after the diagnosis), ``results/bNNN`` (measured tables and ``gap/``)."""
+    from threep_analysis.gap.diagnose import diagnose
+    from threep_analysis.lab import generate as lab_generate
+
+    lab_generate.PRESETS.setdefault(BENCH_PRESET, BENCH_PLAN)
+    work = Path(work_dir)
+    name = f"b{index:03d}"
+    cause = draw_cause(index, seed)
+    effects = {n: 0.0 for n in EFFECT_NAMES}
+    effects.update(cause)
+    raw, res, hidden = work / "raw" / name, work / "results" / name, work / "hidden" / f"{name}.json"
+    t0 = time.perf_counter()
+    lab_generate.generate_dataset(raw, hidden, seed=int(seed) * 1000 + index + 1, preset=BENCH_PRESET,
+                                  effects=effects, randomize=True)
+    t_gen = time.perf_counter() - t0
+    _measure(raw, res)
+    t_meas = time.perf_counter() - t0 - t_gen
+    rep = diagnose(res, raw, res / "gap", n_boot_test=n_boot_test, figures=False)
+    t_diag = time.perf_counter() - t0 - t_gen - t_meas
+    v = rep["verdict"]
+    true_set = sorted(cause)
+    pred_set = sorted(v["effects"]) if v["status"] == "explained" else []
+    true_status = "no_gap" if not cause else "explained"
+    correct = (v["status"] == true_status) and (pred_set == true_set)
+    loc_err = None
+    import json
+
+    truth = json.loads(hidden.read_text(encoding="utf-8"))
+    if "body_resonance" in cause:
+        c = rep["subsystems"]["locomotion"]["candidates"]["body_resonance"]["params"]["body_resonance"]
+        loc_err = abs(c["f0_hz"] - float(truth["parameters"]["vertical_mode_hz"]))
+    return {"index": index, "dataset": name, "cause": cause, "true_effects": true_set,
+            "status": v["status"], "predicted_effects": pred_set,
+            "selected": {k: s["selected"] for k, s in rep["subsystems"].items()},
+            "correct": bool(correct), "resonance_f0_error_hz": loc_err,
+            "closed_fraction": rep["gap"]["closed_fraction"],
+            "timing_s": {"generate": round(t_gen, 1), "measure": round(t_meas, 1),
+                         "diagnose": round(t_diag, 1)}}
+
+
+def aggregate(results: list[dict]) -> dict:
+    """Attribution accuracy, confusion matrix (true effect -> predicted effects, per
+    effect), false-attribution rate on no-effect datasets, resonance localization error,
+    held-out gap closure."""
+    n = len(results)
+    acc = float(np.mean([r["correct"] for r in results])) if n else float("nan")
+    none = [r for r in results if not r["true_effects"]]
+    false_attr = float(np.mean([bool(r["predicted_effects"]) for r in none])) if none else None
+    labels = ["none", *EFFECT_NAMES]
+    conf = {t: {p: 0 for p in [*labels, "unexplained"]} for t in labels}
+    for r in results:
+        ts = r["true_effects"] or ["none"]
+        ps = r["predicted_effects"] or (["unexplained"] if r["status"] == "unexplained" else ["none"])
+        for t in ts:
+            for p in ps:
+                conf[t][p] += 1
+    loc = [r["resonance_f0_error_hz"] for r in results if r["resonance_f0_error_hz"] is not None]
+    cl = [r["closed_fraction"] for r in results if r["true_effects"]]
+    return {"n": n, "accuracy": acc, "false_attribution_rate_no_effect": false_attr,
+            "n_no_effect": len(none), "confusion": conf,
+            "resonance_f0_abs_error_hz_median": float(np.median(loc)) if loc else None,
+            "heldout_closed_fraction_median": float(np.median(cl)) if cl else None,
+            "datasets": results}
+
+
+def run_benchmark(n: int, seed: int, out_dir: PathLike) -> dict:
+    """Run :func:`run_one` for indices 0..n-1 serially, aggregate, write
+    ``out_dir/benchmark.json`` and ``out_dir/benchmark.png``."""
+    out = Path(out_dir)
+    res = [run_one(i, seed, out / "work") for i in range(int(n))]
+    agg = aggregate(res)
+    write_json(out / "benchmark.json", agg)
+    _figure(agg, out / "benchmark.png")
+    return agg
+
+
+def _figure(agg: dict, path: Path) -> None:
+    from threep_analysis.atomic import atomic_path
+    from threep_analysis.figures._common import new_figure, style
+
+    conf = agg["confusion"]
+    rows = list(conf)
+    cols = list(next(iter(conf.values())))
+    m = np.array([[conf[r][c] for c in cols] for r in rows], float)
+    with style():
+        fig = new_figure(6.5, 3.8)
+        ax = fig.add_subplot(111)
+        ax.imshow(m, cmap="Greys")
+        ax.set_xticks(range(len(cols)), cols, rotation=60, ha="right", fontsize=6)
+        ax.set_yticks(range(len(rows)), rows, fontsize=6)
+        for i in range(len(rows)):
+            for j in range(len(cols)):
+                if m[i, j]:
+                    ax.text(j, i, f"{int(m[i, j])}", ha="center", va="center", fontsize=6, color="tab:red")
+        ax.set_xlabel("diagnosed")
+        ax.set_ylabel("hidden cause")
+        ax.set_title(f"accuracy {agg['accuracy']:.2f} (n = {agg['n']})", fontsize=8)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format="png", dpi=150, metadata={"Software": None})
+
+
+def benchmark_cli(args: argparse.Namespace) -> int:
+    """CLI entry: ``args.n``, ``args.seed``, ``args.out``; prints the headline numbers."""
+    agg = run_benchmark(args.n, args.seed, args.out)
+    print(f"benchmark n={agg['n']}: accuracy {agg['accuracy']:.2f}, false attribution on "
+          f"no-effect {agg['false_attribution_rate_no_effect']}")
+    return 0

@@ -1,0 +1,149 @@
+"""Tests of the sim-to-real gap diagnosis (gap/): split rule, waveform folding, effect
+fits recovering known parameters from sim-generated observables, the absolute test's
+calibration, and the end-to-end diagnosis/benchmark on small virtual-lab datasets."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from threep_analysis.gap import sim
+from threep_analysis.gap import stats as gst
+from threep_analysis.gap.effects import LocomotionModel, TransmissionModel
+from threep_analysis.gap.observables import Geometry, Observations, fold_waveform
+from threep_analysis.gap.split import make_split
+from threep_analysis.model.kinematics import output_displacement_mm
+
+GEO = Geometry(5.0, 10.0, 0.25, 20.0)
+
+
+def _loco_obs(speed_fn, freqs=range(10, 251, 20), trials=3, noise=1.0, seed=0) -> Observations:
+    rng = np.random.default_rng(seed)
+    rows = []
+    for setup, amp in (("tunnel", 1.0), ("tunnel", 0.5), ("free", 1.0)):
+        for f in freqs:
+            for r in range(trials):
+                rows.append({"trial": f"loc_{setup}_{amp}_{f:03d}_r{r}", "setup": setup,
+                             "amplitude": amp, "frequency_hz": float(f), "vertical_sd_mm": 0.05})
+    lo = pd.DataFrame(rows)
+    v = speed_fn(lo)
+    lo["speed_mm_s"] = v + rng.normal(0, noise, len(lo))
+    return Observations("synthetic", GEO, lo)
+
+
+def test_split_is_deterministic_and_holds_out_half_amplitude():
+    obs = _loco_obs(lambda d: 4 * 0.45 * d["frequency_hz"].to_numpy())
+    s1, s2 = make_split(obs), make_split(obs)
+    assert set(s1.train.loco["trial"]) == set(s2.train.loco["trial"])
+    assert (s1.heldout.loco["amplitude"] == 0.5).sum() == (obs.loco["amplitude"] == 0.5).sum()
+    assert not (s1.train.loco["amplitude"] == 0.5).any()
+    assert set(s1.train.loco["trial"]).isdisjoint(s1.heldout.loco["trial"])
+    # every full-amplitude frequency keeps training data in some setup
+    tr = s1.train.loco
+    assert set(tr["frequency_hz"]) == set(obs.loco.loc[obs.loco["amplitude"] == 1.0, "frequency_hz"])
+
+
+def test_fold_waveform_aligns_unknown_phase():
+    f = 50.0
+    t = np.arange(40000) / (400 * f)
+    a = fold_waveform(t, np.abs(np.sin(2 * np.pi * f * t)) + 0.1, f)
+    b = fold_waveform(t, np.abs(np.sin(2 * np.pi * f * t + 1.1)) + 0.1, f)
+    assert np.allclose(a, b, atol=0.05)
+    assert np.argmin(a) in (0, len(a) - 1)  # minimum of |sin| at stroke phase 0
+
+
+def test_transmission_compliance_recovers_length_ratio():
+    rng = np.random.default_rng(3)
+    li = np.tile(0.25 * (1 - np.cos(np.linspace(0, 2 * np.pi * 5, 500))) / 2, 1)
+    lo = output_displacement_mm(li, 0.62 * 5.0, 10.0) + 0.01 + rng.normal(0, 0.002, li.size)
+    bench = pd.DataFrame({"trial": "b1", "cycle": np.repeat(np.arange(5), 100), "time_s": np.arange(500) / 2000,
+                          "input_mm": li + rng.normal(0, 0.001, li.size), "output_mm": lo})
+    sw_f = np.arange(10, 251, 20.0)
+    sweep = pd.DataFrame({"trial": [f"s{int(f)}" for f in sw_f], "frequency_hz": sw_f, "amplitude": 1.0,
+                          "amplitude_mm": 0.5 * output_displacement_mm(0.25, 0.62 * 5.0, 10.0)
+                          + rng.normal(0, 3e-4, sw_f.size)})
+    obs = Observations("t", GEO, pd.DataFrame(columns=["trial", "setup", "amplitude", "frequency_hz",
+                                                        "speed_mm_s", "vertical_sd_mm"]), bench=bench, sweep=sweep)
+    base = TransmissionModel(()).set_noise(obs).fit(obs)
+    comp = TransmissionModel(("transmission_compliance",)).set_noise(obs).fit(obs)
+    assert comp.params_["transmission_compliance"]["effective_length_ratio"] == pytest.approx(0.62, abs=0.02)
+    assert comp.statistic(obs)["T"] < 0.1 * base.statistic(obs)["T"]
+
+
+def _sim_speed(effects, theta, ts=None):
+    m = LocomotionModel(effects, ts or sim.TransmissionState(0.6))
+    m.theta_ = np.asarray(theta, float)
+    return lambda d: m.predict_conditions(d, GEO)
+
+
+def test_wall_contact_fit_and_selection_beats_sim():
+    ts = sim.TransmissionState(0.6)
+    obs = _loco_obs(_sim_speed(("wall_contact",), [4.3, -0.4, 0.15], ts), noise=1.0)
+    sp = make_split(obs)
+    base = LocomotionModel((), ts).fit(sp.train)
+    wall = LocomotionModel(("wall_contact",), ts).fit(sp.train)
+    assert wall.params_["wall_contact"]["tunnel_speed_loss"] == pytest.approx(0.15, abs=0.03)
+    assert wall.score(sp.heldout) < base.score(sp.heldout)
+
+
+def test_absolute_test_accepts_true_model_and_rejects_wrong_one():
+    ts = sim.TransmissionState(0.6)
+    obs = _loco_obs(_sim_speed(("wall_contact",), [4.3, -0.4, 0.25], ts), noise=1.0, seed=2)
+    sp = make_split(obs)
+    right = LocomotionModel(("wall_contact",), ts).fit(sp.train)
+    wrong = LocomotionModel((), ts).fit(sp.train)
+    assert gst.loco_test(right, sp, n_boot=9, seed=1)["p_value"] > 0.1
+    assert gst.loco_test(wrong, sp, n_boot=9, seed=1)["p_value"] <= 0.1
+
+
+def test_significant_bands_edges():
+    f = np.array([10, 20, 30, 40, 50, 60.0])
+    assert gst.significant_bands(f, np.array([0, 3, 3, 0, 0, -5])) == [[20.0, 30.0], [60.0, 60.0]]
+
+
+@pytest.fixture(scope="module")
+def quick_results(tmp_path_factory):
+    from threep_analysis.gap.benchmark import _measure
+    from threep_analysis.lab.generate import generate_dataset
+
+    root = tmp_path_factory.mktemp("gapq")
+    raw, res = root / "raw" / "q", root / "results" / "q"
+    generate_dataset(raw, root / "hidden.json", seed=21, preset="quick")
+    _measure(raw, res)
+    return raw, res
+
+
+def test_diagnose_end_to_end_writes_report(quick_results, tmp_path):
+    from threep_analysis.gap.diagnose import diagnose
+
+    raw, res = quick_results
+    rep = diagnose(res, raw, tmp_path / "gap", n_boot_test=5)
+    data = json.loads((tmp_path / "gap" / "report.json").read_text())
+    assert data["verdict"]["status"] in ("no_gap", "explained", "unexplained")
+    assert set(data["subsystems"]) == {"transmission", "locomotion"}
+    for s in data["subsystems"].values():
+        assert "gap" in s and "candidates" in s
+        for c in s["candidates"].values():
+            assert 0 < c["test"]["p_value"] <= 1
+    # the default virtual lab has flexure compliance: the bench must locate it
+    tr = data["subsystems"]["transmission"]
+    assert tr["baseline"]["test"]["p_value"] <= 0.2
+    ratio = tr["candidates"]["transmission_compliance"]["params"]["transmission_compliance"]
+    assert 0.45 < ratio["effective_length_ratio"] < 0.75
+    assert (tmp_path / "gap" / "residual_map.png").is_file()
+    if data["verdict"]["status"] != "explained":
+        assert data["verdict"]["effects"] == []
+    assert rep["gap"]["before"] >= 0
+
+
+@pytest.mark.slow
+def test_benchmark_three_datasets(tmp_path):
+    from threep_analysis.gap.benchmark import run_benchmark
+
+    agg = run_benchmark(3, 1, tmp_path)
+    assert agg["n"] == 3
+    assert (tmp_path / "benchmark.json").is_file()
+    assert 0.0 <= agg["accuracy"] <= 1.0
