@@ -4,6 +4,7 @@
 include: "workflow/rules/common.smk"
 include: "workflow/rules/ingest.smk"
 include: "workflow/rules/measure.smk"
+include: "workflow/rules/model.smk"
 
 
 rule all:

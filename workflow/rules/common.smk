@@ -94,5 +94,7 @@ def all_outputs(wildcards):
             f"dataset '{DATASET}': {RAW / 'trials.csv'} not found. Generate the demo with "
             f"`make demo`, or pass --config dataset=NAME for a folder under {config['raw_dir']}/."
         )
-    targets = [RES / "summary.json"]
+    targets = [RES / "summary.json", RES / "model" / "fig10" / "fig10d_curves.csv"]
+    if "locomotion" in EXPERIMENTS:
+        targets.append(RES / "model" / "overlay" / "params.json")
     return [str(t) for t in targets]
