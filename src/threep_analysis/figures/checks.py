@@ -212,8 +212,9 @@ def check_speed_curve(
     name = _name(csv)
     f, v = _speed_series(_table(csv), setup, amplitude)
     tag = f"{name} [{setup}, amplitude {amplitude:g}]"
-    if f.size < 6:
-        return [f"{tag}: only {f.size} conditions (need >= 6)"]
+    need = 6 if expect_plateau is not None else 3
+    if f.size < need:
+        return [f"{tag}: only {f.size} conditions (need >= {need} to check the curve's shape)"]
     problems: list[str] = []
     if not np.all(np.isfinite(v)):
         problems.append(f"{tag}: non-finite speeds")

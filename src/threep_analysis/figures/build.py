@@ -1,0 +1,251 @@
+"""Build (and check) every paper figure from a dataset's stage outputs.
+
+One call the workflow can make after the measure/model stages::
+
+    python -m threep_analysis.figures.build DATASET_DIR RESULTS_DIR [--out DIR]
+        [--overlay-curves CSV] [--fig10-dir DIR] [--only fig8 fig9 ...] [--check]
+
+Stage outputs read (paths relative to ``RESULTS_DIR``, as written by
+``threep_analysis.measure.stages``): ``transmission/{bench,sweep}.csv`` and
+``transmission.json``; ``friction/peaks.csv`` and ``friction.json`` (+ the raw force
+traces and ``tracks/stopping.parquet``); ``locomotion/{kinematics.parquet,trials.csv,
+conditions.csv,locomotion.json}``; ``claws/{fractions.csv,claws.json}``. Quantities are
+taken from ``summary.json`` when present, else from the stage JSONs. Model overlays
+(``model.overlay.write_overlay`` ``curves.csv``) and Fig. 10 tables
+(``model.fig10.write_fig10``) are optional inputs; Fig. 10 is skipped without them.
+A figure whose inputs are missing is skipped (reported), never faked.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from threep_analysis.figures import adapters as A
+from threep_analysis.figures import checks as C
+from threep_analysis.figures._common import FigureResult
+from threep_analysis.figures.claws import fig9
+from threep_analysis.figures.friction import friction_figure
+from threep_analysis.figures.locomotion import fig7, fig8
+from threep_analysis.figures.models import fig10
+from threep_analysis.figures.transmission import fig4, fig6, fig13
+
+FIGURES: tuple[str, ...] = ("fig4", "fig6", "fig7", "fig8", "fig9", "fig10", "fig13", "friction")
+
+REQUIRED_TEXT: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    "fig4": (("Input displacement", "Output displacement", "α0"), ("α0 = 10°",)),
+    "fig6": (("Time (s)", "Output", "Input"), ("Measured output", "Rigid-link", "Effective-length fit")),
+    "fig7": (("Position (mm)", "Velocity (mm/s)", "Time"), ("Raw derivative", "Kalman")),
+    "fig8": (("Drive frequency (Hz)", "Mean speed (mm/s)"), ("Full amplitude",)),
+    "fig9": (("Claw velocity (mm/s)", "Drive frequency (Hz)", "Fraction"),
+             ("35 mm/s threshold", "Stick", "Forward slip", "Backward slip", "Fits")),
+    "fig10": (("v/(Aω)", "t/T", "Mean speed (mm/s)"), ("No-slip reference", "Body", "γ = 0")),
+    "fig13": (("Output amplitude (mm)", "Drive frequency (Hz)"), ("Measured", "Sweep mean")),
+    "friction": (("Force (mN)", "Position (mm)"), ("Detected peaks", "Mean peak", "Fit")),
+}
+"""Axis-label and legend substrings each figure must carry (for check_figure_files)."""
+
+
+def load_quantities(results_dir: str | Path) -> dict[str, Any]:
+    """``quantities`` of ``summary.json``, else merged from the stage JSONs."""
+    r = Path(results_dir)
+    if (r / "summary.json").is_file():
+        return dict(json.loads((r / "summary.json").read_text())["quantities"])
+    q: dict[str, Any] = {}
+    for f in ("transmission/transmission.json", "friction/friction.json", "locomotion/locomotion.json", "claws/claws.json"):
+        if (r / f).is_file():
+            q.update(json.loads((r / f).read_text()).get("quantities", {}))
+    return q
+
+
+def _value(q: Mapping[str, Any], key: str) -> Any:
+    v = q.get(key)
+    return v.get("value") if isinstance(v, Mapping) else v
+
+
+def _stopping_example(results_dir: Path, trial: str) -> pd.DataFrame | None:
+    from threep_analysis.measure.friction import fit_stopping
+
+    tr = pd.read_parquet(results_dir / "tracks" / "stopping.parquet")
+    g = tr[tr["trial"].astype(str) == trial].sort_values("time_s")
+    xy = g[["body_x_mm", "body_y_mm"]].to_numpy(float)
+    ok = np.isfinite(xy).all(axis=1)
+    if ok.sum() < 6:
+        return None
+    c = xy[ok] - xy[ok].mean(axis=0)
+    s = c @ np.linalg.svd(c, full_matrices=False)[2][0]
+    if s[-1] < s[0]:
+        s = -s
+    t = g["time_s"].to_numpy(float)[ok]
+    return A.stopping_for_friction(t, s, fit_stopping(t, s))
+
+
+def build_figures(
+    dataset_dir: str | Path,
+    results_dir: str | Path,
+    out_dir: str | Path | None = None,
+    overlay_curves_csv: str | Path | None = None,
+    fig10_dir: str | Path | None = None,
+    only: Sequence[str] | None = None,
+) -> tuple[dict[str, FigureResult], dict[str, str]]:
+    """Build the figures into ``out_dir`` (default ``RESULTS_DIR/figures``).
+
+    Returns ``(results, skipped)``: the :class:`FigureResult` of every figure built and,
+    for every figure not built, the reason (missing input).
+    """
+    r = Path(results_dir)
+    out = Path(out_dir) if out_dir is not None else r / "figures"
+    want = list(FIGURES if only is None else only)
+    q = load_quantities(r)
+    res: dict[str, FigureResult] = {}
+    skipped: dict[str, str] = {}
+
+    def need(name: str, *paths: Path) -> bool:
+        missing = [str(p) for p in paths if not p.exists()]
+        if missing:
+            skipped[name] = "missing " + ", ".join(missing)
+        return not missing
+
+    if "fig4" in want:
+        res["fig4"] = fig4(out / "fig4")
+    ratio = _value(q, "transmission.effective_length_ratio")
+    if "fig6" in want and need("fig6", r / "transmission/bench.csv"):
+        if ratio is None:
+            skipped["fig6"] = "no transmission.effective_length_ratio"
+        else:
+            res["fig6"] = fig6(A.bench_for_fig6(pd.read_csv(r / "transmission/bench.csv"), float(ratio)), out / "fig6", float(ratio))
+    if "fig13" in want and need("fig13", r / "transmission/sweep.csv"):
+        res["fig13"] = fig13(A.amplitude_for_fig13(pd.read_csv(r / "transmission/sweep.csv")), out / "fig13")
+    kin_p, trials_p = r / "locomotion/kinematics.parquet", r / "locomotion/trials.csv"
+    if {"fig7", "fig9"} & set(want) and kin_p.exists() and trials_p.exists():
+        kin, trials = pd.read_parquet(kin_p), pd.read_csv(trials_p)
+    else:
+        kin = trials = None
+    if "fig7" in want and need("fig7", kin_p, trials_p):
+        res["fig7"] = fig7(kin, A.example_trials(trials), out / "fig7")
+    if "fig8" in want and need("fig8", r / "locomotion/conditions.csv"):
+        model = pd.read_csv(overlay_curves_csv) if overlay_curves_csv is not None and Path(overlay_curves_csv).exists() else None
+        res["fig8"] = fig8(A.conditions_for_fig8(pd.read_csv(r / "locomotion/conditions.csv")), model,
+                           _value(q, "locomotion.breakpoints_hz"), out / "fig8")
+    if "fig9" in want and need("fig9", kin_p, trials_p, r / "claws/fractions.csv"):
+        if _value(q, "claws.p_forward") is None:
+            skipped["fig9"] = "no claws.* fit in the summary"
+        else:
+            res["fig9"] = fig9(A.claw_phase_table(kin, trials), A.fractions_for_fig9(pd.read_csv(r / "claws/fractions.csv")),
+                               {"quantities": q}, out / "fig9")
+    if "fig10" in want:
+        d = Path(fig10_dir) if fig10_dir is not None else None
+        if d is None or not need("fig10", d / "fig10b_traces.csv", d / "fig10c_traces.csv", d / "fig10d_curves.csv"):
+            skipped.setdefault("fig10", "no Fig. 10 model tables given")
+        else:
+            ts = pd.concat([pd.read_csv(d / "fig10b_traces.csv"), pd.read_csv(d / "fig10c_traces.csv")], ignore_index=True)
+            res["fig10"] = fig10(ts, pd.read_csv(d / "fig10d_curves.csv"), out / "fig10")
+    if "friction" in want and need("friction", r / "friction/peaks.csv", r / "tracks/stopping.parquet"):
+        res_f = _friction(Path(dataset_dir), r, out, q)
+        if isinstance(res_f, str):
+            skipped["friction"] = res_f
+        else:
+            res["friction"] = res_f
+    return res, skipped
+
+
+def _friction(dataset_dir: Path, r: Path, out: Path, q: Mapping[str, Any]) -> FigureResult | str:
+    from threep_analysis.io.dataset import load_dataset
+    from threep_analysis.io.forces import load_force
+
+    ds = load_dataset(dataset_dir)
+    tt = ds.trials
+    peaks = pd.read_csv(r / "friction/peaks.csv")
+    ids = {e: tt.loc[tt["experiment"] == e, "trial"].astype(str).tolist() for e in ("claw_drag", "claw_self_pull", "stopping")}
+    if not all(ids.values()):
+        return "dataset lacks a claw_drag, claw_self_pull or stopping trial"
+    drag_id, sp_id, stop_id = ids["claw_drag"][0], ids["claw_self_pull"][0], ids["stopping"][0]
+    drag = load_force(ds, drag_id)[["time_s", "force_mN"]]
+    sp = load_force(ds, sp_id)[["time_s", "force_mN"]]
+    f_sp = float(tt.set_index("trial").loc[sp_id, "frequency_hz"])
+    stopping = _stopping_example(r, stop_id)
+    if stopping is None:
+        return f"stopping trial {stop_id} has too few tracked samples"
+    mu = _value(q, "friction.mu_minus")
+    return friction_figure(drag, peaks[peaks["trial"].astype(str) == drag_id][["time_s", "force_mN"]],
+                           sp, A.cycle_peaks_for_figure(sp, f_sp), stopping, out / "friction",
+                           mu_minus=None if mu is None else float(mu), self_pull_frequency_hz=f_sp)
+
+
+def check_figures(
+    figures_dir: str | Path, quantities: Mapping[str, Any], names: Sequence[str] = FIGURES,
+    expect_plateau: tuple[float, float] | None = (100.0, 170.0), expect_dip_hz: float | None = 50.0,
+) -> dict[str, list[str]]:
+    """File checks (labels, legend, image, text) and data checks of built figures.
+
+    ``expect_plateau``/``expect_dip_hz`` are the paper's speed-curve features (pass None
+    for a dataset whose frequency grid cannot show them, e.g. ``quick``).
+    """
+    d = Path(figures_dir)
+    summary = {"quantities": dict(quantities)}
+    out: dict[str, list[str]] = {}
+    for name in names:
+        if not (d / f"{name}.png").exists():
+            continue
+        labels, legend = REQUIRED_TEXT[name]
+        p = C.check_figure_files(d / name, labels, legend)
+        csv = d / f"{name}.csv"
+        if name == "fig4":
+            p += C.check_transmission_curves(csv)
+        elif name == "fig6":
+            ratio = _value(quantities, "transmission.effective_length_ratio")
+            p += C.check_bench(csv, None if ratio is None else float(ratio))
+        elif name == "fig7":
+            p += C.check_kinematics_examples(csv)
+        elif name == "fig8":
+            p += C.check_fig8(csv, summary, expect_dip_hz=expect_dip_hz, expect_plateau=expect_plateau)
+        elif name == "fig9":
+            p += C.check_claw_fractions(csv, summary) + C.check_claw_velocity(csv)
+        elif name == "fig10":
+            p += C.check_model_sweeps(csv)
+        elif name == "fig13":
+            p += C.check_amplitude_sweep(csv, summary)
+        elif name == "friction":
+            p += C.check_friction(csv, summary)
+        out[name] = p
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """CLI: build the figures; with ``--check`` print problems and exit 1 if any."""
+    ap = argparse.ArgumentParser(prog="python -m threep_analysis.figures.build", description=__doc__.splitlines()[0])
+    ap.add_argument("dataset_dir")
+    ap.add_argument("results_dir")
+    ap.add_argument("--out")
+    ap.add_argument("--overlay-curves")
+    ap.add_argument("--fig10-dir")
+    ap.add_argument("--only", nargs="*")
+    ap.add_argument("--check", action="store_true")
+    ap.add_argument("--no-shape", action="store_true", help="do not require the plateau and the 50 Hz dip (quick data)")
+    a = ap.parse_args(argv)
+    res, skipped = build_figures(a.dataset_dir, a.results_dir, a.out, a.overlay_curves, a.fig10_dir, a.only)
+    for name, r in res.items():
+        print(f"built {name}: {r.png}")
+    for name, why in skipped.items():
+        print(f"skipped {name}: {why}")
+    if not a.check:
+        return 0
+    out = Path(a.out) if a.out else Path(a.results_dir) / "figures"
+    kw = {"expect_plateau": None, "expect_dip_hz": None} if a.no_shape else {}
+    probs = check_figures(out, load_quantities(a.results_dir), tuple(res), **kw)
+    n = 0
+    for name, ps in probs.items():
+        for p in ps:
+            print(f"{name}: {p}")
+            n += 1
+    return 1 if n else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,74 @@
+"""Every figure builds from the `quick` virtual-lab dataset through the real stages, and
+passes the file checks; data checks run on what the pipeline produced."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from threep_analysis.figures import checks as C
+from threep_analysis.figures.build import (
+    FIGURES,
+    REQUIRED_TEXT,
+    build_figures,
+    check_figures,
+    load_quantities,
+)
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory) -> dict:
+    from threep_analysis.cli import main as cli_main
+    from threep_analysis.measure import stages as S
+    from threep_analysis.model.fig10 import write_fig10
+    from threep_analysis.pipeline import ingest
+
+    root = tmp_path_factory.mktemp("quick")
+    ds, res = root / "raw", root / "results"
+    assert cli_main(["lab", "generate", "--preset", "quick", "--out", str(ds), "--truth", str(root / "truth.json")]) == 0
+    for e in ("locomotion", "stopping", "transmission_bench", "transmission_sweep"):
+        ingest(ds, e, res / "tracks" / f"{e}.parquet")
+    S.run_transmission(ds, res / "tracks/transmission_bench.parquet", res / "tracks/transmission_sweep.parquet",
+                       res / "transmission", n_boot=100)
+    S.run_friction(ds, res / "tracks/stopping.parquet", res / "friction", n_boot=100)
+    S.run_locomotion(ds, res / "tracks/locomotion.parquet", res / "locomotion", n_boot=100)
+    S.run_claws(res / "locomotion/kinematics.parquet", res / "locomotion/trials.csv", res / "claws", n_boot=100)
+    write_fig10(res / "model", seeds=1)
+    built, skipped = build_figures(ds, res, fig10_dir=res / "model")
+    return {"ds": ds, "res": res, "built": built, "skipped": skipped, "q": load_quantities(res)}
+
+
+def test_every_figure_is_built(quick):
+    assert quick["skipped"] == {}
+    assert set(quick["built"]) == set(FIGURES)
+
+
+@pytest.mark.parametrize("name", FIGURES)
+def test_quick_figure_files_pass(quick, name):
+    labels, legend = REQUIRED_TEXT[name]
+    assert C.check_figure_files(Path(quick["res"]) / "figures" / name, labels, legend) == []
+
+
+@pytest.mark.parametrize("name", ["fig4", "fig6", "fig7", "fig10", "fig13"])
+def test_quick_data_checks_pass(quick, name):
+    probs = check_figures(Path(quick["res"]) / "figures", quick["q"], [name])
+    assert probs[name] == []
+
+
+def test_quick_speed_curve_rises_with_dip(quick):
+    # the quick grid (5 frequencies) cannot show the plateau; it does show the rise and the 50 Hz dip
+    csv = Path(quick["res"]) / "figures" / "fig8.csv"
+    assert C.check_speed_curve(csv, expect_plateau=None, expect_dip_hz=50.0, setup="free") == []
+
+
+@pytest.mark.xfail(reason="quick lab data: forward-slip fraction rises 0.39 -> 0.78 with frequency, the "
+                          "constant-P_forward fit is 0.08-0.14 RMS off the data (reported to the lead)", strict=False)
+def test_quick_claw_fit_describes_the_data(quick):
+    assert C.check_claw_fractions(Path(quick["res"]) / "figures" / "fig9.csv", {"quantities": quick["q"]}) == []
+
+
+@pytest.mark.xfail(reason="measure.friction.cycle_peaks windows cycles from the first sample, so spikes that "
+                          "straddle a window edge give split/boundary 'peaks' (reported to the lead)", strict=False)
+def test_quick_self_pull_peaks_are_local_maxima(quick):
+    assert C.check_friction(Path(quick["res"]) / "figures" / "friction.csv", {"quantities": quick["q"]}) == []
