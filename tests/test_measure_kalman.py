@@ -108,3 +108,27 @@ def test_all_nan_and_short():
     assert np.all(np.isnan(res.velocity_mm_s))
     res = smooth_ca(np.array([0.0, 0.1, 0.2, np.nan, 0.4]), 1e-3)
     assert np.all(np.isfinite(res.position_mm))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_steady_state_kernel_matches_reference(seed):
+    """The steady-state shortcut changes nothing beyond round-off (gaps, NaN ends)."""
+    from threep_analysis.measure.kalman import _ca_rts, _ca_rts_reference
+
+    rng = np.random.default_rng(seed)
+    n, dt = 3000, 1 / 2000
+    y = np.cumsum(np.cumsum(rng.normal(0, 0.01, n))) * 0.01 + rng.normal(0, 0.01, n)
+    for _ in range(10):
+        i = int(rng.integers(0, n - 30))
+        y[i : i + int(rng.integers(1, 25))] = np.nan
+    y[:5] = np.nan
+    y[-4:] = np.nan
+    q = 10.0 ** rng.uniform(6, 14)
+    a, pa, b, pb = (np.empty((n, 3)) for _ in range(4))
+    la = _ca_rts(y, dt, q, 1e-4, a, pa)
+    lb = _ca_rts_reference(y, dt, q, 1e-4, b, pb)
+    assert la == pytest.approx(lb, rel=1e-10)
+    # the first frames carry the diffuse prior (round-off dominated in both)
+    sl = slice(8, None)
+    assert np.allclose(a[sl], b[sl], rtol=1e-7, atol=1e-9)
+    assert np.allclose(pa[sl, :2], pb[sl, :2], rtol=1e-6)

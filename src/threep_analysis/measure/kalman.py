@@ -39,6 +39,315 @@ _MAD_TO_SD = 1.482602218505602
 def _ca_rts(y, dt, q, r, xs_out, ps_out):  # pragma: no cover - compiled
     """Forward KF + RTS smoother, unrolled scalar code (covariances as 6 unique entries).
 
+    The covariance recursions do not depend on the data, only on the dropout pattern.
+    Once the filter covariance has converged (relative change < 1e-12 between two
+    consecutive updated frames) it is frozen at its steady state until the next dropout,
+    and the smoother gain and smoothed covariance are frozen likewise while both ends are
+    steady; this skips most of the flops on long valid runs and changes results only at
+    the 1e-12 level (checked against :func:`_ca_rts_reference` in the tests).
+
+    Writes the smoothed state (n,3) and the diagonal of the smoothed covariance (n,3).
+    Returns the innovations log-likelihood of the valid samples."""
+    n = y.shape[0]
+    h = dt
+    g = 0.5 * dt * dt
+    h2 = dt * dt
+    h3 = h2 * dt
+    q00 = q * h3 * h2 / 20.0
+    q01 = q * h2 * h2 / 8.0
+    q02 = q * h3 / 6.0
+    q11 = q * h3 / 3.0
+    q12 = q * h2 / 2.0
+    q22 = q * dt
+    tol = 1e-12
+    xf = np.empty((n, 3))
+    pf = np.empty((n, 6))
+    xp = np.empty((n, 3))
+    pp = np.empty((n, 6))
+    steady = np.zeros(n, dtype=np.bool_)  # pf[k] and pp[k] are the steady-state values
+    x0 = 0.0
+    for k in range(n):
+        if not np.isnan(y[k]):
+            x0 = y[k]
+            break
+    a0 = x0
+    a1 = 0.0
+    a2 = 0.0
+    p00 = r * 1e4 + 1e-12
+    p01 = 0.0
+    p02 = 0.0
+    p11 = 1e4 * r / h2 + 1e-12
+    p12 = 0.0
+    p22 = 1e4 * r / (h2 * h2) + 1e-12
+    # steady-state values (valid once have_ss)
+    have_ss = False
+    ss = False
+    sp00 = sp01 = sp02 = sp11 = sp12 = sp22 = 0.0  # predicted
+    sf00 = sf01 = sf02 = sf11 = sf12 = sf22 = 0.0  # filtered
+    sk0 = sk1 = sk2 = 0.0
+    sS = 1.0
+    prev_valid = False
+    loglik = 0.0
+    log2pi = np.log(2.0 * np.pi)
+    logsS = 0.0
+    for k in range(n):
+        yk = y[k]
+        valid = not np.isnan(yk)
+        if k > 0:
+            a0 = a0 + h * a1 + g * a2
+            a1 = a1 + h * a2
+            if ss and valid:
+                p00 = sp00
+                p01 = sp01
+                p02 = sp02
+                p11 = sp11
+                p12 = sp12
+                p22 = sp22
+            else:
+                ss = False
+                r00 = p00 + h * p01 + g * p02
+                r01 = p01 + h * p11 + g * p12
+                r02 = p02 + h * p12 + g * p22
+                r11 = p11 + h * p12
+                r12 = p12 + h * p22
+                n00 = r00 + h * r01 + g * r02 + q00
+                n01 = r01 + h * r02 + q01
+                n02 = r02 + q02
+                n11 = r11 + h * r12 + q11
+                n12 = r12 + q12
+                n22 = p22 + q22
+                p00 = n00
+                p01 = n01
+                p02 = n02
+                p11 = n11
+                p12 = n12
+                p22 = n22
+        xp[k, 0] = a0
+        xp[k, 1] = a1
+        xp[k, 2] = a2
+        if not ss:
+            pp[k, 0] = p00
+            pp[k, 1] = p01
+            pp[k, 2] = p02
+            pp[k, 3] = p11
+            pp[k, 4] = p12
+            pp[k, 5] = p22
+        if valid:
+            nu = yk - a0
+            if ss:
+                loglik += -0.5 * (log2pi + logsS + nu * nu / sS)
+                a0 += sk0 * nu
+                a1 += sk1 * nu
+                a2 += sk2 * nu
+                steady[k] = True
+            else:
+                S = p00 + r
+                loglik += -0.5 * (log2pi + np.log(S) + nu * nu / S)
+                k0 = p00 / S
+                k1 = p01 / S
+                k2 = p02 / S
+                a0 += k0 * nu
+                a1 += k1 * nu
+                a2 += k2 * nu
+                b0 = p00
+                b1 = p01
+                b2 = p02
+                e00 = p00 - k0 * b0
+                e01 = p01 - k0 * b1
+                e02 = p02 - k0 * b2
+                e11 = p11 - k1 * b1
+                e12 = p12 - k1 * b2
+                e22 = p22 - k2 * b2
+                # convergence: same updated covariance as the previous updated frame (or
+                # as the known steady state after a gap)
+                if prev_valid:
+                    if have_ss:
+                        c00, c01, c02, c11, c12, c22 = sf00, sf01, sf02, sf11, sf12, sf22
+                    else:
+                        c00, c01, c02 = pf[k - 1, 0], pf[k - 1, 1], pf[k - 1, 2]
+                        c11, c12, c22 = pf[k - 1, 3], pf[k - 1, 4], pf[k - 1, 5]
+                    if (
+                        abs(e00 - c00) <= tol * abs(c00)
+                        and abs(e01 - c01) <= tol * abs(c01)
+                        and abs(e02 - c02) <= tol * abs(c02)
+                        and abs(e11 - c11) <= tol * abs(c11)
+                        and abs(e12 - c12) <= tol * abs(c12)
+                        and abs(e22 - c22) <= tol * abs(c22)
+                    ):
+                        if not have_ss:
+                            have_ss = True
+                            sp00, sp01, sp02 = p00, p01, p02
+                            sp11, sp12, sp22 = p11, p12, p22
+                            sf00, sf01, sf02 = e00, e01, e02
+                            sf11, sf12, sf22 = e11, e12, e22
+                            sk0, sk1, sk2 = k0, k1, k2
+                            sS = S
+                            logsS = np.log(S)
+                        ss = True
+                p00, p01, p02, p11, p12, p22 = e00, e01, e02, e11, e12, e22
+        else:
+            ss = False
+        prev_valid = valid
+        xf[k, 0] = a0
+        xf[k, 1] = a1
+        xf[k, 2] = a2
+        if steady[k]:
+            p00, p01, p02, p11, p12, p22 = sf00, sf01, sf02, sf11, sf12, sf22
+        else:
+            pf[k, 0] = p00
+            pf[k, 1] = p01
+            pf[k, 2] = p02
+            pf[k, 3] = p11
+            pf[k, 4] = p12
+            pf[k, 5] = p22
+    # steady-state predicted/filtered covariances fill the skipped rows
+    if have_ss:
+        for k in range(n):
+            if steady[k]:
+                pp[k, 0] = sp00
+                pp[k, 1] = sp01
+                pp[k, 2] = sp02
+                pp[k, 3] = sp11
+                pp[k, 4] = sp12
+                pp[k, 5] = sp22
+                pf[k, 0] = sf00
+                pf[k, 1] = sf01
+                pf[k, 2] = sf02
+                pf[k, 3] = sf11
+                pf[k, 4] = sf12
+                pf[k, 5] = sf22
+    # RTS backward pass; s* smoothed state, S** smoothed covariance
+    s0 = a0
+    s1 = a1
+    s2 = a2
+    S00 = p00
+    S01 = p01
+    S02 = p02
+    S11 = p11
+    S12 = p12
+    S22 = p22
+    xs_out[n - 1, 0] = s0
+    xs_out[n - 1, 1] = s1
+    xs_out[n - 1, 2] = s2
+    ps_out[n - 1, 0] = S00
+    ps_out[n - 1, 1] = S11
+    ps_out[n - 1, 2] = S22
+    have_c = False
+    C00 = C01 = C02 = C10 = C11 = C12 = C20 = C21 = C22 = 0.0
+    have_ps = False
+    bss = False
+    T00 = T01 = T02 = T11 = T12 = T22 = 0.0  # steady smoothed covariance
+    for k in range(n - 2, -1, -1):
+        gain_ss = have_ss and steady[k] and steady[k + 1]
+        if not (gain_ss and have_c):
+            b00 = pp[k + 1, 0]
+            b01 = pp[k + 1, 1]
+            b02 = pp[k + 1, 2]
+            b11 = pp[k + 1, 3]
+            b12 = pp[k + 1, 4]
+            b22 = pp[k + 1, 5]
+            c00 = b11 * b22 - b12 * b12
+            c01 = b02 * b12 - b01 * b22
+            c02 = b01 * b12 - b02 * b11
+            c11 = b00 * b22 - b02 * b02
+            c12 = b01 * b02 - b00 * b12
+            c22 = b00 * b11 - b01 * b01
+            det = b00 * c00 + b01 * c01 + b02 * c02
+            idet = 1.0 / det
+            i00 = c00 * idet
+            i01 = c01 * idet
+            i02 = c02 * idet
+            i11 = c11 * idet
+            i12 = c12 * idet
+            i22 = c22 * idet
+            f00 = pf[k, 0]
+            f01 = pf[k, 1]
+            f02 = pf[k, 2]
+            f11 = pf[k, 3]
+            f12 = pf[k, 4]
+            f22 = pf[k, 5]
+            m00 = f00 + h * f01 + g * f02
+            m01 = f01 + h * f02
+            m02 = f02
+            m10 = f01 + h * f11 + g * f12
+            m11 = f11 + h * f12
+            m12 = f12
+            m20 = f02 + h * f12 + g * f22
+            m21 = f12 + h * f22
+            m22 = f22
+            C00 = m00 * i00 + m01 * i01 + m02 * i02
+            C01 = m00 * i01 + m01 * i11 + m02 * i12
+            C02 = m00 * i02 + m01 * i12 + m02 * i22
+            C10 = m10 * i00 + m11 * i01 + m12 * i02
+            C11 = m10 * i01 + m11 * i11 + m12 * i12
+            C12 = m10 * i02 + m11 * i12 + m12 * i22
+            C20 = m20 * i00 + m21 * i01 + m22 * i02
+            C21 = m20 * i01 + m21 * i11 + m22 * i12
+            C22 = m20 * i02 + m21 * i12 + m22 * i22
+            have_c = gain_ss
+        if not gain_ss:
+            bss = False
+        d0 = s0 - xp[k + 1, 0]
+        d1 = s1 - xp[k + 1, 1]
+        d2 = s2 - xp[k + 1, 2]
+        s0 = xf[k, 0] + C00 * d0 + C01 * d1 + C02 * d2
+        s1 = xf[k, 1] + C10 * d0 + C11 * d1 + C12 * d2
+        s2 = xf[k, 2] + C20 * d0 + C21 * d1 + C22 * d2
+        if bss:
+            S00, S01, S02, S11, S12, S22 = T00, T01, T02, T11, T12, T22
+        else:
+            D00 = S00 - pp[k + 1, 0]
+            D01 = S01 - pp[k + 1, 1]
+            D02 = S02 - pp[k + 1, 2]
+            D11 = S11 - pp[k + 1, 3]
+            D12 = S12 - pp[k + 1, 4]
+            D22 = S22 - pp[k + 1, 5]
+            E00 = C00 * D00 + C01 * D01 + C02 * D02
+            E01 = C00 * D01 + C01 * D11 + C02 * D12
+            E02 = C00 * D02 + C01 * D12 + C02 * D22
+            E10 = C10 * D00 + C11 * D01 + C12 * D02
+            E11 = C10 * D01 + C11 * D11 + C12 * D12
+            E12 = C10 * D02 + C11 * D12 + C12 * D22
+            E20 = C20 * D00 + C21 * D01 + C22 * D02
+            E21 = C20 * D01 + C21 * D11 + C22 * D12
+            E22 = C20 * D02 + C21 * D12 + C22 * D22
+            n00 = pf[k, 0] + E00 * C00 + E01 * C01 + E02 * C02
+            n01 = pf[k, 1] + E00 * C10 + E01 * C11 + E02 * C12
+            n02 = pf[k, 2] + E00 * C20 + E01 * C21 + E02 * C22
+            n11 = pf[k, 3] + E10 * C10 + E11 * C11 + E12 * C12
+            n12 = pf[k, 4] + E10 * C20 + E11 * C21 + E12 * C22
+            n22 = pf[k, 5] + E20 * C20 + E21 * C21 + E22 * C22
+            if gain_ss:
+                if have_ps:
+                    c00, c01, c02, c11, c12, c22 = T00, T01, T02, T11, T12, T22
+                else:
+                    c00, c01, c02, c11, c12, c22 = S00, S01, S02, S11, S12, S22
+                if (
+                    abs(n00 - c00) <= tol * abs(c00)
+                    and abs(n01 - c01) <= tol * abs(c01)
+                    and abs(n02 - c02) <= tol * abs(c02)
+                    and abs(n11 - c11) <= tol * abs(c11)
+                    and abs(n12 - c12) <= tol * abs(c12)
+                    and abs(n22 - c22) <= tol * abs(c22)
+                ):
+                    if not have_ps:
+                        have_ps = True
+                        T00, T01, T02, T11, T12, T22 = n00, n01, n02, n11, n12, n22
+                    bss = True
+            S00, S01, S02, S11, S12, S22 = n00, n01, n02, n11, n12, n22
+        xs_out[k, 0] = s0
+        xs_out[k, 1] = s1
+        xs_out[k, 2] = s2
+        ps_out[k, 0] = S00
+        ps_out[k, 1] = S11
+        ps_out[k, 2] = S22
+    return loglik
+
+
+@njit(cache=True)
+def _ca_rts_reference(y, dt, q, r, xs_out, ps_out):  # pragma: no cover - compiled
+    """Reference (no steady-state shortcut) forward KF + RTS smoother, kept for tests.
+
     Writes the smoothed state (n,3) and the diagonal of the smoothed covariance (n,3).
     Returns the innovations log-likelihood of the valid samples."""
     n = y.shape[0]
