@@ -84,17 +84,19 @@ def make_dataset(n_trials: int, cycles: int, seed: int = 0):
     return coefs, trials
 
 
-def run(coefs, trials):
-    """Returns (seconds reconstruct, seconds analyze, frames)."""
+def run(coefs, trials, clock=time.process_time):
+    """Returns (seconds reconstruct, seconds analyze, frames) on ``clock`` (default: this
+    process's CPU time, which is what one core delivers even on a shared, loaded machine;
+    wall time is printed too)."""
     roles = ("body", "claw_front", "claw_rear")
     frames = sum(t[0].size for t in trials)
-    t0 = time.perf_counter()
+    t0 = clock()
     # batched reconstruction of every frame of every trial
     xyz = {}
     for role in roles:
         uv = np.concatenate([tr[1][role] for tr in trials], axis=0)
         xyz[role], _ = reconstruct(coefs, uv)
-    t1 = time.perf_counter()
+    t1 = clock()
     off = 0
     n_rows = 0
     for t, _, f, k in trials:
@@ -113,7 +115,7 @@ def run(coefs, trials):
         )
         n_rows += len(res.frames)
         off += n
-    t2 = time.perf_counter()
+    t2 = clock()
     assert n_rows == frames
     return t1 - t0, t2 - t1, frames
 
@@ -127,15 +129,23 @@ def main() -> None:
     coefs, trials = make_dataset(a.trials, a.cycles)
     run(coefs, trials[:3])  # warm-up: numba compile / cache load
     best = None
+    best_wall = None
     for _ in range(a.repeat):
         r = run(coefs, trials)
         if best is None or sum(r[:2]) < sum(best[:2]):
             best = r
+        w = run(coefs, trials, time.perf_counter)
+        if best_wall is None or sum(w[:2]) < sum(best_wall[:2]):
+            best_wall = w
     t_rec, t_an, frames = best
     print(f"frames: {frames} in {a.trials} trials of {a.cycles * 20} frames (20 per cycle)")
     print(f"reconstruction (3 points, 2 cameras): {frames / t_rec:,.0f} frames/s")
     print(f"path + Kalman/RTS (body, 2 claws) + claw states: {frames / t_an:,.0f} frames/s")
     print(f"whole chain: {frames / (t_rec + t_an):,.0f} frames/s (goal >= 1,000,000)")
+    print(
+        f"(best of {a.repeat}, process CPU time; wall-clock whole chain: "
+        f"{frames / sum(best_wall[:2]):,.0f} frames/s, load average {os.getloadavg()[0]:.1f})"
+    )
 
 
 if __name__ == "__main__":
