@@ -5,6 +5,7 @@ include: "workflow/rules/common.smk"
 include: "workflow/rules/ingest.smk"
 include: "workflow/rules/measure.smk"
 include: "workflow/rules/model.smk"
+include: "workflow/rules/viewer.smk"
 
 
 rule all:

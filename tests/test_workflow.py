@@ -72,3 +72,25 @@ def test_changing_one_force_file_reruns_only_friction(quick_run, tmp_path: Path)
     jobs = _planned_jobs(res.stdout)
     jobs.pop("all", None)
     assert jobs == {"friction": 1, "summary": 1}, res.stdout
+
+
+def test_viewer_recordings_one_per_frequency_and_setup(quick_run, tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    import pandas as pd
+
+    index = json.loads((quick_run["results"] / "viewer" / "index.json").read_text())
+    trials = pd.read_csv(quick_run["results"] / "locomotion" / "trials.csv")
+    chosen = index["trials"]
+    assert len(chosen) == trials.groupby(["setup", "frequency_hz"]).ngroups
+    for tid, entry in chosen.items():
+        assert (quick_run["results"] / "viewer" / entry["file"]).is_file(), tid
+    # `threep view --save` writes any trial, even one not chosen by default
+    other = sorted(set(trials["trial"]) - set(chosen))[0]
+    out = tmp_path / "one.rrd"
+    res = subprocess.run([sys.executable, "-m", "threep_analysis.cli", "view", "--results",
+                          str(quick_run["results"].parent), "--dataset", "quick", other,
+                          "--save", str(out)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert out.stat().st_size > 10_000

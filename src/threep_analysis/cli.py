@@ -84,26 +84,36 @@ def _cmd_model_sweep(args: argparse.Namespace) -> int:
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
-    from threep_analysis.viewer.open import open_trial
+    from threep_analysis.viewer.open import ViewerError, open_trial
 
-    if args.rrd:
-        rrd = Path(args.rrd)
-    else:
-        rrd = Path(args.results) / args.dataset / "viewer" / f"{args.trial}.rrd"
-    if args.save:
-        from threep_analysis.viewer.batch import write_single
+    res = Path(args.results) / args.dataset
+    rrd = Path(args.rrd) if args.rrd else res / "viewer" / f"{args.trial}.rrd"
+    if args.save or not rrd.exists():
+        if args.rrd:
+            print(f"threep view: no recording {rrd}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        tables = [res / "tracks" / "locomotion.parquet", res / "locomotion" / "kinematics.parquet",
+                  res / "locomotion" / "trials.csv"]
+        missing = [str(t) for t in tables if not t.exists()]
+        if missing:
+            print(f"threep view: {', '.join(missing)} not found; run "
+                  f"`snakemake --cores all all --config dataset={args.dataset}` first",
+                  file=sys.stderr)
+            return EXIT_BAD_INPUT
+        from threep_analysis.pipeline import viewer_options
+        from threep_analysis.viewer.batch import write_trial
 
-        out = write_single(Path(args.results), args.dataset, args.trial, Path(args.save))
+        out = Path(args.save) if args.save else rrd
+        write_trial(*tables, args.trial, out, dataset=args.dataset,
+                    **viewer_options(res / "summary.json", res / "model" / "overlay" / "params.json"))
         print(f"wrote {out}")
-        return 0
-    if not rrd.exists():
-        print(
-            f"threep view: no recording {rrd}; run `snakemake --cores all all` first or "
-            f"`threep view --save FILE {args.trial}` to write one",
-            file=sys.stderr,
-        )
+        if args.save:
+            return 0
+    try:
+        return open_trial(rrd, web=args.web, port=args.port)
+    except ViewerError as exc:
+        print(f"threep view: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    return open_trial(rrd, web=args.web, port=args.port)
 
 
 def _cmd_gap_diagnose(args: argparse.Namespace) -> int:

@@ -37,14 +37,26 @@ def ingest(dataset_dir: Path, experiment: str, out_path: Path) -> None:
         df.to_parquet(tmp, index=False)
 
 
-def _summary_value(summary: dict, key: str, source: Path):
-    entry = summary.get("quantities", {}).get(key)
+def _quantities(paths: Sequence[Path | str]) -> dict:
+    """Merged ``quantities`` of stage JSON files (or summary.json); missing files skipped."""
+    import json
+
+    q: dict = {}
+    for p in paths:
+        if p and Path(p).is_file():
+            q.update(json.loads(Path(p).read_text(encoding="utf-8")).get("quantities", {}))
+    return q
+
+
+def _summary_value(q: dict, key: str, sources: Sequence[Path]):
+    entry = q.get(key)
     if entry is None or entry.get("value") is None:
-        raise DataError(f"{source}: {key} is missing; the model overlay needs it")
+        names = ", ".join(str(s) for s in sources)
+        raise DataError(f"{names}: {key} is missing; the model overlay needs it")
     return entry["value"]
 
 
-def model_overlay(dataset_dir: Path, conditions_csv: Path, summary_json: Path,
+def model_overlay(dataset_dir: Path, conditions_csv: Path, stage_jsons: Sequence[Path],
                   out_dir: Path, seed: int = 0) -> None:
     """Fit the stochastic two-anchor model to the full-amplitude tunnel runs and predict the
     other conditions (Fig. 8a dashed lines); writes ``model/`` tables and params.
@@ -53,8 +65,6 @@ def model_overlay(dataset_dir: Path, conditions_csv: Path, summary_json: Path,
     the transmission's output amplitude / effective length (summary.json), and the robot
     constants of dataset.yaml.
     """
-    import json
-
     import pandas as pd
 
     from threep_analysis.io.dataset import load_dataset
@@ -62,7 +72,8 @@ def model_overlay(dataset_dir: Path, conditions_csv: Path, summary_json: Path,
 
     ds = load_dataset(dataset_dir, validate=False)
     robot = ds.meta["robot"]
-    summary = json.loads(Path(summary_json).read_text(encoding="utf-8"))
+    summary = _quantities(stage_jsons)
+    summary_json = stage_jsons
     cond = pd.read_csv(conditions_csv).rename(
         columns={"speed_mean_mm_s": "mean_speed_mm_s", "speed_sd_mm_s": "sd_mm_s"})
     claw_fit = {"p_forward": _summary_value(summary, "claws.p_forward", summary_json),
@@ -76,6 +87,72 @@ def model_overlay(dataset_dir: Path, conditions_csv: Path, summary_json: Path,
         input_amplitude_mm=float(robot["input_amplitude_um"]) * UM_TO_MM, seed=seed,
         source=str(conditions_csv))
     write_overlay(result, out_dir)
+
+
+def viewer_options(summary_json: Path | Sequence[Path] | None,
+                   overlay_params_json: Path | None) -> dict:
+    """Keyword options for the viewer from measured results: the full-drive claw amplitude
+    (reference velocity A w |sin wt|) and the fitted model's velocity for a trial.
+
+    Missing inputs just leave the corresponding series out of the recording.
+    """
+    import json
+
+    opts: dict = {}
+    paths = [summary_json] if isinstance(summary_json, str | Path) else list(summary_json or [])
+    q = _quantities(paths)
+    if q:
+        amp = (q.get("transmission.output_amplitude_mm") or {}).get("value")
+        if amp is not None:
+            opts["amplitude_mm"] = float(amp)
+    if overlay_params_json and Path(overlay_params_json).is_file():
+        params = json.loads(Path(overlay_params_json).read_text(encoding="utf-8"))
+        opts["model_velocity"] = _model_velocity_fn(params)
+        full = opts.get("amplitude_mm")
+        ratios = {float(k): float(r) for k, r in params.get("amplitude_ratio", {}).items()}
+        if full is not None and ratios:  # eq. 3 is nonlinear: half drive is not half stroke
+            opts["amplitude_mm"] = lambda meta: full * ratios.get(
+                float(meta.get("amplitude") or 1.0), float(meta.get("amplitude") or 1.0))
+    return opts
+
+
+def _model_velocity_fn(params: dict):
+    """``f(meta, time_s) -> vel_mm_s``: the fitted stochastic model's body velocity."""
+    import numpy as np
+
+    from threep_analysis.model.params import ClawSlipModel, TwoAnchorParams
+    from threep_analysis.model.two_anchor import velocity_trace
+
+    v = params["values"]
+    ratios = {float(k): float(r) for k, r in params.get("amplitude_ratio", {}).items()}
+    slip = ClawSlipModel.from_claw_fit(params["claw_fit"])
+
+    def model_velocity(meta, time_s):
+        f = float(meta["frequency_hz"])
+        amp = float(meta.get("amplitude") or 1.0)
+        ratio = ratios.get(amp, amp)
+        tp = TwoAnchorParams(amplitude_mm=float(v["amplitude_mm_full"]) * ratio,
+                             a_plus_mm_s2=float(v["a_plus_mm_s2"]), gamma=float(v["gamma"]),
+                             beta=float(v["beta"]), slip=slip)
+        t = np.asarray(time_s, float)
+        n_cycles = max(1, int(np.ceil((t[-1] - t[0]) * f)) + 1)
+        tr = velocity_trace(tp, f, n_cycles=n_cycles, samples_per_cycle=200, seed=0)
+        return np.interp(t - t[0], tr["time_s"].to_numpy(), tr["speed_mm_s"].to_numpy())
+
+    return model_velocity
+
+
+def viewer(results_dir: Path, out_dir: Path, trials, dataset: str,
+           threshold_mm_s: float = 35.0) -> None:
+    """Write the rerun recordings of the chosen locomotion trials and ``index.json``."""
+    from threep_analysis.viewer.batch import write_recordings
+
+    res = Path(results_dir)
+    opts = viewer_options(res / "transmission" / "transmission.json",
+                          res / "model" / "overlay" / "params.json")
+    write_recordings(res / "tracks" / "locomotion.parquet",
+                     res / "locomotion" / "kinematics.parquet", res / "locomotion" / "trials.csv",
+                     out_dir, trials, dataset=dataset, threshold_mm_s=threshold_mm_s, **opts)
 
 
 def _opt(path: str | None) -> Path | None:
@@ -133,16 +210,27 @@ def _parser() -> argparse.ArgumentParser:
     s = sub.add_parser("model-overlay")
     s.add_argument("--dataset", required=True, type=Path)
     s.add_argument("--conditions", required=True, type=Path)
-    s.add_argument("--summary", required=True, type=Path)
+    s.add_argument("--quantities", required=True, type=Path, nargs="+",
+                   help="stage JSON files with the claw fit and transmission amplitude")
     s.add_argument("--out", required=True, type=Path)
     s.add_argument("--seed", type=int, default=0)
-    s.set_defaults(func=lambda a: model_overlay(a.dataset, a.conditions, a.summary, a.out,
+    s.set_defaults(func=lambda a: model_overlay(a.dataset, a.conditions, a.quantities, a.out,
                                                 seed=a.seed))
 
     s = sub.add_parser("fig10-data")
     s.add_argument("--out", required=True, type=Path)
     s.add_argument("--seeds", type=int, default=5)
     s.set_defaults(func=lambda a: _fig10().write_fig10(a.out, seeds=a.seeds))
+
+    s = sub.add_parser("viewer")
+    s.add_argument("--results", required=True, type=Path, help="results/<dataset>")
+    s.add_argument("--out", required=True, type=Path)
+    s.add_argument("--dataset", required=True)
+    s.add_argument("--trials", default="default", help="default, all, or comma-separated ids")
+    s.add_argument("--threshold", type=float, default=35.0)
+    s.set_defaults(func=lambda a: viewer(
+        a.results, a.out, a.trials if a.trials in ("default", "all") else a.trials.split(","),
+        a.dataset, a.threshold))
 
     s = sub.add_parser("summary")
     s.add_argument("parts", nargs="+", type=Path)

@@ -19,6 +19,8 @@ RAW = Path(config["raw_dir"]) / DATASET
 RES = Path(config["results_dir"]) / DATASET
 STAGE = f"{PY} -m threep_analysis.pipeline"
 ENV = "../envs/threep.yaml"
+_vt = config["viewer"]["trials"]
+VIEWER_TRIALS = _vt if isinstance(_vt, str) else ",".join(_vt)
 
 
 def _load_trials():
@@ -95,6 +97,9 @@ def all_outputs(wildcards):
             f"`make demo`, or pass --config dataset=NAME for a folder under {config['raw_dir']}/."
         )
     targets = [RES / "summary.json", RES / "model" / "fig10" / "fig10d_curves.csv"]
-    if "locomotion" in EXPERIMENTS:
+    has_transmission = bool({"transmission_bench", "transmission_sweep"} & set(EXPERIMENTS))
+    if "locomotion" in EXPERIMENTS and has_transmission:
+        # the overlay and the viewer's reference velocity need the measured claw amplitude
         targets.append(RES / "model" / "overlay" / "params.json")
+        targets.append(RES / "viewer" / "index.json")
     return [str(t) for t in targets]
