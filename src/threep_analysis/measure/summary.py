@@ -102,7 +102,9 @@ def write_summary(parts: Sequence[str | os.PathLike], out_path: str | os.PathLik
     """Merge stage JSON files into ``summary.json``.
 
     Keys must not repeat across parts (DataError naming both files). Excluded trials are
-    concatenated, sorted by (stage, trial), duplicates removed. Returns the summary dict.
+    concatenated, sorted by (stage, trial), duplicates removed. ``summary.json`` holds
+    exactly ``quantities`` and ``excluded_trials``; the returned dict also has the stages'
+    ``notes`` (they stay in the stage JSON files).
     """
     quantities: dict[str, dict] = {}
     source: dict[str, str] = {}
@@ -131,7 +133,6 @@ def write_summary(parts: Sequence[str | os.PathLike], out_path: str | os.PathLik
             seen.add(key)
             uniq.append(e)
     summary = {"quantities": quantities, "excluded_trials": uniq}
-    if notes:
-        summary["notes"] = notes
     write_json(out_path, summary)
+    summary["notes"] = notes  # returned for logging; summary.json keeps the documented keys
     return summary
