@@ -18,15 +18,20 @@ ENTRY_KEYS = {"value", "ci95", "units", "method", "n_trials"}
 
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
+    from threep_analysis.io.dataset import load_dataset, load_tracks
     from threep_analysis.lab.generate import generate_dataset
-    from threep_analysis.pipeline import ingest
 
     root = tmp_path_factory.mktemp("quick")
     raw = root / "raw" / "q"
     truth = generate_dataset(raw, root / "truth.json", seed=5, preset="quick")
     res = root / "results"
+    # tracks written without the ingest validation: trials whose points are never tracked
+    # must then be excluded by the stages with a reason (robustness), not crash them
+    ds = load_dataset(raw, validate=False)
     for e in ("locomotion", "stopping", "transmission_bench", "transmission_sweep"):
-        ingest(raw, e, res / "tracks" / f"{e}.parquet")
+        ids = ds.trials.loc[ds.trials["experiment"] == e, "trial"].tolist()
+        (res / "tracks").mkdir(parents=True, exist_ok=True)
+        load_tracks(ds, ids).to_parquet(res / "tracks" / f"{e}.parquet", index=False)
     tk = res / "tracks"
     nb = 100
     stages.run_transmission(
