@@ -6,6 +6,7 @@ include: "workflow/rules/ingest.smk"
 include: "workflow/rules/measure.smk"
 include: "workflow/rules/model.smk"
 include: "workflow/rules/viewer.smk"
+include: "workflow/rules/figures.smk"
 
 
 rule all:

@@ -155,6 +155,19 @@ def viewer(results_dir: Path, out_dir: Path, trials, dataset: str,
                      out_dir, trials, dataset=dataset, threshold_mm_s=threshold_mm_s, **opts)
 
 
+def figures(dataset_dir: Path, results_dir: Path, fig10_dir: Path | None,
+            overlay_curves: Path | None, only: Sequence[str] | None) -> None:
+    """Build the requested figures; a requested figure that cannot be built is an error."""
+    from threep_analysis.figures.build import build_figures
+
+    built, skipped = build_figures(dataset_dir, results_dir, None, overlay_curves, fig10_dir,
+                                   only)
+    for name, r in built.items():
+        print(f"built {name}: {r.png}")
+    if skipped:
+        raise DataError("figures not built: " + "; ".join(f"{k}: {v}" for k, v in skipped.items()))
+
+
 def _opt(path: str | None) -> Path | None:
     return Path(path) if path else None
 
@@ -231,6 +244,15 @@ def _parser() -> argparse.ArgumentParser:
     s.set_defaults(func=lambda a: viewer(
         a.results, a.out, a.trials if a.trials in ("default", "all") else a.trials.split(","),
         a.dataset, a.threshold))
+
+    s = sub.add_parser("figures")
+    s.add_argument("--dataset", required=True, type=Path)
+    s.add_argument("--results", required=True, type=Path)
+    s.add_argument("--fig10-dir", type=Path)
+    s.add_argument("--overlay-curves", type=Path)
+    s.add_argument("--only", nargs="+")
+    s.set_defaults(func=lambda a: figures(a.dataset, a.results, a.fig10_dir, a.overlay_curves,
+                                          a.only))
 
     s = sub.add_parser("summary")
     s.add_argument("parts", nargs="+", type=Path)

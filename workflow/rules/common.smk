@@ -89,6 +89,51 @@ def stage_jsons():
     return [str(p) for p in parts]
 
 
+def _figures():
+    """Figures whose inputs the dataset has (a figure is never drawn from nothing)."""
+    exp = set(EXPERIMENTS)
+    names = ["fig4", "fig10"]
+    if "transmission_bench" in exp:
+        names.append("fig6")
+    if "transmission_sweep" in exp:
+        names.append("fig13")
+    if "locomotion" in exp:
+        names += ["fig7", "fig8", "fig9"]
+    if {"claw_drag", "claw_self_pull", "stopping"} <= exp:
+        names.append("friction")
+    return sorted(names, key=lambda n: (len(n), n))
+
+
+FIGURES = _figures()
+FIGURE_CATEGORY = {"fig4": "Transmission", "fig6": "Transmission", "fig13": "Transmission",
+                   "fig7": "Locomotion", "fig8": "Locomotion", "fig9": "Claws",
+                   "fig10": "Models", "friction": "Friction"}
+
+
+def figure_tables():
+    """Stage tables the figures read, for the experiments present."""
+    exp = set(EXPERIMENTS)
+    t = []
+    if "transmission_bench" in exp or "transmission_sweep" in exp:
+        t += [RES / "transmission" / "bench.csv", RES / "transmission" / "sweep.csv"]
+    if {"claw_drag", "claw_self_pull", "stopping"} & exp:
+        t += [RES / "friction" / "peaks.csv", RES / "friction" / "stopping.csv"]
+    if "locomotion" in exp:
+        t += [RES / "locomotion" / "kinematics.parquet", RES / "locomotion" / "trials.csv",
+              RES / "locomotion" / "conditions.csv", RES / "claws" / "fractions.csv"]
+    if "stopping" in exp:
+        t.append(RES / "tracks" / "stopping.parquet")
+    return [str(x) for x in t]
+
+
+def overlay_curves():
+    """The model overlay curves for Fig. 8a when the dataset allows an overlay fit."""
+    exp = set(EXPERIMENTS)
+    if "locomotion" in exp and {"transmission_bench", "transmission_sweep"} & exp:
+        return str(RES / "model" / "overlay" / "curves.csv")
+    return []
+
+
 def all_outputs(wildcards):
     """Everything `snakemake all` builds for the configured dataset."""
     if TRIALS is None:
@@ -97,6 +142,7 @@ def all_outputs(wildcards):
             f"`make demo`, or pass --config dataset=NAME for a folder under {config['raw_dir']}/."
         )
     targets = [RES / "summary.json", RES / "model" / "fig10" / "fig10d_curves.csv"]
+    targets += [RES / "figures" / f"{name}.png" for name in FIGURES]
     has_transmission = bool({"transmission_bench", "transmission_sweep"} & set(EXPERIMENTS))
     if "locomotion" in EXPERIMENTS and has_transmission:
         # the overlay and the viewer's reference velocity need the measured claw amplitude
