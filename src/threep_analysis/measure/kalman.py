@@ -623,6 +623,15 @@ def _whittle_basis(seg: int) -> tuple[np.ndarray, np.ndarray]:
     return cos_t @ (c_sig * mult), cos_t @ (c_noise * mult)
 
 
+@lru_cache(maxsize=16)
+def _whittle_grid(seg: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """log10(lam) grid, sum_k log(lam B_k + D_k) and 1/(lam B_k + D_k) for a segment size."""
+    b, d = _whittle_basis(seg)
+    log_lam = np.linspace(-8.0, 8.0, 641)
+    m = (10.0**log_lam)[:, None] * b[None, :] + d[None, :]
+    return log_lam, np.sum(np.log(m), axis=1), 1.0 / m
+
+
 def jerk_psd_whittle(y_mm: np.ndarray, dt_s: float, r_mm2: float, seg: int = 128) -> float:
     """Process-noise jerk spectral density q (mm^2/s^5) by Whittle likelihood, ``r`` fixed.
 
@@ -642,30 +651,19 @@ def jerk_psd_whittle(y_mm: np.ndarray, dt_s: float, r_mm2: float, seg: int = 128
         seg //= 2
     if omega.size == 0:
         return float("nan")
-    # exact expected windowed periodogram of the MA(3) process diff^3 y:
-    # E[P(w)] = sum_tau c(tau) rho_w(tau) cos(w tau), rho_w the window autocorrelation
-    b, d = _whittle_basis(seg)
-
-    # lam = q dt^5 / r: coarse scan over 16 decades of signal-to-noise ratio, then a fine
-    # scan around the coarse minimum, then a parabolic step
-    def nll_of(log_lam):
-        sm = lam_b(log_lam)
-        return np.sum(np.log(sm) + per[None, :] / sm, axis=1)
-
-    def lam_b(log_lam):
-        return r_mm2 * ((10.0**log_lam)[:, None] * b[None, :] + d[None, :])
-
-    coarse = np.linspace(-8.0, 8.0, 41)
-    i0 = int(np.argmin(nll_of(coarse)))
-    fine = np.linspace(coarse[max(i0 - 1, 0)], coarse[min(i0 + 1, coarse.size - 1)], 21)
-    nll = nll_of(fine)
+    # E[P_k] = r (lam B_k + D_k): exact expected windowed periodogram (see _whittle_basis)
+    # lam = q dt^5 / r on a fixed fine grid over 16 decades; with S = r (lam B + D) the
+    # negative log-likelihood is sum log(lam B + D) + (P / r) . 1/(lam B + D) + const,
+    # i.e. one cached matrix-vector product per series, then a parabolic step
+    log_lam, log_s, inv_s = _whittle_grid(seg)
+    nll = log_s + (inv_s @ per) / r_mm2
     i = int(np.argmin(nll))
-    best = fine[i]
-    if 0 < i < fine.size - 1:
+    best = log_lam[i]
+    if 0 < i < log_lam.size - 1:
         y0, y1, y2 = nll[i - 1], nll[i], nll[i + 1]
         den = y0 - 2.0 * y1 + y2
         if den > 0:
-            best = fine[i] + 0.5 * (y0 - y2) / den * (fine[1] - fine[0])
+            best = log_lam[i] + 0.5 * (y0 - y2) / den * (log_lam[1] - log_lam[0])
     return float(10.0**best * r_mm2 / dt_s**5)
 
 

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
+from numba import njit
 
 from threep_analysis.measure.claws import (
     UNKNOWN,
@@ -98,33 +99,89 @@ def cycle_averaged_path(xy_mm: np.ndarray, dt_s: float, frequency_hz: float) -> 
     if n < window + 1 or not np.all(np.isfinite(filled)):
         nan2 = np.full((n, 2), np.nan)
         return PathResult(nan2, nan2, np.full(n, np.nan), float("nan"), float("nan"), float("nan"))
-    px = cycle_average(filled[:, 0], window)
-    py = cycle_average(filled[:, 1], window)
-    m = px.size
-    step = np.hypot(np.diff(px), np.diff(py))
-    s_full = np.concatenate(([0.0], np.cumsum(step)))
-    length = float(s_full[-1])
-    duration = (m - 1) * dt_s
-    # heading: tangent of the averaged path; where it does not move, the overall direction
-    gx, gy = np.gradient(px), np.gradient(py)
-    norm = np.hypot(gx, gy)
-    overall = np.array([px[-1] - px[0], py[-1] - py[0]])
-    on = np.linalg.norm(overall)
-    overall = overall / on if on > 0 else np.array([1.0, 0.0])
-    tiny = norm <= 1e-12 * max(length, 1e-12)
-    hx = np.where(tiny, overall[0], gx / np.where(tiny, 1.0, norm))
-    hy = np.where(tiny, overall[1], gy / np.where(tiny, 1.0, norm))
-    # per frame: frame k belongs to the window centred on it (clamped at the ends)
-    half = (window - 1) // 2
-    j = np.clip(np.arange(n) - half, 0, m - 1)
+    path_xy, heading, s_frame, length = _path_kernel(filled[:, 0], filled[:, 1], window)
+    duration = (n - window) * dt_s
     return PathResult(
-        path_xy_mm=np.stack([px[j], py[j]], axis=1),
-        heading_xy=np.stack([hx[j], hy[j]], axis=1),
-        path_s_mm=s_full[j],
-        length_mm=length,
+        path_xy_mm=path_xy,
+        heading_xy=heading,
+        path_s_mm=s_frame,
+        length_mm=float(length),
         duration_s=float(duration),
         mean_speed_mm_s=float(length / duration) if duration > 0 else float("nan"),
     )
+
+
+@njit(cache=True)
+def _path_kernel(x, y, window):  # pragma: no cover - compiled
+    """Boxcar path (complete windows), arc length, unit tangent (central differences,
+    one-sided at the ends; the overall direction where the path does not move), mapped to
+    frames (frame k -> window centred on k, clamped). Returns (path (n,2), heading (n,2),
+    arc length per frame (n,), total length)."""
+    n = x.shape[0]
+    m = n - window + 1
+    px = np.empty(m)
+    py = np.empty(m)
+    sx = 0.0
+    sy = 0.0
+    for i in range(window):
+        sx += x[i]
+        sy += y[i]
+    px[0] = sx / window
+    py[0] = sy / window
+    for i in range(1, m):
+        sx += x[i + window - 1] - x[i - 1]
+        sy += y[i + window - 1] - y[i - 1]
+        px[i] = sx / window
+        py[i] = sy / window
+    s_full = np.empty(m)
+    s_full[0] = 0.0
+    for i in range(1, m):
+        s_full[i] = s_full[i - 1] + np.hypot(px[i] - px[i - 1], py[i] - py[i - 1])
+    length = s_full[m - 1]
+    ox = px[m - 1] - px[0]
+    oy = py[m - 1] - py[0]
+    on = np.hypot(ox, oy)
+    if on > 0:
+        ox /= on
+        oy /= on
+    else:
+        ox = 1.0
+        oy = 0.0
+    tiny = 1e-12 * max(length, 1e-12)
+    hx = np.empty(m)
+    hy = np.empty(m)
+    for i in range(m):
+        if m == 1:
+            gx = 0.0
+            gy = 0.0
+        elif i == 0:
+            gx = px[1] - px[0]
+            gy = py[1] - py[0]
+        elif i == m - 1:
+            gx = px[m - 1] - px[m - 2]
+            gy = py[m - 1] - py[m - 2]
+        else:
+            gx = 0.5 * (px[i + 1] - px[i - 1])
+            gy = 0.5 * (py[i + 1] - py[i - 1])
+        g = np.hypot(gx, gy)
+        if g <= tiny:
+            hx[i] = ox
+            hy[i] = oy
+        else:
+            hx[i] = gx / g
+            hy[i] = gy / g
+    half = (window - 1) // 2
+    path = np.empty((n, 2))
+    head = np.empty((n, 2))
+    s_frame = np.empty(n)
+    for k in range(n):
+        j = min(max(k - half, 0), m - 1)
+        path[k, 0] = px[j]
+        path[k, 1] = py[j]
+        head[k, 0] = hx[j]
+        head[k, 1] = hy[j]
+        s_frame[k] = s_full[j]
+    return path, head, s_frame, length
 
 
 def vertical_sd_mm(time_s: np.ndarray, z_mm: np.ndarray, noise_sd: float | None = None) -> float:
