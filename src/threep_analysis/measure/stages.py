@@ -572,10 +572,18 @@ def run_locomotion(
         if (r["setup"] == "tunnel").any():
             tunnel_dips = set(r.loc[r["dip"], "frequency_hz"].tolist())
     tfit = tunnel[~tunnel["frequency_hz"].isin(tunnel_dips)]
+    bb = None
     if tfit["frequency_hz"].nunique() >= 7:
-        bb = stats.bootstrap_breakpoints(
-            tfit["frequency_hz"], tfit["mean_speed_mm_s"], n_boot=min(n_boot, 1000), seed=seed
-        )
+        try:
+            bb = stats.bootstrap_breakpoints(
+                tfit["frequency_hz"],
+                tfit["mean_speed_mm_s"],
+                n_boot=min(n_boot, 1000),
+                seed=seed,
+            )
+        except ValueError as exc:
+            notes.append(f"breakpoints not estimated: {exc}")
+    if bb is not None:
         extra = f"; dip frequencies excluded: {sorted(tunnel_dips)}" if tunnel_dips else ""
         if bb.singletons:
             extra += f"; {bb.singletons} single-trial frequencies get pooled residuals"
@@ -587,7 +595,7 @@ def run_locomotion(
             len(tfit),
             slopes_mm_s_per_hz=list(bb.fit.slopes),
         )
-    else:
+    elif tfit["frequency_hz"].nunique() < 7:
         notes.append("breakpoints need tunnel full-amplitude trials at >= 7 frequencies")
     # vertical sd slope (full amplitude, all setups)
     vv = full[np.isfinite(full["vertical_sd_mm"])]

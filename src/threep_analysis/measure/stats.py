@@ -129,6 +129,11 @@ def _candidate_pairs(fu, min_seg, n_grid):
     n2 = below[b2i] - below[b1i] + 1  # points in [b1, b2] counting the shared ends loosely
     n3 = k - below[b2i]
     ok = (b2i > b1i) & (n1 >= min_seg) & (n3 >= min_seg) & (n2 >= min_seg)
+    if not np.any(ok):
+        raise ValueError(
+            f"two-breakpoint fit: no breakpoint pair leaves {min_seg} distinct frequencies "
+            f"in every segment ({k} frequencies)"
+        )
     return grid[b1i[ok]], grid[b2i[ok]]
 
 
