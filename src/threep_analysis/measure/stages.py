@@ -61,6 +61,18 @@ def _robot(ds: Dataset, key: str) -> float:
         raise DataError(f"dataset.yaml, key robot.{key}: missing or not a number") from None
 
 
+def _saturation(force_mN: np.ndarray, rating_mN: float | None) -> str | None:
+    """Reason to exclude a force trace that sits at the sensor rating (a saturated sensor
+    reads flat at its limit, so its peaks are clipped): None when fewer than 2 samples are
+    within 1e-6 of +-rating_mN (validation already rejects samples beyond it)."""
+    if rating_mN is None or not np.isfinite(rating_mN) or rating_mN <= 0:
+        return None
+    at = int(np.count_nonzero(np.abs(force_mN) >= rating_mN * (1.0 - 1e-6)))
+    if at < 2:
+        return None
+    return f"sensor saturated: {at} samples at the {rating_mN:g} mN rating (peaks clipped)"
+
+
 def _principal_projection(xy: np.ndarray) -> np.ndarray:
     """Positions projected on the principal direction of motion (sign: net displacement
     positive), relative to the first valid sample."""
@@ -116,11 +128,24 @@ def run_transmission(
             i0 = int(np.argmax(ok))
             f_tr = float(info.loc[trial, "frequency_hz"])
             tt_tr = g["time_s"].to_numpy(float)
+            if float(info.loc[trial, "amplitude"]) == 0.0:
+                excl.append(excluded(trial, "transmission",
+                                     "drive amplitude 0 in trials.csv: no input motion to fit"))
+                continue
             if np.isfinite(f_tr) and f_tr > 0:
                 # rest = first tracked frame (data contract), taken from the periodic fit so
                 # the pixel noise of one sample does not become an input offset (eq. 3 is
                 # nonlinear, so an input offset biases L_eff; the output offset is fitted)
-                rest_in = tr.periodic_fit(tt_tr, inp, f_tr)[i0]
+                fit_in = tr.periodic_fit(tt_tr, inp, f_tr)
+                ptp_in = float(np.ptp(fit_in))
+                noise_in = float(np.nanstd(inp - fit_in))
+                if not ptp_in > 10.0 * noise_in:  # an undriven input is noise only
+                    excl.append(excluded(
+                        trial, "transmission",
+                        f"input does not move (periodic peak-to-peak {ptp_in:.3g} mm vs "
+                        f"noise sd {noise_in:.3g} mm): drive off?"))
+                    continue
+                rest_in = fit_in[i0]
                 rest_out = tr.periodic_fit(tt_tr, outp, f_tr)[i0]
             else:
                 rest_in, rest_out = inp[i0], outp[i0]
@@ -129,6 +154,8 @@ def run_transmission(
             g_all.append(np.full(g.shape[0], trial, dtype=object))
             t_all.append(g["time_s"].to_numpy(float))
             f_all.append(np.full(g.shape[0], float(info.loc[trial, "frequency_hz"])))
+        if not li_all:
+            notes.append("no usable bench trials: effective length not estimated")
         if li_all:
             li = np.concatenate(li_all)
             lo = np.concatenate(lo_all)
@@ -287,6 +314,8 @@ def run_friction(
     ds = load_dataset(dataset_dir, validate=True, experiments=["claw_drag", "claw_self_pull"])
     mass = _robot(ds, "mass_mg")
     w = weight_mN(mass)
+    rating = ((ds.meta.get("instruments") or {}).get("force_sensor") or {}).get("rating_mN")
+    rating = float(rating) if isinstance(rating, int | float) else None
     q: dict[str, dict] = {}
     excl: list[dict] = []
     notes: list[str] = []
@@ -297,6 +326,10 @@ def run_friction(
     drag_vals = []
     for tid in drag_ids:
         f = load_force(ds, tid)
+        sat = _saturation(f["force_mN"].to_numpy(float), rating)
+        if sat:
+            excl.append(excluded(tid, "friction", f"drag trace: {sat}"))
+            continue
         pk = fr.drag_peaks(f["time_s"].to_numpy(float), f["force_mN"].to_numpy(float))
         if pk.n < 2:
             excl.append(excluded(tid, "friction", f"drag trace: {pk.n} stick-slip peak(s) found"))
@@ -328,6 +361,10 @@ def run_friction(
                 f"trials.csv, trial {tid}, column frequency_hz: self-pull needs the drive frequency"
             )
         f = load_force(ds, tid)
+        sat = _saturation(f["force_mN"].to_numpy(float), rating)
+        if sat:
+            excl.append(excluded(tid, "friction", f"self-pull: {sat}"))
+            continue
         _, pk = fr.cycle_peaks(f["time_s"].to_numpy(float), f["force_mN"].to_numpy(float), f_hz)
         if pk.size < 3:
             excl.append(excluded(tid, "friction", f"self-pull: only {pk.size} complete cycles"))
