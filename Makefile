@@ -39,8 +39,11 @@ test: lint
 test-slow: setup
 	$(BIN)/pytest -q -m slow
 
+# `report` is a rule (everything `all` builds plus the headline table); the second command
+# writes the self-contained HTML report from that DAG (open it directly, no server needed).
 report: all
 	$(BIN)/snakemake --cores all report
+	$(BIN)/snakemake --cores all --report results/demo/report.html report
 
 clean:
 	rm -rf results .snakemake

@@ -3,6 +3,7 @@
 dataset: demo
 raw_dir: data/raw
 results_dir: results
+truth_dir: data/truth   # virtual-lab truth <truth_dir>/<dataset>.json, read only by the report's headline table
 claw_threshold_mm_s: 35.0
 bootstrap:
   n_resamples: 2000

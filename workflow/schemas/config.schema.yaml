@@ -10,6 +10,10 @@ properties:
     type: string
   results_dir:
     type: string
+  truth_dir:
+    type: string
+    default: data/truth
+    description: folder of virtual-lab truth files <dataset>.json (read only by the report's headline rule)
   claw_threshold_mm_s:
     type: number
     exclusiveMinimum: 0
