@@ -81,17 +81,19 @@ def _sim_speed(effects, theta, ts=None):
 
 def test_wall_contact_fit_and_selection_beats_sim():
     ts = sim.TransmissionState(0.6)
-    obs = _loco_obs(_sim_speed(("wall_contact",), [4.3, -0.4, 0.15], ts), noise=1.0)
+    obs = _loco_obs(_sim_speed(("wall_contact",), [4.3, -0.4, 0.05, 0.02], ts), noise=1.0)
     sp = make_split(obs)
     base = LocomotionModel((), ts).fit(sp.train)
     wall = LocomotionModel(("wall_contact",), ts).fit(sp.train)
-    assert wall.params_["wall_contact"]["tunnel_speed_loss"] == pytest.approx(0.15, abs=0.03)
+    w = wall.params_["wall_contact"]
+    loss_300 = w["tunnel_loss_const"] + 3.0 * w["tunnel_loss_per_100mm_s"]
+    assert loss_300 == pytest.approx(0.05 + 3.0 * 0.02, abs=0.01)
     assert wall.score(sp.heldout) < base.score(sp.heldout)
 
 
 def test_absolute_test_accepts_true_model_and_rejects_wrong_one():
     ts = sim.TransmissionState(0.6)
-    obs = _loco_obs(_sim_speed(("wall_contact",), [4.3, -0.4, 0.25], ts), noise=1.0, seed=2)
+    obs = _loco_obs(_sim_speed(("wall_contact",), [4.3, -0.4, 0.1, 0.03], ts), noise=1.0, seed=2)
     sp = make_split(obs)
     right = LocomotionModel(("wall_contact",), ts).fit(sp.train)
     wrong = LocomotionModel((), ts).fit(sp.train)

@@ -38,6 +38,13 @@ MIN_REL_IMPROVEMENT: float = 0.10
 """Forward selection adds an effect only if it lowers the held-out statistic T by >= 10 %
 and by more than 4 (about two standard deviations of a chi-square difference)."""
 CLAW_THRESHOLD_MM_S: float = 35.0
+MIN_SETUP_CONTRAST: float = 0.005
+"""wall_contact evidence needs tunnel runs >= 0.5 % slower than free runs (CI)."""
+SCATTER_RATIO_MIN: float = 3.0
+"""claw_slip evidence: high-frequency relative trial scatter >= 3x the low-frequency one
+(CI) and >= 0.3 % of the speed."""
+MIN_VERTICAL_EXCESS: float = 0.2
+"""body_resonance evidence: vertical sd at the fitted mode >= 20 % above its median."""
 
 
 # --------------------------------------------------------------------------------------
@@ -60,21 +67,44 @@ def _evidence(obs: Observations, name: str, base: LocomotionModel | None, fitted
         bs = [np.mean(rng.choice(ratio, ratio.size)) for _ in range(500)]
         ci = [float(np.percentile(bs, 2.5)), float(np.percentile(bs, 97.5))]
         return {"observable": "tunnel-vs-free speed ratio (full amplitude, matched frequencies)",
-                "value": float(np.mean(ratio)), "ci95": ci, "supports": bool(ci[1] < 1.0), "gate": True}
+                "value": float(np.mean(ratio)), "ci95": ci,
+                "supports": bool(ci[1] < 1.0 - MIN_SETUP_CONTRAST), "gate": True}
     if name == "claw_slip":
-        if obs.claws is None or obs.claws.empty or base is None:
-            return {"observable": "claw backward-slip fraction", "supports": None,
-                    "detail": "no claw-state fractions"}
-        c = obs.claws
-        fs = np.unique(c["frequency_hz"])
-        hi = c[c["frequency_hz"] >= np.quantile(fs, 2 / 3)]
-        pred = _sim_claw_backward(base, obs, np.unique(hi["frequency_hz"]), hi["setup"].iloc[0])
-        ex = hi["p_backward"].to_numpy(float) - hi["frequency_hz"].map(pred).to_numpy(float)
-        bs = [np.mean(rng.choice(ex, ex.size)) for _ in range(500)]
-        ci = [float(np.percentile(bs, 2.5)), float(np.percentile(bs, 97.5))]
-        return {"observable": "claw backward-slip fraction minus the recalibrated sim's, upper "
-                "third of frequencies", "value": float(np.mean(ex)), "ci95": ci,
-                "supports": bool(ci[0] > 0.0)}
+        # stochastic slip makes trial means scatter, more so at high frequency; the
+        # deterministic sim (and measurement noise of a multi-cycle mean) does not
+        c = sim.condition_means(lo)
+        c = c[(c["n"] >= 2) & (c["mean"] > 0)]
+        free = c[c["setup"] == "free"] if (c["setup"] == "free").any() else c
+        fs = np.unique(free["frequency_hz"])
+        out = {"observable": "trial-to-trial speed scatter (relative sd, free runs if any), upper "
+               "vs lower third of frequencies (locomotion/trials.csv)", "supports": None}
+        if fs.size >= 3:
+            from scipy.stats import f as f_dist
+
+            rel2 = ((free["sd"] / free["mean"]) ** 2).to_numpy(float)
+            dof = (free["n"] - 1).to_numpy(float)
+            f = free["frequency_hz"].to_numpy(float)
+            hi_m, lo_m = f >= np.quantile(fs, 2 / 3), f <= np.quantile(fs, 1 / 3)
+            v_hi = float(np.sum(rel2[hi_m] * dof[hi_m]) / np.sum(dof[hi_m]))
+            v_lo = float(np.sum(rel2[lo_m] * dof[lo_m]) / np.sum(dof[lo_m]))
+            d_hi, d_lo = float(np.sum(dof[hi_m])), float(np.sum(dof[lo_m]))
+            ratio = v_hi / max(v_lo, 1e-18)
+            lower = ratio / float(f_dist.ppf(0.975, d_hi, d_lo))
+            out.update({"value": float(np.sqrt(ratio)), "ci95_lower": float(np.sqrt(lower)),
+                        "high_f_relative_sd": float(np.sqrt(v_hi)),
+                        "method": "pooled relative variances, F-test lower 95 % bound of the sd ratio",
+                        "supports": bool(np.sqrt(lower) > SCATTER_RATIO_MIN and np.sqrt(v_hi) > 0.003)})
+        if obs.claws is not None and not obs.claws.empty and base is not None:
+            cl = obs.claws
+            fc = np.unique(cl["frequency_hz"])
+            hi = cl[cl["frequency_hz"] >= np.quantile(fc, 2 / 3)]
+            pred = _sim_claw_backward(base, obs, np.unique(hi["frequency_hz"]), hi["setup"].iloc[0])
+            ex = hi["p_backward"].to_numpy(float) - hi["frequency_hz"].map(pred).to_numpy(float)
+            out["claw_backward_excess_over_sim"] = {
+                "observable": "claws/fractions.csv p_backward minus the recalibrated sim's "
+                              "backward-slip fraction, upper third of frequencies",
+                "value": float(np.mean(ex))}
+        return out
     if name == "body_resonance":
         v = lo[np.isfinite(lo["vertical_sd_mm"])]
         if v.empty or name not in fitted:
@@ -86,9 +116,11 @@ def _evidence(obs: Observations, name: str, base: LocomotionModel | None, fitted
         trend = np.median(c.to_numpy())
         mad = np.median(np.abs(c.to_numpy() - trend)) * 1.4826 + 1e-9
         z = float((c.iloc[k] - trend) / mad)
+        rel = float(c.iloc[k] / trend - 1.0)
         return {"observable": "vertical oscillation sd at the fitted mode vs its median over "
-                "frequencies (robust z)", "frequency_hz": float(fs[k]), "value": z,
-                "supports": bool(z > 3.0)}
+                "frequencies (robust z and relative excess)", "frequency_hz": float(fs[k]),
+                "value": z, "relative_excess": rel,
+                "supports": bool(z > 3.0 and rel > MIN_VERTICAL_EXCESS), "gate": True}
     if name == "transmission_compliance":
         return {"observable": "transmission bench output vs eq. 3 (rigid link)",
                 "supports": obs.bench is not None and not obs.bench.empty}
@@ -261,36 +293,37 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
     steps = []
     chosen: tuple[str, ...] = ()
     cur, cur_stat, cur_test = base, st0, test0
-    if test0["p_value"] <= ALPHA:
-        while True:
-            best = None
-            for name in candidates:
-                if name in chosen or (per[name]["evidence"].get("gate") and per[name]["evidence"].get("supports") is False):
-                    continue
-                key = chosen + (name,)
-                m = fitted_models.get(key) or fit_fn(key)
-                fitted_models[key] = m
-                s = m.statistic(split.heldout)
-                if best is None or s["T"] < best[1]["T"]:
-                    best = (name, s, m)
-            if best is None:
-                break
-            name, s, m = best
-            gain = cur_stat["T"] - s["T"]
-            if not (gain > 4.0 and gain >= MIN_REL_IMPROVEMENT * cur_stat["T"]):
-                steps.append({"tried": name, "heldout_T": s["T"], "accepted": False,
-                              "reason": "held-out improvement too small"})
-                break
-            chosen = chosen + (name,)
-            cur, cur_stat = m, s
-            cur_test = test_fn(m)
-            steps.append({"added": name, "heldout_T": s["T"], "p_value": cur_test["p_value"],
-                          "accepted": True})
-            if cur_test["p_value"] > ALPHA:
-                break
+    supported = {n for n in candidates if per[n]["evidence"].get("supports") is True}
+    while True:
+        failing = cur_test["p_value"] <= ALPHA
+        best = None
+        for name in candidates:
+            if name in chosen or (per[name]["evidence"].get("gate") and per[name]["evidence"].get("supports") is False):
+                continue
+            if not failing and name not in supported:
+                continue
+            key = chosen + (name,)
+            m = fitted_models.get(key) or fit_fn(key)
+            fitted_models[key] = m
+            s = m.statistic(split.heldout)
+            if best is None or s["T"] < best[1]["T"]:
+                best = (name, s, m)
+        if best is None:
+            break
+        name, s, m = best
+        gain = cur_stat["T"] - s["T"]
+        if not (gain > 4.0 and gain >= MIN_REL_IMPROVEMENT * cur_stat["T"]):
+            steps.append({"tried": name, "heldout_T": s["T"], "accepted": False,
+                          "reason": "held-out improvement too small"})
+            break
+        chosen = chosen + (name,)
+        cur, cur_stat = m, s
+        cur_test = test_fn(m)
+        steps.append({"added": name, "heldout_T": s["T"], "p_value": cur_test["p_value"],
+                      "accepted": True})
     for name in candidates:  # per-candidate absolute tests
         per[name]["test"] = test_fn(fitted_models[(name,)]) if (name,) != chosen else cur_test
-    if test0["p_value"] > ALPHA:
+    if test0["p_value"] > ALPHA and not chosen:
         status = "no_gap"
     elif cur_test["p_value"] > ALPHA and chosen:
         status = "explained"

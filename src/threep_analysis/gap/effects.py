@@ -12,8 +12,9 @@ Effects (fitting coordinates in brackets; see docs/gap.md for the physics):
   [p_max, log10 f_slip, beta].
 - ``body_resonance`` (locomotion): thrust (speed) loss around a vertical body mode,
   factor 1 - d exp(-(f - f0)^2 / (2 w^2)) [f0, log10 w, d] (an effective model).
-- ``wall_contact`` (locomotion): extra resistance in tunnel runs only, speed factor 1 - c
-  [c] (an effective model of collision/rubbing losses).
+- ``wall_contact`` (locomotion): extra resistance in tunnel runs only: fractional speed
+  loss c0 + c1 v / (100 mm/s) (constant rubbing plus collisions whose rate and cost grow
+  with speed) [c0, c1] (an effective model).
 - ``velocity_drag`` (locomotion): resistance k v growing with speed, in the exact solver
   as a constant resistive acceleration k v_mean per phase, iterated to a fixed point
   [log10 k (1/s)].
@@ -136,19 +137,19 @@ class BodyResonance(Effect):
 class WallContact(Effect):
     name = "wall_contact"
     subsystem = "locomotion"
-    names = ("speed_loss",)
-    lower = (-0.2,)
-    upper = (0.9,)
+    names = ("loss_const", "loss_per_100mm_s")
+    lower = (-0.1, -0.05)
+    upper = (0.6, 0.3)
 
     def starts(self, obs):
-        return [np.array([v]) for v in (0.0, 0.05, 0.2)]
+        return [np.array(v) for v in ((0.0, 0.0), (0.02, 0.01), (0.1, 0.0))]
 
     def apply(self, x, ts, ls):
-        c = float(x[0])
-        ls.factors.append(lambda cc: np.where(cc.setup == "tunnel", 1.0 - c, 1.0))
+        c0, c1 = float(x[0]), float(x[1])
+        ls.speed_losses.append(lambda cc, v: np.where(cc.setup == "tunnel", c0 + c1 * v / 100.0, 0.0))
 
     def physical(self, x):
-        return {"tunnel_speed_loss": float(x[0])}
+        return {"tunnel_loss_const": float(x[0]), "tunnel_loss_per_100mm_s": float(x[1])}
 
 
 class VelocityDrag(Effect):
@@ -310,13 +311,36 @@ class TransmissionModel:
         return float(np.sqrt(self.statistic(obs)["T"]))
 
 
+DISCREPANCY_LENGTH_HZ: float = 30.0
+"""Correlation length (Hz) of the declared sim discrepancy (see :func:`discrepancy_cov`)."""
+
+
+def discrepancy_cov(cond: pd.DataFrame, scale: np.ndarray, tol: float,
+                    length_hz: float = DISCREPANCY_LENGTH_HZ) -> np.ndarray:
+    """Covariance of the declared sim discrepancy between conditions (mm/s)^2.
+
+    The reduced-order sim is trusted to ``tol`` (relative) in speed, with a discrepancy
+    that is (i) smooth in frequency (squared-exponential, correlation length
+    ``length_hz``), (ii) the same for every setup at the same drive (amplitude and
+    frequency; the setups differ only by what the setup does to the robot), and (iii)
+    independent between drive amplitudes. ``scale`` is the speed that sets each
+    condition's size (mm/s). Setup-specific or narrow-band structure is therefore
+    never absorbed by the tolerance; smooth, common structure below ``tol`` is."""
+    f = cond["frequency_hz"].to_numpy(float)
+    a = cond["amplitude"].to_numpy(float)
+    k = np.exp(-0.5 * ((f[:, None] - f[None, :]) / length_hz) ** 2) * np.isclose(a[:, None], a[None, :])
+    sc = np.asarray(scale, float)
+    return (tol**2) * k * np.outer(sc, sc)
+
+
 class LocomotionModel:
     """Deterministic two-anchor sim + locomotion effects (scikit-learn style).
 
     The claw amplitude comes from a fixed, already fitted transmission state ``ts``.
     Parameters: log10 F+max/m (mm/s^2), log10 gamma, then the effects'. ``fit(obs_train)``
-    is weighted LS on training trials, weights 1/sigma with sigma^2 = noise(v)^2 +
-    (tolerance v)^2 (``sim.noise_model``); fitted ``theta_``, ``params_``; ``predict``
+    is generalized least squares on the training condition means with covariance
+    Sigma = diag(noise(v)^2 / n) + :func:`discrepancy_cov` (trial noise from
+    ``sim.noise_model``); fitted ``theta_``, ``params_``, ``noise_``; ``predict_conditions``
     gives the mean speed (mm/s) per condition; ``score`` the held-out standardized RMS.
     """
 
@@ -350,17 +374,31 @@ class LocomotionModel:
         """Mean speed (mm/s) for each row (setup, amplitude, frequency_hz) of ``cond``."""
         return sim.loco_speed(geo, self.ts, self.state(theta), sim.loco_inputs(cond))
 
-    def sigma(self, v: np.ndarray, tol: float | None = None) -> np.ndarray:
+    def cov(self, cond: pd.DataFrame, tol: float | None = None) -> np.ndarray:
+        """Covariance of condition means about the model (noise + declared discrepancy),
+        scaled by the measured condition means."""
         t = self.tolerance_rel if tol is None else tol
         s0, r = self.noise_
-        return np.sqrt(s0**2 + (r * v) ** 2 + (t * np.abs(v)) ** 2)
+        y = np.abs(cond["mean"].to_numpy(float))
+        n = cond["n"].to_numpy(float)
+        c = discrepancy_cov(cond, y, t)
+        c[np.diag_indices_from(c)] += (s0**2 + (r * y) ** 2) / n + 1e-12
+        return c
 
-    def fit(self, obs: Observations, start: np.ndarray | None = None, max_nfev: int = 60,
+    def _whitener(self, cond: pd.DataFrame, tol: float | None = None) -> np.ndarray:
+        from scipy.linalg import cholesky
+
+        return cholesky(self.cov(cond, tol), lower=True)
+
+    def fit(self, obs: Observations, start: np.ndarray | None = None, max_nfev: int = 40,
             noise: tuple[float, float] | None = None) -> LocomotionModel:
         """Fit on the training trials of ``obs``. ``start`` warm-starts (bootstrap refits)."""
+        from scipy.linalg import solve_triangular
+
         self.noise_ = noise if noise is not None else sim.noise_model(obs.loco)
         cond = sim.condition_means(obs.loco)
-        y, n = cond["mean"].to_numpy(float), cond["n"].to_numpy(float)
+        y = cond["mean"].to_numpy(float)
+        L = self._whitener(cond)
         effs = self._effects()
         base_names = [] if self.fixed_base is not None else ["log10_a_plus_mm_s2", "log10_gamma"]
         names = base_names + [f"{e.name}.{k}" for e in effs for k in e.names]
@@ -369,24 +407,20 @@ class LocomotionModel:
         geo = obs.geometry
 
         def resid(th):
-            p = self.predict_conditions(cond, geo, th)
-            s0, r = self.noise_
-            sig = np.sqrt((s0**2 + (r * p) ** 2) / n + (self.tolerance_rel * p) ** 2)
-            return (y - p) / sig
+            return solve_triangular(L, y - self.predict_conditions(cond, geo, th), lower=True)
 
         if start is not None:
             starts = [np.asarray(start, float)]
         else:
             base = [np.zeros(0)] if self.fixed_base else [
                 np.array([a, g]) for a in np.linspace(3.0, 6.0, 7) for g in (-1.0, -0.5, 0.0, 0.5)]
-            if effs:
-                # best base starts of the plain sim, then combined with the effects' starts
-                base_costs = [float(np.sum(resid_base(b, cond, geo, self, y, n) ** 2)) for b in base]
-                base = [base[i] for i in np.argsort(base_costs)[:2]]
-                per = [[b] for b in base]
-                starts = [np.concatenate(c) for b in per for c in _product([b] + [e.starts(obs) for e in effs])]
-            else:
-                starts = base
+            if effs and not self.fixed_base:
+                plain = LocomotionModel((), self.ts, self.tolerance_rel)
+                plain.noise_ = self.noise_
+                bc = [float(np.sum(solve_triangular(
+                    L, y - plain.predict_conditions(cond, geo, b), lower=True) ** 2)) for b in base]
+                base = [base[i] for i in np.argsort(bc)[:2]]
+            starts = [np.concatenate(c) for c in _product([base] + [e.starts(obs) for e in effs])]
         th, cost = sim.fit_least_squares(resid, sim.ParamSpec(names, lo, hi, starts), max_nfev,
                                          diff_step=2e-3)
         self.theta_ = th
@@ -410,30 +444,23 @@ class LocomotionModel:
         return out
 
     def statistic(self, obs: Observations, tol: float | None = None) -> dict[str, float]:
-        """Held-out statistic over conditions c: T = sum_c (mean_c - pred_c)^2 /
-        (noise(pred_c)^2 / n_c + (tol pred_c)^2), plus the unweighted RMSE (mm/s) of the
+        """Held-out statistic over conditions: T = r' Sigma^-1 r with r the residuals of the
+        condition means and Sigma = noise/n + declared discrepancy (:meth:`cov`; ``tol`` =
+        0 gives the strict, noise-only statistic), plus the unweighted RMSE (mm/s) of the
         condition means (the speed-vs-frequency gap metric)."""
+        from scipy.linalg import solve_triangular
+
         cond = sim.condition_means(obs.loco)
         p = self.predict_conditions(cond, obs.geometry)
-        y, n = cond["mean"].to_numpy(float), cond["n"].to_numpy(float)
-        t = self.tolerance_rel if tol is None else tol
-        s0, r = self.noise_
-        sig2 = (s0**2 + (r * p) ** 2) / n + (t * p) ** 2
-        return {"T": float(np.sum((y - p) ** 2 / sig2)), "n_conditions": int(len(y)),
+        y = cond["mean"].to_numpy(float)
+        w = solve_triangular(self._whitener(cond, tol), y - p, lower=True)
+        return {"T": float(w @ w), "n_conditions": int(len(y)),
                 "rmse_mm_s": float(np.sqrt(np.mean((y - p) ** 2))) if len(y) else float("nan")}
 
     def score(self, obs: Observations) -> float:
         """Held-out score sqrt(T / n_conditions) (standardized RMS; lower is better)."""
         s = self.statistic(obs)
         return float(np.sqrt(s["T"] / max(s["n_conditions"], 1)))
-
-
-def resid_base(b, cond, geo, model: LocomotionModel, y, n) -> np.ndarray:
-    """Standardized residuals of the plain sim at base parameters ``b`` (for starts)."""
-    ls = sim.LocoState(a_plus_mm_s2=float(10 ** b[0]), gamma=float(10 ** b[1]))
-    p = sim.loco_speed(geo, model.ts, ls, sim.loco_inputs(cond))
-    s0, r = model.noise_
-    return (y - p) / np.sqrt((s0**2 + (r * p) ** 2) / n + (model.tolerance_rel * p) ** 2)
 
 
 def _product(lists: list[list[np.ndarray]]) -> list[tuple[np.ndarray, ...]]:

@@ -9,9 +9,10 @@ Two subsystems, each a forward model with its own calibrated parameters:
   swings from the rest configuration inward, as in ``model.kinematics``). The rigid
   link has no free parameter besides the offsets.
 - **locomotion**: the deterministic two-anchor model (``model.solver.mean_speed_batch``,
-  exact event-driven) driven with the claw amplitude A(f, amplitude) of the transmission
-  model (the transmission subsystem's final model: the locomotion is diagnosed
-  conditional on the transmission verdict). Own parameters: F+max/m (``a_plus_mm_s2``)
+  exact event-driven) driven with the claw amplitude A measured from the claw tracks
+  (half peak-to-peak of the claw-body distance, median per condition: the drive
+  kinematics are an input of the sim, like the drive frequency). Without claw tracks A
+  comes from the transmission subsystem's final model (eq. 3 with its effects). Own parameters: F+max/m (``a_plus_mm_s2``)
   and gamma = |F-max|/|F+max| (the chassis resistance, mu- g = gamma a_plus), both
   recalibrated on the training split.
 
@@ -49,6 +50,8 @@ class LocoInputs:
     setup: np.ndarray
     amplitude: np.ndarray
     frequency_hz: np.ndarray
+    claw_amplitude_mm: np.ndarray | None = None
+    """Measured claw stroke amplitude per condition (mm); NaN/None: from the transmission."""
 
 
 @dataclass
@@ -87,6 +90,7 @@ class LocoState:
     slip: tuple[float, float, float] | None = None
     drag_per_s: float = 0.0
     factors: list = field(default_factory=list)
+    speed_losses: list = field(default_factory=list)
 
 
 _U_CACHE: dict[int, np.ndarray] = {}
@@ -99,7 +103,7 @@ def _uniforms(n: int, seed: int = 12345) -> np.ndarray:
 
 
 def loco_speed(geo: Geometry, ts: TransmissionState, ls: LocoState, x: LocoInputs,
-               n_cycles_stochastic: int = 150) -> np.ndarray:
+               n_cycles_stochastic: int = 100) -> np.ndarray:
     """Mean speed (mm/s) per condition of the two-anchor model with the given states.
 
     Stochastic slip uses one fixed sequence of uniforms per stroke (common random numbers,
@@ -110,6 +114,9 @@ def loco_speed(geo: Geometry, ts: TransmissionState, ls: LocoState, x: LocoInput
     """
     f = np.asarray(x.frequency_hz, float)
     A = claw_amplitude_mm(geo, ts, x.amplitude, f)
+    if x.claw_amplitude_mm is not None:
+        am = np.asarray(x.claw_amplitude_mm, float)
+        A = np.where(np.isfinite(am) & (am > 0), am, A)
     A = np.where(np.isfinite(A) & (A > 0), A, 1e-6)
     ap0 = np.full(f.shape, ls.a_plus_mm_s2)
     am0 = ls.gamma * ap0
@@ -132,6 +139,8 @@ def loco_speed(geo: Geometry, ts: TransmissionState, ls: LocoState, x: LocoInput
                              n_warmup=N_WARMUP)
     for fac in ls.factors:
         v = v * fac(x)
+    for loss in ls.speed_losses:  # fractional losses that depend on the speed itself
+        v = v * (1.0 - loss(x, v))
     return v
 
 
@@ -178,15 +187,22 @@ def fit_least_squares(resid, spec: ParamSpec, max_nfev: int = 200, diff_step: fl
 
 
 def loco_inputs(df: pd.DataFrame) -> LocoInputs:
-    """Condition arrays from a table with setup, amplitude, frequency_hz columns."""
+    """Condition arrays from a table with setup, amplitude, frequency_hz columns (and the
+    optional measured ``claw_amplitude_mm``)."""
+    am = df["claw_amplitude_mm"].to_numpy(float) if "claw_amplitude_mm" in df.columns else None
     return LocoInputs(df["setup"].to_numpy(str), df["amplitude"].to_numpy(float),
-                      df["frequency_hz"].to_numpy(float))
+                      df["frequency_hz"].to_numpy(float), am)
 
 
 def condition_means(loco: pd.DataFrame, value: str = "speed_mm_s") -> pd.DataFrame:
-    """Per condition (setup, amplitude, frequency_hz): mean, sd (ddof 1, NaN if n = 1), n."""
-    g = loco.groupby(["setup", "amplitude", "frequency_hz"], sort=True)[value]
+    """Per condition (setup, amplitude, frequency_hz): mean, sd (ddof 1, NaN if n = 1), n,
+    and the median measured claw amplitude (mm) when the table has it."""
+    key = ["setup", "amplitude", "frequency_hz"]
+    g = loco.groupby(key, sort=True)[value]
     out = g.agg(["mean", "std", "count"]).reset_index()
+    if "claw_amplitude_mm" in loco.columns:
+        a = loco.groupby(key, sort=True)["claw_amplitude_mm"].median().reset_index()
+        out = out.merge(a, on=key, how="left")
     return out.rename(columns={"std": "sd", "count": "n"})
 
 

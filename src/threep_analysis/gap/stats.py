@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 from threep_analysis.gap import sim
-from threep_analysis.gap.effects import LocomotionModel, TransmissionModel
+from threep_analysis.gap.effects import LocomotionModel, TransmissionModel, discrepancy_cov
 from threep_analysis.gap.split import Split
 
 DEFAULT_N_BOOT_TEST: int = 19
@@ -23,13 +23,13 @@ def _p_value(t_obs: float, t_rep: np.ndarray) -> float:
 
 
 def loco_test(model: LocomotionModel, split: Split, n_boot: int = DEFAULT_N_BOOT_TEST,
-              seed: int = 0, refit_nfev: int = 3) -> dict:
+              seed: int = 0, refit_nfev: int = 2) -> dict:
     """Absolute test of a fitted locomotion model on the held-out split.
 
     Statistic T (``LocomotionModel.statistic``) on held-out condition means. Replicates:
-    every trial (train and held-out) = fitted prediction + a per-condition discrepancy
-    N(0, (tol * pred)^2) (the declared gap resolution) + per-trial noise from the fitted
-    noise model; the model is refitted on the replicate training split (warm start at the
+    every trial (train and held-out) = fitted prediction + one joint draw of the declared
+    discrepancy (``effects.discrepancy_cov``, scaled by the prediction) + per-trial noise
+    from the fitted noise model; the model is refitted on the replicate training split (warm start at the
     fitted parameters, ``refit_nfev`` Gauss-Newton iterations) and T recomputed on the
     replicate held-out split. p = (1 + #{T* >= T}) / (1 + B). Also returns the strict
     p-value with zero tolerance (noise only) from the same replicates rescaled."""
@@ -38,17 +38,21 @@ def loco_test(model: LocomotionModel, split: Split, n_boot: int = DEFAULT_N_BOOT
     t_obs = model.statistic(obs_h)["T"]
     t_strict = model.statistic(obs_h, tol=0.0)["T"]
     s0, r = model.noise_
+    key = ["setup", "amplitude", "frequency_hz"]
+    allc = sim.condition_means(pd.concat([obs_t.loco, obs_h.loco], ignore_index=True))
+    p_all = model.predict_conditions(allc, obs_t.geometry)
+    kd = discrepancy_cov(allc, p_all, model.tolerance_rel)
+    w, v = np.linalg.eigh(kd)
+    root = v * np.sqrt(np.clip(w, 0.0, None))
+    pmap = dict(zip(map(tuple, allc[key].to_numpy()), p_all, strict=True))
     t_rep, t_rep_strict = [], []
     for _ in range(n_boot):
+        disc = dict(zip(map(tuple, allc[key].to_numpy()), root @ rng.normal(0.0, 1.0, len(allc)),
+                        strict=True))
         reps = []
         for o in (obs_t, obs_h):
-            cond = sim.condition_means(o.loco)
-            p = model.predict_conditions(cond, o.geometry)
-            key = list(zip(cond["setup"], cond["amplitude"], cond["frequency_hz"], strict=True))
-            disc = dict(zip(key, rng.normal(0.0, 1.0, len(key)) * model.tolerance_rel * p, strict=True))
-            pm = dict(zip(key, p, strict=True))
-            k = list(zip(o.loco["setup"], o.loco["amplitude"], o.loco["frequency_hz"], strict=True))
-            mu = np.array([pm[x] for x in k])
+            k = list(map(tuple, o.loco[key].to_numpy()))
+            mu = np.array([pmap[x] for x in k])
             d = np.array([disc[x] for x in k])
             y = mu + d + rng.normal(0.0, 1.0, len(k)) * np.sqrt(s0**2 + (r * mu) ** 2)
             reps.append(replace(o, loco=o.loco.assign(speed_mm_s=y)))
@@ -61,8 +65,8 @@ def loco_test(model: LocomotionModel, split: Split, n_boot: int = DEFAULT_N_BOOT
             "statistic_strict": t_strict,
             "p_value_strict_upper_bound": _p_value(t_strict, np.asarray(t_rep_strict)),
             "method": "parametric bootstrap from the fitted model (refit on replicate train, "
-                      "T on replicate held-out); T = sum over held-out conditions of squared "
-                      "residual / (noise^2/n + (tolerance*pred)^2)"}
+                      "T on replicate held-out); T = r' Sigma^-1 r over held-out condition means, "
+                      "Sigma = noise^2/n + declared smooth setup-common discrepancy"}
 
 
 def transmission_test(model: TransmissionModel, split: Split, n_boot: int = DEFAULT_N_BOOT_TEST,
