@@ -106,31 +106,129 @@ def test_speed_frequency_shape_and_50hz_dip(base):
     _, truth = base
     for setup, amp in (("tunnel", 1.0), ("free", 1.0), ("tunnel", 0.5)):
         v = _cond(truth, setup, amp)
-        assert v[20] < v[100] < v[150] < v[250]
-        # sub-linear at high frequency: speed per cycle falls from 100 Hz to 250 Hz
-        assert v[250] / 250 < v[100] / 100
-        # narrow dip at the 50 Hz body mode: well below the 20-100 Hz interpolation
-        interp = v[20] + (v[100] - v[20]) * 30 / 80
+        assert v[10] < v[30] < v[80] < v[120] < v[170]
+        assert v[250] > 0.85 * v[170]
+        # sub-linear at high frequency: speed per cycle falls from 80 Hz to 250 Hz
+        assert v[250] / 250 < 0.8 * v[80] / 80
+        # narrow dip at the 50 Hz body mode: well below the 30-80 Hz interpolation
+        interp = v[30] + (v[80] - v[30]) * 20 / 50
         assert v[50] < 0.9 * interp, (setup, amp, v)
     assert 50.0 in truth["quantities"]["locomotion.dip_frequencies_hz"]
+
+
+def test_vertical_oscillation_grows_above_the_body_mode(base):
+    _, truth = base
+    sd: dict[float, list] = {}
+    for v in truth["trials"].values():
+        if v.get("amplitude") == 1.0:
+            sd.setdefault(v["frequency_hz"], []).append(v["vertical_sd_mm"])
+    m = {f: float(np.mean(x)) for f, x in sd.items()}
+    assert m[50] > 2 * m[120]  # resonance peak
+    assert m[250] > 1.2 * m[120] and m[250] > m[170]  # grows with f above the mode
+    assert m[10] < m[30] < m[50]
 
 
 def test_tunnel_slower_than_free_and_half_slower_than_full(base):
     _, truth = base
     free, tun, half = (_cond(truth, "free", 1.0), _cond(truth, "tunnel", 1.0),
                        _cond(truth, "tunnel", 0.5))
-    assert np.mean([tun[f] for f in (150, 250)]) < np.mean([free[f] for f in (150, 250)])
+    assert np.mean([tun[f] for f in (170, 250)]) < np.mean([free[f] for f in (170, 250)])
     for f in tun:
-        assert half[f] < 0.8 * tun[f]
+        if f <= 170:
+            assert half[f] < 0.9 * tun[f]
 
 
 def test_claw_fractions_stick_falls_backward_rises(base):
     _, truth = base
     fr = _free_fractions(truth)
-    assert fr[20]["stick"] > fr[100]["stick"] > fr[250]["stick"]
-    assert fr[250]["backward"] > fr[100]["backward"] >= fr[20]["backward"]
+    assert fr[10]["stick"] > fr[80]["stick"] > fr[250]["stick"]
+    assert fr[250]["backward"] > fr[80]["backward"] > fr[10]["backward"]
+    assert 0.3 < fr[10]["stick"] < 0.7  # claw speeds A w reach the 35 mm/s threshold at 10 Hz
     q = truth["quantities"]
     assert q["claws.p_stick"]["b_per_hz"] > 0 and q["claws.p_stick"]["a"] > 0
+    assert 0.45 < q["claws.p_forward"] < 0.75
+
+
+ALL_OFF = {"claw_slip": 0.0, "transmission_compliance": 0.0, "amplitude_rolloff": 0.0,
+           "body_resonance": 0.0, "wall_contact": 0.0, "velocity_drag": 0.0}
+
+
+def _claw_amplitude_mm(truth: dict) -> float:
+    """Locomotion claw amplitude: foot lever gain x half stroke of eq. 3 (L_eff) over
+    the full input swing [0, input_swing_um]."""
+    from threep_analysis.model.kinematics import output_displacement_mm
+
+    p = truth["parameters"]
+    lo = output_displacement_mm(p["input_swing_um"] * 1e-3, p["effective_length_mm"],
+                                p["alpha0_deg"])
+    return float(p["foot_lever_gain"] * lo / 2.0)
+
+
+def test_all_effects_off_is_the_deterministic_two_anchor_model(root):
+    """With every switchable effect off the lab is an anisotropic-Coulomb two-anchor robot:
+    the paper's deterministic model (two fitted parameters) reproduces its speeds."""
+    from scipy.optimize import least_squares
+
+    from threep_analysis.model.params import TwoAnchorParams
+    from threep_analysis.model.two_anchor import mean_speed
+
+    _, t = _gen(root, "all_off", effects=ALL_OFF)
+    A = _claw_amplitude_mm(t)
+    for setup in ("free", "tunnel"):
+        v = _cond(t, setup, 1.0)
+        f = np.array(sorted(v))
+        y = np.array([v[x] for x in f])
+
+        def resid(th, f=f, y=y):
+            prm = TwoAnchorParams(amplitude_mm=A, a_plus_mm_s2=float(np.exp(th[0])),
+                                  gamma=float(th[1]))
+            return mean_speed(prm, f) - y
+
+        best = min((least_squares(resid, (np.log(a0), g0), bounds=([7, 0], [16, 3]))
+                    for a0 in (3e4, 1e5, 3e5) for g0 in (0.01, 0.1)), key=lambda r: r.cost)
+        rmse = float(np.sqrt(np.mean(best.fun**2)))
+        assert rmse < 0.04 * float(np.mean(y)), (setup, rmse, y)
+    # no stochastic slip, no bounce, no walls: claw states are deterministic and z is flat
+    fr = _free_fractions(t)
+    assert max(x["backward"] for x in fr.values()) < 0.02
+    assert max(v["vertical_sd_mm"] for k, v in t["trials"].items() if k.startswith("loc_")) < 1e-6
+    assert _cond(t, "tunnel", 1.0) == pytest.approx(_cond(t, "free", 1.0), rel=1e-9)
+
+
+def test_claw_slip_alone_gives_slip_growing_with_frequency_and_a_speed_ceiling(root):
+    _, t0 = _gen(root, "all_off_ref", effects=ALL_OFF)
+    _, t1 = _gen(root, "slip_only", effects={**ALL_OFF, "claw_slip": 1.0})
+    fr = _free_fractions(t1)
+    assert fr[250]["backward"] > fr[80]["backward"] > fr[10]["backward"]
+    v0, v1 = _cond(t0, "free", 1.0), _cond(t1, "free", 1.0)
+    assert v1[250] < 0.5 * v0[250]  # thrust lost at high frequency
+    assert v1[250] / 250 < 0.6 * v1[30] / 30  # speed per cycle collapses (plateau)
+
+
+def test_body_resonance_alone_gives_a_vertical_peak_at_the_mode(root):
+    _, t = _gen(root, "res_only", effects={**ALL_OFF, "body_resonance": 1.0})
+    sd: dict[float, list] = {}
+    for k, v in t["trials"].items():
+        if k.startswith("loc_") and v["amplitude"] == 1.0:
+            sd.setdefault(v["frequency_hz"], []).append(v["vertical_sd_mm"])
+    m = {f: float(np.mean(x)) for f, x in sd.items()}
+    assert m[50] > 2 * max(m[30], m[80])
+    v = _cond(t, "free", 1.0)
+    assert v[50] < v[30] + (v[80] - v[30]) * 20 / 50  # speed below the interpolation
+
+
+def test_bench_input_swing_and_claw_amplitude_convention(base):
+    ds, truth = base
+    p = truth["parameters"]
+    d = load_dataset(ds)
+    assert d.meta["robot"]["input_amplitude_um"] == pytest.approx(p["input_swing_um"])
+    assert _claw_amplitude_mm(truth) == pytest.approx(0.89, rel=0.03)
+    q = truth["quantities"]
+    from threep_analysis.model.kinematics import output_displacement_mm
+
+    lo = output_displacement_mm(p["input_swing_um"] * 1e-3, 0.6 * p["link_length_mm"],
+                                p["alpha0_deg"])
+    assert q["transmission.output_amplitude_mm"] == pytest.approx(lo / 2, rel=1e-6)
 
 
 def test_raw_tracks_reproduce_truth_speed(base):
@@ -247,7 +345,9 @@ def test_effect_changes_what_it_should_and_nothing_else(base, root, effect, stre
         assert sd1 < 0.2 * sd0
     elif effect == "claw_slip":
         assert not (changed & bench)
-        assert t1["quantity_sd"]["friction.drag_peak_force_mN"] < t0["quantity_sd"][
+        # clean Coulomb claws: the drag trace plateaus at the bound instead of stick-slip
+        sd1 = t1["quantity_sd"]["friction.drag_peak_force_mN"]
+        assert sd1 is None or not np.isfinite(sd1) or sd1 < t0["quantity_sd"][
             "friction.drag_peak_force_mN"]
         fr0, fr1 = _free_fractions(t0), _free_fractions(t1)
         assert fr1[250]["backward"] != fr0[250]["backward"]

@@ -34,7 +34,8 @@ FREE, SEARCH, ENGAGED = 0, 1, 2
 (P_MASS, P_W, P_KZ, P_CZ, P_SHARE, P_LEFF, P_ALPHA0, P_LIMAX, P_OMEGA, P_PHASE,
  P_OFFSET, P_MU_S, P_MU_F, P_KP, P_CP, P_H0, P_KAPPA, P_R0, P_KIN, P_UREF, P_KV,
  P_MIN, P_RUBF, P_CV, P_KW, P_ANCH0, P_ANCHV, P_V0, P_SLIP, P_RES, P_INER, P_USKIP,
- P_CIMP, P_FOOT, P_KPL, P_MULAND, P_LSRCH, P_NP) = range(38)
+ P_CIMP, P_FOOT, P_KPL, P_MULAND, P_LSRCH, P_GAIN, P_JCATCH, P_HDET, P_CBACK,
+ P_NP) = range(42)
 
 _V_REG = 0.5  # mm/s, Coulomb regularisation speed
 _U_HYS = 2.0  # mm/s, hysteresis to leave SEARCH for FREE
@@ -49,7 +50,7 @@ def _fwd(u, nc, n_load, p):
 
 @njit(cache=True)
 def _claw(c, x, u, nc, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx,
-          h_draws, s_draws, r_draws, p):
+          h_draws, s_draws, r_draws, p, hit):
     """Force (mN, + = propulsive) of claw pair ``c`` at ground position ``x``, velocity ``u``."""
     n_load = nc / nc0
     slip = p[P_SLIP]
@@ -66,7 +67,10 @@ def _claw(c, x, u, nc, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx,
                 r = 0.0
             rate[c] += (r - rate[c]) * min(1.0, dt / _TAU_RATE)
             fprev[c] = f
-            cap = hh[c] * n_load * (1.0 + p[P_KAPPA] * math.log(1.0 + rate[c] / p[P_R0]))
+            if slip > 0.0:
+                cap = hh[c] * n_load * (1.0 + p[P_KAPPA] * math.log(1.0 + rate[c] / p[P_R0]))
+            else:
+                cap = p[P_HDET] * n_load
             if f <= cap:
                 return f
             # the asperity gives way: slide backward to the next one
@@ -87,9 +91,21 @@ def _claw(c, x, u, nc, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx,
     if u > _U_HYS:
         st[c] = FREE
         return -_fwd(u, nc, n_load, p)
+    if slip <= 0.0:
+        # claw_slip off: clean anisotropic Coulomb contact. Sliding backward the pin
+        # resists with its full (deterministic) strength; it re-seats when it stops.
+        if u < -_V_REG:
+            return p[P_HDET] * n_load
+        st[c] = ENGAGED
+        anc[c] = x
+        hh[c] = p[P_H0]
+        rate[c] = 0.0
+        fprev[c] = 0.0
+        return 0.0
     if sst[c] - x >= slen[c] and u < 0.0:
         # reached an asperity: a fast pin skips over it, an unloaded pin cannot catch
         k = idx[c] % h_draws.shape[0]
+        hit[c] = -u * min(n_load, 2.0)  # the pin strikes the asperity (caught or skipped)
         pc = 1.0 / (1.0 + (-u * slip / p[P_USKIP]) ** 4)
         if nc <= p[P_MIN] * nc0 or r_draws[k] > pc:
             sst[c] = x
@@ -106,8 +122,8 @@ def _claw(c, x, u, nc, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx,
     if u >= 0.0:
         return -_fwd(u, nc, n_load, p)
     au = -u
-    return (p[P_KIN] * p[P_H0] * n_load * (1.0 + p[P_KPL] * math.log(1.0 + au / p[P_UREF]))
-            * min(1.0, au / _V_REG))
+    return ((p[P_KIN] * p[P_H0] * (1.0 + p[P_KPL] * math.log(1.0 + au / p[P_UREF]))
+             * min(1.0, au / _V_REG) + p[P_CBACK] * au * au) * n_load)
 
 
 @njit(cache=True)
@@ -141,6 +157,7 @@ def simulate(p, dt, n_steps, rec_stride, h_draws_f, s_draws_f, r_draws_f, h_draw
     rate = np.zeros(2)
     fprev = np.zeros(2)
     idx_f = np.zeros(2, dtype=np.int64)
+    hit = np.zeros(2)
     x = 0.0
     v = p[P_V0]
     z = z_rest
@@ -175,21 +192,28 @@ def simulate(p, dt, n_steps, rec_stride, h_draws_f, s_draws_f, r_draws_f, h_draw
             nn = 0.0
         nc = p[P_SHARE] * nn
         ns = nn - 2.0 * nc
-        xf = x + p[P_OFFSET] + lo
-        xr = x - p[P_OFFSET] - lo
-        uf = v + vlo
-        ur = v - vlo
+        # folded feet: the pins move ``gain`` times the transmission output
+        gn = p[P_GAIN]
+        xf = x + p[P_OFFSET] + gn * lo
+        xr = x - p[P_OFFSET] - gn * lo
+        uf = v + gn * vlo
+        ur = v - gn * vlo
         # claw feet: the foot inertia modulates each claw's normal load (antisymmetric)
-        dn = p[P_FOOT] * 1e-6 * alo
+        dn = p[P_RES] * p[P_FOOT] * 1e-6 * gn * alo
         ncf = nc - dn if nc - dn > 0.0 else 0.0
         ncr = nc + dn if nc + dn > 0.0 else 0.0
         if nc <= 0.0:
             ncf = 0.0
             ncr = 0.0
+        hit[0] = 0.0
+        hit[1] = 0.0
         ff = _claw(0, xf, uf, ncf, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx_f,
-                   h_draws_f, s_draws_f, r_draws_f, p)
+                   h_draws_f, s_draws_f, r_draws_f, p, hit)
         fr = _claw(1, xr, ur, ncr, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx_f,
-                   h_draws_r, s_draws_r, r_draws_r, p)
+                   h_draws_r, s_draws_r, r_draws_r, p, hit)
+        # asperity strikes: a 45-degree pin hitting an asperity at speed |u| redirects
+        # part of the foot's momentum upward (vertical kick on the body, ~ |u|)
+        kick = hit[0] + hit[1]
         fs = -p[P_MU_S] * ns * math.tanh(v / _V_REG)
         fd = -p[P_CV] * v
         fw = 0.0
@@ -204,7 +228,7 @@ def simulate(p, dt, n_steps, rec_stride, h_draws_f, s_draws_f, r_draws_f, h_draw
             dw = x - (p[P_ANCH0] + p[P_ANCHV] * t)
             if dw > 0.0:
                 tension = p[P_KW] * dw
-        fz = p[P_RES] * (p[P_KV] * (fr - ff) + p[P_INER] * 1e-6 * alo)
+        fz = p[P_RES] * (p[P_KV] * (fr - ff) + p[P_INER] * 1e-6 * gn * alo)
         if i % rec_stride == 0:
             k = i // rec_stride
             out[k, 0] = x
@@ -224,7 +248,7 @@ def simulate(p, dt, n_steps, rec_stride, h_draws_f, s_draws_f, r_draws_f, h_draw
         az = (nn - w + fz) / m
         v += ax * dt
         x += v * dt
-        vz += az * dt
+        vz += az * dt + p[P_RES] * p[P_JCATCH] * kick
         z_old = z
         z += vz * dt
         if z_old >= 0.0 and z < 0.0 and p[P_RES] > 0.0:
@@ -263,7 +287,7 @@ def param_vector(p: dict, d: dict, effects: dict, *, frequency_hz: float = 1.0,
     v[P_SHARE] = p["claw_load_share"]
     v[P_LEFF] = effective_length_mm(p, effects["transmission_compliance"])
     v[P_ALPHA0] = np.deg2rad(p["alpha0_deg"])
-    v[P_LIMAX] = amplitude * float(g) * p["input_amplitude_um"] * 1e-3
+    v[P_LIMAX] = amplitude * float(g) * p["input_swing_um"] * 1e-3
     v[P_OMEGA] = 2 * np.pi * frequency_hz
     v[P_PHASE] = float(ph)
     v[P_OFFSET] = p["claw_offset_mm"]
@@ -292,7 +316,12 @@ def param_vector(p: dict, d: dict, effects: dict, *, frequency_hz: float = 1.0,
     v[P_MULAND] = p["landing_friction"]
     v[P_KPL] = p["plough_strengthening"]
     v[P_FOOT] = p["foot_load_coupling_mg"]
-    v[P_CIMP] = p["forward_impact_drag_mN_s2_per_mm2"]
+    v[P_CIMP] = p["forward_impact_drag_mN_s2_per_mm2"] * min(effects["claw_slip"], 1.0)
+    v[P_CBACK] = p["backward_impact_drag_mN_s2_per_mm2"] * min(effects["claw_slip"], 1.0)
+    v[P_GAIN] = p["foot_lever_gain"]
+    v[P_JCATCH] = p["catch_kick_ratio"]
+    v[P_HDET] = p["asperity_strength_mN"] * (1.0 + p["rate_strengthening"] * np.log1p(
+        p["deterministic_rate_mN_s"] / p["rate_ref_mN_s"]))
     return v
 
 

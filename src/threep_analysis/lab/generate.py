@@ -249,7 +249,7 @@ def _dataset_meta(name: str, p: dict) -> dict:
             "body_length_mm": round(p["body_length_mm"], 6),
             "link_length_mm": round(p["link_length_mm"], 6),
             "alpha0_deg": round(p["alpha0_deg"], 6),
-            "input_amplitude_um": round(p["input_amplitude_um"], 6),
+            "input_amplitude_um": round(p["input_swing_um"], 6),  # full swing from rest
         },
         "instruments": {
             "cameras": {"count": 2, "calibration": "calibration/rigDLTcoefs.csv",

@@ -33,7 +33,8 @@ DEFAULT_PARAMETERS: dict[str, float] = {
     # transmission (eqs. 1-3)
     "link_length_mm": 5.0,
     "alpha0_deg": 10.0,
-    "input_amplitude_um": 250.0,
+    "input_swing_um": 500.0,  # full input swing from rest (actuator +-250 um about mid-stroke)
+    "foot_lever_gain": 1.48,  # folded feet: pin-tip motion / transmission output
     "compliance_length_loss": 0.4,  # L_eff = L (1 - loss * strength)
     "rolloff_corner_hz": 250.0,  # at amplitude_rolloff strength 1
     "rolloff_damping_ratio": 0.7,
@@ -45,20 +46,23 @@ DEFAULT_PARAMETERS: dict[str, float] = {
     "pin_damping_ratio": 0.3,
     "asperity_strength_mN": 6.2,  # median holding strength per claw pair, nominal load, slow rate
     "asperity_strength_cv": 0.2,  # lognormal spread (scaled by claw_slip)
-    "asperity_spacing_mm": 0.12,  # mean search distance to the next asperity (exponential)
+    "asperity_spacing_mm": 1.0,  # mean search distance to the next asperity (exponential)
     "rate_strengthening": 2.0,  # H (1 + k ln(1 + rate / rate_ref)) (Bell-Evans-like)
     "rate_ref_mN_s": 1000.0,
     "kinetic_ratio": 0.4,  # ploughing force / median holding strength while slipping backward
     "plough_strengthening": 1.5,
     "plough_speed_ref_mm_s": 30.0,  # ploughing strengthens as 1 + k ln(1 + |u| / this)
-    "forward_impact_drag_mN_s2_per_mm2": 5e-6,  # pins hitting asperities sliding forward
-    "catch_skip_speed_mm_s": 250.0,  # catch probability 1 / (1 + (|u| / this)^4) at an asperity
+    "forward_impact_drag_mN_s2_per_mm2": 6e-6,  # pins hitting asperities sliding forward
+    "backward_impact_drag_mN_s2_per_mm2": 1.5e-6,  # pins ploughing fibres backward (~u^2)
+    "catch_skip_speed_mm_s": 600.0,  # catch probability 1 / (1 + (|u| / this)^4) at an asperity
     "pin_vertical_coupling": 0.03,  # vertical force per unit claw force (pin angle)
-    "inertial_coupling_mg": 30.0,  # effective moving mass coupling output accel to vertical
+    "inertial_coupling_mg": 20.0,  # effective moving mass coupling output accel to vertical
     "catch_min_load_ratio": 0.3,  # a pin cannot catch below this fraction of its static load
     "landing_friction": 6.0,
     "landing_search_mm": 0.4,  # extra search distance after touchdown at 30 mm/s  # forward speed lost per unit touchdown speed after a bounce
-    "foot_load_coupling_mg": 10.0,  # foot inertia: claw normal load -/+ this * output accel
+    "foot_load_coupling_mg": 10.0,
+    "catch_kick_ratio": 0.003,  # vertical body speed kick per unit claw catch speed
+    "deterministic_rate_mN_s": 3e4,  # claw_slip off: pins hold H0 (1 + k ln(1 + this/ref))  # foot inertia: claw normal load -/+ this * output accel
     # walls (tunnel)
     "wall_collision_rate_per_mm": 0.08,
     "wall_collision_speed_loss": 0.25,
@@ -90,7 +94,10 @@ RANDOM_RANGES: dict[str, tuple[float, float, str]] = {
     "claw_load_share": (0.25, 0.35, "lin"),
     "link_length_mm": (4.8, 5.2, "lin"),
     "alpha0_deg": (8.0, 12.0, "lin"),
-    "input_amplitude_um": (220.0, 260.0, "lin"),
+    "input_swing_um": (440.0, 520.0, "lin"),
+    "foot_lever_gain": (1.3, 1.65, "lin"),
+    "catch_kick_ratio": (0.002, 0.004, "log"),
+    "deterministic_rate_mN_s": (1e4, 1e5, "log"),
     "compliance_length_loss": (0.3, 0.5, "lin"),
     "rolloff_corner_hz": (180.0, 350.0, "lin"),
     "rolloff_damping_ratio": (0.5, 0.9, "lin"),
@@ -101,16 +108,17 @@ RANDOM_RANGES: dict[str, tuple[float, float, str]] = {
     "pin_damping_ratio": (0.2, 0.5, "lin"),
     "asperity_strength_mN": (5.4, 7.0, "lin"),
     "asperity_strength_cv": (0.15, 0.35, "lin"),
-    "asperity_spacing_mm": (0.06, 0.2, "log"),
+    "asperity_spacing_mm": (0.7, 1.4, "log"),
     "rate_strengthening": (1.7, 2.3, "lin"),
     "rate_ref_mN_s": (500.0, 2000.0, "log"),
-    "kinetic_ratio": (0.25, 0.55, "lin"),
+    "kinetic_ratio": (0.3, 0.5, "lin"),
     "plough_strengthening": (1.0, 2.0, "lin"),
     "plough_speed_ref_mm_s": (15.0, 60.0, "log"),
-    "forward_impact_drag_mN_s2_per_mm2": (2.5e-6, 6e-6, "log"),
-    "catch_skip_speed_mm_s": (180.0, 350.0, "log"),
+    "forward_impact_drag_mN_s2_per_mm2": (4e-6, 8e-6, "log"),
+    "backward_impact_drag_mN_s2_per_mm2": (0.8e-6, 3e-6, "log"),
+    "catch_skip_speed_mm_s": (450.0, 800.0, "log"),
     "pin_vertical_coupling": (0.0, 0.06, "lin"),
-    "inertial_coupling_mg": (20.0, 40.0, "lin"),
+    "inertial_coupling_mg": (14.0, 26.0, "lin"),
     "catch_min_load_ratio": (0.2, 0.4, "lin"),
     "landing_friction": (4.0, 8.0, "lin"),
     "landing_search_mm": (0.25, 0.6, "lin"),
@@ -158,10 +166,10 @@ PRESETS: dict[str, dict] = {
         "sweep_cycles": 20,
     },
     "quick": {
-        "loc_frequencies_hz": [20, 50, 100, 150, 250],
+        "loc_frequencies_hz": [10, 30, 50, 80, 120, 170, 250],
         "loc_conditions": [("tunnel", 1.0), ("tunnel", 0.5), ("free", 1.0)],
         "loc_trials": 2,
-        "loc_cycles": 25,
+        "loc_cycles": 20,
         "warmup_cycles": 12,
         "xyzpts_every": 2,
         "drag_trials": 1,

@@ -44,7 +44,7 @@ def rolloff_gain(frequency_hz, p: dict, strength: float) -> tuple[np.ndarray, np
 def input_mm(t_s, frequency_hz: float, amplitude: float, p: dict, rolloff: float):
     """Actuator tip input ``Li(t)`` (mm) for drive ``amplitude`` (fraction of full)."""
     g, ph = rolloff_gain(frequency_hz, p, rolloff)
-    li_max = amplitude * float(g) * p["input_amplitude_um"] * 1e-3
+    li_max = amplitude * float(g) * p["input_swing_um"] * 1e-3
     w = 2 * np.pi * frequency_hz
     return li_max * (1 - np.cos(w * np.asarray(t_s) - float(ph))) / 2
 
@@ -52,7 +52,7 @@ def input_mm(t_s, frequency_hz: float, amplitude: float, p: dict, rolloff: float
 def output_amplitude_mm(frequency_hz: float, amplitude: float, p: dict, effects: dict) -> float:
     """Half peak-to-peak output amplitude (mm) at a drive frequency (noise-free)."""
     g, _ = rolloff_gain(frequency_hz, p, effects["amplitude_rolloff"])
-    li_max = amplitude * float(g) * p["input_amplitude_um"] * 1e-3
+    li_max = amplitude * float(g) * p["input_swing_um"] * 1e-3
     lo = output_mm(li_max, effective_length_mm(p, effects["transmission_compliance"]),
                    p["alpha0_deg"])
     return float(lo) / 2.0

@@ -25,6 +25,9 @@ def drag_peaks(force_mN: np.ndarray) -> np.ndarray:
     """Peaks of a stick-slip sawtooth: maxima with prominence >= 30 % of the 95th pct."""
     f = np.asarray(force_mN, dtype=float)
     idx, _ = find_peaks(f, prominence=0.3 * max(np.percentile(f, 95), 1e-9))
+    if idx.size == 0 and f.size:
+        # no stick-slip (claw_slip off: kinetic = static Coulomb bound): the plateau
+        return f[-1:]
     return f[idx]
 
 
