@@ -11,7 +11,7 @@ import re
 import shutil
 from pathlib import Path
 
-from conftest import run_snakemake
+from workflow_helpers import run_snakemake
 
 REQUIRED_KEYS = [
     "transmission.effective_length_ratio", "transmission.amplitude_flatness",
