@@ -355,8 +355,8 @@ def test_sweep_with_two_frequencies(case, tmp_path):
 
 
 def _dry_run_jobs(raw, tmp_path) -> dict[str, int]:
-    from conftest import run_snakemake
     from test_workflow import _planned_jobs
+    from workflow_helpers import run_snakemake
 
     res = run_snakemake(tmp_path / "work", raw.name, raw.parent, tmp_path / "wf", "all",
                         "--dry-run")
