@@ -270,3 +270,18 @@ def test_sigkill_midway_then_rerun_incomplete(quick_run, tmp_path):
                        text=True)
     assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
     assert compare_results(quick_run["results"], res) == []
+
+
+def test_quick_run_has_no_silent_nan(quick_run):
+    """On the shared quick workflow run: every summary value/CI is finite (or explained),
+    every excluded trial has a reason, and no figure CSV has a NaN in a plotted y column
+    (except documented tracking gaps in Fig. 6, <= 10 % of its rows)."""
+    import json
+
+    s = json.loads((quick_run["results"] / "summary.json").read_text())
+    assert set(s) == {"quantities", "excluded_trials"}
+    assert H.silent_nans(s) == []
+    assert all(e["trial"] and e["stage"] and e["reason"] for e in s["excluded_trials"])
+    csvs = sorted((quick_run["results"] / "figures").glob("*.csv"))
+    assert {c.stem for c in csvs} == set(H.FIGURE_Y)
+    assert [m for c in csvs for m in H.figure_nans(c)] == []
