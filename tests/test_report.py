@@ -27,6 +27,7 @@ import sys
 import time
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from threep_analysis.reporting import PAPER
@@ -212,7 +213,12 @@ def test_report_file_is_self_contained(built_report) -> None:
     for name in figures:  # each figure embedded as a data URI, not linked
         assert f"filename={name};base64," in text, name
     assert 'threep-headline' in text, "front page lacks the headline table"
-    assert "truth" in (res / "report" / "headline.csv").read_text()
+    table = pd.read_csv(res / "report" / "headline.csv")
+    assert list(table["quantity"]) == [r.quantity for r in PAPER]
+    truth = json.loads((built_report["root"] / "truth" / "quick.json").read_text())["quantities"]
+    for key in ("transmission.effective_length_ratio", "friction.drag_peak_force_mN"):
+        row = table.loc[table["key"] == key].iloc[0]
+        assert row["truth"] == pytest.approx(truth[key], rel=1e-6), key  # from truth_dir
 
 
 _READY_JS = """new Promise(resolve => {
