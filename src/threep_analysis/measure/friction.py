@@ -92,37 +92,104 @@ def drag_peaks(
     return PeakSet(t[idx], value, float(thr), sigma)
 
 
-def cycle_peaks(
-    time_s: np.ndarray, force_mN_: np.ndarray, frequency_hz: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """Peak force (mN) of every complete actuation cycle of a self-pull trace.
+@dataclass(frozen=True)
+class CyclePeaks:
+    """Per-cycle peaks of a self-pull trace: ``start_s`` (start of each cycle window),
+    ``time_s`` (time of the maximum), ``force_mN`` (the maximum) and the nominal cut phase
+    of the windows (``cut_phase``, fraction of a drive period after ``t = 0``)."""
 
-    The trace is windowed by drive periods (cycle ``k`` is ``floor(t f) == k``, with the
-    first sample's phase as origin); the first and last windows are dropped when they are
-    not fully covered. Returns (cycle start times in s, peak forces in mN). Vectorised
-    (``np.maximum.reduceat``).
+    start_s: np.ndarray
+    time_s: np.ndarray
+    force_mN: np.ndarray
+    cut_phase: float
+
+
+def _fold(phase: np.ndarray, f: np.ndarray, n_bins: int) -> tuple[float, np.ndarray]:
+    """Periodic fold of a trace (mean per phase bin, ``n_bins`` bins, empty bins filled
+    circularly) and its cut phase: the centre of the quietest quarter period (fold
+    smoothed circularly over a quarter period, then its minimum), so a noise wiggle in a
+    flat low region cannot put the cut next to a spike. Returns (cut phase in [0, 1),
+    fold)."""
+    b = np.minimum((np.mod(phase, 1.0) * n_bins).astype(np.int64), n_bins - 1)
+    cnt = np.bincount(b, minlength=n_bins).astype(float)
+    tot = np.bincount(b, weights=f, minlength=n_bins)
+    good = np.flatnonzero(cnt > 0)
+    fold = np.interp(np.arange(n_bins), good, tot[good] / cnt[good], period=n_bins)
+    w = max(1, n_bins // 4)
+    sm = np.convolve(np.r_[fold, fold, fold], np.ones(w) / w, mode="same")[n_bins: 2 * n_bins]
+    return (int(np.argmin(sm)) + 0.5) / n_bins, fold
+
+
+def cycle_peak_set(
+    time_s: np.ndarray, force_mN_: np.ndarray, frequency_hz: float
+) -> CyclePeaks:
+    """Peak force (mN) and its time (s) in every actuation cycle of a self-pull trace.
+
+    Cycle windows are cut once per drive period at the phase where the force is lowest on
+    average (periodic fold of the trace at the known ``frequency_hz``, smoothed over a
+    quarter period; phase from ``t = 0``); each cut is then moved to the lowest sample
+    within +-1/4 period of its nominal position, so a spike that strays across the
+    nominal cut (phase jitter) stays whole in one window. (Cutting at the first sample's
+    phase split spikes that straddle a boundary into a boundary value and a partial peak:
+    6-7 of 30 marked peaks on virtual-lab traces were not local maxima.) The edge windows
+    (before the first and after the last cut) are kept only when they cover the whole
+    phase range where the fold exceeds half its range (the spike phases); windows
+    containing a sampling gap (> 1.5 median steps) are dropped. Samples must be
+    time-ordered; NaN samples are ignored. Vectorised.
+
+    Estimand: the mean over cycles of the cycle's maximum force. A cycle in which the
+    claw did not pull (slipped through) contributes its baseline maximum, as it should for
+    a per-cycle quantity; if pulls are not phase-locked, one window can hold two pulls (the
+    larger counts) next to an empty one.
     """
     t = np.asarray(time_s, dtype=float)
     f = np.asarray(force_mN_, dtype=float)
     ok = np.isfinite(t) & np.isfinite(f)
     t, f = t[ok], f[ok]
-    if t.size < 2:
-        return np.empty(0), np.empty(0)
-    ph = (t - t[0]) * frequency_hz
-    cyc = np.floor(ph + 1e-9).astype(np.int64)
-    starts = np.flatnonzero(np.r_[True, np.diff(cyc) != 0])
-    peaks = np.maximum.reduceat(f, starts)
-    cyc_id = cyc[starts]
+    empty = CyclePeaks(np.empty(0), np.empty(0), np.empty(0), float("nan"))
+    if t.size < 8 or not (frequency_hz > 0):
+        return empty
     dt = float(np.median(np.diff(t)))
-    complete = np.ones(starts.size, bool)
-    # last cycle complete only if the trace reaches within one sample of its end
-    if (cyc_id[-1] + 1) - ph[-1] > 1.01 * dt * frequency_hz:
-        complete[-1] = False
-    # also require a full sample count (robust to gaps)
-    counts = np.diff(np.r_[starts, t.size])
-    full = np.median(counts)
-    complete &= counts >= 0.9 * full
-    return t[0] + cyc_id[complete] / frequency_hz, peaks[complete]
+    spc = 1.0 / (dt * frequency_hz)  # samples per cycle
+    if not np.isfinite(spc) or spc < 4:
+        return empty
+    n_bins = int(np.clip(round(spc), 4, 64))
+    ph = t * frequency_hz
+    cut, fold = _fold(ph, f, n_bins)
+    rel = ph - cut
+    ks = np.arange(int(np.floor(rel[0] + 1e-9)) + 1, int(np.floor(rel[-1] + 1e-9)) + 1)
+    nominal = np.searchsorted(rel, ks - 1e-9)  # first sample at or after each nominal cut
+    h = max(1, int(spc // 4))
+    win = np.clip(nominal[:, None] + np.arange(-h, h + 1)[None, :], 0, t.size - 1)
+    cuts = win[np.arange(ks.size), np.argmin(f[win], axis=1)] if ks.size else nominal
+    bounds = np.unique(np.r_[0, cuts, t.size])
+    starts, ends = bounds[:-1], bounds[1:]
+    label = np.searchsorted(bounds, np.arange(t.size), side="right") - 1
+    order = np.lexsort((f, label))
+    imax = order[np.r_[np.diff(label[order]) != 0, True]]  # argmax per window
+    step_gap = np.r_[np.diff(t) > 1.5 * dt, False].astype(np.int64)
+    gap = np.add.reduceat(step_gap, starts) > 0
+    keep = ~gap
+    keep[0] = keep[-1] = False
+    hi = np.flatnonzero(fold >= fold.min() + 0.5 * (fold.max() - fold.min()))
+    if hi.size and np.ptp(fold) > 0:
+        sp = np.mod((hi + 0.5) / n_bins - cut, 1.0)  # spike phases, relative to the cut
+        lo_sp, hi_sp = float(sp.min()) - 0.5 / n_bins, float(sp.max()) + 0.5 / n_bins
+        for w in {0, starts.size - 1}:
+            base = np.floor(rel[imax[w]] + 1e-9)
+            covered = rel[starts[w]] - base <= lo_sp and rel[ends[w] - 1] - base >= hi_sp
+            keep[w] = bool(covered and not gap[w])
+    return CyclePeaks(t[starts[keep]], t[imax[keep]], f[imax[keep]], float(cut))
+
+
+def cycle_peaks(
+    time_s: np.ndarray, force_mN_: np.ndarray, frequency_hz: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Peak force (mN) of every actuation cycle of a self-pull trace: (cycle window start
+    times in s, peak forces in mN). See :func:`cycle_peak_set` (which also gives the time
+    of each peak) for how the cycles are cut."""
+    r = cycle_peak_set(time_s, force_mN_, frequency_hz)
+    return r.start_s, r.force_mN
 
 
 def mu_plus(peak_force_mN: float, mass_mg: float) -> float:
@@ -167,14 +234,50 @@ class StoppingResult:
         return float(self.decel_mm_s2 / G_MM_S2)
 
 
+def _stop_basis(t: np.ndarray, t0: np.ndarray, ts: np.ndarray) -> np.ndarray:
+    """g(t; t0, ts) of the stopping model x = x0 + v0 g: ``t - t0`` before release,
+    ``u - u^2 / (2 T)`` (``u = t - t0``, ``T = ts - t0``) while decelerating, ``T / 2`` at
+    rest. Broadcasts ``t`` (n,) against grids ``t0``, ``ts`` (m, 1)."""
+    T = ts - t0
+    u = np.clip(t - t0, None, T)
+    return np.where(u < 0, u, u - u * u / (2.0 * T))
+
+
+def _profile_grid(t, x, t0_grid, ts_grid):
+    """Linear LS of x = x0 + v0 g over every (t0, ts) grid pair with ts > t0 and v0 >= 0.
+    Returns (sse, t0, ts, x0, v0) arrays over the admissible pairs."""
+    T0, TS = np.meshgrid(t0_grid, ts_grid, indexing="ij")
+    T0, TS = T0.ravel(), TS.ravel()
+    ok = TS > T0 + 1e-12
+    T0, TS = T0[ok], TS[ok]
+    g = _stop_basis(t[None, :], T0[:, None], TS[:, None])  # (m, n)
+    n = t.size
+    sg, sgg = g.sum(axis=1), np.einsum("ij,ij->i", g, g)
+    sx, sgx, sxx = x.sum(), g @ x, float(x @ x)
+    det = n * sgg - sg * sg
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v0 = (n * sgx - sg * sx) / det
+        x0 = (sx - v0 * sg) / n
+    v0 = np.where(np.isfinite(v0) & (v0 > 0), v0, 0.0)
+    x0 = np.where(v0 > 0, x0, sx / n)
+    sse = sxx - 2 * x0 * sx - 2 * v0 * sgx + n * x0**2 + 2 * x0 * v0 * sg + v0**2 * sgg
+    return sse, T0, TS, x0, v0
+
+
 def fit_stopping(time_s: np.ndarray, position_mm: np.ndarray) -> StoppingResult:
     """Fit x(t) of a body sliding to rest with constant deceleration (least squares).
 
     Model: constant speed v0 until release t0, then x = x0 + v0 (t - t0) - a (t - t0)^2 / 2
-    until t_stop = t0 + v0 / a, then constant. The stop time (and release time) are fitted
-    jointly with a (bounded trust-region LS, parameters x_stop, t_stop, a, v0). When the
-    track starts after the release the cruise branch is simply unused. ``position_mm`` is
-    the position along the direction of motion; NaN samples are ignored.
+    until t_stop = t0 + v0 / a, then constant. For fixed (t0, t_stop) the model is linear
+    in (x0, v0), so the release and stop times are first profiled on a grid (coarse, then
+    refined around the best pair; the linear part solved in closed form for every pair),
+    and the best pair starts a bounded trust-region LS over (x_stop, t_stop, a, v0). The
+    profile makes the fit independent of how long the body cruises before it decelerates
+    (a guess from the whole travel distance started the LS in a wrong local minimum:
+    mu- 0.24 instead of 0.33 for a 120 mm/s cruise). When the track starts after the
+    release the cruise branch is simply unused. ``position_mm`` is the position along the
+    direction of motion; NaN samples are ignored. ``se_decel_mm_s2`` is the LS standard
+    error (Jacobian at the optimum, residual variance).
     """
     t = np.asarray(time_s, dtype=float)
     x = np.asarray(position_mm, dtype=float)
@@ -190,19 +293,25 @@ def fit_stopping(time_s: np.ndarray, position_mm: np.ndarray) -> StoppingResult:
     span = x.max() - x.min()
     if span <= 0:
         raise ValueError("stopping fit: body does not move")
-    # initial guesses: stop when 99 % of the travel is reached; a from v0^2 = 2 a d
-    reach = x - x[0]
-    i_stop = int(np.argmax(reach >= 0.99 * reach[-1]))
-    t_stop0 = t[min(i_stop + 1, t.size - 1)]
-    n_head = max(3, t.size // 10)
-    v_head = np.polyfit(t[:n_head], x[:n_head], 1)[0]
-    v_head = max(v_head, span / max(t_stop0 - t[0], 1e-9))
-    a0 = max(v_head**2 / (2 * max(x.max() - x[0], 1e-9)), 1e-6)
-    p0 = [x[-1], t_stop0, a0, v_head]
     dur = t[-1] - t[0]
-    lo = [x.min() - span, t[0], 1e-9, 0.0]
+    # profile (t0, ts): coarse grid, then two refinements around the best pair
+    # (on at most ~600 evenly spaced samples for the grid passes: cost, not accuracy)
+    sub = slice(None, None, max(1, t.size // 600))
+    t0_grid = np.linspace(t[0] - 0.5 * dur, t[-1], 81)
+    ts_grid = np.linspace(t[0], t[-1] + 0.5 * dur, 81)
+    step0, steps = t0_grid[1] - t0_grid[0], ts_grid[1] - ts_grid[0]
+    for _ in range(4):
+        sse, T0, TS, X0, V0 = _profile_grid(t[sub], x[sub], t0_grid, ts_grid)
+        i = int(np.argmin(sse))
+        t0_grid = np.linspace(T0[i] - 2 * step0, T0[i] + 2 * step0, 21)
+        ts_grid = np.linspace(TS[i] - 2 * steps, TS[i] + 2 * steps, 21)
+        step0, steps = t0_grid[1] - t0_grid[0], ts_grid[1] - ts_grid[0]
+    t0_b, ts_b, x0_b, v0_b = T0[i], TS[i], X0[i], max(V0[i], 1e-9)
+    a_b = v0_b / max(ts_b - t0_b, 1e-12)
+    x_stop_b = x0_b + 0.5 * v0_b * (ts_b - t0_b)
+    lo = [x.min() - span, t[0] - dur, 1e-9, 0.0]
     hi = [x.max() + span, t[-1] + dur, np.inf, np.inf]
-    p0 = np.clip(p0, np.array(lo) + 1e-12, np.array(hi) - 1e-12)
+    p0 = np.clip([x_stop_b, ts_b, a_b, v0_b], np.array(lo) + 1e-12, np.array(hi) - 1e-12)
     res = optimize.least_squares(
         lambda p: _stop_model(p, t) - x, p0, bounds=(lo, hi), x_scale="jac", method="trf"
     )

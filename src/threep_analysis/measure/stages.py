@@ -365,14 +365,17 @@ def run_friction(
         if sat:
             excl.append(excluded(tid, "friction", f"self-pull: {sat}"))
             continue
-        _, pk = fr.cycle_peaks(f["time_s"].to_numpy(float), f["force_mN"].to_numpy(float), f_hz)
+        cp = fr.cycle_peak_set(
+            f["time_s"].to_numpy(float), f["force_mN"].to_numpy(float), f_hz
+        )
+        pk = cp.force_mN
         if pk.size < 3:
             excl.append(excluded(tid, "friction", f"self-pull: only {pk.size} complete cycles"))
             continue
         sp_vals.append(pk)
         peak_rows += [
-            {"trial": tid, "experiment": "claw_self_pull", "time_s": np.nan, "force_mN": b}
-            for b in pk
+            {"trial": tid, "experiment": "claw_self_pull", "time_s": a, "force_mN": b}
+            for a, b in zip(cp.time_s, pk, strict=True)
         ]
     num_reps = None
     if sp_vals:
@@ -380,7 +383,9 @@ def run_friction(
         reps = stats.bootstrap_distribution(v, np.mean, n_boot, seed)
         ci = stats._percentile_ci(reps, 0.95)
         meth = (
-            f"max force per drive cycle; {v.size} cycles pooled; CI: percentile bootstrap "
+            "max force per drive cycle (windows cut at the quietest drive phase of the "
+            f"periodic fold, each cut moved to the local force minimum); {v.size} cycles "
+            "pooled; CI: percentile bootstrap "
             f"over cycles ({n_boot} resamples)"
         )
         q["friction.self_pull_peak_force_mN"] = entry(
