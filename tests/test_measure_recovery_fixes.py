@@ -85,3 +85,25 @@ def test_stopping_fit_with_cruise_moving_negative():
     r = fit_stopping(t, -x)
     assert r.mu_minus == pytest.approx(0.4, rel=0.02)
     assert r.t_release_s == pytest.approx(t_release, abs=0.005)
+
+
+@pytest.mark.parametrize("lead,tail", [(0, 150), (120, 0), (60, 90)])
+def test_path_speed_ignores_untracked_ends(lead, tail):
+    """A robot that leaves the field of view (NaN at the end or start of the track) moves
+    at the same speed: untracked end frames are not time without progress."""
+    from threep_analysis.measure.locomotion import cycle_averaged_path
+
+    rng = np.random.default_rng(3)
+    f_hz, spc, n = 30.0, 20, 800
+    dt = 1.0 / (spc * f_hz)
+    t = np.arange(n) * dt
+    v = 120.0
+    x = v * t + 0.3 * np.sin(2 * np.pi * f_hz * t) + rng.normal(0, 0.01, n)
+    y = 0.05 * np.sin(2 * np.pi * f_hz * t) + rng.normal(0, 0.01, n)
+    xy = np.column_stack([x, y])
+    xy[:lead] = np.nan
+    xy[n - tail:] = np.nan
+    xy[400:405] = np.nan  # an interior dropout is bridged
+    r = cycle_averaged_path(xy, dt, f_hz)
+    assert r.mean_speed_mm_s == pytest.approx(v, rel=0.01)
+    assert np.all(np.isfinite(r.path_s_mm))

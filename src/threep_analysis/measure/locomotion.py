@@ -91,16 +91,33 @@ def cycle_averaged_path(xy_mm: np.ndarray, dt_s: float, frequency_hz: float) -> 
     noise (a positive bias), and for stop-start gaits it is not the progress made. The
     arc length of the averaged path is biased only by the residual noise after averaging
     (its step noise is ~sigma sqrt(2) / window per sample, small against the progress).
+    Only the span from the first to the last tracked frame is used (see below).
     """
     xy = np.asarray(xy_mm, dtype=float)
     n = xy.shape[0]
     window = max(int(round(1.0 / (frequency_hz * dt_s))), 1)
-    filled = np.stack([_fill_gaps(xy[:, 0]), _fill_gaps(xy[:, 1])], axis=1)
-    if n < window + 1 or not np.all(np.isfinite(filled)):
-        nan2 = np.full((n, 2), np.nan)
-        return PathResult(nan2, nan2, np.full(n, np.nan), float("nan"), float("nan"), float("nan"))
-    path_xy, heading, s_frame, length = _path_kernel(filled[:, 0], filled[:, 1], window)
-    duration = (n - window) * dt_s
+    nan2 = np.full((n, 2), np.nan)
+    bad = PathResult(nan2, nan2, np.full(n, np.nan), float("nan"), float("nan"), float("nan"))
+    # only the tracked span (first to last tracked frame) is used: untracked frames at the
+    # ends (the robot leaving the field of view) would otherwise be filled with the edge
+    # position and count as time without progress (speed 10-20 % low at 20-90 Hz on
+    # virtual-lab runs that leave the view); interior gaps are bridged linearly
+    ok = np.flatnonzero(np.all(np.isfinite(xy), axis=1))
+    if ok.size == 0:
+        return bad
+    i0, i1 = int(ok[0]), int(ok[-1]) + 1
+    m = i1 - i0
+    if m < window + 1:
+        return bad
+    sub = xy[i0:i1]
+    filled = np.stack([_fill_gaps(sub[:, 0]), _fill_gaps(sub[:, 1])], axis=1)
+    p_sub, h_sub, s_sub, length = _path_kernel(filled[:, 0], filled[:, 1], window)
+    if i0 == 0 and i1 == n:
+        path_xy, heading, s_frame = p_sub, h_sub, s_sub
+    else:  # frames outside the tracked span take the nearest tracked frame's values
+        idx = np.clip(np.arange(n) - i0, 0, m - 1)
+        path_xy, heading, s_frame = p_sub[idx], h_sub[idx], s_sub[idx]
+    duration = (m - window) * dt_s
     return PathResult(
         path_xy_mm=path_xy,
         heading_xy=heading,
