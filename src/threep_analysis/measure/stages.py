@@ -222,7 +222,12 @@ def run_transmission(
                 if not np.isfinite(f_hz) or f_hz <= 0:
                     excl.append(excluded(trial, "transmission", "sweep trial has no frequency"))
                     break
-                amps = tr.output_amplitude(t, s, f_hz)
+                # as many harmonics as the frame rate allows (up to 7; >= 2 n + 4 samples
+                # per cycle): the lab's output waveform is sharper than (1 - cos), 5
+                # harmonics were -0.1 % (outside the CI), 7 are -0.02 %
+                spc = 1.0 / (f_hz * float(np.median(np.diff(t)))) if t.size > 1 else 0.0
+                nh = int(np.clip((int(round(spc)) - 6) // 2, 3, 7))
+                amps = tr.output_amplitude(t, s, f_hz, n_harmonics=nh)
                 good = amps[np.isfinite(amps)]
                 if good.size < 3:
                     excl.append(
@@ -261,7 +266,8 @@ def run_transmission(
                 seed=seed,
             )
             m = (
-                "output amplitude = half peak-to-peak of a 5-harmonic fit per cycle, mean of "
+                "output amplitude = half peak-to-peak of a 7-harmonic fit per cycle (fewer "
+                "below 20 frames per cycle), mean of "
                 "the output roles per trial; " + flat.method
             )
             q["transmission.amplitude_flatness"] = entry(
