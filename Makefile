@@ -14,6 +14,7 @@ export PYTHONHASHSEED := 0
 
 all: setup demo
 	$(BIN)/snakemake --cores all all
+	$(BIN)/snakemake --cores all --report results/$(DATASET)/report.html all
 
 setup: $(STAMP)
 
@@ -39,11 +40,9 @@ test: lint
 test-slow: setup
 	$(BIN)/pytest -q -m slow
 
-# `report` is a rule (everything `all` builds plus the headline table); the second command
-# writes the self-contained HTML report from that DAG (open it directly, no server needed).
+# `make all` ends with the self-contained HTML report results/<dataset>/report.html
+# (open it directly, no server needed); `make report` is the same.
 report: all
-	$(BIN)/snakemake --cores all report
-	$(BIN)/snakemake --cores all --report results/demo/report.html report
 
 clean:
 	rm -rf results .snakemake

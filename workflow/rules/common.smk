@@ -143,6 +143,7 @@ def all_outputs(wildcards):
         )
     targets = [RES / "summary.json", RES / "model" / "fig10" / "fig10d_curves.csv"]
     targets += [RES / "figures" / f"{name}.png" for name in FIGURES]
+    targets.append(RES / "report" / "headline.html")
     has_transmission = bool({"transmission_bench", "transmission_sweep"} & set(EXPERIMENTS))
     if "locomotion" in EXPERIMENTS and has_transmission:
         # the overlay and the viewer's reference velocity need the measured claw amplitude

@@ -132,7 +132,7 @@ def write_summary(parts: Sequence[str | os.PathLike], out_path: str | os.PathLik
         if key not in seen:
             seen.add(key)
             uniq.append(e)
-    summary = {"quantities": quantities, "excluded_trials": uniq}
+    # notes say why a quantity could not be estimated (a missing key is never silent)
+    summary = {"quantities": quantities, "excluded_trials": uniq, "notes": notes}
     write_json(out_path, summary)
-    summary["notes"] = notes  # returned for logging; summary.json keeps the documented keys
     return summary
