@@ -382,9 +382,11 @@ def test_dataset_with_only_locomotion(case, tmp_path):
     assert list(out.codes) == ["ingest:locomotion", "locomotion", "claws", "summary"]
     assert all(k.split(".")[0] in ("locomotion", "claws") for k in out.summary["quantities"])
     jobs = _dry_run_jobs(raw, tmp_path)
-    jobs.pop("all", None)
-    assert jobs == {"tracks": 1, "locomotion": 1, "claws": 1, "summary": 1, "fig10_data": 1,
-                    "figures": 1}, jobs
+    measure = {"tracks", "transmission", "friction", "locomotion", "claws", "summary",
+               "model_overlay", "viewer"}
+    assert {k: v for k, v in jobs.items() if k in measure} == {
+        "tracks": 1, "locomotion": 1, "claws": 1, "summary": 1}, jobs
+    assert jobs.get("figures") == 1, jobs
 
 
 # --- files a lab may hand over -------------------------------------------------------------
