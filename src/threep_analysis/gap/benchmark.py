@@ -53,8 +53,14 @@ def _measure(raw: Path, res: Path) -> None:
     from threep_analysis.measure import stages
     from threep_analysis.pipeline import ingest
 
-    for e in ("locomotion", "transmission_bench", "transmission_sweep"):
+    for e in ("locomotion", "stopping", "transmission_bench", "transmission_sweep"):
         ingest(raw, e, res / "tracks" / f"{e}.parquet")
+    try:  # stopping tests are independent evidence only; the stage may be mid-development
+        stages.run_friction(raw, res / "tracks/stopping.parquet", res / "friction", n_boot=100)
+    except Exception as exc:  # noqa: BLE001 - diagnosis proceeds without friction evidence
+        import warnings
+
+        warnings.warn(f"friction stage failed on {raw}: {exc}", stacklevel=1)
     stages.run_transmission(raw, res / "tracks/transmission_bench.parquet",
                             res / "tracks/transmission_sweep.parquet", res / "transmission", n_boot=100)
     stages.run_locomotion(raw, res / "tracks/locomotion.parquet", res / "locomotion", n_boot=100)

@@ -40,9 +40,13 @@ and by more than 4 (about two standard deviations of a chi-square difference).""
 CLAW_THRESHOLD_MM_S: float = 35.0
 MIN_SETUP_CONTRAST: float = 0.005
 """wall_contact evidence needs tunnel runs >= 0.5 % slower than free runs (CI)."""
-SCATTER_RATIO_MIN: float = 3.0
-"""claw_slip evidence: high-frequency relative trial scatter >= 3x the low-frequency one
-(CI) and >= 0.3 % of the speed."""
+MIN_STOCHASTIC_REL_SD: float = 0.005
+"""claw_slip evidence: trial-to-trial relative sd of free-run mean speed at high frequency
+above 0.5 % (lower 95 % bound), i.e. far above the tracking error of a multi-cycle mean:
+stochastic slip. (wall contact is stochastic too but acts in tunnel runs only.)"""
+MIN_DRAG_SLOPE_PER_100MM_S: float = 0.015
+"""velocity_drag evidence: stopping deceleration rising with the initial speed by more
+than 1.5 % per 100 mm/s (and z > 3)."""
 MIN_VERTICAL_EXCESS: float = 0.2
 """body_resonance evidence: vertical sd at the fitted mode >= 20 % above its median."""
 
@@ -76,8 +80,9 @@ def _evidence(obs: Observations, name: str, base: LocomotionModel | None, fitted
         c = c[(c["n"] >= 2) & (c["mean"] > 0)]
         free = c[c["setup"] == "free"] if (c["setup"] == "free").any() else c
         fs = np.unique(free["frequency_hz"])
-        out = {"observable": "trial-to-trial speed scatter (relative sd, free runs if any), upper "
-               "vs lower third of frequencies (locomotion/trials.csv)", "supports": None}
+        out = {"observable": "trial-to-trial relative sd of mean speed, free runs if any, upper "
+               "third of frequencies (locomotion/trials.csv); a deterministic gait (and the "
+               "tracking error of a multi-cycle mean, ~1e-4) gives far less", "supports": None}
         if fs.size >= 3:
             from scipy.stats import f as f_dist
 
@@ -90,10 +95,15 @@ def _evidence(obs: Observations, name: str, base: LocomotionModel | None, fitted
             d_hi, d_lo = float(np.sum(dof[hi_m])), float(np.sum(dof[lo_m]))
             ratio = v_hi / max(v_lo, 1e-18)
             lower = ratio / float(f_dist.ppf(0.975, d_hi, d_lo))
-            out.update({"value": float(np.sqrt(ratio)), "ci95_lower": float(np.sqrt(lower)),
-                        "high_f_relative_sd": float(np.sqrt(v_hi)),
-                        "method": "pooled relative variances, F-test lower 95 % bound of the sd ratio",
-                        "supports": bool(np.sqrt(lower) > SCATTER_RATIO_MIN and np.sqrt(v_hi) > 0.003)})
+            from scipy.stats import chi2
+
+            sd_lo95 = float(np.sqrt(v_hi * d_hi / chi2.ppf(0.975, d_hi)))
+            out.update({"value": float(np.sqrt(v_hi)), "ci95_lower": sd_lo95,
+                        "ratio_high_to_low_f": float(np.sqrt(ratio)),
+                        "ratio_ci95_lower": float(np.sqrt(lower)),
+                        "method": "pooled relative variance of trial means in the upper third of "
+                                  "frequencies; lower 95 % bound by chi-square",
+                        "supports": bool(sd_lo95 > MIN_STOCHASTIC_REL_SD), "gate": True})
         if obs.claws is not None and not obs.claws.empty and base is not None:
             cl = obs.claws
             fc = np.unique(cl["frequency_hz"])
@@ -121,6 +131,22 @@ def _evidence(obs: Observations, name: str, base: LocomotionModel | None, fitted
                 "frequencies (robust z and relative excess)", "frequency_hz": float(fs[k]),
                 "value": z, "relative_excess": rel,
                 "supports": bool(z > 3.0 and rel > MIN_VERTICAL_EXCESS), "gate": True}
+    if name == "velocity_drag":
+        st = obs.stopping
+        if st is None or len(st) < 2 or np.ptp(st["v0_mm_s"]) < 50:
+            return {"observable": "stopping deceleration vs initial speed", "supports": None,
+                    "detail": "no stopping tests at different speeds"}
+        x = st["v0_mm_s"].to_numpy(float) / 100.0
+        y = st["decel_mm_s2"].to_numpy(float)
+        se = np.maximum(st["se_decel_mm_s2"].to_numpy(float), 1e-6)
+        w = 1 / se**2
+        xm = np.sum(w * x) / np.sum(w)
+        slope = float(np.sum(w * (x - xm) * y) / np.sum(w * (x - xm) ** 2))
+        se_s = float(1 / np.sqrt(np.sum(w * (x - xm) ** 2)))
+        rel = slope / float(np.sum(w * y) / np.sum(w))
+        return {"observable": "friction/stopping.csv deceleration vs initial speed (weighted LS "
+                "slope, relative per 100 mm/s)", "value": rel, "z": slope / se_s,
+                "supports": bool(rel > MIN_DRAG_SLOPE_PER_100MM_S and slope / se_s > 3.0), "gate": True}
     if name == "transmission_compliance":
         return {"observable": "transmission bench output vs eq. 3 (rigid link)",
                 "supports": obs.bench is not None and not obs.bench.empty}

@@ -48,6 +48,8 @@ class Observations:
     - ``bench``: per sample ``trial, cycle, input_mm, output_mm`` (or None).
     - ``sweep``: per trial ``trial, frequency_hz, amplitude, amplitude_mm`` (mean over the
       output roles; or None).
+    - ``stopping``: per stopping trial ``trial, v0_mm_s, decel_mm_s2, se_decel_mm_s2``
+      (from friction/stopping.csv; or None).
     - ``waveform``: per trial ``trial`` + ``w00..w19``: body velocity folded on the stroke
       phase (period 1/(2f)), divided by the trial mean speed, aligned so the fundamental
       of the stroke has the phase of |sin| (the drive phase itself is unknown) (or None).
@@ -60,6 +62,7 @@ class Observations:
     bench: pd.DataFrame | None = None
     sweep: pd.DataFrame | None = None
     waveform: pd.DataFrame | None = None
+    stopping: pd.DataFrame | None = None
     notes: list[str] = field(default_factory=list)
 
     def subset(self, loco_trials: set[str] | None = None, bench_cycles: set[tuple[str, int]] | None = None,
@@ -199,6 +202,25 @@ def _claw_amplitudes(tracks_path: Path, trials: pd.DataFrame) -> pd.Series | Non
     return pd.Series(out, name="claw_amplitude_mm")
 
 
+def smooth_claw_amplitude(loco: pd.DataFrame, degree: int = 2) -> np.ndarray:
+    """Per-trial claw amplitude replaced by a smooth function of frequency per drive
+    amplitude (least-squares polynomial of ``degree`` in f over all setups and trials: the
+    setup does not change the drive). Removes the per-trial measurement scatter (~0.5 %)
+    that would otherwise enter the sim's prediction. NaN where nothing was measured."""
+    out = np.full(len(loco), np.nan)
+    raw = loco["claw_amplitude_raw_mm"].to_numpy(float)
+    f = loco["frequency_hz"].to_numpy(float)
+    for a in np.unique(loco["amplitude"].to_numpy(float)):
+        m = np.isclose(loco["amplitude"].to_numpy(float), a)
+        ok = m & np.isfinite(raw)
+        if ok.sum() == 0:
+            continue
+        deg = int(min(degree, np.unique(f[ok]).size - 1))
+        c = np.polynomial.polynomial.polyfit(f[ok], raw[ok], max(deg, 0))
+        out[m] = np.polynomial.polynomial.polyval(f[m], c)
+    return out
+
+
 def _waveforms(kin_path: Path, trials: pd.DataFrame) -> pd.DataFrame | None:
     if not kin_path.is_file():
         return None
@@ -278,8 +300,15 @@ def load_observations(results_dir: PathLike, raw_dir: PathLike, name: str | None
                 amplitude_mm=("amplitude_mm", "mean")).reset_index()
             sweep["trial"] = sweep["trial"].astype(str)
     amp = _claw_amplitudes(res / "tracks" / "locomotion.parquet", loco)
-    loco["claw_amplitude_mm"] = loco["trial"].map(amp) if amp is not None else np.nan
+    loco["claw_amplitude_raw_mm"] = loco["trial"].map(amp) if amp is not None else np.nan
+    loco["claw_amplitude_mm"] = smooth_claw_amplitude(loco)
     if amp is None or not np.isfinite(loco["claw_amplitude_mm"]).any():
         notes.append("no claw tracks: the sim takes the claw amplitude from the transmission model")
     wf = _waveforms(res / "locomotion" / "kinematics.parquet", loco) if waveform else None
-    return Observations(name or res.name, geo, loco, claws, bench, sweep, wf, notes)
+    stop = None
+    stp = res / "friction" / "stopping.csv"
+    if stp.is_file():
+        st = _read_csv(stp, ("trial", "v0_mm_s", "decel_mm_s2", "se_decel_mm_s2"))
+        st = st[np.isfinite(st["decel_mm_s2"]) & np.isfinite(st["v0_mm_s"])]
+        stop = st[["trial", "v0_mm_s", "decel_mm_s2", "se_decel_mm_s2"]].reset_index(drop=True)
+    return Observations(name or res.name, geo, loco, claws, bench, sweep, wf, stop, notes)
