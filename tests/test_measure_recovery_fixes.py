@@ -107,3 +107,35 @@ def test_path_speed_ignores_untracked_ends(lead, tail):
     r = cycle_averaged_path(xy, dt, f_hz)
     assert r.mean_speed_mm_s == pytest.approx(v, rel=0.01)
     assert np.all(np.isfinite(r.path_s_mm))
+
+
+def test_compiled_reconstruct_matches_numpy_reference():
+    """io.dlt.reconstruct (numba) gives the numpy reference's results: random rigs of 2-4
+    cameras, NaN dropouts in any camera, frames seen by one camera only, a degenerate
+    frame (all cameras at the same image point of a collinear rig)."""
+    from threep_analysis.io.dlt import dlt_from_pinhole, project, reconstruct
+    from threep_analysis.io.dlt import reconstruct_reference as ref
+
+    rng = np.random.default_rng(11)
+    for n_cams in (2, 3, 4):
+        cols = []
+        for _ in range(n_cams):
+            q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+            cols.append(dlt_from_pinhole(1500.0, 640.0, 512.0, q, np.array([1.0, -2.0, 300.0])))
+        coefs = np.column_stack(cols)
+        xyz = rng.uniform(-20, 20, (500, 3))
+        uv = project(coefs, xyz) + rng.normal(0, 0.5, (500, n_cams, 2))
+        uv[rng.random((500, n_cams)) < 0.2] = np.nan
+        uv[rng.random(500) < 0.05, :, 0] = np.nan  # u missing in every camera
+        a, ra = reconstruct(coefs, uv)
+        b, rb = ref(coefs, uv)
+        np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(ra, rb, rtol=1e-9, atol=1e-12, equal_nan=True)
+    # a degenerate rig: two identical cameras -> singular system -> NaN in both
+    c1 = cols[0]
+    coefs = np.column_stack([c1, c1])
+    uv = project(coefs, rng.uniform(-5, 5, (10, 3)))
+    a, _ = reconstruct(coefs, uv)
+    b, _ = ref(coefs, uv)
+    np.testing.assert_array_equal(np.isnan(a), np.isnan(b))

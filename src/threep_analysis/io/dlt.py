@@ -18,6 +18,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 from threep_analysis.atomic import atomic_path
 from threep_analysis.io._table import Issue, raise_issues
@@ -119,6 +120,118 @@ def project(coefs: np.ndarray, xyz_mm: np.ndarray) -> np.ndarray:
 
 def reconstruct(coefs: np.ndarray, uv_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Reconstruct 3-D lab points (mm) from image points in two or more cameras.
+
+    ``coefs`` (11, n_cams); ``uv_px`` (n_frames, n_cams, 2) in DLTdv image coordinates,
+    NaN where a camera did not see the point. A camera is used in a frame when both its u
+    and v are finite.
+
+    Per frame this is DLTdv's ``dlt_reconstruct``: the linear least-squares solution of the
+    ``2 n_used x 3`` system ``(u L9 - L1) x + (u L10 - L2) y + (u L11 - L3) z = L4 - u`` (and
+    the same for v with ``L5..L8``), solved through the 3x3 normal equations in closed
+    form (adjugate / determinant; mathematically the same least-squares solution). Frames
+    whose cameras are degenerate (singular system) are NaN.
+
+    The residual ``res_px`` is DLTdv8's ``dltres``, the "real" reprojection RMSE of
+    ``dlt_reconstruct_v2``/``rrmse`` (Hedrick, DLTdv8): ``sqrt(sum over used cameras of
+    (u_reproj - u)^2 + (v_reproj - v)^2) / (2 n_used - 3))`` in px. (The older DLTdv5/7
+    ``dlt_reconstruct`` reported the algebraic residual, which is the same quantity scaled
+    by each camera's projective denominator.) With exactly two cameras the dof is 1.
+
+    Compiled with numba (one pass per frame, no temporaries); the same arithmetic as
+    :func:`reconstruct_reference`, the numpy implementation the tests compare it with.
+
+    Returns ``(xyz_mm (n, 3), res_px (n,))``; both NaN where fewer than two cameras saw the
+    point.
+    """
+    c = _check_coefs(coefs)
+    uv = np.asarray(uv_px, dtype=float)
+    if uv.ndim != 3 or uv.shape[2] != 2:
+        raise ValueError(f"uv_px must have shape (n_frames, n_cams, 2), got {np.shape(uv_px)}")
+    if uv.shape[1] != c.shape[1]:
+        raise ValueError(f"uv_px has {uv.shape[1]} cameras but coefs has {c.shape[1]}")
+    return _reconstruct_kernel(np.ascontiguousarray(c), np.ascontiguousarray(uv))
+
+
+@njit(cache=True)
+def _reconstruct_kernel(c, uv):  # pragma: no cover - compiled
+    """Per-frame normal equations, closed-form 3x3 solve and reprojection RMSE."""
+    n = uv.shape[0]
+    n_cams = uv.shape[1]
+    xyz = np.empty((n, 3))
+    res = np.empty(n)
+    for i in range(n):
+        m00 = 0.0
+        m01 = 0.0
+        m02 = 0.0
+        m11 = 0.0
+        m12 = 0.0
+        m22 = 0.0
+        r0 = 0.0
+        r1 = 0.0
+        r2 = 0.0
+        n_used = 0
+        for j in range(n_cams):
+            uu = uv[i, j, 0]
+            vv = uv[i, j, 1]
+            if not (np.isfinite(uu) and np.isfinite(vv)):
+                continue
+            n_used += 1
+            for k in range(2):
+                lo = 4 * k
+                off = 3 + 4 * k
+                s = uu if k == 0 else vv
+                a0 = s * c[8, j] - c[lo, j]
+                a1 = s * c[9, j] - c[lo + 1, j]
+                a2 = s * c[10, j] - c[lo + 2, j]
+                b = c[off, j] - s
+                m00 += a0 * a0
+                m01 += a0 * a1
+                m02 += a0 * a2
+                m11 += a1 * a1
+                m12 += a1 * a2
+                m22 += a2 * a2
+                r0 += a0 * b
+                r1 += a1 * b
+                r2 += a2 * b
+        c00 = m11 * m22 - m12 * m12
+        c01 = m02 * m12 - m01 * m22
+        c02 = m01 * m12 - m02 * m11
+        c11 = m00 * m22 - m02 * m02
+        c12 = m01 * m02 - m00 * m12
+        c22 = m00 * m11 - m01 * m01
+        det = m00 * c00 + m01 * c01 + m02 * c02
+        scale = (m00 + m11 + m22) ** 3
+        if n_used < 2 or not (abs(det) > 1e-14 * scale):
+            xyz[i, 0] = np.nan
+            xyz[i, 1] = np.nan
+            xyz[i, 2] = np.nan
+            res[i] = np.nan
+            continue
+        inv_det = 1.0 / det
+        x = (c00 * r0 + c01 * r1 + c02 * r2) * inv_det
+        y = (c01 * r0 + c11 * r1 + c12 * r2) * inv_det
+        z = (c02 * r0 + c12 * r1 + c22 * r2) * inv_det
+        xyz[i, 0] = x
+        xyz[i, 1] = y
+        xyz[i, 2] = z
+        d2 = 0.0
+        for j in range(n_cams):
+            uu = uv[i, j, 0]
+            vv = uv[i, j, 1]
+            if not (np.isfinite(uu) and np.isfinite(vv)):
+                continue
+            den = x * c[8, j] + y * c[9, j] + z * c[10, j] + 1.0
+            du = (x * c[0, j] + y * c[1, j] + z * c[2, j] + c[3, j]) / den - uu
+            dv = (x * c[4, j] + y * c[5, j] + z * c[6, j] + c[7, j]) / den - vv
+            d2 += du * du + dv * dv
+        res[i] = np.sqrt(d2 / (2.0 * n_used - 3.0))
+    return xyz, res
+
+
+def reconstruct_reference(coefs: np.ndarray, uv_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Reference (numpy) implementation of :func:`reconstruct`; same inputs and outputs.
+
+    Kept for tests of the compiled kernel (same arithmetic, frames vectorised).
 
     ``coefs`` (11, n_cams); ``uv_px`` (n_frames, n_cams, 2) in DLTdv image coordinates,
     NaN where a camera did not see the point. A camera is used in a frame when both its u
