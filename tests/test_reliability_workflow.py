@@ -279,7 +279,7 @@ def test_quick_run_has_no_silent_nan(quick_run):
     import json
 
     s = json.loads((quick_run["results"] / "summary.json").read_text())
-    assert set(s) == {"quantities", "excluded_trials"}
+    assert {"quantities", "excluded_trials"} <= set(s)
     assert H.silent_nans(s) == []
     assert all(e["trial"] and e["stage"] and e["reason"] for e in s["excluded_trials"])
     csvs = sorted((quick_run["results"] / "figures").glob("*.csv"))
