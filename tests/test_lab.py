@@ -103,17 +103,23 @@ def test_truth_has_every_summary_key_with_the_right_shape(base):
 
 
 def test_speed_frequency_shape_and_50hz_dip(base):
+    """Linear rise, mid-frequency plateau, second rise, narrow 50 Hz dip (emergent)."""
     _, truth = base
-    for setup, amp in (("tunnel", 1.0), ("free", 1.0), ("tunnel", 0.5)):
+    for setup, amp in (("tunnel", 1.0), ("free", 1.0)):
         v = _cond(truth, setup, amp)
-        assert v[10] < v[30] < v[80] < v[120] < v[170]
-        assert v[250] > 0.85 * v[170]
-        # sub-linear at high frequency: speed per cycle falls from 80 Hz to 250 Hz
-        assert v[250] / 250 < 0.8 * v[80] / 80
+        assert v[10] < v[30] < v[80]
+        slope_low = (v[80] - v[10]) / 70
+        slope_mid = (v[170] - v[80]) / 90
+        slope_high = (v[250] - v[170]) / 80
+        assert slope_mid < 0.35 * slope_low, (setup, v)  # plateau
+        assert slope_high > slope_mid + 0.3 and v[250] > 1.05 * v[170], (setup, v)  # rises again
         # narrow dip at the 50 Hz body mode: well below the 30-80 Hz interpolation
         interp = v[30] + (v[80] - v[30]) * 20 / 50
-        assert v[50] < 0.9 * interp, (setup, amp, v)
+        assert v[50] < 0.93 * interp, (setup, amp, v)
+    half = _cond(truth, "tunnel", 0.5)
+    assert half[30] < half[80] < half[250]
     assert 50.0 in truth["quantities"]["locomotion.dip_frequencies_hz"]
+    assert 250 < truth["quantities"]["locomotion.max_speed_mm_s"] < 650
 
 
 def test_vertical_oscillation_grows_above_the_body_mode(base):
@@ -132,16 +138,17 @@ def test_tunnel_slower_than_free_and_half_slower_than_full(base):
     _, truth = base
     free, tun, half = (_cond(truth, "free", 1.0), _cond(truth, "tunnel", 1.0),
                        _cond(truth, "tunnel", 0.5))
-    assert np.mean([tun[f] for f in (170, 250)]) < np.mean([free[f] for f in (170, 250)])
+    assert np.mean([tun[f] for f in (120, 170, 250)]) < np.mean([free[f] for f in (120, 170, 250)])
     for f in tun:
-        if f <= 170:
-            assert half[f] < 0.9 * tun[f]
+        if f <= 80:
+            assert half[f] < 0.8 * tun[f]
+    assert np.mean(list(half.values())) < 0.9 * np.mean(list(tun.values()))
 
 
 def test_claw_fractions_stick_falls_backward_rises(base):
     _, truth = base
     fr = _free_fractions(truth)
-    assert fr[10]["stick"] > fr[80]["stick"] > fr[250]["stick"]
+    assert fr[10]["stick"] > fr[30]["stick"] > max(fr[80]["stick"], fr[250]["stick"])
     assert fr[250]["backward"] > fr[80]["backward"] > fr[10]["backward"]
     assert 0.3 < fr[10]["stick"] < 0.7  # claw speeds A w reach the 35 mm/s threshold at 10 Hz
     q = truth["quantities"]

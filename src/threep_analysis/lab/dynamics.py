@@ -35,7 +35,7 @@ FREE, SEARCH, ENGAGED = 0, 1, 2
  P_OFFSET, P_MU_S, P_MU_F, P_KP, P_CP, P_H0, P_KAPPA, P_R0, P_KIN, P_UREF, P_KV,
  P_MIN, P_RUBF, P_CV, P_KW, P_ANCH0, P_ANCHV, P_V0, P_SLIP, P_RES, P_INER, P_USKIP,
  P_CIMP, P_FOOT, P_KPL, P_MULAND, P_LSRCH, P_GAIN, P_JCATCH, P_HDET, P_CBACK,
- P_NP) = range(42)
+ P_WFOOT, P_ZFOOT, P_CW, P_NP) = range(45)
 
 _V_REG = 0.5  # mm/s, Coulomb regularisation speed
 _U_HYS = 2.0  # mm/s, hysteresis to leave SEARCH for FREE
@@ -158,6 +158,8 @@ def simulate(p, dt, n_steps, rec_stride, h_draws_f, s_draws_f, r_draws_f, h_draw
     fprev = np.zeros(2)
     idx_f = np.zeros(2, dtype=np.int64)
     hit = np.zeros(2)
+    yf = 0.0
+    yfv = 0.0
     x = 0.0
     v = p[P_V0]
     z = z_rest
@@ -199,7 +201,16 @@ def simulate(p, dt, n_steps, rec_stride, h_draws_f, s_draws_f, r_draws_f, h_draw
         uf = v + gn * vlo
         ur = v - gn * vlo
         # claw feet: the foot inertia modulates each claw's normal load (antisymmetric)
-        dn = p[P_RES] * p[P_FOOT] * 1e-6 * gn * alo
+        # folded-foot vertical mode: deflection y driven by the pin acceleration
+        # (y'' + 2 zeta w y' + w^2 y = gain * Lo''); load change = foot mass * w^2 y
+        wf = p[P_WFOOT]
+        if wf > 0.0:
+            yfa = gn * alo - 2.0 * p[P_ZFOOT] * wf * yfv - wf * wf * yf
+            yfv += yfa * dt
+            yf += yfv * dt
+            dn = p[P_RES] * p[P_FOOT] * 1e-6 * wf * wf * yf
+        else:
+            dn = p[P_RES] * p[P_FOOT] * 1e-6 * gn * alo
         ncf = nc - dn if nc - dn > 0.0 else 0.0
         ncr = nc + dn if nc + dn > 0.0 else 0.0
         if nc <= 0.0:
@@ -227,7 +238,9 @@ def simulate(p, dt, n_steps, rec_stride, h_draws_f, s_draws_f, r_draws_f, h_draw
         if p[P_KW] > 0.0:
             dw = x - (p[P_ANCH0] + p[P_ANCHV] * t)
             if dw > 0.0:
-                tension = p[P_KW] * dw
+                tension = p[P_KW] * dw + p[P_CW] * (v - p[P_ANCHV])
+                if tension < 0.0:
+                    tension = 0.0
         fz = p[P_RES] * (p[P_KV] * (fr - ff) + p[P_INER] * 1e-6 * gn * alo)
         if i % rec_stride == 0:
             k = i // rec_stride
@@ -304,6 +317,7 @@ def param_vector(p: dict, d: dict, effects: dict, *, frequency_hz: float = 1.0,
     v[P_RUBF] = p["wall_rub_force_mN"] if tunnel else 0.0
     v[P_CV] = p["velocity_drag_mN_per_mm_s"] * effects["velocity_drag"]
     v[P_KW] = wire_stiffness_mN_per_mm
+    v[P_CW] = 2.0 * p["wire_damping_ratio"] * np.sqrt(wire_stiffness_mN_per_mm * p["mass_mg"] * 1e-6)
     v[P_ANCH0] = anchor0_mm
     v[P_ANCHV] = anchor_speed_mm_s
     v[P_V0] = v0_mm_s
@@ -319,6 +333,8 @@ def param_vector(p: dict, d: dict, effects: dict, *, frequency_hz: float = 1.0,
     v[P_CIMP] = p["forward_impact_drag_mN_s2_per_mm2"] * min(effects["claw_slip"], 1.0)
     v[P_CBACK] = p["backward_impact_drag_mN_s2_per_mm2"] * min(effects["claw_slip"], 1.0)
     v[P_GAIN] = p["foot_lever_gain"]
+    v[P_WFOOT] = 2 * np.pi * p["foot_mode_hz"]
+    v[P_ZFOOT] = p["foot_damping_ratio"]
     v[P_JCATCH] = p["catch_kick_ratio"]
     v[P_HDET] = p["asperity_strength_mN"] * (1.0 + p["rate_strengthening"] * np.log1p(
         p["deterministic_rate_mN_s"] / p["rate_ref_mN_s"]))

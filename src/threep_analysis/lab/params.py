@@ -44,25 +44,27 @@ DEFAULT_PARAMETERS: dict[str, float] = {
     "mu_claw_forward": 0.33,  # claws sliding forward (away from the body)
     "pin_stiffness_mN_per_mm": 2000.0,
     "pin_damping_ratio": 0.3,
-    "asperity_strength_mN": 6.2,  # median holding strength per claw pair, nominal load, slow rate
+    "asperity_strength_mN": 10.0,  # median holding strength per claw pair, nominal load, slow rate
     "asperity_strength_cv": 0.2,  # lognormal spread (scaled by claw_slip)
     "asperity_spacing_mm": 1.0,  # mean search distance to the next asperity (exponential)
-    "rate_strengthening": 2.0,  # H (1 + k ln(1 + rate / rate_ref)) (Bell-Evans-like)
-    "rate_ref_mN_s": 1000.0,
-    "kinetic_ratio": 0.4,  # ploughing force / median holding strength while slipping backward
+    "rate_strengthening": 4.0,  # H (1 + k ln(1 + rate / rate_ref)) (Bell-Evans-like)
+    "rate_ref_mN_s": 5000.0,
+    "kinetic_ratio": 0.12,  # ploughing force / median holding strength while slipping backward
     "plough_strengthening": 1.5,
     "plough_speed_ref_mm_s": 30.0,  # ploughing strengthens as 1 + k ln(1 + |u| / this)
-    "forward_impact_drag_mN_s2_per_mm2": 6e-6,  # pins hitting asperities sliding forward
-    "backward_impact_drag_mN_s2_per_mm2": 1.5e-6,  # pins ploughing fibres backward (~u^2)
+    "forward_impact_drag_mN_s2_per_mm2": 3.5e-6,  # pins hitting asperities sliding forward
+    "backward_impact_drag_mN_s2_per_mm2": 1.6e-5,  # pins ploughing fibres backward (~u^2)
     "catch_skip_speed_mm_s": 600.0,  # catch probability 1 / (1 + (|u| / this)^4) at an asperity
     "pin_vertical_coupling": 0.03,  # vertical force per unit claw force (pin angle)
-    "inertial_coupling_mg": 20.0,  # effective moving mass coupling output accel to vertical
+    "inertial_coupling_mg": 12.0,  # effective moving mass coupling output accel to vertical
     "catch_min_load_ratio": 0.3,  # a pin cannot catch below this fraction of its static load
     "landing_friction": 6.0,
     "landing_search_mm": 0.4,  # extra search distance after touchdown at 30 mm/s  # forward speed lost per unit touchdown speed after a bounce
-    "foot_load_coupling_mg": 10.0,
-    "catch_kick_ratio": 0.003,  # vertical body speed kick per unit claw catch speed
-    "deterministic_rate_mN_s": 3e4,  # claw_slip off: pins hold H0 (1 + k ln(1 + this/ref))  # foot inertia: claw normal load -/+ this * output accel
+    "foot_load_coupling_mg": -0.35,  # folded-foot modal mass: claw load -/+ this * w_f^2 y
+    "foot_mode_hz": 140.0,  # vertical mode of the folded cardstock feet
+    "foot_damping_ratio": 0.45,
+    "catch_kick_ratio": 0.006,  # vertical body speed kick per unit claw catch speed
+    "deterministic_rate_mN_s": 3e4,  # claw_slip off: pins hold H0 (1 + k ln(1 + this/ref))
     # walls (tunnel)
     "wall_collision_rate_per_mm": 0.08,
     "wall_collision_speed_loss": 0.25,
@@ -76,6 +78,7 @@ DEFAULT_PARAMETERS: dict[str, float] = {
     # instruments
     "wire_stiffness_mN_per_mm": 200.0,  # self-pull: short wire to the fixed sensor
     "drag_wire_stiffness_mN_per_mm": 1200.0,  # drag: wire + sensor on the stage
+    "wire_damping_ratio": 0.5,  # wire + sensor mount damping (robot mass on the wire)
     "stage_speed_mm_s": 2.3,
     "force_noise_sd_mN": 0.12,
     "force_drift_mN": 0.3,
@@ -96,7 +99,7 @@ RANDOM_RANGES: dict[str, tuple[float, float, str]] = {
     "alpha0_deg": (8.0, 12.0, "lin"),
     "input_swing_um": (440.0, 520.0, "lin"),
     "foot_lever_gain": (1.3, 1.65, "lin"),
-    "catch_kick_ratio": (0.002, 0.004, "log"),
+    "catch_kick_ratio": (0.0045, 0.0075, "log"),
     "deterministic_rate_mN_s": (1e4, 1e5, "log"),
     "compliance_length_loss": (0.3, 0.5, "lin"),
     "rolloff_corner_hz": (180.0, 350.0, "lin"),
@@ -106,23 +109,25 @@ RANDOM_RANGES: dict[str, tuple[float, float, str]] = {
     "mu_claw_forward": (0.25, 0.4, "lin"),
     "pin_stiffness_mN_per_mm": (1500.0, 3000.0, "log"),
     "pin_damping_ratio": (0.2, 0.5, "lin"),
-    "asperity_strength_mN": (5.4, 7.0, "lin"),
+    "asperity_strength_mN": (9.0, 11.0, "lin"),
     "asperity_strength_cv": (0.15, 0.35, "lin"),
     "asperity_spacing_mm": (0.7, 1.4, "log"),
-    "rate_strengthening": (1.7, 2.3, "lin"),
-    "rate_ref_mN_s": (500.0, 2000.0, "log"),
-    "kinetic_ratio": (0.3, 0.5, "lin"),
+    "rate_strengthening": (3.5, 4.5, "lin"),
+    "rate_ref_mN_s": (3000.0, 8000.0, "log"),
+    "kinetic_ratio": (0.09, 0.15, "lin"),
     "plough_strengthening": (1.0, 2.0, "lin"),
     "plough_speed_ref_mm_s": (15.0, 60.0, "log"),
-    "forward_impact_drag_mN_s2_per_mm2": (4e-6, 8e-6, "log"),
-    "backward_impact_drag_mN_s2_per_mm2": (0.8e-6, 3e-6, "log"),
+    "forward_impact_drag_mN_s2_per_mm2": (2.8e-6, 4.5e-6, "log"),
+    "backward_impact_drag_mN_s2_per_mm2": (1.2e-5, 2.1e-5, "log"),
     "catch_skip_speed_mm_s": (450.0, 800.0, "log"),
     "pin_vertical_coupling": (0.0, 0.06, "lin"),
-    "inertial_coupling_mg": (14.0, 26.0, "lin"),
+    "inertial_coupling_mg": (9.0, 15.0, "lin"),
     "catch_min_load_ratio": (0.2, 0.4, "lin"),
     "landing_friction": (4.0, 8.0, "lin"),
     "landing_search_mm": (0.25, 0.6, "lin"),
-    "foot_load_coupling_mg": (7.0, 14.0, "lin"),
+    "foot_load_coupling_mg": (-0.45, -0.25, "lin"),
+    "foot_mode_hz": (125.0, 155.0, "lin"),
+    "foot_damping_ratio": (0.35, 0.55, "lin"),
     "wall_collision_rate_per_mm": (0.04, 0.15, "log"),
     "wall_collision_speed_loss": (0.15, 0.35, "lin"),
     "wall_rub_force_mN": (0.6, 1.5, "lin"),
@@ -132,6 +137,7 @@ RANDOM_RANGES: dict[str, tuple[float, float, str]] = {
     "heading_correlation_mm": (15.0, 40.0, "lin"),
     "wire_stiffness_mN_per_mm": (120.0, 300.0, "log"),
     "drag_wire_stiffness_mN_per_mm": (800.0, 1800.0, "log"),
+    "wire_damping_ratio": (0.3, 0.8, "lin"),
     "stage_speed_mm_s": (2.2, 2.4, "lin"),
     "force_noise_sd_mN": (0.06, 0.25, "log"),
     "force_drift_mN": (0.0, 0.6, "lin"),
