@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+from numba import njit
 
 from threep_analysis.measure.kalman import smooth_ca
 from threep_analysis.measure.stats import _percentile_ci
@@ -33,8 +34,23 @@ def claw_along_path_mm(
     """
     claw = np.asarray(claw_xy_mm, dtype=float)
     path = np.asarray(path_xy_mm, dtype=float)
-    h = np.broadcast_to(np.asarray(heading_xy, dtype=float), claw.shape)
-    return np.asarray(path_s_mm, dtype=float) + np.sum((claw - path) * h, axis=1)
+    s = np.asarray(path_s_mm, dtype=float)
+    h = np.asarray(heading_xy, dtype=float)
+    if h.ndim == 1:
+        h = np.broadcast_to(h, claw.shape)
+    if claw.ndim == 2 and claw.shape[1] == 2 and path.shape == claw.shape and h.shape == claw.shape:
+        return _along_path_kernel(claw, path, h, s)  # compiled, no temporaries
+    h = np.broadcast_to(h, claw.shape)
+    return s + np.sum((claw - path) * h, axis=1)
+
+
+@njit(cache=True)
+def _along_path_kernel(claw, path, h, s):  # pragma: no cover - compiled
+    n = claw.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = s[i] + ((claw[i, 0] - path[i, 0]) * h[i, 0] + (claw[i, 1] - path[i, 1]) * h[i, 1])
+    return out
 
 
 def claw_velocity(claw_s_mm: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -59,17 +75,33 @@ def classify_states(
     ``velocity_sd_mm_s`` is given, where the velocity sd exceeds ``max_sd_ratio`` times
     its median over the trial -- i.e. inside tracking gaps, where the smoother only
     interpolates and the state cannot be observed."""
-    v = np.asarray(velocity_mm_s, dtype=float)
-    out = np.full(v.shape, STICK, dtype=np.int8)
-    out[v >= threshold_mm_s] = FORWARD
-    out[v <= -threshold_mm_s] = BACKWARD
-    bad = ~np.isfinite(v)
-    if velocity_sd_mm_s is not None:
-        sd = np.asarray(velocity_sd_mm_s, dtype=float)
+    v = np.ascontiguousarray(velocity_mm_s, dtype=float).ravel()
+    if velocity_sd_mm_s is None:
+        sd = np.zeros(v.shape)
+        limit = np.inf
+    else:
+        sd = np.ascontiguousarray(velocity_sd_mm_s, dtype=float).ravel()
         fin = np.isfinite(sd)
         ref = float(np.median(sd[fin])) if fin.any() else np.inf
-        bad |= ~(sd <= max_sd_ratio * ref)
-    out[bad] = UNKNOWN
+        limit = max_sd_ratio * ref
+    out = _classify_kernel(v, float(threshold_mm_s), sd, float(limit))
+    return out.reshape(np.shape(velocity_mm_s))
+
+
+@njit(cache=True)
+def _classify_kernel(v, thr, sd, limit):  # pragma: no cover - compiled
+    n = v.shape[0]
+    out = np.empty(n, dtype=np.int8)
+    for i in range(n):
+        x = v[i]
+        if not np.isfinite(x) or not (sd[i] <= limit):
+            out[i] = -128
+        elif x >= thr:
+            out[i] = 1
+        elif x <= -thr:
+            out[i] = -1
+        else:
+            out[i] = 0
     return out
 
 
@@ -81,18 +113,21 @@ def state_labels(codes: np.ndarray) -> pd.Categorical:
     """Labels 'stick', 'forward', 'backward' ('' for unknown) of state codes, as a pandas
     Categorical (cheap to build and dictionary-encoded in Parquet; compares to strings)."""
     c = np.asarray(codes, dtype=np.int8)
-    idx = np.full(c.shape, 3, dtype=np.int8)
-    idx[c == STICK] = 0
-    idx[c == FORWARD] = 1
-    idx[c == BACKWARD] = 2
-    return pd.Categorical.from_codes(idx, dtype=STATE_DTYPE)
+    idx = _LABEL_LUT[c.view(np.uint8)]  # int8 code -> category index (lookup table)
+    return pd.Categorical.from_codes(idx, dtype=STATE_DTYPE, validate=False)
+
+
+_LABEL_LUT = np.full(256, 3, dtype=np.int8)  # indexed by the code's unsigned byte
+_LABEL_LUT[np.uint8(0)] = 0  # STICK
+_LABEL_LUT[np.uint8(1)] = 1  # FORWARD
+_LABEL_LUT[np.uint8(255)] = 2  # BACKWARD (-1)
 
 
 def state_fractions(codes: np.ndarray) -> dict[str, float]:
     """Fractions of known frames in each state, and ``n_known`` (number of known frames)."""
     c = np.asarray(codes, dtype=np.int8)
-    known = c != UNKNOWN
-    n = int(known.sum())
+    cnt = np.bincount(c.view(np.uint8).ravel(), minlength=256)
+    n = int(cnt[0] + cnt[1] + cnt[255])
     if n == 0:
         return {
             "forward": float("nan"),
@@ -101,9 +136,9 @@ def state_fractions(codes: np.ndarray) -> dict[str, float]:
             "n_known": 0,
         }
     return {
-        "forward": float(np.sum(c == FORWARD) / n),
-        "stick": float(np.sum(c == STICK) / n),
-        "backward": float(np.sum(c == BACKWARD) / n),
+        "forward": float(cnt[1] / n),
+        "stick": float(cnt[0] / n),
+        "backward": float(cnt[255] / n),
         "n_known": n,
     }
 

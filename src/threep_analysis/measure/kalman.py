@@ -561,14 +561,35 @@ def measurement_sd_mm(y_mm: np.ndarray) -> float:
     own 4th difference is small compared with the noise. Returns NaN if fewer than 5
     valid 4th differences exist.
     """
-    y = np.asarray(y_mm, dtype=float)
+    y = np.ascontiguousarray(y_mm, dtype=float)
     if y.size < 9:
         return float("nan")
-    d4 = np.diff(y, n=4)
-    d4 = d4[np.isfinite(d4)]
+    d4 = _abs_diff4(y)  # |4th differences| whose 5 samples are all valid (compiled)
     if d4.size < 5:
         return float("nan")
-    return float(_MAD_TO_SD * np.median(np.abs(d4)) / np.sqrt(_DIFF4_VAR))
+    return float(_MAD_TO_SD * np.median(d4) / np.sqrt(_DIFF4_VAR))
+
+
+@njit(cache=True)
+def _abs_diff4(y):  # pragma: no cover - compiled
+    """|y[i+4] - 4 y[i+3] + 6 y[i+2] - 4 y[i+1] + y[i]| where finite (np.diff order)."""
+    n = y.shape[0] - 4
+    out = np.empty(max(n, 0))
+    m = 0
+    for i in range(n):
+        # same operation order as np.diff(y, n=4)
+        a1 = y[i + 1] - y[i]
+        a2 = y[i + 2] - y[i + 1]
+        a3 = y[i + 3] - y[i + 2]
+        a4 = y[i + 4] - y[i + 3]
+        b1 = a2 - a1
+        b2 = a3 - a2
+        b3 = a4 - a3
+        d = (b3 - b2) - (b2 - b1)
+        if np.isfinite(d):
+            out[m] = abs(d)
+            m += 1
+    return out[:m]
 
 
 def _valid_runs(ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

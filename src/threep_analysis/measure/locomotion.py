@@ -56,6 +56,23 @@ def _fill_gaps(y: np.ndarray) -> np.ndarray:
     return np.interp(idx, idx[ok], y[ok])
 
 
+@njit(cache=True)
+def _bridge_gaps(y):  # pragma: no cover - compiled
+    """:func:`_fill_gaps` compiled (same arithmetic as ``np.interp``) for a series whose
+    first and last samples are finite."""
+    out = y.copy()
+    n = y.shape[0]
+    last = -1
+    for i in range(n):
+        if np.isfinite(y[i]):
+            if last >= 0 and i - last > 1:
+                slope = (y[i] - y[last]) / (i - last)
+                for k in range(last + 1, i):
+                    out[k] = slope * (k - last) + y[last]
+            last = i
+    return out
+
+
 def cycle_average(y: np.ndarray, window: int) -> np.ndarray:
     """Moving average over ``window`` samples, only where the window is complete (length
     ``n - window + 1``; value i is the mean of samples i..i+window-1). A boxcar one drive
@@ -110,8 +127,11 @@ def cycle_averaged_path(xy_mm: np.ndarray, dt_s: float, frequency_hz: float) -> 
     if m < window + 1:
         return bad
     sub = xy[i0:i1]
-    filled = np.stack([_fill_gaps(sub[:, 0]), _fill_gaps(sub[:, 1])], axis=1)
-    p_sub, h_sub, s_sub, length = _path_kernel(filled[:, 0], filled[:, 1], window)
+    p_sub, h_sub, s_sub, length = _path_kernel(
+        _bridge_gaps(np.ascontiguousarray(sub[:, 0])),
+        _bridge_gaps(np.ascontiguousarray(sub[:, 1])),
+        window,
+    )
     if i0 == 0 and i1 == n:
         path_xy, heading, s_frame = p_sub, h_sub, s_sub
     else:  # frames outside the tracked span take the nearest tracked frame's values
@@ -209,22 +229,50 @@ def vertical_sd_mm(time_s: np.ndarray, z_mm: np.ndarray, noise_sd: float | None 
     pass 0 for no correction). Without the correction the sd of a small vertical
     oscillation would be dominated by reconstruction noise (it doubled the sd on
     virtual-lab tracks). NaN with fewer than 3 valid frames."""
-    t = np.asarray(time_s, dtype=float)
-    z = np.asarray(z_mm, dtype=float)
-    ok = np.isfinite(t) & np.isfinite(z)
-    if ok.sum() < 3:
+    t = np.ascontiguousarray(time_s, dtype=float)
+    z = np.ascontiguousarray(z_mm, dtype=float)
+    var = _detrended_var(t, z)  # closed-form LS line, compiled (np.polyfit ~10x slower)
+    if not np.isfinite(var):
         return float("nan")
-    tt, zz = t[ok], z[ok]
-    tc = tt - tt.mean()
-    zc = zz - zz.mean()
-    sxx = float(tc @ tc)
-    slope = float(tc @ zc) / sxx if sxx > 0 else 0.0
-    resid = zc - slope * tc  # closed-form LS line (np.polyfit is ~10x slower here)
-    var = float(resid @ resid) / (zz.size - 1)
     sig = measurement_sd_mm(z) if noise_sd is None else float(noise_sd)
     if not np.isfinite(sig):
         sig = 0.0
     return float(np.sqrt(max(var - sig**2, 0.0)))
+
+
+@njit(cache=True)
+def _detrended_var(t, z):  # pragma: no cover - compiled
+    """Sample variance (ddof 1) of z about its LS line in t, over frames where both are
+    finite; NaN with fewer than 3 such frames."""
+    n = 0
+    st = 0.0
+    sz = 0.0
+    for i in range(t.shape[0]):
+        if np.isfinite(t[i]) and np.isfinite(z[i]):
+            n += 1
+            st += t[i]
+            sz += z[i]
+    if n < 3:
+        return np.nan
+    mt = st / n
+    mz = sz / n
+    sxx = 0.0
+    sxz = 0.0
+    szz = 0.0
+    for i in range(t.shape[0]):
+        if np.isfinite(t[i]) and np.isfinite(z[i]):
+            a = t[i] - mt
+            b = z[i] - mz
+            sxx += a * a
+            sxz += a * b
+            szz += b * b
+    slope = sxz / sxx if sxx > 0 else 0.0
+    rss = 0.0
+    for i in range(t.shape[0]):
+        if np.isfinite(t[i]) and np.isfinite(z[i]):
+            e = (z[i] - mz) - slope * (t[i] - mt)
+            rss += e * e
+    return rss / (n - 1)
 
 
 @dataclass
@@ -278,7 +326,9 @@ def analyze_trial(
     if n_cycles < min_cycles:
         reasons.append(f"too few cycles tracked ({n_cycles:.1f} < {min_cycles:g})")
     frames: dict[str, object] = {
-        "trial": pd.Categorical.from_codes(np.zeros(n, dtype=np.int8), categories=[trial]),
+        "trial": pd.Categorical.from_codes(
+            np.zeros(n, dtype=np.int8), categories=[trial], validate=False
+        ),
         "frame": np.arange(n, dtype=np.int64),
         "time_s": t,
     }
