@@ -200,8 +200,8 @@ def compare_results(a: Path, b: Path) -> list[str]:
     diffs = [f"only in one run: {k}" for k in sorted(set(ha) ^ set(hb))]
     diffs += [f"bytes differ: {k}" for k in sorted(set(ha) & set(hb)) if ha[k] != hb[k]]
     rerun = Path(sys.executable).with_name("rerun")
-    ra = sorted(p.relative_to(a) for p in a.rglob("*.rrd"))
-    rb = sorted(p.relative_to(b) for p in b.rglob("*.rrd"))
+    ra = sorted(p.relative_to(a) for p in a.rglob("*.rrd") if not p.name.startswith("."))
+    rb = sorted(p.relative_to(b) for p in b.rglob("*.rrd") if not p.name.startswith("."))
     if ra != rb:
         diffs.append(f"recordings differ: {ra} vs {rb}")
     for rel in ra:
@@ -232,45 +232,44 @@ def _final_files(res: Path) -> list[Path]:
 
 
 @pytest.mark.slow
-def test_sigkill_midway_then_rerun_incomplete(quick_run, tmp_path):
-    """SIGKILL the snakemake process group once the locomotion tracks exist (jobs are
-    running), check no final name holds a truncated file, restart with
+@pytest.mark.parametrize("trigger", ["tracks/locomotion.parquet", "figures/fig4.png"])
+def test_sigkill_midway_then_rerun_incomplete(quick_run, tmp_path, trigger):
+    """SIGKILL the snakemake process group while jobs run -- once ``trigger`` exists: the
+    locomotion tracks (measurement jobs starting) or the first figure (the figures job is
+    writing PNG/PDF/CSV files) -- check no final name holds a truncated file, restart with
     ``--rerun-incomplete`` and compare with the uninterrupted run."""
     root = tmp_path / "killed"
     shutil.copytree(quick_run["raw"], root / "raw")
     res = root / "results" / "quick"
-    cmd = [str(SNAKEMAKE), "--snakefile", str(REPO / "Snakefile"), "--directory",
-           str(root / "work"), "--cores", "2", "all", "--config", "dataset=quick",
-           f"raw_dir={root / 'raw'}", f"results_dir={root / 'results'}"]
-    (root / "work").mkdir(parents=True)
-    with open(root / "first.log", "w") as log:
-        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
-                                start_new_session=True)
-        try:
-            deadline = time.monotonic() + 150
-            while not (res / "tracks" / "locomotion.parquet").exists():
-                assert proc.poll() is None, "workflow ended before it could be killed"
-                assert time.monotonic() < deadline, "locomotion tracks never appeared"
-                time.sleep(0.05)
-            time.sleep(0.5)  # let the next jobs start writing
-        finally:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-    assert not (res / "summary.json").exists(), "killed too late: the run had finished"
-    for p in _final_files(res):  # whatever holds a final name is complete
-        H.parses(p)
-    leftovers = [p.name for p in res.rglob(".*") if p.is_file()]
-    assert all(re.fullmatch(r"\.[\w.-]+\.tmp\.\w+", n) for n in leftovers), leftovers
     base = [str(SNAKEMAKE), "--snakefile", str(REPO / "Snakefile"), "--directory",
             str(root / "work"), "--cores", "2"]
     cfg = ["--config", "dataset=quick", f"raw_dir={root / 'raw'}",
            f"results_dir={root / 'results'}"]
+    (root / "work").mkdir(parents=True)
+    with open(root / "first.log", "w") as log:
+        proc = subprocess.Popen([*base, "all", *cfg], stdout=log, stderr=subprocess.STDOUT,
+                                start_new_session=True)
+        try:
+            deadline = time.monotonic() + 170
+            while not (res / trigger).exists():
+                assert proc.poll() is None, "workflow ended before it could be killed"
+                assert time.monotonic() < deadline, f"{trigger} never appeared"
+                time.sleep(0.02)
+            time.sleep(0.3)  # let the running jobs write
+            assert proc.poll() is None, "killed too late: the run had finished"
+        finally:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert "Finished jobid: 0 (Rule: all)" not in (root / "first.log").read_text()
+    for p in _final_files(res):  # whatever holds a final name is complete
+        H.parses(p)
+    leftovers = [p.name for p in res.rglob(".*") if p.is_file()]
+    assert all(re.fullmatch(r"\.[\w.-]+\.tmp\.\w+", n) for n in leftovers), leftovers
     subprocess.run([*base, "--unlock", *cfg], check=True, capture_output=True)
     r = subprocess.run([*base, "all", "--rerun-incomplete", *cfg], capture_output=True,
                        text=True)
     assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
     assert compare_results(quick_run["results"], res) == []
-
 
 def test_quick_run_has_no_silent_nan(quick_run):
     """On the shared quick workflow run: every summary value/CI is finite (or explained),
