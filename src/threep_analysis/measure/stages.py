@@ -573,15 +573,19 @@ def run_locomotion(
     # max speed
     if not full.empty:
         ms = loco.max_condition_speed(trials, 1.0, n_boot, seed)
+        # one trial in the fastest condition: resampling it gives a zero-width CI
+        single = {"note": "fastest condition has a single trial: no spread over trials, "
+                          "CI not estimated"} if ms["n_trials"] < 2 else {}
         q["locomotion.max_speed_mm_s"] = entry(
             "locomotion.max_speed_mm_s",
             ms["value"],
-            ms["ci95"],
+            None if single else ms["ci95"],
             "highest condition-mean speed along the cycle-averaged path (full amplitude); CI: "
             "bootstrap over trials within conditions of the max of condition means",
             ms["n_trials"],
             setup=ms["setup"],
             frequency_hz=ms["frequency_hz"],
+            **single,
         )
     # dips: per setup at full amplitude, Bonferroni over setups as well
     dip_rows = []
