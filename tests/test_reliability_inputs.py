@@ -159,6 +159,26 @@ def test_frequency_with_a_single_trial(case, tmp_path):
         assert H.figure_nans(csv) == []
 
 
+
+def test_fastest_condition_with_a_single_trial(case, tmp_path):
+    """Keep only the faster trial of the fastest condition: it stays the fastest, and a
+    bootstrap over its one trial would give a zero-width CI -- reported as no CI, with a
+    note saying why."""
+    raw = case(LOCO)
+    first = run(raw, tmp_path / "a")
+    e = first.summary["quantities"]["locomotion.max_speed_mm_s"]
+    assert e["n_trials"] >= 2 and e["ci95"][0] < e["ci95"][1]
+    tr = pd.read_csv(first.results / "locomotion" / "trials.csv")
+    sel = tr[(tr["setup"] == e["setup"]) & (tr["frequency_hz"] == e["frequency_hz"])
+             & (tr["amplitude"] == 1) & tr["used"]].sort_values("mean_speed_mm_s")
+    H.keep_trials(raw, lambda df: ~df["trial"].isin(sel["trial"].iloc[:-1]))
+    out = run(raw, tmp_path / "b")
+    e2 = out.summary["quantities"]["locomotion.max_speed_mm_s"]
+    assert e2["n_trials"] == 1 and e2["value"] == pytest.approx(sel["mean_speed_mm_s"].iloc[-1])
+    assert e2["ci95"] is None
+    assert e2["note"] == ("fastest condition has a single trial: no spread over trials, CI "
+                          "not estimated")
+
 def test_extra_unmapped_point_is_ignored(case, base, tmp_path):
     raw = case(LOCO)
     p = H.trial_file(raw, T)
