@@ -284,3 +284,27 @@ def test_quick_run_has_no_silent_nan(quick_run):
     csvs = sorted((quick_run["results"] / "figures").glob("*.csv"))
     assert {c.stem for c in csvs} == set(H.FIGURE_Y)
     assert [m for c in csvs for m in H.figure_nans(c)] == []
+
+
+_WRITE_TO = re.compile(r"\.(to_parquet|to_csv|to_json|savefig|save)\(\s*([\w.]+)")
+_WRITE_ON = re.compile(r"([\w.\]\)]+)\.(write_text|write_bytes)\(")
+
+
+def test_result_files_are_written_through_atomic():
+    """Every file write in the package goes to the temporary of
+    ``threep_analysis.atomic.atomic_path`` (named ``tmp``) or through its ``write_*``
+    helpers, so a crash never leaves a truncated file under a final name; no bare
+    ``open(..., "w")``."""
+    hits = []
+    for f in sorted((REPO / "src" / "threep_analysis").rglob("*.py")):
+        if f.name == "atomic.py":
+            continue
+        for i, line in enumerate(f.read_text(encoding="utf-8").splitlines(), 1):
+            code = line.split("#", 1)[0]
+            bad = [m.group(2) for m in _WRITE_TO.finditer(code) if m.group(2) != "tmp"]
+            bad += [m.group(1) for m in _WRITE_ON.finditer(code) if m.group(1) != "tmp"]
+            if re.search(r"\bopen\([^)]*['\"][wax]b?\+?['\"]", code):
+                bad.append("open(..., 'w')")
+            if bad:
+                hits.append(f"{f.relative_to(REPO)}:{i}: {line.strip()}")
+    assert hits == []
