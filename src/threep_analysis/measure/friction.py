@@ -25,6 +25,13 @@ def noise_sd(y: np.ndarray) -> float:
     return float(1.482602218505602 * np.median(np.abs(d - np.median(d))) / np.sqrt(2.0))
 
 
+def _noise_range_k(n: int) -> float:
+    """Expected range of ``n`` white-noise samples in units of their sd, ~2 sqrt(2 ln n)
+    (at least 3): no noise wiggle on a flat stretch of an ``n``-sample trace has a larger
+    prominence than the noise's range."""
+    return float(max(3.0, 2.0 * np.sqrt(2.0 * np.log(max(n, 2)))))
+
+
 @dataclass(frozen=True)
 class PeakSet:
     """Peaks of a force trace: times (s), forces (mN), summary and the detection
@@ -51,7 +58,7 @@ class PeakSet:
 def drag_peaks(
     time_s: np.ndarray,
     force_mN_: np.ndarray,
-    noise_k: float = 3.0,
+    noise_k: float | None = None,
     rel_prominence: float = 0.3,
 ) -> PeakSet:
     """Stick-slip peaks of a slow-drag trace (slow rise, then a sudden drop).
@@ -61,10 +68,12 @@ def drag_peaks(
     data-driven threshold ``max(noise_k * sigma, rel_prominence * F95)``: ``sigma`` is the
     trace's robust noise sd (MAD of first differences, insensitive to the slips) and
     ``F95`` its 95th-percentile force, the typical peak level. The first rule rejects
-    noise wiggles on flat, noise-only traces (it is only a floor: sigma also contains the
-    trace's own sample-to-sample roughness, so a high ``noise_k`` would raise the threshold
-    above the second rule and drop genuine low peaks -- +3.5 % bias with 6 on a
-    virtual-lab set); the second rejects micro-slips that release less than
+    noise wiggles: by default ``noise_k = 2 sqrt(2 ln n)`` (at least 3), the expected
+    range of ``n`` white-noise samples in sd units, because a wiggle on a flat stretch can
+    have a prominence up to the noise's range (with a fixed 3 sigma, traces that rest on a
+    sliding-friction plateau between sparse slips -- F95 near the plateau -- gave dozens of
+    noise "peaks" and a mean 40-65 % low on randomized virtual-lab sets); the second
+    rejects micro-slips that release less than
     a fraction of the typical peak force, so no threshold is a fixed mN value. Sensitivity:
     on virtual-lab traces the mean peak moves by about +-5 % for ``rel_prominence`` between
     0.2 and 0.4 -- the definition of "a peak" is a convention and is stated in the method.
@@ -84,7 +93,8 @@ def drag_peaks(
     sigma = noise_sd(f)
     if f.size < 5 or not np.isfinite(sigma):
         return PeakSet(np.empty(0), np.empty(0), float("nan"), sigma)
-    thr = max(noise_k * max(sigma, 1e-12), rel_prominence * float(np.percentile(f, 95)))
+    k = _noise_range_k(f.size) if noise_k is None else float(noise_k)
+    thr = max(k * max(sigma, 1e-12), rel_prominence * float(np.percentile(f, 95)))
     idx, props = signal.find_peaks(f, prominence=thr)
     if idx.size == 0:
         return PeakSet(np.empty(0), np.empty(0), float(thr), sigma)
