@@ -1,0 +1,347 @@
+"""Recovery validation: run the measurement pipeline on virtual-lab datasets and compare
+every summary quantity with the lab's truth file.
+
+For each dataset spec ``NAME:SEED:PRESET[:r]`` (``r`` = ``--randomize``) the script
+generates the dataset with the ``threep lab generate`` CLI (skipped when the folder and
+truth already exist, unless ``--regenerate``), runs ingest + the four measurement stages +
+the summary exactly as the Snakemake rules do (same functions, same config defaults, in
+this process), and compares each estimate with the truth:
+
+* scalars and list/dict components with a CI: pass when the truth is inside the 95 % CI;
+* ``transmission.amplitude_max_rel_deviation``: a maximum of |deviations| is biased
+  upward by noise (it is >= 0 and its noise-free value is 0 when the output is flat), so
+  its CI cannot be expected to cover the truth; pass when ``|estimate - truth| <=
+  MAXDEV_TOL`` (stated tolerance);
+* ``locomotion.dip_frequencies_hz``: a set, no CI; pass when the detected set equals the
+  truth set.
+
+Prints a table (quantity x dataset: estimate, CI, truth, pass) and writes JSON with every
+row. Usage::
+
+    python benchmarks/validate_recovery.py --root /tmp/val \\
+        --datasets s1:1:paper s2:2:paper s3:3:paper r11:11:paper:r r12:12:paper:r \\
+        r13:13:paper:r --json /tmp/val/recovery.json
+
+Only this script and the tests read truth files; the pipeline never does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+# benchmarks/ holds a script named coverage.py, which would shadow the ``coverage``
+# package that numba probes at import: keep the script directory off sys.path
+_HERE = str(Path(__file__).resolve().parent)
+sys.path[:] = [p for p in sys.path if str(Path(p or ".").resolve()) != _HERE]
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+
+from threep_analysis.atomic import write_json  # noqa: E402
+
+MAXDEV_TOL = 0.03  # absolute tolerance on transmission.amplitude_max_rel_deviation
+AMP_REL_TOL = 1e-3  # relative tolerance on transmission.output_amplitude_mm (see compare)
+EXPERIMENTS = (
+    "locomotion",
+    "stopping",
+    "transmission_bench",
+    "transmission_sweep",
+)
+THREEP = str(Path(sys.executable).with_name("threep"))
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One dataset: name, lab seed, preset, randomize flag, extra lab effects."""
+
+    name: str
+    seed: int
+    preset: str
+    randomize: bool
+    effects: tuple[str, ...] = ()
+
+    @classmethod
+    def parse(cls, text: str) -> Spec:
+        """``NAME:SEED:PRESET[:r][:EFFECT=S...]``."""
+        parts = text.split(":")
+        if len(parts) < 3:
+            raise ValueError(f"dataset spec {text!r}: expected NAME:SEED:PRESET[:r]")
+        rest = parts[3:]
+        rnd = "r" in rest
+        eff = tuple(p for p in rest if "=" in p)
+        return cls(parts[0], int(parts[1]), parts[2], rnd, eff)
+
+
+def generate(spec: Spec, root: Path, regenerate: bool = False) -> tuple[Path, Path]:
+    """Generate ``root/raw/NAME`` and ``root/truth/NAME.json`` with the lab CLI."""
+    raw = root / "raw" / spec.name
+    truth = root / "truth" / f"{spec.name}.json"
+    if raw.is_dir() and truth.is_file() and not regenerate:
+        return raw, truth
+    truth.parent.mkdir(parents=True, exist_ok=True)
+    cmd = [THREEP, "lab", "generate", "--out", str(raw), "--truth", str(truth),
+           "--seed", str(spec.seed), "--preset", spec.preset]
+    if spec.randomize:
+        cmd.append("--randomize")
+    for e in spec.effects:
+        cmd += ["--effect", e]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    return raw, truth
+
+
+def run_pipeline(raw: Path, res: Path, n_boot: int = 2000, seed: int = 0,
+                 threshold_mm_s: float = 35.0) -> dict:
+    """Ingest (validated) + transmission, friction, locomotion, claws stages + summary, the
+    same calls as workflow/rules/*.smk with the default config. Returns summary.json."""
+    from threep_analysis.io.dataset import load_dataset, load_tracks
+    from threep_analysis.measure import stages
+    from threep_analysis.measure.summary import write_summary
+
+    ds = load_dataset(raw, validate=True)
+    tk = res / "tracks"
+    tk.mkdir(parents=True, exist_ok=True)
+    paths = {}
+    for e in EXPERIMENTS:
+        ids = ds.trials.loc[ds.trials["experiment"] == e, "trial"].tolist()
+        p = tk / f"{e}.parquet"
+        load_tracks(ds, ids).to_parquet(p, index=False)
+        paths[e] = p if ids else None
+    stages.run_transmission(raw, paths["transmission_bench"], paths["transmission_sweep"],
+                            res / "transmission", n_boot=n_boot, seed=seed)
+    stages.run_friction(raw, paths["stopping"], res / "friction", n_boot=n_boot, seed=seed)
+    stages.run_locomotion(raw, tk / "locomotion.parquet", res / "locomotion",
+                          threshold_mm_s, n_boot=n_boot, seed=seed)
+    stages.run_claws(res / "locomotion" / "kinematics.parquet",
+                     res / "locomotion" / "trials.csv", res / "claws", n_boot=n_boot, seed=seed)
+    parts = [res / s / f"{s}.json" for s in ("transmission", "friction", "locomotion", "claws")]
+    return write_summary(parts, res / "summary.json")
+
+
+def _num(x):
+    return None if x is None else float(x)
+
+
+def compare(name: str, summary: dict, truth: dict) -> list[dict]:
+    """One row per scalar component: dataset, quantity, estimate, ci, truth, yardstick,
+    pass (None when the pipeline gave no estimate), note."""
+    q = summary.get("quantities", {})
+    rows = []
+    for key, tv in sorted(truth.get("quantities", {}).items()):
+        e = q.get(key)
+        base = {"dataset": name, "quantity": key}
+        if e is None or e.get("value") is None:
+            rows.append({**base, "estimate": None, "ci95": None, "truth": tv,
+                         "yardstick": "missing", "pass": None,
+                         "note": "not estimated (see the stage notes)"})
+            continue
+        v, ci = e["value"], e.get("ci95")
+        if key == "locomotion.dip_frequencies_hz":
+            ok = sorted(float(a) for a in v) == sorted(float(a) for a in tv)
+            rows.append({**base, "estimate": v, "ci95": None, "truth": tv, "yardstick": "set",
+                         "pass": ok, "note": ""})
+            continue
+        if isinstance(tv, dict):
+            comps = [(f"{key}.{c}", v.get(c), (ci or {}).get(c), tv[c]) for c in tv]
+        elif isinstance(tv, list):
+            comps = [(f"{key}[{i}]", v[i], (ci or [None] * len(tv))[i], tv[i])
+                     for i in range(len(tv))]
+        else:
+            comps = [(key, v, ci, tv)]
+        for qn, vv, cc, tt in comps:
+            r = {**base, "quantity": qn, "estimate": _num(vv), "ci95": cc, "truth": _num(tt)}
+            if key == "transmission.amplitude_max_rel_deviation":
+                r.update(yardstick=f"|est - truth| <= {MAXDEV_TOL}",
+                         **{"pass": abs(float(vv) - float(tt)) <= MAXDEV_TOL},
+                         note="max of |deviations|: biased upward by noise")
+            elif key == "transmission.output_amplitude_mm" and cc is not None:
+                # the CI (bootstrap over ~50 trials) is ~1e-4 wide and holds only noise; the
+                # harmonic fit's truncation of the sharp output waveform is a systematic
+                # -2e-4 .. -3e-4 relative, so the yardstick is CI or 0.1 % relative
+                inside = bool(cc[0] <= tt <= cc[1])
+                rel = abs(float(vv) / float(tt) - 1.0)
+                r.update(yardstick=f"ci95 or rel <= {AMP_REL_TOL:g}",
+                         **{"pass": inside or rel <= AMP_REL_TOL},
+                         note=f"rel err {float(vv) / float(tt) - 1.0:+.2e}")
+            elif cc is None or cc[0] is None or cc[1] is None or vv is None:
+                r.update(yardstick="ci95", **{"pass": None}, note="no CI")
+            else:
+                r.update(yardstick="ci95", **{"pass": bool(cc[0] <= tt <= cc[1])}, note="")
+            rows.append(r)
+    return rows
+
+
+def selfpull_phase0_diagnostic(name: str, raw: Path, truth: dict) -> list[dict]:
+    """The lab truth's self-pull convention on the recorded traces: windows of one drive
+    period from the first sample, first 0.3 s dropped (docs/virtual-lab.md), mean of the
+    window maxima. Reported (not judged) beside the pipeline's whole-spike windows, to
+    separate a definition difference from an estimation error."""
+    import numpy as np
+    import pandas as pd
+
+    trials = pd.read_csv(raw / "trials.csv")
+    sp = trials[trials["experiment"] == "claw_self_pull"]
+    vals = []
+    for _, row in sp.iterrows():
+        f = pd.read_csv(raw / row["file"])
+        y = f["force_mN"].to_numpy(float)
+        fr, rate = float(row["frequency_hz"]), float(row["rate_hz"])
+        spc = int(round(rate / fr))
+        m = (y.size // spc) * spc
+        vals.append(y[:m].reshape(-1, spc).max(axis=1)[int(0.3 * fr):])
+    if not vals:
+        return []
+    v = np.concatenate(vals)
+    key = "friction.self_pull_peak_force_mN"
+    return [{"dataset": name, "quantity": key + " (diagnostic: phase-0 windows)",
+             "estimate": float(v.mean()), "ci95": None,
+             "truth": truth.get("quantities", {}).get(key), "yardstick": "diagnostic",
+             "pass": None, "note": "the truth's window convention on the recorded traces"}]
+
+
+def _fmt(x, digits=4):
+    if x is None:
+        return "-"
+    if isinstance(x, list):
+        return "[" + ", ".join(_fmt(a, digits) for a in x) + "]"
+    if isinstance(x, float) and (x == 0 or 1e-3 <= abs(x) < 1e5):
+        return f"{x:.{digits}g}"
+    if isinstance(x, float):
+        return f"{x:.3e}" if math.isfinite(x) else str(x)
+    return str(x)
+
+
+def table(rows: list[dict]) -> str:
+    """Markdown table: quantity, dataset, estimate, CI, truth, pass."""
+    out = ["| quantity | dataset | estimate | 95 % CI | truth | yardstick | pass |",
+           "|---|---|---|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: (r["quantity"], r["dataset"])):
+        ci = r["ci95"]
+        ci_s = "-" if ci is None else f"[{_fmt(ci[0])}, {_fmt(ci[1])}]"
+        p = {True: "yes", False: "**NO**", None: "n/a"}[r["pass"]]
+        out.append(f"| {r['quantity']} | {r['dataset']} | {_fmt(r['estimate'])} | {ci_s} | "
+                   f"{_fmt(r['truth'])} | {r['yardstick']} | {p} |")
+    return "\n".join(out)
+
+
+def validate(specs: list[Spec], root: Path, n_boot: int = 2000, regenerate: bool = False,
+             log=print) -> dict:
+    """Generate, run and compare every dataset; returns {rows, datasets, lab_version}."""
+    rows, info = [], []
+    for s in specs:
+        t0 = time.perf_counter()
+        raw, truth_path = generate(s, root, regenerate)
+        t1 = time.perf_counter()
+        summary = run_pipeline(raw, root / "results" / s.name, n_boot=n_boot)
+        t2 = time.perf_counter()
+        truth = json.loads(truth_path.read_text(encoding="utf-8"))
+        r = compare(s.name, summary, truth)
+        r += selfpull_phase0_diagnostic(s.name, raw, truth)
+        rows += r
+        n_pass = sum(1 for x in r if x["pass"])
+        n_fail = sum(1 for x in r if x["pass"] is False)
+        info.append({"name": s.name, "seed": s.seed, "preset": s.preset,
+                     "randomize": s.randomize, "effects": list(s.effects),
+                     "lab_version": truth.get("version"),
+                     "excluded_trials": len(summary.get("excluded_trials", [])),
+                     "generate_s": round(t1 - t0, 1), "pipeline_s": round(t2 - t1, 1),
+                     "pass": n_pass, "fail": n_fail})
+        log(f"{s.name}: {n_pass} pass, {n_fail} fail, "
+            f"{sum(1 for x in r if x['pass'] is None)} n/a "
+            f"(generate {t1 - t0:.0f} s, pipeline {t2 - t1:.0f} s)")
+    return {"datasets": info, "rows": rows, "n_boot": n_boot, "maxdev_tol": MAXDEV_TOL}
+
+
+# the paper's reported numbers (Zhou & Gravish 2020), keyed like summary.json
+PAPER = [
+    ("transmission.effective_length_ratio", None, "0.6 (L_eff = 0.6 L)"),
+    ("transmission.amplitude_flatness", None, "flat over 10-250 Hz (fig. 6)"),
+    ("friction.drag_peak_force_mN", None, "21.1 +- 3.4 mN"),
+    ("friction.self_pull_peak_force_mN", None, "47 +- 18 mN"),
+    ("friction.mu_plus", None, "9.6"),
+    ("friction.mu_minus", None, "0.33"),
+    ("friction.resistive_force_mN", None, "1.62 mN"),
+    ("friction.force_asymmetry_ratio", None, "~40 in the text; 9.6 / 0.33 = 29"),
+    ("locomotion.breakpoints_hz", 0, "~100 Hz"),
+    ("locomotion.breakpoints_hz", 1, "~170 Hz"),
+    ("locomotion.max_speed_mm_s", None, "434 mm/s (free run)"),
+    ("locomotion.dip_frequencies_hz", None, "50 Hz"),
+    ("locomotion.vertical_sd_slope_mm_per_hz", None, "sd increases linearly with f"),
+    ("claws.p_forward", None, "0.559"),
+    ("claws.p_stick", "a", "0.388"),
+    ("claws.p_stick", "b_per_hz", "0.015 /Hz"),
+    ("claws.p_stick", "c", "0.024"),
+    ("claws.p_backward", "c", "0.417"),
+]
+
+
+def paper_table(summary: dict, truth: dict | None = None) -> str:
+    """Markdown: each of the paper's numbers beside the pipeline's estimate, 95 % CI (and
+    sd where reported) and, when given, the lab truth."""
+    q = summary.get("quantities", {})
+    tq = (truth or {}).get("quantities", {})
+    head = "| quantity | paper | estimate | 95 % CI | sd | truth (lab) |"
+    lines = [head, "|---|---|---|---|---|---|"]
+    for key, comp, paper in PAPER:
+        e = q.get(key) or {}
+        v, ci, t = e.get("value"), e.get("ci95"), tq.get(key)
+        if comp is not None:
+            v = None if v is None else v[comp]
+            ci = None if ci is None else ci[comp]
+            t = None if t is None else t[comp]
+        name = key if comp is None else f"{key}[{comp}]" if isinstance(comp, int) else \
+            f"{key}.{comp}"
+        ci_s = "-" if ci is None else f"[{_fmt(ci[0])}, {_fmt(ci[1])}]"
+        sd = e.get("sd") if comp is None else None
+        lines.append(f"| {name} | {paper} | {_fmt(v)} | {ci_s} | {_fmt(sd)} | {_fmt(t)} |")
+    return "\n".join(lines)
+
+
+DEFAULT = ["s1:1:paper", "s2:2:paper", "s3:3:paper", "r11:11:paper:r", "r12:12:paper:r",
+           "r13:13:paper:r"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--root", type=Path, default=Path("/tmp/val"))
+    ap.add_argument("--datasets", nargs="+", default=DEFAULT,
+                    help="NAME:SEED:PRESET[:r][:EFFECT=S] (default: %(default)s)")
+    ap.add_argument("--n-boot", type=int, default=2000)
+    ap.add_argument("--regenerate", action="store_true")
+    ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--md", type=Path, default=None, help="write the table as markdown")
+    ap.add_argument("--paper-table", metavar="NAME", default=None,
+                    help="also print the paper's numbers beside the estimates of NAME")
+    a = ap.parse_args(argv)
+    specs = [Spec.parse(s) for s in a.datasets]
+    if any(s.seed == 0 and s.preset == "paper" and not s.randomize for s in specs):
+        print("note: the demo dataset (paper, seed 0) is not a validation set; use it for "
+              "the paper table only", file=sys.stderr)
+    out = validate(specs, a.root, a.n_boot, a.regenerate)
+    print(table(out["rows"]))
+    n_fail = sum(1 for r in out["rows"] if r["pass"] is False)
+    print(f"\n{sum(1 for r in out['rows'] if r['pass'])} pass, {n_fail} fail, "
+          f"{sum(1 for r in out['rows'] if r['pass'] is None)} n/a")
+    if a.json:
+        write_json(a.json, out)
+    if a.md:
+        from threep_analysis.atomic import write_text
+
+        write_text(a.md, table(out["rows"]) + "\n")
+    if a.paper_table:
+        summ = json.loads((a.root / "results" / a.paper_table / "summary.json").read_text())
+        tru = json.loads((a.root / "truth" / f"{a.paper_table}.json").read_text())
+        print("\n" + paper_table(summ, tru))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
