@@ -7,6 +7,7 @@ include: "workflow/rules/measure.smk"
 include: "workflow/rules/model.smk"
 include: "workflow/rules/viewer.smk"
 include: "workflow/rules/figures.smk"
+include: "workflow/rules/gap.smk"
 include: "workflow/rules/report.smk"
 
 

@@ -71,8 +71,10 @@ def test_changing_one_force_file_reruns_only_friction(quick_run, tmp_path: Path)
                         "--dry-run")
     jobs = _planned_jobs(res.stdout)
     jobs.pop("all", None)
-    # the friction figure is drawn with the other figures in one job, so it reruns too
-    assert jobs == {"friction": 1, "summary": 1, "headline": 1, "figures": 1}, res.stdout
+    # the friction figure is drawn with the other figures in one job, so it reruns too; the
+    # gap diagnosis reads the stopping fits, which the friction job rewrites
+    assert jobs == {"friction": 1, "summary": 1, "headline": 1, "figures": 1,
+                    "gap_diagnose": 1}, res.stdout
 
 
 def test_viewer_recordings_one_per_frequency_and_setup(quick_run, tmp_path: Path) -> None:

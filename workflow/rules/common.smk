@@ -134,6 +134,18 @@ def overlay_curves():
     return []
 
 
+def gap_inputs():
+    """Measured tables the gap diagnosis reads (it never reads the raw tracks or any truth)."""
+    exp = set(EXPERIMENTS)
+    t = [RES / "locomotion" / "trials.csv", RES / "locomotion" / "kinematics.parquet",
+         RES / "tracks" / "locomotion.parquet", RES / "claws" / "fractions.csv"]
+    if {"transmission_bench", "transmission_sweep"} & exp:
+        t += [RES / "transmission" / "bench.csv", RES / "transmission" / "sweep.csv"]
+    if {"claw_drag", "claw_self_pull", "stopping"} & exp:
+        t.append(RES / "friction" / "stopping.csv")
+    return [str(x) for x in t]
+
+
 def all_outputs(wildcards):
     """Everything `snakemake all` builds for the configured dataset."""
     if TRIALS is None:
@@ -149,4 +161,6 @@ def all_outputs(wildcards):
         # the overlay and the viewer's reference velocity need the measured claw amplitude
         targets.append(RES / "model" / "overlay" / "params.json")
         targets.append(RES / "viewer" / "index.json")
+    if "locomotion" in EXPERIMENTS:
+        targets.append(RES / "gap" / "report.json")
     return [str(t) for t in targets]
