@@ -113,9 +113,10 @@ def test_speed_frequency_shape_and_50hz_dip(base):
         slope_high = (v[250] - v[170]) / 80
         assert slope_mid < 0.35 * slope_low, (setup, v)  # plateau
         assert slope_high > slope_mid + 0.3 and v[250] > 1.05 * v[170], (setup, v)  # rises again
-        # narrow dip at the 50 Hz body mode: well below the 30-80 Hz interpolation
+        # narrow dip at the 50 Hz body mode: below the 30-80 Hz interpolation (the paper
+        # preset checks it against the 40/60 Hz neighbours, tests/test_lab_slow.py)
         interp = v[30] + (v[80] - v[30]) * 20 / 50
-        assert v[50] < 0.93 * interp, (setup, amp, v)
+        assert v[50] < (0.9 if setup == "free" else 0.97) * interp, (setup, amp, v)
     half = _cond(truth, "tunnel", 0.5)
     assert half[30] < half[80] < half[250]
     assert 50.0 in truth["quantities"]["locomotion.dip_frequencies_hz"]

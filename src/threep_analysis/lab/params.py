@@ -47,8 +47,8 @@ DEFAULT_PARAMETERS: dict[str, float] = {
     "asperity_strength_mN": 10.0,  # median holding strength per claw pair, nominal load, slow rate
     "asperity_strength_cv": 0.2,  # lognormal spread (scaled by claw_slip)
     "asperity_spacing_mm": 1.0,  # mean search distance to the next asperity (exponential)
-    "rate_strengthening": 4.0,  # H (1 + k ln(1 + rate / rate_ref)) (Bell-Evans-like)
-    "rate_ref_mN_s": 5000.0,
+    "rate_strengthening": 4.35,  # H (1 + k ln(1 + rate / rate_ref)) (Bell-Evans-like)
+    "rate_ref_mN_s": 6000.0,
     "kinetic_ratio": 0.12,  # ploughing force / median holding strength while slipping backward
     "plough_strengthening": 1.5,
     "plough_speed_ref_mm_s": 30.0,  # ploughing strengthens as 1 + k ln(1 + |u| / this)
@@ -112,8 +112,8 @@ RANDOM_RANGES: dict[str, tuple[float, float, str]] = {
     "asperity_strength_mN": (9.0, 11.0, "lin"),
     "asperity_strength_cv": (0.15, 0.35, "lin"),
     "asperity_spacing_mm": (0.7, 1.4, "log"),
-    "rate_strengthening": (3.5, 4.5, "lin"),
-    "rate_ref_mN_s": (3000.0, 8000.0, "log"),
+    "rate_strengthening": (3.9, 4.8, "lin"),
+    "rate_ref_mN_s": (4000.0, 9000.0, "log"),
     "kinetic_ratio": (0.09, 0.15, "lin"),
     "plough_strengthening": (1.0, 2.0, "lin"),
     "plough_speed_ref_mm_s": (15.0, 60.0, "log"),
