@@ -37,11 +37,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-# benchmarks/ holds a script named coverage.py, which would shadow the ``coverage``
-# package that numba probes at import: keep the script directory off sys.path
-_HERE = str(Path(__file__).resolve().parent)
-sys.path[:] = [p for p in sys.path if str(Path(p or ".").resolve()) != _HERE]
-
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")

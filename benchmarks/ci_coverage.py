@@ -10,7 +10,10 @@ JSON with every row.
 
 Usage::
 
-    python benchmarks/coverage.py --root /tmp/val --json /tmp/val/coverage.json
+    python benchmarks/ci_coverage.py --root /tmp/val --json /tmp/val/coverage.json
+
+(Named ``ci_coverage.py``, not ``coverage.py``: a ``coverage.py`` in benchmarks/ shadows the
+``coverage`` package for every script run from this folder, and numba imports it.)
 
 Quantities without a CI (the dip set) or judged by a stated tolerance
 (``transmission.amplitude_max_rel_deviation``) are reported as pass rates, not coverage.
@@ -24,10 +27,8 @@ import math
 import sys
 from pathlib import Path
 
-# this file is named like the ``coverage`` package (which numba probes at import): keep
-# the script directory off sys.path and load the sibling module from its file
+# load the sibling module from its file (benchmarks/ is not a package)
 _HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 _spec = importlib.util.spec_from_file_location("validate_recovery", _HERE / "validate_recovery.py")
 _vr = importlib.util.module_from_spec(_spec)
 sys.modules["validate_recovery"] = _vr
