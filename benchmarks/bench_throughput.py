@@ -10,7 +10,11 @@ dropouts), then times on one core:
    velocities with data-driven noise, claw-state classification, the per-frame table.
 
 Prints frames per second of each stage and of the whole chain (goal >= 1e6 frames/s).
-Usage: ``python benchmarks/bench_throughput.py [--trials N] [--cycles C] [--repeat R]``.
+Separately it times file ingest: parsing DLTdv ``*xypts.csv`` files (3 points x 2
+cameras, written with :func:`threep_analysis.io.dltdv.write_xypts` to a temporary folder)
+with :func:`threep_analysis.io.dltdv.read_xypts`, and prints the chain rate including it.
+Usage: ``python benchmarks/bench_throughput.py [--trials N] [--cycles C] [--repeat R]
+[--ingest-trials K]``.
 Numba kernels are compiled (or loaded from cache) in a warm-up run that is not timed.
 """
 
@@ -28,6 +32,7 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from threep_analysis.io.dlt import dlt_from_pinhole, project, reconstruct  # noqa: E402
+from threep_analysis.io.dltdv import read_xypts, write_xypts  # noqa: E402
 from threep_analysis.measure.locomotion import analyze_trial  # noqa: E402
 
 
@@ -120,11 +125,35 @@ def run(coefs, trials, clock=time.process_time):
     return t1 - t0, t2 - t1, frames
 
 
+def ingest_rate(trials, k: int, repeat: int) -> float:
+    """Frames/s of parsing ``k`` trials' DLTdv xypts files (best of ``repeat``, CPU)."""
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as d:
+        paths = []
+        for _t, uv, _, i in trials[:k]:
+            path = Path(d) / f"t{i}xypts.csv"
+            write_xypts(path, {"pt1": uv["body"], "pt2": uv["claw_front"],
+                               "pt3": uv["claw_rear"]})
+            paths.append(path)
+        frames = sum(t[0].size for t in trials[:k])
+        read_xypts(paths[0])
+        best = float("inf")
+        for _ in range(repeat):
+            t0 = time.process_time()
+            for path in paths:
+                read_xypts(path)
+            best = min(best, time.process_time() - t0)
+    return frames / best
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--trials", type=int, default=300)
     ap.add_argument("--cycles", type=int, default=200)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--ingest-trials", type=int, default=30)
     a = ap.parse_args()
     coefs, trials = make_dataset(a.trials, a.cycles)
     run(coefs, trials[:3])  # warm-up: numba compile / cache load
@@ -142,6 +171,11 @@ def main() -> None:
     print(f"reconstruction (3 points, 2 cameras): {frames / t_rec:,.0f} frames/s")
     print(f"path + Kalman/RTS (body, 2 claws) + claw states: {frames / t_an:,.0f} frames/s")
     print(f"whole chain: {frames / (t_rec + t_an):,.0f} frames/s (goal >= 1,000,000)")
+    if a.ingest_trials > 0:
+        r_in = ingest_rate(trials, a.ingest_trials, a.repeat)
+        chain = 1.0 / (1.0 / r_in + (t_rec + t_an) / frames)
+        print(f"ingest, parse DLTdv xypts CSV ({a.ingest_trials} files): {r_in:,.0f} frames/s")
+        print(f"whole chain including file parsing: {chain:,.0f} frames/s")
     print(
         f"(best of {a.repeat}, process CPU time; wall-clock whole chain: "
         f"{frames / sum(best_wall[:2]):,.0f} frames/s, load average {os.getloadavg()[0]:.1f})"
