@@ -49,7 +49,11 @@ def _workflow_fails(tmp_path: Path, raw: Path, *needles: str) -> str:
 
 @pytest.fixture
 def tiny(tmp_path) -> Path:
-    return make_good_dataset(tmp_path / "raw" / "tiny")
+    """The io_helpers dataset without its bench trial: the transmission job (2000-resample
+    bootstrap, ~10 s) would otherwise often start beside the failing ingest job."""
+    raw = make_good_dataset(tmp_path / "raw" / "tiny")
+    H.keep_trials(raw, lambda df: df["experiment"] != "transmission_bench")
+    return raw
 
 
 # --- bad input through the workflow --------------------------------------------------------
