@@ -338,9 +338,9 @@ class LocomotionModel:
 
     The claw amplitude comes from a fixed, already fitted transmission state ``ts``.
     Parameters: log10 F+max/m (mm/s^2), log10 gamma, then the effects'. ``fit(obs_train)``
-    is generalized least squares on the training condition means with covariance
-    Sigma = diag(noise(v)^2 / n) + :func:`discrepancy_cov` (trial noise from
-    ``sim.noise_model``); fitted ``theta_``, ``params_``, ``noise_``; ``predict_conditions``
+    is weighted least squares on the training condition means with variances
+    noise(v)^2 / n + (tol v)^2 (trial noise from ``sim.noise_model``); the held-out
+    statistic uses the full covariance with :func:`discrepancy_cov`; fitted ``theta_``, ``params_``, ``noise_``; ``predict_conditions``
     gives the mean speed (mm/s) per condition; ``score`` the held-out standardized RMS.
     """
 
@@ -393,12 +393,15 @@ class LocomotionModel:
     def fit(self, obs: Observations, start: np.ndarray | None = None, max_nfev: int = 40,
             noise: tuple[float, float] | None = None) -> LocomotionModel:
         """Fit on the training trials of ``obs``. ``start`` warm-starts (bootstrap refits)."""
-        from scipy.linalg import solve_triangular
 
         self.noise_ = noise if noise is not None else sim.noise_model(obs.loco)
         cond = sim.condition_means(obs.loco)
         y = cond["mean"].to_numpy(float)
-        L = self._whitener(cond)
+        # fit with per-condition weights (noise/n + (tol y)^2, uncorrelated): a consistent,
+        # robust estimate. The correlated declared discrepancy is used only in the held-out
+        # statistic and the test: under GLS with it, smooth offsets of several tol become
+        # cheaper than narrow features and the fit drifts (measured on a seed-12 dataset).
+        sig = np.sqrt(np.diag(self.cov(cond)))
         effs = self._effects()
         base_names = [] if self.fixed_base is not None else ["log10_a_plus_mm_s2", "log10_gamma"]
         names = base_names + [f"{e.name}.{k}" for e in effs for k in e.names]
@@ -407,7 +410,7 @@ class LocomotionModel:
         geo = obs.geometry
 
         def resid(th):
-            return solve_triangular(L, y - self.predict_conditions(cond, geo, th), lower=True)
+            return (y - self.predict_conditions(cond, geo, th)) / sig
 
         if start is not None:
             starts = [np.asarray(start, float)]
@@ -417,8 +420,8 @@ class LocomotionModel:
             if effs and not self.fixed_base:
                 plain = LocomotionModel((), self.ts, self.tolerance_rel)
                 plain.noise_ = self.noise_
-                bc = [float(np.sum(solve_triangular(
-                    L, y - plain.predict_conditions(cond, geo, b), lower=True) ** 2)) for b in base]
+                bc = [float(np.sum(((y - plain.predict_conditions(cond, geo, b)) / sig) ** 2))
+                      for b in base]
                 base = [base[i] for i in np.argsort(bc)[:2]]
             starts = [np.concatenate(c) for c in _product([base] + [e.starts(obs) for e in effs])]
         th, cost = sim.fit_least_squares(resid, sim.ParamSpec(names, lo, hi, starts), max_nfev,
