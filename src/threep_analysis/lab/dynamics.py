@@ -12,11 +12,20 @@ contact states:
   breaks when the pin force exceeds the asperity's strength, which scales with the claw's
   normal load and grows logarithmically with loading rate.
 
+The pins move ``foot_lever_gain`` times the transmission output (folded feet). A
+folded-foot vertical mode driven by the pin acceleration shifts the two pairs' normal
+loads antisymmetrically; near the mode it unloads the propelling pin (thrust loss, the
+plateau). Backward-sliding pins plough with a kinetic force plus u^2 fibre impacts
+(anisotropic: larger backward than forward), which carry the fast glide. With
+``claw_slip`` = 0 the claws are a clean anisotropic Coulomb contact (deterministic
+strength, kinetic = static).
+
 The chassis skid slides with Coulomb friction; optional wall rubbing/collisions, viscous
-drag and a tension-only wire to a force sensor (fixed or on a moving stage) complete
-the force balance. Vertical forcing comes from the pin angle (claw force -> vertical
-force) and from the inertia of the transmission; when the contact force drops to zero the
-body is airborne and the claws lose their grip.
+drag and a damped tension-only wire to a force sensor (fixed or on a moving stage)
+complete the force balance. Vertical forcing comes from the pin angle (claw force ->
+vertical force), the inertia of the transmission and upward kicks when pins strike
+asperities (~ pin speed, so the vibration grows with frequency); when the contact force
+drops to zero the body is airborne and the claws lose their grip.
 
 Units: mm, s, mN, mg (``m_eff = mass_mg * 1e-6`` in mN s^2/mm).
 """

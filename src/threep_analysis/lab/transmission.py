@@ -1,11 +1,13 @@
 """Transmission kinematics of the virtual lab: the four-bar of eqs. 1-3 with flexure
 compliance and (optionally) actuator low-pass roll-off.
 
-The actuator tip input is ``Li(t) = a_eff Li_max (1 - cos(w t - phase)) / 2`` in
-``[0, a_eff Li_max]`` (eq. 3 has no real root for inputs much below zero with
-alpha0 = 10 deg, so the input swings from the rest position inward). The output is
-eq. 3 evaluated with the effective link length ``L_eff`` (flexure compliance), which
-makes it an asymmetric periodic function of time.
+The actuator is driven with a bias (paper section 2.2), so its tip swings +-250 um about
+mid-stroke: the four-bar input runs from the rest position,
+``Li(t) = a_eff Li_max (1 - cos(w t - phase)) / 2`` in ``[0, a_eff Li_max]`` with
+``Li_max = input_swing_um`` = 500 um (eq. 3 has no real root for inputs much below zero
+with alpha0 = 10 deg). The output is eq. 3 evaluated with the effective link length
+``L_eff`` (flexure compliance), an asymmetric periodic function of time. The claw pins
+move ``foot_lever_gain`` times this output (folded feet; see ``dynamics``).
 """
 
 from __future__ import annotations
