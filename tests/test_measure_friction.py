@@ -71,9 +71,8 @@ def test_cycle_peaks_one_per_cycle():
     starts, pk = cycle_peaks(t, f, 80.0)
     assert pk.size == truth.size
     assert np.allclose(pk, truth, atol=2.5)
-    # a partial last cycle that cuts its spike is dropped (50 samples per cycle, spike in
-    # the first half: keeping 10 samples of the last cycle cuts it)
-    starts2, pk2 = cycle_peaks(t[:-40], f[:-40], 80.0)
+    # a partial last cycle is dropped
+    starts2, pk2 = cycle_peaks(t[:-20], f[:-20], 80.0)
     assert pk2.size == truth.size - 1
 
 

@@ -27,10 +27,22 @@ def _jittered_pulls(seed, f_hz=80.0, spc=64, n_cyc=60, phase0=0.9, jitter=0.06, 
     return t, f + rng.normal(0, noise, n), heights, centres
 
 
+def test_drive_windows_report_peak_times():
+    """Default drive-period windows: the reported time is where the window maximum is."""
+    t, f, _, _ = _jittered_pulls(4, phase0=0.5, jitter=0.02)
+    r = cycle_peak_set(t, f, 80.0)
+    i = np.searchsorted(t, r.time_s)
+    assert np.all(np.isfinite(r.time_s)) and r.time_s.size == r.force_mN.size
+    assert np.array_equal(f[i], r.force_mN)
+    assert np.all((r.time_s >= r.start_s) & (r.time_s < r.start_s + 1.0 / 80.0))
+    with pytest.raises(ValueError, match="windows"):
+        cycle_peak_set(t, f, 80.0, windows="bogus")
+
+
 @pytest.mark.parametrize("seed,phase0", [(1, 0.9), (2, 0.05), (3, 0.5)])
 def test_cycle_peaks_hold_whole_spikes(seed, phase0):
     t, f, heights, centres = _jittered_pulls(seed, phase0=phase0)
-    r = cycle_peak_set(t, f, 80.0)
+    r = cycle_peak_set(t, f, 80.0, windows="quiet")
     i = np.searchsorted(t, r.time_s)
     # every reported peak is a local maximum of the trace (not a window-boundary value)
     inner = (i > 0) & (i < t.size - 1)

@@ -131,11 +131,23 @@ def _fold(phase: np.ndarray, f: np.ndarray, n_bins: int) -> tuple[float, np.ndar
 
 
 def cycle_peak_set(
-    time_s: np.ndarray, force_mN_: np.ndarray, frequency_hz: float
+    time_s: np.ndarray,
+    force_mN_: np.ndarray,
+    frequency_hz: float,
+    windows: str = "drive",
 ) -> CyclePeaks:
     """Peak force (mN) and its time (s) in every actuation cycle of a self-pull trace.
 
-    Cycle windows are cut once per drive period at the phase where the force is lowest on
+    ``windows="drive"`` (default): one window per drive period, ``floor((t - t0) f)``
+    with the first sample as phase origin (the recording starts with the drive); windows
+    with fewer than 90 % of a period's samples (partial first/last) are dropped. The
+    estimand is the maximum force within each actuation period -- the lab truth's and the
+    issue's "peak force per actuation cycle". When pulls straddle a period boundary, one
+    pull sets the maximum of two periods (its peak in one, a shoulder value in the other),
+    so not every window maximum is a local maximum of the trace.
+
+    ``windows="quiet"``: whole-spike windows. Cycle windows are cut once per drive period
+    at the phase where the force is lowest on
     average (periodic fold of the trace at the known ``frequency_hz``, smoothed over a
     quarter period; phase from ``t = 0``); each cut is then moved to the lowest sample
     within +-1/4 period of its nominal position, so a spike that strays across the
@@ -147,11 +159,15 @@ def cycle_peak_set(
     containing a sampling gap (> 1.5 median steps) are dropped. Samples must be
     time-ordered; NaN samples are ignored. Vectorised.
 
-    Estimand: the mean over cycles of the cycle's maximum force. A cycle in which the
-    claw did not pull (slipped through) contributes its baseline maximum, as it should for
-    a per-cycle quantity; if pulls are not phase-locked, one window can hold two pulls (the
-    larger counts) next to an empty one.
+    Every "quiet" peak is a local maximum and each pull is counted once; a cycle in which
+    the claw did not pull contributes its own (low) maximum; if pulls are not
+    phase-locked, one window can hold two pulls (the larger counts) next to an empty one.
+    The two conventions agree when pulls are phase-locked away from the period boundary;
+    on the virtual lab's traces (pulls clustered at drive phase 0, ~20 % of cycles without
+    a pull) "quiet" is 15-30 % lower than "drive" (docs/validation.md).
     """
+    if windows not in ("drive", "quiet"):
+        raise ValueError(f"windows must be 'drive' or 'quiet', got {windows!r}")
     t = np.asarray(time_s, dtype=float)
     f = np.asarray(force_mN_, dtype=float)
     ok = np.isfinite(t) & np.isfinite(f)
@@ -163,6 +179,15 @@ def cycle_peak_set(
     spc = 1.0 / (dt * frequency_hz)  # samples per cycle
     if not np.isfinite(spc) or spc < 4:
         return empty
+    if windows == "drive":
+        ph = (t - t[0]) * frequency_hz
+        cyc = np.floor(ph + 1e-9).astype(np.int64)
+        starts = np.flatnonzero(np.r_[True, np.diff(cyc) != 0])
+        order = np.lexsort((f, cyc))
+        imax = order[np.r_[np.diff(cyc[order]) != 0, True]]
+        counts = np.diff(np.r_[starts, t.size])
+        keep = counts >= 0.9 * spc
+        return CyclePeaks(t[starts[keep]], t[imax[keep]], f[imax[keep]], 0.0)
     n_bins = int(np.clip(round(spc), 4, 64))
     ph = t * frequency_hz
     cut, fold = _fold(ph, f, n_bins)
@@ -193,12 +218,12 @@ def cycle_peak_set(
 
 
 def cycle_peaks(
-    time_s: np.ndarray, force_mN_: np.ndarray, frequency_hz: float
+    time_s: np.ndarray, force_mN_: np.ndarray, frequency_hz: float, windows: str = "drive"
 ) -> tuple[np.ndarray, np.ndarray]:
     """Peak force (mN) of every actuation cycle of a self-pull trace: (cycle window start
     times in s, peak forces in mN). See :func:`cycle_peak_set` (which also gives the time
     of each peak) for how the cycles are cut."""
-    r = cycle_peak_set(time_s, force_mN_, frequency_hz)
+    r = cycle_peak_set(time_s, force_mN_, frequency_hz, windows)
     return r.start_s, r.force_mN
 
 

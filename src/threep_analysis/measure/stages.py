@@ -73,6 +73,14 @@ def _saturation(force_mN: np.ndarray, rating_mN: float | None) -> str | None:
     return f"sensor saturated: {at} samples at the {rating_mN:g} mN rating (peaks clipped)"
 
 
+def _local_max_fraction(t: np.ndarray, f: np.ndarray, peak_t: np.ndarray) -> np.ndarray:
+    """Per peak time, whether the trace sample there is >= both neighbours (bool)."""
+    ok = np.isfinite(t) & np.isfinite(f)
+    t, f = t[ok], f[ok]
+    i = np.clip(np.searchsorted(t, peak_t), 1, max(t.size - 2, 1))
+    return (f[i] >= f[i - 1]) & (f[i] >= f[np.minimum(i + 1, t.size - 1)])
+
+
 def _principal_projection(xy: np.ndarray) -> np.ndarray:
     """Positions projected on the principal direction of motion (sign: net displacement
     positive), relative to the first valid sample."""
@@ -359,7 +367,7 @@ def run_friction(
         )
     # self-pull
     sp_ids = trials.loc[trials["experiment"] == "claw_self_pull", "trial"].tolist()
-    sp_vals = []
+    sp_vals, sp_quiet, sp_local = [], [], []
     for tid in sp_ids:
         f_hz = float(trials.loc[trials["trial"] == tid, "frequency_hz"].iloc[0])
         if not np.isfinite(f_hz) or f_hz <= 0:
@@ -371,10 +379,12 @@ def run_friction(
         if sat:
             excl.append(excluded(tid, "friction", f"self-pull: {sat}"))
             continue
-        cp = fr.cycle_peak_set(
-            f["time_s"].to_numpy(float), f["force_mN"].to_numpy(float), f_hz
-        )
+        tt, ff = f["time_s"].to_numpy(float), f["force_mN"].to_numpy(float)
+        cp = fr.cycle_peak_set(tt, ff, f_hz, windows="drive")
+        cq = fr.cycle_peak_set(tt, ff, f_hz, windows="quiet")
         pk = cp.force_mN
+        sp_quiet.append(cq.force_mN)
+        sp_local.append(_local_max_fraction(tt, ff, cp.time_s))
         if pk.size < 3:
             excl.append(excluded(tid, "friction", f"self-pull: only {pk.size} complete cycles"))
             continue
@@ -389,10 +399,16 @@ def run_friction(
         reps = stats.bootstrap_distribution(v, np.mean, n_boot, seed)
         ci = stats._percentile_ci(reps, 0.95)
         meth = (
-            "max force per drive cycle (windows cut at the quietest drive phase of the "
-            f"periodic fold, each cut moved to the local force minimum); {v.size} cycles "
-            "pooled; CI: percentile bootstrap "
-            f"over cycles ({n_boot} resamples)"
+            f"max force per drive period (windows from the first sample); {v.size} cycles "
+            f"pooled; CI: percentile bootstrap over cycles ({n_boot} resamples)"
+        )
+        vq = np.concatenate(sp_quiet) if sp_quiet else np.empty(0)
+        local = float(np.mean(np.concatenate(sp_local))) if sp_local else float("nan")
+        notes.append(
+            f"self-pull: {100 * local:.0f} % of the per-period maxima are local maxima of "
+            "the trace (the others are shoulders of a pull that straddles a period "
+            "boundary); with whole-spike windows (cut at the quietest drive phase, each pull "
+            f"once) the mean per-cycle peak is {float(np.mean(vq)) if vq.size else float('nan'):.4g} mN"
         )
         q["friction.self_pull_peak_force_mN"] = entry(
             "friction.self_pull_peak_force_mN",
@@ -402,6 +418,8 @@ def run_friction(
             len(sp_vals),
             sd=float(np.std(v, ddof=1)),
             n_cycles=v.size,
+            local_max_fraction=local,
+            whole_spike_mean_mN=float(np.mean(vq)) if vq.size else None,
         )
         num_reps = reps / w
         q["friction.mu_plus"] = entry(
