@@ -38,7 +38,7 @@ from threep_analysis.lab.transmission import effective_length_mm, input_mm, outp
 
 __all__ = ["EFFECTS", "PRESETS", "DEFAULT_PARAMETERS", "RANDOM_RANGES", "generate_dataset"]
 
-LAB_VERSION = "1"
+LAB_VERSION = "2"
 DT_MAX_S = 2e-5
 N_DRAWS = 200_000
 _NO_WALL = (np.array([1e12]), np.zeros(1), np.zeros(1))
