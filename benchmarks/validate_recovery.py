@@ -174,32 +174,19 @@ def compare(name: str, summary: dict, truth: dict) -> list[dict]:
     return rows
 
 
-def selfpull_phase0_diagnostic(name: str, raw: Path, truth: dict) -> list[dict]:
-    """The lab truth's self-pull convention on the recorded traces: windows of one drive
-    period from the first sample, first 0.3 s dropped (docs/virtual-lab.md), mean of the
-    window maxima. Reported (not judged) beside the pipeline's whole-spike windows, to
-    separate a definition difference from an estimation error."""
-    import numpy as np
-    import pandas as pd
-
-    trials = pd.read_csv(raw / "trials.csv")
-    sp = trials[trials["experiment"] == "claw_self_pull"]
-    vals = []
-    for _, row in sp.iterrows():
-        f = pd.read_csv(raw / row["file"])
-        y = f["force_mN"].to_numpy(float)
-        fr, rate = float(row["frequency_hz"]), float(row["rate_hz"])
-        spc = int(round(rate / fr))
-        m = (y.size // spc) * spc
-        vals.append(y[:m].reshape(-1, spc).max(axis=1)[int(0.3 * fr):])
-    if not vals:
-        return []
-    v = np.concatenate(vals)
+def selfpull_alternative(name: str, summary: dict, truth: dict) -> list[dict]:
+    """The self-pull estimate with whole-spike windows (reported by the friction stage as
+    ``whole_spike_mean_mN``; each pull counted once) beside the drive-period estimate and
+    the truth, not judged: it is a different estimand (see docs/validation.md)."""
     key = "friction.self_pull_peak_force_mN"
-    return [{"dataset": name, "quantity": key + " (diagnostic: phase-0 windows)",
-             "estimate": float(v.mean()), "ci95": None,
+    e = summary.get("quantities", {}).get(key) or {}
+    if e.get("whole_spike_mean_mN") is None:
+        return []
+    return [{"dataset": name, "quantity": key + " (alternative: whole-spike windows)",
+             "estimate": float(e["whole_spike_mean_mN"]), "ci95": None,
              "truth": truth.get("quantities", {}).get(key), "yardstick": "diagnostic",
-             "pass": None, "note": "the truth's window convention on the recorded traces"}]
+             "pass": None,
+             "note": f"local-max fraction of drive-period maxima {e.get('local_max_fraction')}"}]
 
 
 def _fmt(x, digits=4):
@@ -239,7 +226,7 @@ def validate(specs: list[Spec], root: Path, n_boot: int = 2000, regenerate: bool
         t2 = time.perf_counter()
         truth = json.loads(truth_path.read_text(encoding="utf-8"))
         r = compare(s.name, summary, truth)
-        r += selfpull_phase0_diagnostic(s.name, raw, truth)
+        r += selfpull_alternative(s.name, summary, truth)
         rows += r
         n_pass = sum(1 for x in r if x["pass"])
         n_fail = sum(1 for x in r if x["pass"] is False)

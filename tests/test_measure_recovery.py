@@ -2,8 +2,8 @@
 (benchmarks/validate_recovery.py): a fast check on one small randomized dataset, and the
 full validation set (3 seeds + 3 randomized parameter sets, paper preset) as a slow test.
 
-Quantities whose pipeline definition differs from the lab truth's (self-pull windows,
-dip sets; see docs/validation.md) are checked for structure, not for agreement."""
+The dip set, whose pipeline definition differs from the lab truth's (see
+docs/validation.md), is checked for structure, not for agreement."""
 
 from __future__ import annotations
 
@@ -31,18 +31,16 @@ CORE = [
     "transmission.amplitude_max_rel_deviation",
     "transmission.output_amplitude_mm",
     "friction.drag_peak_force_mN",
+    "friction.self_pull_peak_force_mN",
+    "friction.mu_plus",
     "friction.mu_minus",
     "friction.resistive_force_mN",
     "locomotion.max_speed_mm_s",
     "claws.p_forward",
 ]
-# not compared with the truth: definition differs from the lab's (docs/validation.md)
-DEFINITION_DIFFERS = {
-    "friction.self_pull_peak_force_mN",
-    "friction.mu_plus",
-    "friction.force_asymmetry_ratio",
-    "locomotion.dip_frequencies_hz",
-}
+# not compared with the truth: the dip set's definition differs from the lab's (a
+# significance test vs a 12 % effect size; docs/validation.md)
+DEFINITION_DIFFERS = {"locomotion.dip_frequencies_hz"}
 
 
 def _by_quantity(rows):
