@@ -56,13 +56,44 @@ def _summary_value(q: dict, key: str, sources: Sequence[Path]):
     return entry["value"]
 
 
+def full_drive_claw_amplitude_mm(tracks_parquet: Path, trials_csv: Path) -> float:
+    """Median measured claw amplitude (mm) of the used full-drive locomotion trials."""
+    import numpy as np
+    import pandas as pd
+
+    from threep_analysis.measure.stroke import claw_amplitudes
+
+    trials = pd.read_csv(trials_csv)
+    used = trials["used"].astype(str).str.lower().isin(("true", "1"))
+    full = trials[used & np.isclose(trials["amplitude"].astype(float), 1.0)]
+    if full.empty:
+        raise DataError(f"{trials_csv}: no used full-amplitude locomotion trial to measure the "
+                        "claw amplitude from")
+    cols = ["trial", "time_s"] + [f"{r}_{x}_mm" for r in ("body", "claw_front", "claw_rear")
+                                  for x in "xy"]
+    try:
+        tracks = pd.read_parquet(tracks_parquet, columns=cols)
+    except Exception as exc:  # noqa: BLE001 - any unreadable/claw-less table is bad input
+        raise DataError(f"{tracks_parquet}: cannot read claw tracks ({exc})") from None
+    tracks = tracks[tracks["trial"].isin(set(full["trial"]))]
+    amps = claw_amplitudes(tracks, dict(zip(full["trial"].astype(str),
+                                            full["frequency_hz"].astype(float), strict=True)))
+    amps = amps[np.isfinite(amps)]
+    if amps.empty:
+        raise DataError(f"{tracks_parquet}: claw amplitude could not be measured (claws not "
+                        "tracked for 3 drive periods in any full-amplitude trial)")
+    return float(np.median(amps))
+
+
 def model_overlay(dataset_dir: Path, conditions_csv: Path, stage_jsons: Sequence[Path],
-                  out_dir: Path, seed: int = 0) -> None:
+                  out_dir: Path, seed: int = 0, tracks_parquet: Path | None = None,
+                  trials_csv: Path | None = None) -> None:
     """Fit the stochastic two-anchor model to the full-amplitude tunnel runs and predict the
     other conditions (Fig. 8a dashed lines); writes ``model/`` tables and params.
 
     Inputs are measured only: condition means (locomotion stage), the claw-state fit and
-    the transmission's output amplitude / effective length (summary.json), and the robot
+    the transmission's effective length (stage JSONs), the claw amplitude measured from the
+    locomotion claw tracks (the bench output when no tracks are given), and the robot
     constants of dataset.yaml.
     """
     import pandas as pd
@@ -78,7 +109,10 @@ def model_overlay(dataset_dir: Path, conditions_csv: Path, stage_jsons: Sequence
         columns={"speed_mean_mm_s": "mean_speed_mm_s", "speed_sd_mm_s": "sd_mm_s"})
     claw_fit = {"p_forward": _summary_value(summary, "claws.p_forward", summary_json),
                 "p_stick": _summary_value(summary, "claws.p_stick", summary_json)}
-    amp = _summary_value(summary, "transmission.output_amplitude_mm", summary_json)
+    if tracks_parquet is not None and trials_csv is not None:
+        amp = full_drive_claw_amplitude_mm(tracks_parquet, trials_csv)  # measured claw stroke
+    else:
+        amp = _summary_value(summary, "transmission.output_amplitude_mm", summary_json)
     ratio = _summary_value(summary, "transmission.effective_length_ratio", summary_json)
     result = fit_overlay(
         cond[["setup", "amplitude", "frequency_hz", "mean_speed_mm_s", "sd_mm_s", "n"]],
@@ -108,7 +142,7 @@ def viewer_options(summary_json: Path | Sequence[Path] | None,
     if overlay_params_json and Path(overlay_params_json).is_file():
         params = json.loads(Path(overlay_params_json).read_text(encoding="utf-8"))
         opts["model_velocity"] = _model_velocity_fn(params)
-        full = opts.get("amplitude_mm")
+        full = params.get("values", {}).get("amplitude_mm_full", opts.get("amplitude_mm"))
         ratios = {float(k): float(r) for k, r in params.get("amplitude_ratio", {}).items()}
         if full is not None and ratios:  # eq. 3 is nonlinear: half drive is not half stroke
             opts["amplitude_mm"] = lambda meta: full * ratios.get(
@@ -225,10 +259,13 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--conditions", required=True, type=Path)
     s.add_argument("--quantities", required=True, type=Path, nargs="+",
                    help="stage JSON files with the claw fit and transmission amplitude")
+    s.add_argument("--tracks", type=Path, help="tracks/locomotion.parquet (claw amplitude)")
+    s.add_argument("--trials", type=Path, help="locomotion/trials.csv")
     s.add_argument("--out", required=True, type=Path)
     s.add_argument("--seed", type=int, default=0)
     s.set_defaults(func=lambda a: model_overlay(a.dataset, a.conditions, a.quantities, a.out,
-                                                seed=a.seed))
+                                                seed=a.seed, tracks_parquet=a.tracks,
+                                                trials_csv=a.trials))
 
     s = sub.add_parser("fig10-data")
     s.add_argument("--out", required=True, type=Path)

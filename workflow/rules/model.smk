@@ -24,6 +24,8 @@ rule model_overlay:
     """Fit the stochastic model to full-amplitude tunnel runs; predict the other conditions."""
     input:
         conditions=RES / "locomotion" / "conditions.csv",
+        trials=RES / "locomotion" / "trials.csv",
+        tracks=RES / "tracks" / "locomotion.parquet",
         claws=RES / "claws" / "claws.json",
         transmission=RES / "transmission" / "transmission.json",
         meta=meta_files(),
@@ -43,5 +45,5 @@ rule model_overlay:
         RES / "logs" / "model_overlay.log",
     shell:
         "{params.stage} model-overlay --dataset {params.dataset:q} --conditions "
-        "{input.conditions:q} --quantities {input.claws:q} {input.transmission:q} --out {params.outdir:q} "
+        "{input.conditions:q} --quantities {input.claws:q} {input.transmission:q} --tracks {input.tracks:q} --trials {input.trials:q} --out {params.outdir:q} "
         "--seed {params.seed} 2> {log:q} || (cat {log:q} >&2; exit 1)"
