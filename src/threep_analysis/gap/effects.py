@@ -313,10 +313,15 @@ class TransmissionModel:
 
 DISCREPANCY_LENGTH_HZ: float = 30.0
 """Correlation length (Hz) of the declared sim discrepancy (see :func:`discrepancy_cov`)."""
+NUGGET_FRACTION: float = 1.0 / 3.0
+"""Independent (per-condition) part of the declared discrepancy, as a fraction of the
+tolerance (1 % of speed at the default 3 %): without it the smooth kernel is nearly
+singular and sub-percent wiggles would be called significant."""
 
 
 def discrepancy_cov(cond: pd.DataFrame, scale: np.ndarray, tol: float,
-                    length_hz: float = DISCREPANCY_LENGTH_HZ) -> np.ndarray:
+                    length_hz: float = DISCREPANCY_LENGTH_HZ,
+                    nugget_fraction: float = NUGGET_FRACTION) -> np.ndarray:
     """Covariance of the declared sim discrepancy between conditions (mm/s)^2.
 
     The reduced-order sim is trusted to ``tol`` (relative) in speed, with a discrepancy
@@ -325,12 +330,15 @@ def discrepancy_cov(cond: pd.DataFrame, scale: np.ndarray, tol: float,
     frequency; the setups differ only by what the setup does to the robot), and (iii)
     independent between drive amplitudes. ``scale`` is the speed that sets each
     condition's size (mm/s). Setup-specific or narrow-band structure is therefore
-    never absorbed by the tolerance; smooth, common structure below ``tol`` is."""
+    never absorbed by the tolerance beyond an independent per-condition part of
+    ``nugget_fraction * tol``; smooth, common structure below ``tol`` is."""
     f = cond["frequency_hz"].to_numpy(float)
     a = cond["amplitude"].to_numpy(float)
     k = np.exp(-0.5 * ((f[:, None] - f[None, :]) / length_hz) ** 2) * np.isclose(a[:, None], a[None, :])
     sc = np.asarray(scale, float)
-    return (tol**2) * k * np.outer(sc, sc)
+    c = (tol**2) * k * np.outer(sc, sc)
+    c[np.diag_indices_from(c)] += (nugget_fraction * tol * sc) ** 2
+    return c
 
 
 class LocomotionModel:
