@@ -51,3 +51,9 @@ clean:
 # localhost SLURM by pid). Not part of `make test`. See docs/slurm.md.
 test-slurm: setup
 	bash tests/slurm/run_slurm_test.sh
+
+# Blind benchmark of the gap diagnosis (issue 8): N virtual-lab datasets with hidden causes,
+# one Snakemake job each. `make gap-benchmark GAP_N=3` for a small run.
+GAP_N ?= 40
+gap-benchmark: setup
+	$(BIN)/snakemake --cores all gap_benchmark --config gap_benchmark='{"n": $(GAP_N), "seed": 0, "dir": "results/benchmark"}'

@@ -10,3 +10,7 @@ bootstrap:
   seed: 0
 viewer:
   trials: default   # default = one per frequency and setup; all = every locomotion trial
+gap_benchmark:      # `snakemake --cores all gap_benchmark` (not part of `all`)
+  n: 40
+  seed: 0
+  dir: results/benchmark

@@ -202,6 +202,27 @@ def figures(dataset_dir: Path, results_dir: Path, fig10_dir: Path | None,
         raise DataError("figures not built: " + "; ".join(f"{k}: {v}" for k, v in skipped.items()))
 
 
+def gap_benchmark_one(index: int, seed: int, work_dir: Path, out_json: Path) -> None:
+    """One blind-benchmark dataset: generate (hidden cause), measure, diagnose, score."""
+    from threep_analysis.atomic import write_json
+    from threep_analysis.gap.benchmark import run_one
+
+    write_json(out_json, run_one(index, seed, work_dir))
+
+
+def gap_benchmark_aggregate(parts: Sequence[Path], out_dir: Path) -> None:
+    """Score all benchmark datasets: benchmark.json and the confusion-matrix figure."""
+    import json
+
+    from threep_analysis.atomic import write_json
+    from threep_analysis.gap.benchmark import _figure, aggregate
+
+    results = [json.loads(Path(p).read_text(encoding="utf-8")) for p in parts]
+    agg = aggregate(sorted(results, key=lambda r: r["index"]))
+    write_json(Path(out_dir) / "benchmark.json", agg)
+    _figure(agg, Path(out_dir) / "benchmark.png")
+
+
 def _opt(path: str | None) -> Path | None:
     return Path(path) if path else None
 
@@ -290,6 +311,18 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--only", nargs="+")
     s.set_defaults(func=lambda a: figures(a.dataset, a.results, a.fig10_dir, a.overlay_curves,
                                           a.only))
+
+    s = sub.add_parser("gap-bench-one")
+    s.add_argument("--index", required=True, type=int)
+    s.add_argument("--seed", required=True, type=int)
+    s.add_argument("--work", required=True, type=Path)
+    s.add_argument("--out", required=True, type=Path)
+    s.set_defaults(func=lambda a: gap_benchmark_one(a.index, a.seed, a.work, a.out))
+
+    s = sub.add_parser("gap-bench-aggregate")
+    s.add_argument("parts", nargs="+", type=Path)
+    s.add_argument("--out", required=True, type=Path)
+    s.set_defaults(func=lambda a: gap_benchmark_aggregate(a.parts, a.out))
 
     s = sub.add_parser("summary")
     s.add_argument("parts", nargs="+", type=Path)

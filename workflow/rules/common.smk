@@ -11,6 +11,23 @@ min_version("9.0")
 configfile: str(Path(workflow.basedir) / "config" / "config.yaml")
 
 
+def _coerce_cli_numbers(cfg):
+    """`--config key=value` delivers strings; turn numeric-looking ones into numbers."""
+    for key, val in list(cfg.items()):
+        if isinstance(val, dict):
+            _coerce_cli_numbers(val)
+        elif isinstance(val, str) and key not in ("dataset", "raw_dir", "results_dir",
+                                                  "truth_dir", "dir", "trials"):
+            try:
+                cfg[key] = int(val)
+            except ValueError:
+                try:
+                    cfg[key] = float(val)
+                except ValueError:
+                    pass
+
+
+_coerce_cli_numbers(config)
 validate(config, schema="../schemas/config.schema.yaml")
 
 PY = sys.executable

@@ -27,3 +27,48 @@ rule gap_diagnose:
         "{params.py} -m threep_analysis.cli gap diagnose {params.dataset:q} "
         "--results {params.results:q} --out {params.outdir:q} > {log:q} 2>&1 "
         "|| (cat {log:q} >&2; exit 1)"
+
+
+# Blind benchmark of the diagnosis (not part of `all`): `snakemake --cores all gap_benchmark
+# --config gap_benchmark_n=40`. Each dataset is an independent job, so Snakemake spreads
+# them over cores or cluster nodes (profiles/slurm).
+BENCH = Path(config["gap_benchmark"]["dir"])
+BENCH_IDS = [f"{i:03d}" for i in range(int(config["gap_benchmark"]["n"]))]
+
+
+rule gap_benchmark_one:
+    """Generate one virtual-lab dataset with a hidden cause, measure it, diagnose it blind."""
+    output:
+        BENCH / "runs" / "b{index}.json",
+    params:
+        stage=STAGE,
+        seed=config["gap_benchmark"]["seed"],
+        work=BENCH / "work",
+    wildcard_constraints:
+        index=r"\d{3}",
+    conda:
+        ENV
+    log:
+        BENCH / "logs" / "b{index}.log",
+    shell:
+        "{params.stage} gap-bench-one --index {wildcards.index} --seed {params.seed} "
+        "--work {params.work:q} --out {output:q} > {log:q} 2>&1 || (cat {log:q} >&2; exit 1)"
+
+
+rule gap_benchmark:
+    """Attribution accuracy, confusion matrix, false attributions, gap closure."""
+    input:
+        expand(BENCH / "runs" / "b{index}.json", index=BENCH_IDS),
+    output:
+        json=BENCH / "benchmark.json",
+        png=BENCH / "benchmark.png",
+    params:
+        stage=STAGE,
+        outdir=BENCH,
+    conda:
+        ENV
+    log:
+        BENCH / "logs" / "aggregate.log",
+    shell:
+        "{params.stage} gap-bench-aggregate {input:q} --out {params.outdir:q} > {log:q} 2>&1 "
+        "|| (cat {log:q} >&2; exit 1)"

@@ -38,5 +38,12 @@ properties:
           - type: array
             items: {type: string}
     required: [trials]
-required: [dataset, raw_dir, results_dir, claw_threshold_mm_s, bootstrap, viewer]
+  gap_benchmark:
+    type: object
+    properties:
+      n: {type: integer, minimum: 1}
+      seed: {type: integer, minimum: 0}
+      dir: {type: string}
+    required: [n, seed, dir]
+required: [gap_benchmark, dataset, raw_dir, results_dir, claw_threshold_mm_s, bootstrap, viewer]
 additionalProperties: false
