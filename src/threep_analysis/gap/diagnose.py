@@ -347,6 +347,29 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
         cur_test = test_fn(m)
         steps.append({"added": name, "heldout_T": s["T"], "p_value": cur_test["p_value"],
                       "accepted": True})
+    # an effect whose independent observable contradicts the sim (the sim predicts none of
+    # it: equal tunnel/free speeds, no trial scatter, speed-independent stopping
+    # deceleration, no vertical peak, flat sweep) is added when the held-out speeds do not
+    # contradict it (T rises by at most 10 % + 4): the gap is then located in that
+    # observable, not in the speeds
+    for name in candidates:
+        ev = per[name]["evidence"]
+        if name in chosen or not (ev.get("gate") and ev.get("supports") is True):
+            continue
+        key = chosen + (name,)
+        m = fitted_models.get(key) or fit_fn(key)
+        fitted_models[key] = m
+        s = m.statistic(split.heldout)
+        if s["T"] <= 1.1 * cur_stat["T"] + 4.0:
+            chosen = key
+            cur, cur_stat = m, s
+            cur_test = test_fn(m)
+            steps.append({"added": name, "heldout_T": s["T"], "p_value": cur_test["p_value"],
+                          "accepted": True, "reason": "independent observable: "
+                          f"{ev.get('observable')}"})
+        else:
+            steps.append({"tried": name, "heldout_T": s["T"], "accepted": False,
+                          "reason": "supported by its observable but contradicted by held-out speeds"})
     for name in candidates:  # per-candidate absolute tests
         per[name]["test"] = test_fn(fitted_models[(name,)]) if (name,) != chosen else cur_test
     if test0["p_value"] > ALPHA and not chosen:
