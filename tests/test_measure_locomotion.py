@@ -150,3 +150,18 @@ def test_condition_aggregation_and_summaries():
     assert ms["value"] < 100  # the excluded trial is not used
     sl = linear_slope_ci(df.frequency_hz[df.used], df.vertical_sd_mm[df.used], n_boot=500)
     assert sl["ci95"][0] <= 0.001 <= sl["ci95"][1]
+
+
+def test_velocities_are_nan_where_the_smoother_only_extrapolates() -> None:
+    from threep_analysis.measure.locomotion import mask_unobserved
+
+    v = np.arange(20, dtype=float)
+    obs = np.ones(20, bool)
+    obs[:2] = False  # leading untracked frames
+    obs[8:10] = False  # short gap: bridged
+    obs[12:17] = False  # long gap: masked
+    obs[19:] = False  # trailing
+    out = mask_unobserved(v, obs, max_gap_frames=3)
+    assert np.isnan(out[:2]).all() and np.isnan(out[12:17]).all() and np.isnan(out[19:]).all()
+    assert np.isfinite(out[2:12]).all() and np.isfinite(out[17:19]).all()
+    assert np.isnan(mask_unobserved(v, np.zeros(20, bool), 3)).all()

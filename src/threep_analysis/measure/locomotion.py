@@ -286,6 +286,29 @@ class TrialResult:
     noise: dict = field(default_factory=dict)
 
 
+def mask_unobserved(values: np.ndarray, observed: np.ndarray, max_gap_frames: int) -> np.ndarray:
+    """``values`` with NaN where the smoother only extrapolated: before the first and after
+    the last observed frame, and inside gaps longer than ``max_gap_frames`` frames.
+
+    The Kalman/RTS smoother predicts through dropouts; across a short gap that is a fair
+    interpolation, but beyond the tracked span (a robot leaving the view) or across a long
+    gap the constant-acceleration prediction grows without bound and is not a measurement.
+    """
+    v = np.array(values, dtype=float, copy=True)
+    obs = np.asarray(observed, dtype=bool)
+    if not obs.any():
+        v[:] = np.nan
+        return v
+    idx = np.flatnonzero(obs)
+    v[: idx[0]] = np.nan
+    v[idx[-1] + 1:] = np.nan
+    gaps = np.diff(idx) - 1  # untracked frames between consecutive observations
+    for start, length in zip(idx[:-1][gaps > max_gap_frames], gaps[gaps > max_gap_frames],
+                             strict=True):  # few long gaps per trial
+        v[start + 1: start + 1 + length] = np.nan
+    return v
+
+
 def analyze_trial(
     trial: str,
     time_s: np.ndarray,
@@ -348,9 +371,13 @@ def analyze_trial(
         mean_speed = float("nan")
         if not reasons:
             reasons.append("path could not be computed")
+    # a quarter drive cycle of missing frames is bridged; longer gaps and the untracked ends
+    # are NaN (extrapolated smoother output is not a measurement)
+    max_gap = max(2, int(round(0.25 / (frequency_hz * dt)))) if frequency_hz > 0 else 2
+    body_obs = np.all(np.isfinite(body[:, :2]), axis=1)
     frames["body_s_mm"] = body_s
     frames["body_vel_raw_mm_s"] = vraw
-    frames["body_vel_kf_mm_s"] = vkf
+    frames["body_vel_kf_mm_s"] = mask_unobserved(vkf, body_obs, max_gap)
     frames["body_z_mm"] = body[:, 2] if body.shape[1] > 2 else nan
     claw_fr = {}
     for name, claw in (("claw_front", claw_front_xyz_mm), ("claw_rear", claw_rear_xyz_mm)):
@@ -366,6 +393,7 @@ def analyze_trial(
             continue
         cs = claw_along_path_mm(cxy, path.path_xy_mm, path.heading_xy, path.path_s_mm)
         v, vsd = claw_velocity(cs, dt)
+        v = mask_unobserved(v, np.all(np.isfinite(cxy), axis=1) & body_obs, max_gap)
         codes = classify_states(v, threshold_mm_s, vsd)
         frames[f"{name}_vel_mm_s"] = v
         frames[f"{name}_state"] = state_labels(codes)
