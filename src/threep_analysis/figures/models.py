@@ -105,21 +105,26 @@ def fig10(
     table = pd.concat(rows, ignore_index=True)[
         ["panel", "model", "frequency_hz", "gamma", "beta", "time_over_period", "vel_over_aw", "ref_over_aw", "mean_speed_mm_s"]
     ]
-    n_ts = len(keys)
-    ncols = min(max(n_ts, 1), 4)
-    nrows_ts = max(1, math.ceil(n_ts / 4))
+    letters = list(dict.fromkeys(str(k[0])[:1] for k in keys))  # one row per panel letter
+    nrows_ts = max(1, len(letters))
     with style():
         fig = new_figure(DOUBLE_COLUMN_IN, 1.9 * nrows_ts + 2.3)
         top_fig, bottom_fig = fig.subfigures(2, 1, height_ratios=[1.9 * nrows_ts, 2.3])
-        ts_axes = np.atleast_1d(top_fig.subplots(nrows_ts, ncols, squeeze=False)).ravel()
-        for ax in ts_axes[n_ts:]:
-            ax.set_visible(False)
+        row_figs = np.atleast_1d(top_fig.subfigures(nrows_ts, 1))
+        per_letter = {L: [k for k in keys if str(k[0])[:1] == L]
+                      for L in letters}
+        row_axes = {L: np.atleast_1d(row_figs[r].subplots(1, max(2, len(per_letter[L])),
+                                                          squeeze=False)).ravel()
+                    for r, L in enumerate(letters)}
+        for L, axs in row_axes.items():
+            for ax in axs[len(per_letter[L]):]:
+                ax.set_visible(False)
         seen: dict[str, int] = {}
         for i, (p, m, f) in enumerate(keys):
-            c = i % 4
-            letter = p[:1]
-            seen[letter] = seen.get(letter, 0) + 1
-            ax = ts_axes[i]
+            letter = str(p)[:1]
+            c = seen.get(letter, 0)
+            seen[letter] = c + 1
+            ax = row_axes[letter][c]
             g = table[(table["panel"] == p) & (table["model"] == m) & (table["frequency_hz"] == float(f))]
             ax.plot(g["time_over_period"], g["ref_over_aw"], color=OKABE_ITO["blue"], lw=0.9, label="No-slip reference")
             ax.plot(g["time_over_period"], g["vel_over_aw"], color=OKABE_ITO["vermillion"], lw=1.1, label="Body")
@@ -130,7 +135,10 @@ def fig10(
             ax.set_xlabel("Time t/T (1)")
             if c == 0:
                 ax.set_ylabel("Velocity v/(Aω) (1)")
-            panel_tag(ax, f"{letter}{seen[letter]}", f"{m}, {float(f):g} Hz")
+            gam = g["gamma"].iloc[0] if "gamma" in g and len(g) else None
+            gtxt = f", γ = {float(gam):g}" if gam is not None and np.isfinite(gam) else ""
+            short = {"deterministic": "determ.", "stochastic": "stoch."}.get(m, m)
+            panel_tag(ax, f"{letter}{seen[letter]}", f"{short} {float(f):g} Hz{gtxt}")
             if i == 0:
                 ax.legend(loc="upper left", ncols=1, fontsize=7)
         sweep_axes = []

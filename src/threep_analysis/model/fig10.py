@@ -109,7 +109,7 @@ def write_fig10(out_dir: str | os.PathLike, seeds: int = 5, seed: int = 0) -> di
     out = Path(out_dir)
     paths = {"b": out / "fig10b_traces.csv", "c": out / "fig10c_traces.csv",
              "d": out / "fig10d_curves.csv", "shapes": out / "fig10d_shapes.json"}
-    write_csv(paths["b"], fig10b_traces())
+    write_csv(paths["b"], fig10b_traces(gamma=0.5))  # (c) shows gamma = 1: (b) uses another ratio
     write_csv(paths["c"], fig10c_traces(seed=seed))
     curves = fig10d_curves(seeds=seeds, seed=seed)
     write_csv(paths["d"], curves)
