@@ -295,18 +295,30 @@ def mask_unobserved(values: np.ndarray, observed: np.ndarray, max_gap_frames: in
     gap the constant-acceleration prediction grows without bound and is not a measurement.
     """
     v = np.array(values, dtype=float, copy=True)
-    obs = np.asarray(observed, dtype=bool)
-    if not obs.any():
-        v[:] = np.nan
-        return v
-    idx = np.flatnonzero(obs)
-    v[: idx[0]] = np.nan
-    v[idx[-1] + 1:] = np.nan
-    gaps = np.diff(idx) - 1  # untracked frames between consecutive observations
-    for start, length in zip(idx[:-1][gaps > max_gap_frames], gaps[gaps > max_gap_frames],
-                             strict=True):  # few long gaps per trial
-        v[start + 1: start + 1 + length] = np.nan
+    obs = np.ascontiguousarray(observed, dtype=np.bool_)
+    _mask_unobserved_kernel(v, obs, int(max_gap_frames))  # compiled, in place
     return v
+
+
+@njit(cache=True)
+def _mask_unobserved_kernel(v, obs, max_gap):  # pragma: no cover - compiled
+    n = v.shape[0]
+    last = -1  # last observed frame
+    for i in range(n):
+        if obs[i]:
+            if last < 0:
+                for k in range(i):
+                    v[k] = np.nan
+            elif i - last - 1 > max_gap:
+                for k in range(last + 1, i):
+                    v[k] = np.nan
+            last = i
+    if last < 0:
+        for k in range(n):
+            v[k] = np.nan
+    else:
+        for k in range(last + 1, n):
+            v[k] = np.nan
 
 
 def analyze_trial(
