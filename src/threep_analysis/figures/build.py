@@ -173,9 +173,15 @@ def _friction(dataset_dir: Path, r: Path, out: Path, q: Mapping[str, Any]) -> Fi
     if stopping is None:
         return f"stopping trial {stop_id} has too few tracked samples"
     mu = _value(q, "friction.mu_minus")
+    means = {}
+    for panel, key in (("a", "friction.drag_peak_force_mN"), ("b", "friction.self_pull_peak_force_mN")):
+        e = q.get(key) or {}
+        if isinstance(e, Mapping) and e.get("value") is not None:
+            means[panel] = (float(e["value"]), int(e.get("n_peaks") or e.get("n_cycles") or 0))
     return friction_figure(drag, peaks[peaks["trial"].astype(str) == drag_id][["time_s", "force_mN"]],
                            sp, A.cycle_peaks_for_figure(sp, f_sp), stopping, out / "friction",
-                           mu_minus=None if mu is None else float(mu), self_pull_frequency_hz=f_sp)
+                           mu_minus=None if mu is None else float(mu), self_pull_frequency_hz=f_sp,
+                           mean_peaks_mN=means or None)
 
 
 def check_figures(

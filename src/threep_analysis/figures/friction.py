@@ -44,13 +44,16 @@ def friction_figure(
     mu_minus: float | None = None,
     self_pull_frequency_hz: float | None = None,
     max_peaks_shown: int | None = 30,
+    mean_peaks_mN: dict[str, tuple[float, int]] | None = None,
 ) -> FigureResult:
     """Friction panel: (a) drag force (mN) vs time (s) with peaks, (b) self-pull force
     with peaks, (c) stopping position (mm) vs time (s) with the constant-deceleration fit
     (``mu_minus`` shown in the legend and the self-pull drive frequency in the title when
     given). When a trace has more than ``max_peaks_shown`` peaks only the stretch holding
     the first ones is drawn (None: everything); the dashed mean is over all peaks. Times
-    and the stopping position start at zero."""
+    and the stopping position start at zero. ``mean_peaks_mN`` = {"a": (mean, n), "b": ...}
+    draws the dashed mean from the pipeline's estimate over all trials (summary.json)
+    instead of the shown trial's peaks."""
     for name, df in (("drag", drag), ("drag_peaks", drag_peaks), ("self_pull", self_pull), ("self_pull_peaks", self_pull_peaks)):
         require_columns(df, ["time_s", "force_mN"], f"friction figure {name} table")
     require_columns(stopping, ["time_s", "position_mm", "fit_mm"], "friction figure stopping table")
@@ -69,6 +72,8 @@ def friction_figure(
         pk = pk.sort_values("time_s")
         mean_all = float(pk["force_mN"].mean())
         n_all = len(pk)
+        if mean_peaks_mN and panel in mean_peaks_mN:
+            mean_all, n_all = float(mean_peaks_mN[panel][0]), int(mean_peaks_mN[panel][1])
         if max_peaks_shown is not None and len(pk) > max_peaks_shown:
             # show the stretch of trace holding the first max_peaks_shown peaks (legibility);
             # the mean line stays the mean over all peaks
@@ -99,7 +104,7 @@ def friction_figure(
             ax.plot(tr["time_s"], tr["force_mN"], color=OKABE_ITO["black"], lw=0.6, label="Force")
             ax.plot(pk["time_s"], pk["force_mN"], "v", color=OKABE_ITO["vermillion"], ms=3.5, label="Detected peaks")
             n_pk = int(t.loc[t["series"] == "mean_peak", "n_peaks"].iloc[0])
-            ax.axhline(mean_pk, color=OKABE_ITO["blue"], ls="--", lw=0.9, label=f"Mean peak {mean_pk:.1f} mN (n = {n_pk})")
+            ax.axhline(mean_pk, color=OKABE_ITO["blue"], ls="--", lw=0.9, label=f"Mean peak, all trials {mean_pk:.1f} mN (n = {n_pk})")
             top = float(np.nanmax(tr["force_mN"]))
             bot = min(0.0, float(np.nanmin(tr["force_mN"])))
             ax.set_ylim(bot, bot + 1.45 * (top - bot))
