@@ -386,7 +386,7 @@ def analyze_trial(
     # a quarter drive cycle of missing frames is bridged; longer gaps and the untracked ends
     # are NaN (extrapolated smoother output is not a measurement)
     max_gap = max(2, int(round(0.25 / (frequency_hz * dt)))) if frequency_hz > 0 else 2
-    body_obs = np.all(np.isfinite(body[:, :2]), axis=1)
+    body_obs = valid
     frames["body_s_mm"] = body_s
     frames["body_vel_raw_mm_s"] = vraw
     frames["body_vel_kf_mm_s"] = mask_unobserved(vkf, body_obs, max_gap)
@@ -398,14 +398,15 @@ def analyze_trial(
             frames[f"{name}_state"] = state_labels(np.full(n, UNKNOWN))
             continue
         cxy = np.asarray(claw, dtype=float)[:, :2]
-        if np.mean(np.all(np.isfinite(cxy), axis=1)) < 1.0 - max_lost_frac:
+        claw_obs = np.all(np.isfinite(cxy), axis=1)
+        if np.mean(claw_obs) < 1.0 - max_lost_frac:
             frames[f"{name}_vel_mm_s"] = nan
             frames[f"{name}_state"] = state_labels(np.full(n, UNKNOWN))
             claw_fr[name] = {"used": False, "reason": f"{name} tracking lost"}
             continue
         cs = claw_along_path_mm(cxy, path.path_xy_mm, path.heading_xy, path.path_s_mm)
         v, vsd = claw_velocity(cs, dt)
-        v = mask_unobserved(v, np.all(np.isfinite(cxy), axis=1) & body_obs, max_gap)
+        v = mask_unobserved(v, claw_obs & body_obs, max_gap)
         codes = classify_states(v, threshold_mm_s, vsd)
         frames[f"{name}_vel_mm_s"] = v
         frames[f"{name}_state"] = state_labels(codes)
