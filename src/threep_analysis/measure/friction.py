@@ -164,7 +164,7 @@ def cycle_peak_set(
     phase-locked, one window can hold two pulls (the larger counts) next to an empty one.
     The two conventions agree when pulls are phase-locked away from the period boundary;
     on the virtual lab's traces (pulls clustered at drive phase 0, ~20 % of cycles without
-    a pull) "quiet" is 15-30 % lower than "drive" (docs/validation.md).
+    a pull) "quiet" is 16-25 % lower than "drive" (docs/validation.md).
     """
     if windows not in ("drive", "quiet"):
         raise ValueError(f"windows must be 'drive' or 'quiet', got {windows!r}")
