@@ -95,10 +95,6 @@ def test_workflow_rejects_python_yaml_tags(tmp_path, tiny):
     assert not marker.exists()
 
 
-@pytest.mark.xfail(strict=True, reason="workflow/rules/common.smk reads trials.csv with "
-                   "pandas at parse time; a non-UTF-8 byte raises UnicodeDecodeError with a "
-                   "traceback before any job runs (fix: catch it in _load_trials and raise "
-                   "WorkflowError(format_report(validate_dataset(RAW), RAW)))")
 def test_workflow_non_utf8_trials_csv(tmp_path, tiny):
     b = (tiny / "trials.csv").read_bytes()
     (tiny / "trials.csv").write_bytes(b.replace(b"loc_free_f050,", b"loc_free_f050\xe9,", 1))

@@ -45,12 +45,12 @@ def _load_trials():
     path = RAW / "trials.csv"
     if not path.is_file():
         return None  # reported by all_outputs(), so --lint and --help still work
-    df = pd.read_csv(path, dtype=str, keep_default_na=False)
-    try:
-        validate(df, schema="../schemas/trials.schema.yaml")
-    except Exception as exc:  # replace the schema traceback by the full validation report
-        from threep_analysis.io.validate import format_report, validate_dataset
+    from threep_analysis.io.validate import format_report, validate_dataset
 
+    try:
+        df = pd.read_csv(path, dtype=str, keep_default_na=False)
+        validate(df, schema="../schemas/trials.schema.yaml")
+    except Exception as exc:  # unreadable or off-schema: show the full validation report
         problems = validate_dataset(RAW)
         raise WorkflowError(format_report(problems, RAW) if problems else str(exc)) from None
     return df
