@@ -23,9 +23,11 @@ EXIT_BAD_INPUT = 2
 def ingest(dataset_dir: Path, experiment: str, out_path: Path) -> None:
     """Validate the dataset, then write the tidy 3-D tracks of one experiment type.
 
-    Validation covers the whole dataset (fail fast: a bad file anywhere stops the run
-    before any result is written). Output: ``tracks/<experiment>.parquet`` with the
-    columns documented in docs/contributing.md.
+    Validation covers dataset.yaml, trials.csv, the calibrations and every data file of
+    this experiment type (so an edit to one experiment's files re-runs only its jobs); a
+    problem stops this job before it writes anything, and Snakemake then stops the run.
+    Another experiment's tracks may already be complete by then. Output:
+    ``tracks/<experiment>.parquet`` with the columns documented in docs/contributing.md.
     """
     from threep_analysis.atomic import atomic_path
     from threep_analysis.io.dataset import load_dataset, load_tracks
