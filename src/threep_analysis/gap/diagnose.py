@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import os
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -253,8 +254,10 @@ def _where(obs: Observations, lm: LocomotionModel, tm: TransmissionModel | None)
                                 samples_per_cycle=400)
             ws = fold_waveform(tr["time_s"].to_numpy(), tr["speed_mm_s"].to_numpy(), float(f), len(wcols))
             m = g[wcols].to_numpy(float)
-            mu = np.nanmean(m, axis=0)
-            sd = np.nanstd(m, axis=0, ddof=1) if len(m) > 1 else np.full(len(wcols), 0.05)
+            with warnings.catch_warnings():  # all-NaN / single-trial bins give NaN, handled below
+                warnings.simplefilter("ignore", RuntimeWarning)
+                mu = np.nanmean(m, axis=0)
+                sd = np.nanstd(m, axis=0, ddof=1) if len(m) > 1 else np.full(len(wcols), 0.05)
             zz = (mu - ws) / np.sqrt((np.nan_to_num(sd, nan=0.05) / np.sqrt(len(m))) ** 2 + 0.1**2)
             sig_phase += np.abs(zz) > 1.96
             zmax.append(float(np.nanmax(np.abs(zz))))
