@@ -482,13 +482,15 @@ def diagnose(results_dir: PathLike, raw_dir: PathLike, out_dir: PathLike, *,
                          "per_subsystem": {k: v["status"] for k, v in subs.items()},
                          "claims": _claims(report)}
     report["gap"] = {k: v for k, v in gap_l.items()}
-    report["timing_s"] = round(time.perf_counter() - t0, 1)
     out = Path(out_dir)
     if figures:
         from threep_analysis.gap.figures import write_figures
 
         report["figures"] = write_figures(out, report, rmap, obs, split, lm_base, lm_final)
     write_json(out / "report.json", _clean(report))
+    # wall time is returned (and logged by the CLI), never written: report.json must be
+    # byte-identical between runs
+    report["timing_s"] = round(time.perf_counter() - t0, 1)
     return report
 
 
@@ -534,5 +536,6 @@ def diagnose_cli(args: argparse.Namespace) -> int:
         print(f"[gap diagnose] bad input:\n{exc}", file=sys.stderr)
         return 2
     v = rep["verdict"]
-    print(f"{name}: {v['status']} {v['effects']} (report: {out / 'report.json'})")
+    print(f"{name}: {v['status']} {v['effects']} (report: {out / 'report.json'}; "
+          f"{rep['timing_s']} s)")
     return 0
