@@ -21,6 +21,7 @@ def quick_run(tmp_path_factory) -> dict[str, Path]:
     """One full workflow run on a quick dataset (seed 1), shared by the workflow tests."""
     root = tmp_path_factory.mktemp("quick")
     generate_quick(root)
-    run_snakemake(root / "work", "quick", root / "raw", root / "results", "all")
+    run_snakemake(root / "work", "quick", root / "raw", root / "results", "all",
+                  truth_dir=root / "truth")
     return {"root": root, "raw": root / "raw", "results": root / "results" / "quick",
             "truth": root / "truth" / "quick.json", "work": root / "work"}

@@ -315,8 +315,9 @@ def test_report_renders_in_chromium(built_report, tmp_path: Path) -> None:
         assert _png_width(out) == VIEWPORT["width"] and len(shot) > 50_000
 
         seen = browser.js(_VIEW_ALL_JS, timeout=60)
-        figures = {p.name: _png_width(p)
-                   for p in (built_report["results"] / "figures").glob("*.png")}
+        res = built_report["results"]
+        figures = {p.name: _png_width(p)  # the paper's figures and the gap diagnosis figures
+                   for p in [*(res / "figures").glob("*.png"), *(res / "gap").glob("*.png")]}
         images = {Path(p).name: p for p in seen["images"]}
         assert set(images) == set(figures), (sorted(images), sorted(figures))
         for name, width in figures.items():  # displayed, at the PNG's own pixel width
@@ -325,7 +326,7 @@ def test_report_renders_in_chromium(built_report, tmp_path: Path) -> None:
         assert by_name.get("headline.html") == "frame", seen["shown"]
         assert by_name.get("headline.csv") == "download", seen["shown"]
         assert {"Headline", "Transmission", "Friction", "Locomotion", "Claws",
-                "Models"} <= set(seen["cats"])
+                "Models", "Gap"} <= set(seen["cats"])
 
         problems = browser.problems()
         assert not problems, "\n".join(problems)

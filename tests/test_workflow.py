@@ -53,7 +53,8 @@ def test_summary_has_every_headline_key(quick_run) -> None:
 
 def test_second_run_does_nothing(quick_run) -> None:
     res = run_snakemake(quick_run["work"], "quick", quick_run["raw"],
-                        quick_run["results"].parent, "all", "--dry-run")
+                        quick_run["results"].parent, "all", "--dry-run",
+                        truth_dir=quick_run["root"] / "truth")
     assert "Nothing to be done" in res.stdout + res.stderr
 
 
@@ -68,7 +69,7 @@ def test_changing_one_force_file_reruns_only_friction(quick_run, tmp_path: Path)
     force_file = raw / row[header.index("file")]
     force_file.write_text(force_file.read_text())  # same content, new mtime
     res = run_snakemake(root / "work", "quick", root / "raw", root / "results", "all",
-                        "--dry-run")
+                        "--dry-run", truth_dir=root / "truth")
     jobs = _planned_jobs(res.stdout)
     jobs.pop("all", None)
     # the friction figure is drawn with the other figures in one job, so it reruns too; the
