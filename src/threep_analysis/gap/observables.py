@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from threep_analysis.io.errors import DataError
+from threep_analysis.measure.stroke import claw_amplitudes
 
 PathLike = str | os.PathLike
 
@@ -155,28 +156,6 @@ def fold_waveform(time_s: np.ndarray, vel_mm_s: np.ndarray, frequency_hz: float,
     return out
 
 
-def stroke_amplitude_mm(time_s: np.ndarray, dist_mm: np.ndarray, frequency_hz: float,
-                        n_harmonics: int = 3) -> float:
-    """Half peak-to-peak of the periodic part of a claw-body distance (mm).
-
-    Least-squares fit of a constant, a linear drift and ``n_harmonics`` harmonics of the
-    drive frequency (NaN samples ignored), evaluated over one period. NaN when fewer than
-    3 periods are tracked."""
-    t = np.asarray(time_s, float)
-    d = np.asarray(dist_mm, float)
-    ok = np.isfinite(t) & np.isfinite(d)
-    if ok.sum() < 10 or (t[ok].max() - t[ok].min()) * frequency_hz < 3:
-        return float("nan")
-    t, d = t[ok], d[ok]
-    w = 2 * np.pi * frequency_hz
-    k = np.arange(1, n_harmonics + 1)
-    X = np.column_stack([np.ones_like(t), t - t.mean(), np.cos(np.outer(t, k) * w), np.sin(np.outer(t, k) * w)])
-    coef, *_ = np.linalg.lstsq(X, d, rcond=None)
-    tt = np.linspace(0, 1 / frequency_hz, 200, endpoint=False)
-    per = np.cos(np.outer(tt, k) * w) @ coef[2:2 + n_harmonics] + np.sin(np.outer(tt, k) * w) @ coef[2 + n_harmonics:]
-    return float(0.5 * np.ptp(per))
-
-
 def _claw_amplitudes(tracks_path: Path, trials: pd.DataFrame) -> pd.Series | None:
     """Measured claw stroke amplitude (mm) per trial: half peak-to-peak of the periodic part
     of the claw-body distance in the horizontal plane, mean of the two claws."""
@@ -187,19 +166,9 @@ def _claw_amplitudes(tracks_path: Path, trials: pd.DataFrame) -> pd.Series | Non
         df = pd.read_parquet(tracks_path, columns=cols)
     except Exception:  # noqa: BLE001 - no claw tracks: amplitude not measured
         return None
-    fmap = trials.set_index("trial")["frequency_hz"].to_dict()
-    out = {}
-    for tid, g in df.groupby("trial", sort=True):  # per trial (vectorized inside)
-        if tid not in fmap:
-            continue
-        t = g["time_s"].to_numpy(float)
-        a = []
-        for r in ("claw_front", "claw_rear"):
-            dist = np.hypot(g[f"{r}_x_mm"].to_numpy(float) - g["body_x_mm"].to_numpy(float),
-                            g[f"{r}_y_mm"].to_numpy(float) - g["body_y_mm"].to_numpy(float))
-            a.append(stroke_amplitude_mm(t, dist, float(fmap[tid])))
-        out[str(tid)] = float(np.nanmean(a)) if np.isfinite(a).any() else float("nan")
-    return pd.Series(out, name="claw_amplitude_mm")
+    fmap = {str(k): float(v) for k, v in trials.set_index("trial")["frequency_hz"].items()}
+    amps = claw_amplitudes(df, fmap)
+    return amps[amps.index.isin(list(fmap))]
 
 
 def smooth_claw_amplitude(loco: pd.DataFrame, degree: int = 2) -> np.ndarray:
