@@ -220,7 +220,9 @@ def test_two_cold_runs_are_byte_identical(quick_run, tmp_path):
     byte-identical tables, summary.json, figures (PNG, PDF, CSV) and model outputs."""
     root = tmp_path / "cold"
     shutil.copytree(quick_run["raw"], root / "raw")
-    run_snakemake(root / "work", "quick", root / "raw", root / "results", "all")
+    shutil.copytree(quick_run["truth"].parent, root / "truth")  # the fixture's run had it
+    run_snakemake(root / "work", "quick", root / "raw", root / "results", "all",
+                  truth_dir=root / "truth")
     diffs = compare_results(quick_run["results"], root / "results" / "quick")
     assert diffs == []
     assert any(k.endswith(".png") for k in H.file_hashes(quick_run["results"]))
@@ -240,11 +242,12 @@ def test_sigkill_midway_then_rerun_incomplete(quick_run, tmp_path, trigger):
     ``--rerun-incomplete`` and compare with the uninterrupted run."""
     root = tmp_path / "killed"
     shutil.copytree(quick_run["raw"], root / "raw")
+    shutil.copytree(quick_run["truth"].parent, root / "truth")  # as in the fixture's run
     res = root / "results" / "quick"
     base = [str(SNAKEMAKE), "--snakefile", str(REPO / "Snakefile"), "--directory",
             str(root / "work"), "--cores", "2"]
     cfg = ["--config", "dataset=quick", f"raw_dir={root / 'raw'}",
-           f"results_dir={root / 'results'}"]
+           f"results_dir={root / 'results'}", f"truth_dir={root / 'truth'}"]
     (root / "work").mkdir(parents=True)
     with open(root / "first.log", "w") as log:
         proc = subprocess.Popen([*base, "all", *cfg], stdout=log, stderr=subprocess.STDOUT,

@@ -405,7 +405,7 @@ def write_headline(summary_path: str | Path, html_path: str | Path, csv_path: st
     if not isinstance(excluded, list):
         raise DataError(f"{summary_path}: 'excluded_trials' must be a list")
     name = dataset or summary_path.parent.name
-    write_text(html_path, render_headline_html(table, name, str(truth_path) if truth else None,
+    write_text(html_path, render_headline_html(table, name, Path(truth_path).name if truth else None,
                                                excluded, notes))
     write_csv(csv_path, table)
     return table
