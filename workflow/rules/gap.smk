@@ -48,10 +48,13 @@ rule gap_benchmark_one:
         index=r"\d{3}",
     conda:
         ENV
+    threads: 1
     log:
         BENCH / "logs" / "b{index}.log",
     shell:
-        "{params.stage} gap-bench-one --index {wildcards.index} --seed {params.seed} "
+        # numba's parallel loops would otherwise take every core inside one job; one thread
+        # per job lets Snakemake spread the datasets over cores and cluster nodes
+        "NUMBA_NUM_THREADS={threads} {params.stage} gap-bench-one --index {wildcards.index} --seed {params.seed} "
         "--work {params.work:q} --out {output:q} > {log:q} 2>&1 || (cat {log:q} >&2; exit 1)"
 
 
