@@ -1,7 +1,8 @@
 """Compare two results/<dataset> trees byte for byte (the SLURM run vs. the local run).
 
 Used by tests/slurm/run_slurm_test.sh. Every file must exist in both trees with identical
-bytes; ``logs/`` is skipped (free-text stderr of the jobs). When a file differs, a content
+bytes; ``logs/`` is skipped (free-text stderr of the jobs); rerun recordings (``.rrd``) are
+compared by content with ``rerun rrd compare`` because their ids are random. When a file differs, a content
 comparison (parquet via pandas, JSON parsed) is printed to help tell non-determinism in
 the bytes (e.g. embedded paths or timestamps) from different numbers. Exit 0 = identical.
 """
@@ -47,6 +48,17 @@ def content_note(a: Path, b: Path) -> str:
     return "bytes differ"
 
 
+def same_recording(a: Path, b: Path) -> bool:
+    """rerun gives every row and chunk a random id, so .rrd bytes differ between writes of
+    the same data; ``rerun rrd compare --unordered`` compares the recorded data."""
+    import subprocess
+
+    rerun = Path(sys.executable).with_name("rerun")
+    res = subprocess.run([str(rerun), "rrd", "compare", "--unordered", str(a), str(b)],
+                         capture_output=True, text=True, env={"CI": "1", "PATH": ""})
+    return res.returncode == 0
+
+
 def compare(a_root: Path, b_root: Path) -> list[str]:
     """Problems found comparing the two trees (empty when identical)."""
     fa, fb = tree_files(a_root), tree_files(b_root)
@@ -54,6 +66,8 @@ def compare(a_root: Path, b_root: Path) -> list[str]:
     problems += [f"only in {b_root}: {k}" for k in sorted(set(fb) - set(fa))]
     for k in sorted(set(fa) & set(fb)):
         if sha256(fa[k]) != sha256(fb[k]):
+            if k.endswith(".rrd") and same_recording(fa[k], fb[k]):
+                continue
             problems.append(f"differs: {k} ({content_note(fa[k], fb[k])})")
     if not fa:
         problems.append(f"no result files under {a_root}")
