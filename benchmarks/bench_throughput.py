@@ -31,21 +31,13 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from threep_analysis.io.dlt import dlt_from_pinhole, project, reconstruct  # noqa: E402
+from threep_analysis.io.dlt import dlt_look_at, project, reconstruct  # noqa: E402
 from threep_analysis.io.dltdv import read_xypts, write_xypts  # noqa: E402
 from threep_analysis.measure.locomotion import analyze_trial  # noqa: E402
 
 
 def _look_at(position_mm, target_mm, focal_px=3800.0, w=1280, h=1024):
-    pos = np.asarray(position_mm, dtype=float)
-    fwd = np.asarray(target_mm, dtype=float) - pos
-    fwd /= np.linalg.norm(fwd)
-    up0 = np.array([0.0, 0.0, 1.0]) if abs(fwd[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    right = np.cross(fwd, up0)
-    right /= np.linalg.norm(right)
-    up = np.cross(right, fwd)
-    r = np.vstack([right, up, fwd])
-    return dlt_from_pinhole(focal_px, w / 2, h / 2, r, -r @ pos)
+    return dlt_look_at(position_mm, target_mm, focal_px, w / 2, h / 2)
 
 
 def make_dataset(n_trials: int, cycles: int, seed: int = 0):

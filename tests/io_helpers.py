@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from threep_analysis.io.dlt import dlt_from_pinhole
+from threep_analysis.io.dlt import dlt_look_at
 
 
 def look_at_coefs(
@@ -19,16 +19,7 @@ def look_at_coefs(
 
     Image x is the camera's right, image y its up (DLTdv's bottom-left origin); lab z is up.
     """
-    pos = np.asarray(position_mm, dtype=float)
-    fwd = np.asarray(target_mm, dtype=float) - pos
-    fwd /= np.linalg.norm(fwd)
-    up0 = np.array([0.0, 0.0, 1.0]) if abs(fwd[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    right = np.cross(fwd, up0)
-    right /= np.linalg.norm(right)
-    up = np.cross(right, fwd)
-    r = np.vstack([right, up, fwd])
-    t = -r @ pos
-    return dlt_from_pinhole(focal_px, cx_px, cy_px, r, t)
+    return dlt_look_at(position_mm, target_mm, focal_px, cx_px, cy_px)
 
 
 def rig_coefs(n_cams: int = 2) -> np.ndarray:

@@ -334,3 +334,19 @@ def dlt_from_pinhole(
     p = k @ np.column_stack([r, t])
     p = p / p[2, 3]
     return np.concatenate([p[0], p[1], p[2, :3]])
+
+
+def dlt_look_at(position_mm, target_mm, focal_px: float, cx_px: float,
+                cy_px: float) -> np.ndarray:
+    """DLT coefficients (11,) of an ideal pinhole camera at ``position_mm`` (mm) looking at
+    ``target_mm``. Image x is the camera's right, image y its up (DLTdv's bottom-left
+    origin); lab z is up (the camera's up is lab y when it looks straight down)."""
+    pos = np.asarray(position_mm, dtype=float)
+    fwd = np.asarray(target_mm, dtype=float) - pos
+    fwd /= np.linalg.norm(fwd)
+    up0 = np.array([0.0, 0.0, 1.0]) if abs(fwd[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    right = np.cross(fwd, up0)
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    r = np.vstack([right, up, fwd])
+    return dlt_from_pinhole(focal_px, cx_px, cy_px, r, -r @ pos)

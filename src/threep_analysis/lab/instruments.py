@@ -6,22 +6,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from threep_analysis.io.dlt import dlt_from_pinhole, project, reconstruct
+from threep_analysis.io.dlt import dlt_look_at, project, reconstruct
 
 IMAGE_W_PX = 1280
 IMAGE_H_PX = 800
 
 
 def _look_at(position_mm, target_mm, focal_px: float) -> np.ndarray:
-    pos = np.asarray(position_mm, dtype=float)
-    fwd = np.asarray(target_mm, dtype=float) - pos
-    fwd /= np.linalg.norm(fwd)
-    up0 = np.array([0.0, 0.0, 1.0]) if abs(fwd[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    right = np.cross(fwd, up0)
-    right /= np.linalg.norm(right)
-    up = np.cross(right, fwd)  # image +v points up: DLTdv bottom-left origin
-    r = np.vstack([right, up, fwd])
-    return dlt_from_pinhole(focal_px, IMAGE_W_PX / 2, IMAGE_H_PX / 2, r, -r @ pos)
+    return dlt_look_at(position_mm, target_mm, focal_px, IMAGE_W_PX / 2, IMAGE_H_PX / 2)
 
 
 def rig_coefs(rng: np.random.Generator) -> np.ndarray:
