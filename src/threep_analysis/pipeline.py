@@ -106,16 +106,15 @@ def model_overlay(dataset_dir: Path, conditions_csv: Path, stage_jsons: Sequence
     ds = load_dataset(dataset_dir, validate=False)
     robot = ds.meta["robot"]
     summary = _quantities(stage_jsons)
-    summary_json = stage_jsons
     cond = pd.read_csv(conditions_csv).rename(
         columns={"speed_mean_mm_s": "mean_speed_mm_s", "speed_sd_mm_s": "sd_mm_s"})
-    claw_fit = {"p_forward": _summary_value(summary, "claws.p_forward", summary_json),
-                "p_stick": _summary_value(summary, "claws.p_stick", summary_json)}
+    claw_fit = {"p_forward": _summary_value(summary, "claws.p_forward", stage_jsons),
+                "p_stick": _summary_value(summary, "claws.p_stick", stage_jsons)}
     if tracks_parquet is not None and trials_csv is not None:
         amp = full_drive_claw_amplitude_mm(tracks_parquet, trials_csv)  # measured claw stroke
     else:
-        amp = _summary_value(summary, "transmission.output_amplitude_mm", summary_json)
-    ratio = _summary_value(summary, "transmission.effective_length_ratio", summary_json)
+        amp = _summary_value(summary, "transmission.output_amplitude_mm", stage_jsons)
+    ratio = _summary_value(summary, "transmission.effective_length_ratio", stage_jsons)
     result = fit_overlay(
         cond[["setup", "amplitude", "frequency_hz", "mean_speed_mm_s", "sd_mm_s", "n"]],
         claw_fit, float(amp), effective_length_ratio=float(ratio),
