@@ -23,18 +23,7 @@ from threep_analysis.gap.effects import LIBRARY
 PathLike = str | os.PathLike
 
 BENCH_PRESET = "gap_bench"
-"""Preset used by the benchmark (registered at run time if the lab does not define it;
-the lead should move it into lab/params.py PRESETS)."""
-BENCH_PLAN: dict = {
-    "loc_frequencies_hz": list(range(10, 251, 20)),
-    "loc_conditions": [("tunnel", 1.0), ("tunnel", 0.5), ("free", 1.0)],
-    "loc_trials": 2, "loc_cycles": 20, "warmup_cycles": 10, "xyzpts_every": 3,
-    "drag_trials": 1, "drag_duration_s": 6.0, "drag_rate_hz": 500.0,
-    "self_pull_trials": 1, "self_pull_duration_s": 0.5, "self_pull_rate_hz": 5000.0,
-    "self_pull_frequency_hz": 80.0, "stopping_speeds_mm_s": [150.0, 250.0],
-    "stopping_rate_hz": 2000.0, "bench_amplitudes": [1.0], "bench_frequency_hz": 20.0,
-    "bench_cycles": 3, "sweep_frequencies_hz": list(range(10, 251, 30)), "sweep_cycles": 10,
-}
+"""Lab preset of the benchmark's datasets (``lab/params.py`` PRESETS)."""
 STRENGTH_RANGE: tuple[float, float] = (0.6, 1.5)
 """Strengths of the hidden effects (uniform)."""
 EFFECT_NAMES: tuple[str, ...] = tuple(sorted(LIBRARY))
@@ -76,7 +65,6 @@ def run_one(index: int, seed: int, work_dir: PathLike, n_boot_test: int = 19) ->
     from threep_analysis.gap.diagnose import diagnose
     from threep_analysis.lab import generate as lab_generate
 
-    lab_generate.PRESETS.setdefault(BENCH_PRESET, BENCH_PLAN)
     work = Path(work_dir)
     name = f"b{index:03d}"
     cause = draw_cause(index, seed)

@@ -193,6 +193,30 @@ PRESETS: dict[str, dict] = {
         "sweep_frequencies_hz": [10, 50, 100, 150, 200, 250],
         "sweep_cycles": 10,
     },
+    # the gap-diagnosis benchmark's datasets (threep gap benchmark): 13 locomotion
+    # frequencies (20 Hz steps), 2 short trials, minimal friction/transmission tests
+    "gap_bench": {
+        "loc_frequencies_hz": list(range(10, 251, 20)),
+        "loc_conditions": [("tunnel", 1.0), ("tunnel", 0.5), ("free", 1.0)],
+        "loc_trials": 2,
+        "loc_cycles": 20,
+        "warmup_cycles": 10,
+        "xyzpts_every": 3,
+        "drag_trials": 1,
+        "drag_duration_s": 6.0,
+        "drag_rate_hz": 500.0,
+        "self_pull_trials": 1,
+        "self_pull_duration_s": 0.5,
+        "self_pull_rate_hz": 5000.0,
+        "self_pull_frequency_hz": 80.0,
+        "stopping_speeds_mm_s": [150.0, 250.0],
+        "stopping_rate_hz": 2000.0,
+        "bench_amplitudes": [1.0],
+        "bench_frequency_hz": 20.0,
+        "bench_cycles": 3,
+        "sweep_frequencies_hz": list(range(10, 251, 30)),
+        "sweep_cycles": 10,
+    },
 }
 """Experiment plans: which trials each preset generates and how long they are."""
 
