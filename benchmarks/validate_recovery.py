@@ -12,8 +12,9 @@ this process), and compares each estimate with the truth:
   upward by noise (it is >= 0 and its noise-free value is 0 when the output is flat), so
   its CI cannot be expected to cover the truth; pass when ``|estimate - truth| <=
   MAXDEV_TOL`` (stated tolerance);
-* ``locomotion.dip_frequencies_hz``: a set, no CI; pass when the detected set equals the
-  truth set.
+* ``locomotion.dip_frequencies_hz``: a set, no CI; pass when every truth dip (pooled
+  ensemble relative depth >= the lab's threshold) is detected and no frequency whose true
+  depth is < ``DIP_CLEAR_NO`` is (:func:`judge_dips`).
 
 Prints a table (quantity x dataset: estimate, CI, truth, pass) and writes JSON with every
 row. Usage::
@@ -126,12 +127,43 @@ def _num(x):
     return None if x is None else float(x)
 
 
+DIP_DEPTH_KEY = "locomotion.dip_rel_depth"
+"""Truth-only key: {frequency: pooled ensemble relative depth} (the yardstick of the dips)."""
+TRUTH_ONLY = {DIP_DEPTH_KEY}
+DIP_CLEAR_NO = 0.03
+"""Frequencies whose true pooled relative depth is below this are clearly not dips."""
+
+
+def judge_dips(estimate: list, truth_set: list, depth: dict | None) -> dict:
+    """Row fields for the dip set. With the truth's per-frequency ensemble depths: pass when
+    every truth dip is detected and nothing with a true depth < DIP_CLEAR_NO is; a
+    frequency in between (a shallow depression near the truth's threshold) may go either
+    way. Without them: pass on set equality."""
+    est = sorted(float(a) for a in estimate)
+    tru = sorted(float(a) for a in truth_set)
+    if depth is None:
+        return {"estimate": est, "ci95": None, "truth": tru, "yardstick": "set",
+                "pass": est == tru, "note": ""}
+    d = {float(k): float(x) for k, x in depth.items()}
+    missed = [f for f in tru if f not in est]
+    false = [f for f in est if f not in tru and d.get(f, 0.0) < DIP_CLEAR_NO]
+    grey = [f for f in est if f not in tru and f not in false]
+    note = "; ".join(x for x in (f"missed {missed}" if missed else "",
+                                  f"false {false}" if false else "",
+                                  f"near-threshold extra {grey}" if grey else "") if x)
+    return {"estimate": est, "ci95": None, "truth": tru,
+            "yardstick": f"truth dips found, none with true depth < {DIP_CLEAR_NO}",
+            "pass": not missed and not false, "note": note}
+
+
 def compare(name: str, summary: dict, truth: dict) -> list[dict]:
     """One row per scalar component: dataset, quantity, estimate, ci, truth, yardstick,
     pass (None when the pipeline gave no estimate), note."""
     q = summary.get("quantities", {})
     rows = []
     for key, tv in sorted(truth.get("quantities", {}).items()):
+        if key in TRUTH_ONLY:
+            continue
         e = q.get(key)
         base = {"dataset": name, "quantity": key}
         if e is None or e.get("value") is None:
@@ -141,9 +173,7 @@ def compare(name: str, summary: dict, truth: dict) -> list[dict]:
             continue
         v, ci = e["value"], e.get("ci95")
         if key == "locomotion.dip_frequencies_hz":
-            ok = sorted(float(a) for a in v) == sorted(float(a) for a in tv)
-            rows.append({**base, "estimate": v, "ci95": None, "truth": tv, "yardstick": "set",
-                         "pass": ok, "note": ""})
+            rows.append({**base, **judge_dips(v, tv, truth["quantities"].get(DIP_DEPTH_KEY))})
             continue
         if isinstance(tv, dict):
             comps = [(f"{key}.{c}", v.get(c), (ci or {}).get(c), tv[c]) for c in tv]

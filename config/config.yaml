@@ -5,6 +5,8 @@ raw_dir: data/raw
 results_dir: results
 truth_dir: data/truth   # virtual-lab truth <truth_dir>/<dataset>.json, read only by the report's headline table
 claw_threshold_mm_s: 35.0
+locomotion:
+  dip_min_rel_depth: 0.05   # a narrow-band speed dip must be >= 5 % below its neighbours' line
 bootstrap:
   n_resamples: 2000
   seed: 0

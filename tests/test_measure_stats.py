@@ -1,12 +1,13 @@
 """Tests of bootstrap CIs, the two-breakpoint fit and dip detection on synthetic data."""
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from threep_analysis.measure.stats import (
     bootstrap_breakpoints,
     bootstrap_ci,
-    detect_dips,
+    detect_dips_pooled,
     fit_two_breakpoints,
 )
 
@@ -77,6 +78,16 @@ def _condition_stats(f_unique, y, f):
     return mean, sd, n
 
 
+def _table(fu, mean, sd, n):
+    return pd.DataFrame({"frequency_hz": fu, "mean": mean, "sd": sd, "n": n})
+
+
+def detect_dips(fu, mean, sd, n, min_rel_depth=0.0):
+    """Pooled rows of the dip test on a single curve."""
+    res = detect_dips_pooled({"a": _table(fu, mean, sd, n)}, min_rel_depth=min_rel_depth)
+    return res[res.curve == "pooled"].reset_index(drop=True)
+
+
 def test_detect_dip_at_50hz():
     found = 0
     for seed in range(10):
@@ -128,3 +139,48 @@ def test_detect_dips_untestable_points():
         np.array([1, 1, 1, 1]),
     )
     assert not res.dip.any() and res.p.isna().all()
+
+
+def _two_setups(seed, depth_tunnel, depth_free, noise=0.04, shallow_at=None):
+    rng = np.random.default_rng(seed)
+    fu = np.arange(10.0, 251.0, 10.0)
+    f = np.repeat(fu, 3)
+    out = {}
+    for name, depth, scale in (("tunnel", depth_tunnel, 1.0), ("free", depth_free, 1.1)):
+        truth = scale * _speed_curve(f, s1=2.0)
+        truth[f == 50.0] *= 1 - depth
+        if shallow_at is not None:
+            truth[f == shallow_at] *= 0.97
+        y = truth * (1 + rng.normal(0, noise, f.size))
+        out[name] = _table(fu, *_condition_stats(fu, y, f))
+    return out
+
+
+def test_pooled_dip_shared_by_setups_found():
+    found = 0
+    for seed in range(20):
+        res = detect_dips_pooled(_two_setups(seed, 0.15, 0.15))
+        pooled = res[res.curve == "pooled"]
+        found += pooled.loc[pooled.dip, "frequency_hz"].tolist() == [50.0]
+    assert found >= 17
+    # per-setup rows are reported too, and the pooled depth is their mean
+    row = res[(res.frequency_hz == 50.0)]
+    per = row[row.curve != "pooled"].rel_depth.mean()
+    assert row[row.curve == "pooled"].rel_depth.iloc[0] == pytest.approx(per)
+
+
+def test_pooled_dip_effect_size_floor():
+    """A shallow (3 %) but precisely measured depression is not a resonance dip at 5 %."""
+    sets = _two_setups(1, 0.0, 0.0, noise=0.002, shallow_at=120.0)
+    lax = detect_dips_pooled(sets, min_rel_depth=0.0)
+    strict = detect_dips_pooled(sets, min_rel_depth=0.05)
+    assert 120.0 in lax.loc[(lax.curve == "pooled") & lax.dip, "frequency_hz"].tolist()
+    assert not strict.loc[strict.curve == "pooled", "dip"].any()
+
+
+def test_pooled_dip_false_positive_rate_two_setups():
+    n_any = 0
+    for seed in range(200):
+        res = detect_dips_pooled(_two_setups(500 + seed, 0.0, 0.0, noise=0.06), min_rel_depth=0.0)
+        n_any += bool(res.dip.any())
+    assert n_any / 200 < 0.08

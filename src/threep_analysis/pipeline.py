@@ -264,9 +264,11 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--tracks", required=True, type=Path)
     s.add_argument("--out", required=True, type=Path)
     s.add_argument("--threshold", type=float, default=35.0)
+    s.add_argument("--dip-min-rel-depth", type=float, default=0.05)
     boot(s)
     s.set_defaults(func=lambda a: _stages().run_locomotion(
-        a.dataset, a.tracks, a.out, threshold_mm_s=a.threshold, n_boot=a.n_boot, seed=a.seed))
+        a.dataset, a.tracks, a.out, threshold_mm_s=a.threshold, n_boot=a.n_boot, seed=a.seed,
+        dip_min_rel_depth=a.dip_min_rel_depth))
 
     s = sub.add_parser("claws")
     s.add_argument("--kinematics", required=True, type=Path)

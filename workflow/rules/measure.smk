@@ -67,6 +67,7 @@ rule locomotion:
         dataset=RAW,
         boot=BOOT,
         threshold=config["claw_threshold_mm_s"],
+        dip_depth=config["locomotion"]["dip_min_rel_depth"],
         outdir=lambda wc, output: Path(output.json).parent,
     conda:
         ENV
@@ -74,7 +75,8 @@ rule locomotion:
         RES / "logs" / "locomotion.log",
     shell:
         "{params.stage} locomotion --dataset {params.dataset:q} --tracks {input.tracks:q} "
-        "--out {params.outdir:q} --threshold {params.threshold} {params.boot} 2> {log:q} "
+        "--out {params.outdir:q} --threshold {params.threshold} "
+        "--dip-min-rel-depth {params.dip_depth} {params.boot} 2> {log:q} "
         "|| (cat {log:q} >&2; exit 1)"
 
 

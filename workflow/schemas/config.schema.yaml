@@ -18,6 +18,17 @@ properties:
     type: number
     exclusiveMinimum: 0
     description: claw ground-speed threshold separating stick from slip (paper 35 mm/s)
+  locomotion:
+    type: object
+    default: {dip_min_rel_depth: 0.05}
+    properties:
+      dip_min_rel_depth:
+        type: number
+        minimum: 0
+        maximum: 1
+        default: 0.05
+        description: effect size a narrow-band speed dip needs, as a fraction of the line through its neighbours (0 = significance only)
+    required: [dip_min_rel_depth]
   bootstrap:
     type: object
     properties:

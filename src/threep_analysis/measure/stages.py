@@ -523,12 +523,12 @@ def run_locomotion(
     seed: int = 0,
     min_cycles: float = 5.0,
     max_lost_frac: float = 0.5,
-    dip_min_rel_depth: float = 0.0,
+    dip_min_rel_depth: float = 0.05,
 ) -> dict:
     """Per-trial kinematics and the speed-vs-frequency summaries.
 
     ``dip_min_rel_depth``: effect-size requirement of the dip test (fraction of the
-    neighbour-line speed; 0 = significance only), see :func:`stats.detect_dips`.
+    neighbour-line speed; 0 = significance only), see :func:`stats.detect_dips_pooled`.
 
     Writes ``out_dir/kinematics.parquet`` and ``out_dir/trials.csv`` (columns exactly as
     docs/contributing.md), ``out_dir/conditions.csv`` (setup, amplitude, frequency_hz,
@@ -605,43 +605,33 @@ def run_locomotion(
             frequency_hz=ms["frequency_hz"],
             **single,
         )
-    # dips: per setup at full amplitude, Bonferroni over setups as well
-    dip_rows = []
+    # dips: a property of the robot, pooled over the full-amplitude setups
     series = sorted(full["setup"].unique())
-    dips: list[float] = []
+    curves = {}
     for setup in series:
         c = cond[(cond["setup"] == setup) & np.isclose(cond["amplitude"].astype(float), 1.0)]
-        c = c[np.isfinite(c["speed_mean_mm_s"])]
-        r = stats.detect_dips(
-            c["frequency_hz"],
-            c["speed_mean_mm_s"],
-            c["speed_sd_mm_s"],
-            c["n"],
-            alpha=0.05 / max(len(series), 1),
-            min_rel_depth=dip_min_rel_depth,
-        )
-        r.insert(0, "setup", setup)
-        dip_rows.append(r)
-        dips += r.loc[r["dip"], "frequency_hz"].tolist()
-    if dip_rows:
-        write_csv(out / "dips.csv", pd.concat(dip_rows, ignore_index=True))
+        curves[setup] = c.rename(columns={"speed_mean_mm_s": "mean", "speed_sd_mm_s": "sd"})[
+            ["frequency_hz", "mean", "sd", "n"]]
+    dip_table = stats.detect_dips_pooled(curves, alpha=0.05, min_rel_depth=dip_min_rel_depth)
+    write_csv(out / "dips.csv", dip_table)
+    pooled = dip_table[dip_table["curve"] == "pooled"]
+    dip_set = set(pooled.loc[pooled["dip"], "frequency_hz"].astype(float).tolist())
+    if series:
         q["locomotion.dip_frequencies_hz"] = entry(
             "locomotion.dip_frequencies_hz",
-            sorted(set(dips)),
+            sorted(dip_set),
             None,
-            "condition mean significantly below the line through its two neighbours "
-            "(one-sided Welch t on the depth, Bonferroni over frequencies and setups, "
-            "family-wise alpha 0.05) with the dip shape (both neighbours above their own "
-            f"neighbour lines); min relative depth {dip_min_rel_depth:g}; setups: "
-            f"{', '.join(series)}",
+            "relative depth below the line through the two neighbouring frequencies, averaged "
+            f"over the full-amplitude setups ({', '.join(series)}); a dip when it is "
+            "significantly > 0 (one-sided Welch-Satterthwaite t, Bonferroni over frequencies, "
+            "family-wise alpha 0.05), both neighbours are not depressed, and it is at least "
+            f"{dip_min_rel_depth:g} (config locomotion.dip_min_rel_depth); per-setup depths "
+            "in locomotion/dips.csv",
             len(full),
+            rel_depth={f"{r.frequency_hz:g}": float(r.rel_depth) for r in pooled.itertuples()},
         )
     # breakpoints (tunnel, full amplitude), without the narrow-band dip frequencies
-    tunnel_dips = set()
-    for r in dip_rows:
-        if (r["setup"] == "tunnel").any():
-            tunnel_dips = set(r.loc[r["dip"], "frequency_hz"].tolist())
-    tfit = tunnel[~tunnel["frequency_hz"].isin(tunnel_dips)]
+    tfit = tunnel[~tunnel["frequency_hz"].isin(dip_set)]
     bb = None
     if tfit["frequency_hz"].nunique() >= 7:
         try:
@@ -654,7 +644,7 @@ def run_locomotion(
         except ValueError as exc:
             notes.append(f"breakpoints not estimated: {exc}")
     if bb is not None:
-        extra = f"; dip frequencies excluded: {sorted(tunnel_dips)}" if tunnel_dips else ""
+        extra = f"; dip frequencies excluded: {sorted(dip_set)}" if dip_set else ""
         if bb.singletons:
             extra += f"; {bb.singletons} single-trial frequencies get pooled residuals"
         q["locomotion.breakpoints_hz"] = entry(

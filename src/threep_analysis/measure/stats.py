@@ -290,86 +290,127 @@ def bootstrap_breakpoints(
 # narrow-band dips
 
 
-def detect_dips(
-    f_hz: np.ndarray,
-    mean: np.ndarray,
-    sd: np.ndarray,
-    n: np.ndarray,
+def _relative_depths(f: np.ndarray, m: np.ndarray, s: np.ndarray, n: np.ndarray) -> pd.DataFrame:
+    """Relative depth r = 1 - mean_i / line_i at each interior frequency of one curve,
+    with the three variance components of r (delta method) and their degrees of freedom.
+
+    line_i is the line through the two neighbours at f_i. Var(r) ~ (Var(m_i) + r'^2
+    Var(line_i)) / line_i^2 with r' = m_i / line_i; Var of a condition mean = sd^2 / n."""
+    o = np.argsort(f)
+    f, m, s, n = f[o], m[o], s[o], n[o]
+    se2 = np.where((n >= 2) & (s > 0), s**2 / np.maximum(n, 1), np.nan)
+    i = np.arange(1, f.size - 1)
+    lam = (f[i] - f[i - 1]) / (f[i + 1] - f[i - 1])
+    line = (1 - lam) * m[i - 1] + lam * m[i + 1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        q = m[i] / line
+        r = 1.0 - q
+        return pd.DataFrame(
+            {
+                "frequency_hz": f[i],
+                "mean": m[i],
+                "line": line,
+                "rel_depth": np.where(line > 0, r, np.nan),
+                "v_mid": se2[i] / line**2,
+                "v_left": q**2 * (1 - lam) ** 2 * se2[i - 1] / line**2,
+                "v_right": q**2 * lam**2 * se2[i + 1] / line**2,
+                "dof_mid": n[i] - 1.0,
+                "dof_left": n[i - 1] - 1.0,
+                "dof_right": n[i + 1] - 1.0,
+            }
+        )
+
+
+def detect_dips_pooled(
+    curves: dict[str, pd.DataFrame],
     alpha: float = 0.05,
-    min_rel_depth: float = 0.0,
+    min_rel_depth: float = 0.05,
 ) -> pd.DataFrame:
-    """Narrow-band dips in a per-frequency mean curve (e.g. speed vs frequency).
+    """Narrow-band dips that several speed-vs-frequency curves share (e.g. the full-
+    amplitude tunnel and free runs): a dip as a property of the robot, not of one setup.
 
-    Test at each interior frequency i (sorted), from the condition means, sds and trial
-    counts: the depth ``d_i`` = (line through the two neighbours at f_i) - mean_i must be
-    significantly positive -- one-sided Welch t-test, standard error from sd^2/n of the
-    three points (propagated through the line), Welch-Satterthwaite degrees of freedom --
-    at level ``alpha / m`` (Bonferroni over the m testable frequencies). In addition the
-    shape must be that of a narrow dip, not of a kink: both neighbours must lie above
-    their own neighbour lines (``d_(i-1) < 0`` and ``d_(i+1) < 0`` where defined), as a
-    single low point makes them, whereas at a convex kink of a piecewise-linear trend
-    (plateau turning into a rise) the neighbours sit on straight segments (d ~ 0).
+    ``curves``: name -> DataFrame with ``frequency_hz, mean, sd, n`` (condition means,
+    sds and trial counts; speed in any unit). For every curve and interior frequency the
+    relative depth r = 1 - mean / (line through the two neighbours) and its variance
+    (delta method, sd^2/n per condition) are computed; at each frequency the curves that
+    have it are pooled with equal weights, r_pool = mean of r, Var = sum Var / k^2,
+    Welch-Satterthwaite degrees of freedom over all components. A frequency is a dip when
 
-    False positives: the significance test alone keeps the family-wise rate at most
-    ``alpha`` for any locally linear or concave trend (the t approximation assumed); the
-    shape condition only removes detections. A convex kink could bias d_i upward; the
-    shape condition rejects it unless noise puts both neighbours above their chords.
-    A frequency with fewer than 2 trials or sd 0 at i or its neighbours cannot be tested
-    (p = NaN). A dip spanning several adjacent frequencies is not detected (the test is
-    for single-frequency dips, like the paper's 50 Hz resonance).
+    * r_pool is significantly > 0 (one-sided t, level ``alpha / m``, Bonferroni over the m
+      testable frequencies),
+    * it has the shape of a narrow dip: both neighbours' pooled r < 0 where defined
+      (at a convex kink of a piecewise-linear trend they sit on straight segments), and
+    * r_pool >= ``min_rel_depth`` (effect size: a few-% depression that is statistically
+      clear with precise data is not called a resonance dip).
 
-    ``min_rel_depth`` optionally also requires an effect size: depth >= min_rel_depth x
-    the line value (0 = significance only). With precise data a statistically clear but
-    small depression (a few %) is reported as a dip unless an effect size is required.
+    Equal weights make r_pool an estimate of the setup-averaged relative depth, the same
+    quantity whatever the per-setup noise. A dip wider than one frequency step is not
+    detected (single-frequency test, like the paper's 50 Hz resonance).
 
-    Returns a DataFrame, one row per frequency: ``frequency_hz, mean, depth, t_line, p,
-    dip`` (bool).
+    Returns one row per (curve, frequency) plus rows with ``curve = "pooled"``: columns
+    ``curve, frequency_hz, mean, line, rel_depth, se, t, dof, p, dip`` (``dip`` only on
+    the pooled rows; per-curve rows carry their own t and p, not Bonferroni-corrected).
     """
-    f = np.asarray(f_hz, dtype=float)
-    order = np.argsort(f)
-    f = f[order]
-    m = np.asarray(mean, dtype=float)[order]
-    s = np.asarray(sd, dtype=float)[order]
-    nn = np.asarray(n, dtype=float)[order]
-    se2 = np.where(nn >= 2, s**2 / nn, np.nan)
-    se2 = np.where(se2 > 0, se2, np.nan)
-    k = f.size
-    out = pd.DataFrame(
+    comp = ["v_mid", "v_left", "v_right"]
+    dofc = ["dof_mid", "dof_left", "dof_right"]
+    parts = []
+    for name, c in curves.items():
+        c = c[np.isfinite(c["mean"].astype(float))]
+        if len(c) < 3:
+            continue
+        r = _relative_depths(*(c[k].to_numpy(float) for k in ("frequency_hz", "mean", "sd", "n")))
+        r.insert(0, "curve", str(name))
+        parts.append(r)
+    cols = ["curve", "frequency_hz", "mean", "line", "rel_depth", "se", "t", "dof", "p", "dip"]
+    if not parts:
+        return pd.DataFrame(columns=cols)
+    per = pd.concat(parts, ignore_index=True)
+    ok = np.isfinite(per["rel_depth"]) & np.isfinite(per[comp]).all(axis=1) & (per[dofc] > 0).all(axis=1)
+    per = per[ok].copy()
+    if per.empty:  # nothing testable (single trials, zero spread or too few frequencies)
+        return pd.DataFrame(columns=cols).astype({"dip": bool})
+    with np.errstate(invalid="ignore", divide="ignore"):
+        v = per[comp].sum(axis=1)
+        per["se"] = np.sqrt(v)
+        per["dof"] = v**2 / sum(per[c] ** 2 / per[d] for c, d in zip(comp, dofc, strict=True))
+        per["t"] = per["rel_depth"] / per["se"]
+        per["p"] = sps.t.sf(per["t"], per["dof"])
+    per["dip"] = False
+    # pooled, equal weights over the curves present at each frequency
+    per["_k"] = per.groupby("frequency_hz")["curve"].transform("size")
+    for c in comp:
+        per["_w" + c] = per[c] / per["_k"] ** 2
+    g = per.groupby("frequency_hz", sort=True)
+    pool = pd.DataFrame(
         {
-            "frequency_hz": f,
-            "mean": m,
-            "depth": np.nan,
-            "t_line": np.nan,
-            "p": np.nan,
-            "dip": False,
+            "mean": g["mean"].mean(),
+            "line": g["line"].mean(),
+            "rel_depth": g["rel_depth"].mean(),
         }
     )
-    if k < 3:
-        return out
-    i = np.arange(1, k - 1)
-    lft, rgt = i - 1, i + 1
-    lam = (f[i] - f[lft]) / (f[rgt] - f[lft])
-    line = (1 - lam) * m[lft] + lam * m[rgt]
-    depth = line - m[i]
-    va = (1 - lam) ** 2 * se2[lft]
-    vb = lam**2 * se2[rgt]
-    vc = se2[i]
+    var = sum(g["_w" + c].sum() for c in comp)
+    den = sum(
+        g.apply(lambda d, c=c, dd=dd: float(np.sum(d["_w" + c] ** 2 / d[dd])), include_groups=False)
+        for c, dd in zip(comp, dofc, strict=True)
+    )
     with np.errstate(invalid="ignore", divide="ignore"):
-        tot = va + vb + vc
-        dof = tot**2 / (va**2 / (nn[lft] - 1) + vb**2 / (nn[rgt] - 1) + vc**2 / (nn[i] - 1))
-        t = depth / np.sqrt(tot)
-        p = np.where(np.isfinite(t), sps.t.sf(t, dof), np.nan)
-    full_depth = np.full(k, np.nan)
-    full_depth[i] = depth
-    left_ok = np.where(np.isfinite(full_depth[lft]), full_depth[lft] < 0, True)
-    right_ok = np.where(np.isfinite(full_depth[rgt]), full_depth[rgt] < 0, True)
-    n_tested = int(np.sum(np.isfinite(p)))
-    out.loc[i, "depth"] = depth
-    out.loc[i, "t_line"] = t
-    out.loc[i, "p"] = p
-    if n_tested:
-        big = depth >= min_rel_depth * np.abs(line)
-        out.loc[i, "dip"] = (
-            (np.nan_to_num(p, nan=1.0) < alpha / n_tested) & left_ok & right_ok & big
-        )
+        pool["se"] = np.sqrt(var)
+        pool["dof"] = var**2 / den
+        pool["t"] = pool["rel_depth"] / pool["se"]
+        pool["p"] = sps.t.sf(pool["t"], pool["dof"])
+    pool = pool.reset_index()
+    rd = pool["rel_depth"].to_numpy()
+    # shape: the neighbouring tested frequencies must not themselves be depressed
+    left = np.r_[np.nan, rd[:-1]]
+    right = np.r_[rd[1:], np.nan]
+    shape = np.where(np.isfinite(left), left < 0, True) & np.where(np.isfinite(right), right < 0, True)
+    m_tests = int(np.isfinite(pool["p"]).sum())
+    pool["dip"] = (
+        (np.nan_to_num(pool["p"].to_numpy(), nan=1.0) < alpha / max(m_tests, 1))
+        & shape
+        & (rd >= min_rel_depth)
+    )
+    pool.insert(0, "curve", "pooled")
+    out = pd.concat([per[cols], pool[cols]], ignore_index=True)
+    out["dip"] = out["dip"].astype(bool)
     return out
