@@ -178,8 +178,11 @@ def _friction(dataset_dir: Path, r: Path, out: Path, q: Mapping[str, Any]) -> Fi
         e = q.get(key) or {}
         if isinstance(e, Mapping) and e.get("value") is not None:
             means[panel] = (float(e["value"]), int(e.get("n_peaks") or e.get("n_cycles") or 0))
+    sp_peaks = peaks[peaks["trial"].astype(str) == sp_id][["time_s", "force_mN"]]
+    if sp_peaks.empty:  # older results without self-pull peak times
+        sp_peaks = A.cycle_peaks_for_figure(sp, f_sp)
     return friction_figure(drag, peaks[peaks["trial"].astype(str) == drag_id][["time_s", "force_mN"]],
-                           sp, A.cycle_peaks_for_figure(sp, f_sp), stopping, out / "friction",
+                           sp, sp_peaks, stopping, out / "friction",
                            mu_minus=None if mu is None else float(mu), self_pull_frequency_hz=f_sp,
                            mean_peaks_mN=means or None)
 
