@@ -203,6 +203,52 @@ def test_all_effects_off_is_the_deterministic_two_anchor_model(root):
     assert _cond(t, "tunnel", 1.0) == pytest.approx(_cond(t, "free", 1.0), rel=1e-9)
 
 
+def _two_anchor_speeds(truth: dict) -> list[tuple[dict, float]]:
+    """(condition, model speed) for every locomotion condition: the deterministic
+    two-anchor model with the bounds the lab's constants imply (claw_slip off: each claw
+    pair holds H0 (1 + k ln(1 + r_det / r_ref)) at its static load, slides forward with
+    mu_claw_forward N; the skid carries the rest of the weight with mu_skid), the claw
+    amplitude = foot lever gain x half the eq.-3 stroke, and the lab's warm-up/window."""
+    from threep_analysis.model.kinematics import output_displacement_mm
+    from threep_analysis.model.params import TwoAnchorParams
+    from threep_analysis.model.two_anchor import mean_speed
+
+    p = truth["parameters"]
+    m = p["mass_mg"] * 1e-6
+    nc0 = p["claw_load_share"] * p["weight_mN"]
+    f_plus = p["asperity_strength_mN"] * (1 + p["rate_strengthening"] * np.log1p(
+        p["deterministic_rate_mN_s"] / p["rate_ref_mN_s"]))
+    f_minus = p["mu_claw_forward"] * nc0
+    f_skid = p["mu_skid"] * (p["weight_mN"] - 2 * nc0)
+    a_plus = (f_plus - f_minus - f_skid) / m  # eq. 13
+    gamma = (2 * f_minus + f_skid) / (f_plus - f_minus - f_skid)  # eqs. 14-15
+    plan = PRESETS[truth["preset"]]
+    out = []
+    for c in truth["conditions"]:
+        lo = output_displacement_mm(c["amplitude"] * p["input_swing_um"] * 1e-3,
+                                    p["effective_length_mm"], p["alpha0_deg"])
+        prm = TwoAnchorParams(amplitude_mm=float(p["foot_lever_gain"] * lo / 2),
+                              a_plus_mm_s2=float(a_plus), gamma=float(gamma))
+        out.append((c, float(mean_speed(prm, c["frequency_hz"], n_warmup=plan["warmup_cycles"],
+                                        n_cycles=plan["loc_cycles"]))))
+    return out
+
+
+@pytest.mark.parametrize("seed, randomize", [(0, False), (3, True)])
+def test_all_effects_off_reduces_exactly_to_the_two_anchor_model(root, seed, randomize):
+    """All switches off = rigid pins, constant thrust bound, Coulomb F- and skid, no
+    vertical motion: with the model's drive (a pure cosine stroke, ``cosine_output``) the
+    truth speeds are the deterministic two-anchor model's to 0.5 %; with the lab's own
+    eq.-3 stroke (asymmetric, ~12-15 % second harmonic) to the harmonic effect, measured
+    at <= 1.5 % (docs/virtual-lab.md)."""
+    for cosine, tol in ((True, 0.005), (False, 0.025)):
+        _, t = _gen(root, f"off_exact_{seed}_{randomize}_{cosine}", seed=seed, effects=ALL_OFF,
+                    randomize=randomize, cosine_output=cosine)
+        assert t["cosine_output"] is cosine
+        rel = [c["mean_speed_mm_s"] / ms - 1 for c, ms in _two_anchor_speeds(t)]
+        assert max(abs(r) for r in rel) < tol, (cosine, rel)
+
+
 def test_claw_slip_alone_gives_slip_growing_with_frequency_and_a_speed_ceiling(root):
     _, t0 = _gen(root, "all_off_ref", effects=ALL_OFF)
     _, t1 = _gen(root, "slip_only", effects={**ALL_OFF, "claw_slip": 1.0})

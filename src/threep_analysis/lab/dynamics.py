@@ -44,7 +44,7 @@ FREE, SEARCH, ENGAGED = 0, 1, 2
  P_OFFSET, P_MU_S, P_MU_F, P_KP, P_CP, P_H0, P_KAPPA, P_R0, P_KIN, P_UREF, P_KV,
  P_MIN, P_RUBF, P_CV, P_KW, P_ANCH0, P_ANCHV, P_V0, P_SLIP, P_RES, P_INER, P_USKIP,
  P_CIMP, P_FOOT, P_KPL, P_MULAND, P_LSRCH, P_GAIN, P_JCATCH, P_HDET, P_CBACK,
- P_WFOOT, P_ZFOOT, P_CW, P_NP) = range(45)
+ P_WFOOT, P_ZFOOT, P_CW, P_WAVE, P_NP) = range(46)
 
 _V_REG = 0.5  # mm/s, Coulomb regularisation speed
 _U_HYS = 2.0  # mm/s, hysteresis to leave SEARCH for FREE
@@ -136,6 +136,98 @@ def _claw(c, x, u, nc, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx,
 
 
 @njit(cache=True)
+def _stroke(t, om, ph, amp, q0, lsq, lc, cosine, lo_max):
+    """Transmission output ``(Lo, dLo/dt, d2Lo/dt2)`` at time ``t`` (mm, mm/s, mm/s^2).
+
+    ``cosine`` = 0: eq. 3 of the input ``amp (1 - cos(w t - ph)) / 2`` (the lab's drive);
+    ``cosine`` = 1: a pure cosine of the same peak-to-peak ``lo_max`` (verification drive:
+    the two-anchor model's l = A cos wt).
+    """
+    cs = math.cos(om * t - ph)
+    sn = math.sin(om * t - ph)
+    if cosine > 0.0:
+        return (lo_max * (1.0 - cs) / 2.0, lo_max * om * sn / 2.0,
+                lo_max * om * om * cs / 2.0)
+    li = amp * (1.0 - cs) / 2.0
+    dli = amp * om * sn / 2.0
+    ddli = amp * om * om * cs / 2.0
+    q = q0 + 2.0 * lc * li - li * li
+    if q < 1e-12:
+        q = 1e-12
+    sq = math.sqrt(q)
+    g = lc - li
+    return (sq - lsq, g * dli / sq,
+            (-dli * dli + g * ddli) / sq - g * g * dli * dli / (q * sq))
+
+
+@njit(cache=True)
+def _coulomb_solve(v, c, fo, b, fp, fm, f_out):
+    """Implicit (exact) Coulomb step for rigid contacts.
+
+    Finds the body velocity ``v'`` at the end of the step from
+    ``c (v' - v) = fo + sum_j F_j(v')`` where contact ``j`` gives ``+fp[j]`` while it
+    slides backward (``v' < b[j]``), ``-fm[j]`` while it slides forward (``v' > b[j]``)
+    and any force in ``[-fm[j], fp[j]]`` when it is stationary on the ground
+    (``v' = b[j]``: ``b`` is the body velocity that keeps contact ``j`` at rest). The
+    right side is monotone in ``v'``, so the solution is unique. Forces go to ``f_out``;
+    returns ``v'``. ``c`` = mass / dt (mN s/mm), forces in mN, velocities in mm/s.
+    """
+    n = b.shape[0]
+    order = np.argsort(b)
+    tol = 1e-9 * (1.0 + np.max(np.abs(b)))
+    k = 0
+    while k <= n:
+        lower = -1e300 if k == 0 else b[order[k - 1]]
+        upper = 1e300 if k == n else b[order[k]]
+        tot = fo
+        for jj in range(n):
+            j = order[jj]
+            tot += -fm[j] if jj < k else fp[j]
+        vn = v + tot / c
+        if lower <= vn <= upper:
+            for jj in range(n):
+                j = order[jj]
+                f_out[j] = -fm[j] if jj < k else fp[j]
+            return vn
+        if k == n:
+            break
+        # the group of contacts stationary at b[order[k]]
+        bk = b[order[k]]
+        kend = k
+        while kend + 1 < n and b[order[kend + 1]] - bk <= tol:
+            kend += 1
+        req = c * (bk - v) - fo
+        sp = 0.0
+        sm = 0.0
+        for jj in range(n):
+            j = order[jj]
+            if jj < k:
+                req += fm[j]
+            elif jj > kend:
+                req -= fp[j]
+            else:
+                sp += fp[j]
+                sm += fm[j]
+        if -sm <= req <= sp:
+            for jj in range(n):
+                j = order[jj]
+                if jj < k:
+                    f_out[j] = -fm[j]
+                elif jj > kend:
+                    f_out[j] = fp[j]
+                elif req >= 0.0:
+                    f_out[j] = req * fp[j] / sp if sp > 0.0 else 0.0
+                else:
+                    f_out[j] = req * fm[j] / sm if sm > 0.0 else 0.0
+            return bk
+        k = kend + 1
+    # unreachable for consistent input (monotone); keep the explicit estimate
+    for j in range(n):
+        f_out[j] = 0.0
+    return v + fo / c
+
+
+@njit(cache=True)
 def simulate(p, dt, n_steps, rec_stride, h_draws_f, s_draws_f, r_draws_f, h_draws_r, s_draws_r,
              r_draws_r, wall_s, wall_loss, wall_len):
     """Integrate the robot (semi-implicit Euler, fixed ``dt`` in s) for ``n_steps``.
@@ -178,22 +270,17 @@ def simulate(p, dt, n_steps, rec_stride, h_draws_f, s_draws_f, r_draws_f, h_draw
     om = p[P_OMEGA]
     ph = p[P_PHASE]
     amp = p[P_LIMAX]
+    wave = p[P_WAVE]
+    lo_max = math.sqrt(max(q0 + 2.0 * lc * amp - amp * amp, 1e-12)) - lsq
+    rigid = p[P_SLIP] <= 0.0
+    cb = np.zeros(3)
+    cfp = np.zeros(3)
+    cfm = np.zeros(3)
+    cf = np.zeros(3)
     for i in range(n_steps + 1):
         t = i * dt
         # transmission output (eq. 3) and its derivatives
-        cs = math.cos(om * t - ph)
-        sn = math.sin(om * t - ph)
-        li = amp * (1.0 - cs) / 2.0
-        dli = amp * om * sn / 2.0
-        ddli = amp * om * om * cs / 2.0
-        q = q0 + 2.0 * lc * li - li * li
-        if q < 1e-12:
-            q = 1e-12
-        sq = math.sqrt(q)
-        lo = sq - lsq
-        g = lc - li
-        vlo = g * dli / sq
-        alo = (-dli * dli + g * ddli) / sq - g * g * dli * dli / (q * sq)
+        lo, vlo, alo = _stroke(t, om, ph, amp, q0, lsq, lc, wave, lo_max)
         # vertical contact
         if z < 0.0:
             nn = -kz * z - cz * vz
@@ -227,13 +314,6 @@ def simulate(p, dt, n_steps, rec_stride, h_draws_f, s_draws_f, r_draws_f, h_draw
             ncr = 0.0
         hit[0] = 0.0
         hit[1] = 0.0
-        ff = _claw(0, xf, uf, ncf, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx_f,
-                   h_draws_f, s_draws_f, r_draws_f, p, hit)
-        fr = _claw(1, xr, ur, ncr, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx_f,
-                   h_draws_r, s_draws_r, r_draws_r, p, hit)
-        # asperity strikes: a 45-degree pin hitting an asperity at speed |u| redirects
-        # part of the foot's momentum upward (vertical kick on the body, ~ |u|)
-        kick = hit[0] + hit[1]
         fs = -p[P_MU_S] * ns * math.tanh(v / _V_REG)
         fd = -p[P_CV] * v
         fw = 0.0
@@ -250,6 +330,38 @@ def simulate(p, dt, n_steps, rec_stride, h_draws_f, s_draws_f, r_draws_f, h_draw
                 tension = p[P_KW] * dw + p[P_CW] * (v - p[P_ANCHV])
                 if tension < 0.0:
                     tension = 0.0
+        if rigid:
+            # claw_slip off: rigid pins and exact anisotropic Coulomb contacts (the
+            # deterministic two-anchor model's bounds): a claw pair holds up to its
+            # deterministic strength and slides forward with mu_claw_forward N; the skid
+            # is Coulomb. The step is solved implicitly (no regularisation).
+            lo_n, _, _ = _stroke(t + dt, om, ph, amp, q0, lsq, lc, wave, lo_max)
+            wv = gn * (lo_n - lo) / dt
+            cb[0] = -wv
+            cb[1] = wv
+            cb[2] = 0.0
+            cfp[0] = p[P_HDET] * ncf / nc0
+            cfp[1] = p[P_HDET] * ncr / nc0
+            cfm[0] = p[P_MU_F] * ncf
+            cfm[1] = p[P_MU_F] * ncr
+            cfp[2] = p[P_MU_S] * ns
+            cfm[2] = cfp[2]
+            vn = _coulomb_solve(v, m / dt, fd + fw - tension, cb, cfp, cfm, cf)
+            ff = cf[0]
+            fr = cf[1]
+            fs = cf[2]
+            for c in range(2):
+                tol = 1e-9 * (1.0 + abs(wv))
+                st[c] = ENGAGED if abs(vn - cb[c]) <= tol else (SEARCH if vn < cb[c] else FREE)
+            kick = 0.0
+        else:
+            ff = _claw(0, xf, uf, ncf, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx_f,
+                       h_draws_f, s_draws_f, r_draws_f, p, hit)
+            fr = _claw(1, xr, ur, ncr, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx_f,
+                       h_draws_r, s_draws_r, r_draws_r, p, hit)
+            # asperity strikes: a 45-degree pin hitting an asperity at speed |u| redirects
+            # part of the foot's momentum upward (vertical kick on the body, ~ |u|)
+            kick = hit[0] + hit[1]
         fz = p[P_RES] * (p[P_KV] * (fr - ff) + p[P_INER] * 1e-6 * gn * alo)
         if i % rec_stride == 0:
             k = i // rec_stride
@@ -296,7 +408,7 @@ def simulate(p, dt, n_steps, rec_stride, h_draws_f, s_draws_f, r_draws_f, h_draw
 def param_vector(p: dict, d: dict, effects: dict, *, frequency_hz: float = 1.0,
                  amplitude: float = 0.0, tunnel: bool = False, wire_stiffness_mN_per_mm: float = 0.0,
                  anchor0_mm: float = 0.0, anchor_speed_mm_s: float = 0.0,
-                 v0_mm_s: float = 0.0) -> np.ndarray:
+                 v0_mm_s: float = 0.0, cosine_output: bool = False) -> np.ndarray:
     """Kernel parameter vector for one trial (constants ``p``, derived ``d``, ``effects``)."""
     from threep_analysis.lab.transmission import effective_length_mm, rolloff_gain
 
@@ -330,6 +442,7 @@ def param_vector(p: dict, d: dict, effects: dict, *, frequency_hz: float = 1.0,
     v[P_ANCH0] = anchor0_mm
     v[P_ANCHV] = anchor_speed_mm_s
     v[P_V0] = v0_mm_s
+    v[P_WAVE] = 1.0 if cosine_output else 0.0
     v[P_SLIP] = effects["claw_slip"]
     v[P_RES] = effects["body_resonance"]
     v[P_INER] = p["inertial_coupling_mg"]

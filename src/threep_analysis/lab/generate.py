@@ -38,7 +38,7 @@ from threep_analysis.lab.transmission import effective_length_mm, input_mm, outp
 
 __all__ = ["EFFECTS", "PRESETS", "DEFAULT_PARAMETERS", "RANDOM_RANGES", "generate_dataset"]
 
-LAB_VERSION = "2"
+LAB_VERSION = "3"
 DT_MAX_S = 2e-5
 N_DRAWS = 200_000
 _NO_WALL = (np.array([1e12]), np.zeros(1), np.zeros(1))
@@ -74,7 +74,7 @@ def _heading(rng, s_mm: np.ndarray, p: dict) -> np.ndarray:
 
 
 def _locomotion(out_dir, rel, trial, setup, amp, f, p, d, eff, plan, seed, coefs,
-                as_xyz):
+                as_xyz, cosine_output=False):
     rng = _rng(seed, trial)
     k = _steps_per_frame(f)
     dt = 1.0 / (20 * f * k)
@@ -92,7 +92,7 @@ def _locomotion(out_dir, rel, trial, setup, amp, f, p, d, eff, plan, seed, coefs
     else:
         walls = _NO_WALL
     pv = param_vector(p, d, eff, frequency_hz=f, amplitude=amp,
-                      tunnel=tunnel and eff["wall_contact"] > 0)
+                      tunnel=tunnel and eff["wall_contact"] > 0, cosine_output=cosine_output)
     o, _ = simulate(pv, dt, n, k, *contacts, *walls)
     o = o[warm * 20:]
     nfr = o.shape[0]
@@ -295,13 +295,16 @@ def _inside(child: Path, parent: Path) -> bool:
 
 def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "paper",
                      effects: dict[str, float] | None = None,
-                     randomize: bool = False) -> dict:
+                     randomize: bool = False, cosine_output: bool = False) -> dict:
     """Write a raw dataset to ``out_dir`` and its truth JSON to ``truth_path``.
 
     ``effects`` maps effect name -> strength (0 off, 1 default; missing names keep the
     defaults in :data:`EFFECTS`). ``randomize`` draws every constant from
     :data:`RANDOM_RANGES`. The truth file must lie outside ``out_dir``. Returns the truth
     dict (also written). Same arguments and version give byte-identical files.
+    ``cosine_output`` (verification only) drives the claws of the locomotion trials with
+    a pure cosine of the eq.-3 peak-to-peak stroke instead of eq. 3 itself, i.e. the
+    two-anchor model's l = A cos wt (docs/virtual-lab.md, "all effects off").
     """
     out_dir = Path(out_dir)
     truth_path = Path(truth_path)
@@ -334,7 +337,8 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
                 i_loc += 1
                 row, t_tr = _locomotion(out_dir, "tracking", trial, setup, amp, float(f), p, d,
                                         eff, plan, seed, coefs,
-                                        as_xyz=(i_loc % plan["xyzpts_every"] == 0))
+                                        as_xyz=(i_loc % plan["xyzpts_every"] == 0),
+                                        cosine_output=cosine_output)
                 rows.append(row)
                 trials_truth[trial] = t_tr
                 sp.append(t_tr)
@@ -385,6 +389,7 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
         "seed": int(seed),
         "preset": preset,
         "randomize": bool(randomize),
+        "cosine_output": bool(cosine_output),
         "effects": eff,
         "parameters": {**p, **d,
                        "effective_length_mm": effective_length_mm(
