@@ -446,9 +446,6 @@ def test_swapped_cameras_are_reported(tmp_path):
                      "median DLT residual")
 
 
-@pytest.mark.xfail(strict=True, reason="known limitation: the quick rig's two cameras are "
-                   "nearly symmetric, swapping them raises the median dltres from 0.3 to "
-                   "~4 px only, below the 10 px rule of io.validate (docs/reliability.md)")
 def test_swapped_cameras_on_a_near_symmetric_rig(case, tmp_path):
     raw = case(LOCO)
     p = H.trial_file(raw, T)
@@ -458,6 +455,7 @@ def test_swapped_cameras_on_a_near_symmetric_rig(case, tmp_path):
     H.write_dltdv(p, d.rename(columns=swap))
     out = run(raw, tmp_path)
     assert out.failed == "ingest:locomotion"
+    assert "camera order looks wrong" in out.stderr, out.stderr[-2000:]
 
 
 def test_validation_matrix_is_counted():

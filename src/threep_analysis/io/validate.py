@@ -674,6 +674,14 @@ def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
     res_all = np.concatenate(res_all) if res_all else np.empty(0)
     if res_all.size:
         med = float(np.median(res_all))
+        swapped = _better_camera_order(coefs[:, :n_cams], present, heights if flip else None, med)
+        if swapped is not None:
+            order, med_sw = swapped
+            ctx.probs.append(Problem(rel, "", f"camera order looks wrong: median DLT residual "
+                                     f"{med:.3g} px as given, {med_sw:.3g} px with the cameras "
+                                     f"in the order {order} of calibration {cal_rel} (columns "
+                                     "of the xypts file swapped?)"))
+            return
         if med > MAX_MEDIAN_RES_PX:
             ctx.probs.append(Problem(rel, "", f"median DLT residual {med:.3g} px exceeds "
                                      f"{MAX_MEDIAN_RES_PX:g} px: the tracks do not match "
@@ -681,6 +689,46 @@ def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
                                      "order or image_origin?)"))
             return
     _check_scale(ctx, rel, tr, xyz_by_role)
+
+
+SWAP_MIN_RES_PX = 1.0
+"""Only a trial whose median DLT residual exceeds this is tested for a camera swap."""
+SWAP_GAIN = 5.0
+"""A camera order that lowers the median residual this many times is called the right one."""
+
+
+def _better_camera_order(coefs: np.ndarray, present: dict, heights: list | None,
+                         med_px: float) -> tuple[list[int], float] | None:
+    """A permutation of the cameras (1-based order) that fits the tracks ``SWAP_GAIN``x
+    better than the given order, with its median residual (px); None if there is none.
+
+    Tested only for 2-3 cameras and when the given order's median residual is above
+    ``SWAP_MIN_RES_PX`` (a well-calibrated trial costs nothing). A swap on a nearly
+    symmetric rig raises the residual only a few px, under the absolute limit; this
+    relative test catches it."""
+    from itertools import permutations
+
+    n = coefs.shape[1]
+    if med_px <= SWAP_MIN_RES_PX or not 2 <= n <= 3:
+        return None
+    best = None
+    for perm in permutations(range(n)):
+        if perm == tuple(range(n)):
+            continue
+        res_all = []
+        for a in present.values():
+            uv = a.copy()
+            if heights is not None:
+                uv[:, :, 1] = np.asarray(heights[:n], float)[None, :] - uv[:, :, 1]
+            # camera k of the file is calibrated by column perm[k]
+            _, res = reconstruct(coefs[:, list(perm)], uv)
+            res_all.append(res[np.isfinite(res)])
+        r = np.concatenate(res_all)
+        if r.size and (best is None or np.median(r) < best[1]):
+            best = ([k + 1 for k in perm], float(np.median(r)))
+    if best is not None and best[1] * SWAP_GAIN <= med_px and best[1] <= MAX_MEDIAN_RES_PX:
+        return best
+    return None
 
 
 def _check_force(ctx: _Ctx, tr: TrialRow) -> None:
