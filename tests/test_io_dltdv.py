@@ -150,3 +150,132 @@ def test_sibling_names(tmp_path):
     assert sibling(tmp_path / "tr01xypts.csv", "xyzres").name == "tr01xyzres.csv"
     with pytest.raises(ValueError):
         sibling(tmp_path / "force.csv", "xypts")
+
+
+# --------------------------------------------------------------------------------------
+# compiled fast path (io._table.parse_plain_csv) against the careful pandas reader
+
+
+def _bits_equal(a: np.ndarray, b: np.ndarray) -> bool:
+    """Same shape, NaN at the same places, every other value bit for bit (sign of 0 too)."""
+    if a.shape != b.shape or not np.array_equal(np.isnan(a), np.isnan(b)):
+        return False
+    ok = ~np.isnan(a)
+    return np.array_equal(a[ok].view(np.int64), b[ok].view(np.int64))
+
+
+def _random_token(rng) -> str:
+    r = rng.random()
+    if r < 0.08:
+        return str(rng.choice(["", "NaN", "nan", "NAN"]))
+    if r < 0.15:
+        return str(rng.choice(["-0", "+0", "0", "-0.0", "-0.000000", "00012", "1e5", "1E-3",
+                               "-.5", "5.", "+7.25e+2", "0e400", "1e23", "2.5e-22",
+                               "123456789012345678", "9007199254740993", "9007199254740992",
+                               "1.7976931348623157e308", "0.1", "1e", "1.2.3", "--1", " 1",
+                               "1 ", '"1"', "inf", "-nan", "1,5", "TRUE"]))
+    nd = int(rng.integers(1, 20))
+    s = "".join(rng.choice(list("0123456789"), nd))
+    k = int(rng.integers(0, nd + 1))
+    t = s[:k] + ("." if rng.random() < 0.8 else "") + s[k:]
+    if rng.random() < 0.2:
+        t += str(rng.choice(["e", "E"])) + str(rng.choice(["", "+", "-"])) + str(
+            rng.integers(0, 30))
+    if rng.random() < 0.3:
+        t = str(rng.choice(["+", "-"])) + t
+    return t
+
+
+def test_fast_parser_matches_careful_reader_bit_for_bit(tmp_path):
+    """Every file the compiled parser accepts gives exactly the careful reader's values;
+    files it refuses fall back (read_numeric still equals the careful reader)."""
+    from threep_analysis.io._table import (
+        parse_plain_csv,
+        read_header,
+        read_numeric,
+        read_numeric_careful,
+    )
+
+    rng = np.random.default_rng(0)
+    accepted = refused = 0
+    for f in range(600):
+        ncol = int(rng.integers(1, 5))
+        rows = [",".join(_random_token(rng) for _ in range(ncol))
+                for _ in range(int(rng.integers(0, 6)))]
+        if rng.random() < 0.1 and rows:
+            rows.insert(int(rng.integers(0, len(rows))), "")
+        eol = str(rng.choice(["\n", "\r\n"]))
+        text = (",".join(f"c{j}" for j in range(ncol)) + eol + eol.join(rows)
+                + (eol if rng.random() < 0.7 else ""))
+        p = tmp_path / f"f{f}.csv"
+        p.write_bytes(text.encode())
+        cols, _ = read_header(p)
+        ref, issues = read_numeric_careful(p, cols)
+        fast = parse_plain_csv(np.frombuffer(p.read_bytes(), np.uint8), len(cols))
+        got, got_issues = read_numeric(p, cols)
+        assert got_issues == issues, text
+        if ref is not None:
+            assert _bits_equal(got, ref), text
+        if fast is None:
+            refused += 1
+            continue
+        accepted += 1
+        assert ref is not None and not issues, text
+        assert _bits_equal(fast, ref), text
+    assert accepted > 100 and refused > 100  # both paths exercised
+
+
+def test_fast_parser_on_written_tracks_with_nan_runs(tmp_path):
+    """Files as the writer makes them (%.6f, NaN runs, negative values, 2 px to 5e3 px)
+    take the fast path and read exactly what the careful reader reads."""
+    from threep_analysis.io._table import parse_plain_csv, read_header, read_numeric_careful
+
+    rng = np.random.default_rng(3)
+    n = 3000
+    pts = {}
+    for k, nm in enumerate(["pt1", "pt2", "pt3"]):
+        a = rng.uniform(-50, 5000, size=(n, 2, 2)) * 10.0 ** rng.uniform(-3, 0, size=(n, 2, 2))
+        a[rng.random(n) < 0.05, 0, :] = np.nan
+        a[100 + 40 * k: 180 + 40 * k] = np.nan  # NaN runs
+        pts[nm] = a
+    p = tmp_path / "bigxypts.csv"
+    write_xypts(p, pts)
+    cols, _ = read_header(p)
+    fast = parse_plain_csv(np.frombuffer(p.read_bytes(), np.uint8), len(cols))
+    ref, issues = read_numeric_careful(p, cols)
+    assert fast is not None and not issues
+    assert _bits_equal(fast, ref)
+    back = read_xypts(p)
+    for nm in pts:
+        assert _bits_equal(back[nm], _as_written(pts[nm]))
+    # the same file with CRLF line ends and a UTF-8 BOM: same values
+    q = tmp_path / "crlfxypts.csv"
+    q.write_bytes(b"\xef\xbb\xbf" + p.read_bytes().replace(b"\n", b"\r\n"))
+    back2 = read_xypts(q)
+    for nm in pts:
+        assert _bits_equal(back2[nm], back[nm])
+
+
+@pytest.mark.parametrize("body,needle", [
+    ("1,2,3\n1,x,3\n", "row 3, column pt1_Y"),
+    ("1,2,3\n1,2,3,4\n", "row 3"),
+    ("1,2,3\n1, 2 ,oops\n", "row 3, column pt1_Z"),
+    ('1,2,3\n"1",2,3\n1,2,3\r\n4,5,zz\n', "row 5, column pt1_Z"),
+])
+def test_errors_are_the_careful_readers_after_fast_path_refuses(tmp_path, body, needle):
+    p = tmp_path / "exyzpts.csv"
+    p.write_text("pt1_X,pt1_Y,pt1_Z\n" + body)
+    with pytest.raises(DataError, match=needle):
+        read_xyzpts(p)
+
+
+def test_nan_spellings_and_blank_lines_fast_path(tmp_path):
+    from threep_analysis.io._table import parse_plain_csv
+
+    text = "a,b,c\n1,,NaN\n\nnan,NAN,-2.5e1\r\n\r\n,,\n"
+    a = parse_plain_csv(np.frombuffer(text.encode(), np.uint8), 3)
+    assert a is not None and a.shape == (3, 3)
+    assert a[0, 0] == 1.0 and np.isnan(a[0, 1:]).all()
+    assert np.isnan(a[1, :2]).all() and a[1, 2] == -25.0 and np.isnan(a[2]).all()
+    for refused in ("a\nNaX\n", "a\nNa\n", "a\n1\r2\n", "a\n-0\n", "a\n1e\n", "a\n.\n"):
+        assert parse_plain_csv(np.frombuffer(refused.encode(), np.uint8), 1) is None, refused

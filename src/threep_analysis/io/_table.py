@@ -1,16 +1,26 @@
 """Shared low-level CSV reading for the io readers: header row, numeric body, issues.
 
 Rows are numbered as a spreadsheet shows them (header = row 1, first data row = row 2).
+
+The numeric body is read by a compiled byte parser first (:func:`parse_plain_csv`): it
+accepts only the plain layout our writers and DLTdv produce (comma-separated decimal
+numbers, ``NaN`` spellings, ``\\n`` or ``\\r\\n`` line ends) and only numbers it can
+convert exactly (see there), and gives up on anything else. Then the careful pandas
+reader runs instead and produces the values or the row/column-named problems, so
+behaviour and messages do not depend on which path ran; on files both accept, the
+values are bit-identical (tested).
 """
 
 from __future__ import annotations
 
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from numba import njit
 
 from threep_analysis.io.errors import DataError
 
@@ -53,7 +63,201 @@ def read_header(path: Path) -> tuple[list[str] | None, list[Issue]]:
 
 
 def read_numeric(path: Path, cols: list[str]) -> tuple[np.ndarray | None, list[Issue]]:
-    """Read the data rows of a one-header CSV as float; issues for non-numeric cells."""
+    """Read the data rows of a one-header CSV as float; issues for non-numeric cells.
+
+    The compiled parser (:func:`parse_plain_csv`) handles plain files; anything it does
+    not accept goes through the careful pandas reader (:func:`read_numeric_careful`)."""
+    buf = _read_padded(path)
+    if buf is not None:
+        data = parse_plain_csv(buf, len(cols), padded=True)
+        if data is not None:
+            return data, []
+    return read_numeric_careful(path, cols)
+
+
+_PAD = np.array([10] + [0] * 15, dtype=np.uint8)  # sentinel line end + spare bytes
+_POW10 = np.array([10.0**k for k in range(23)])  # exact doubles 1e0 .. 1e22
+
+
+def _read_padded(path: Path) -> np.ndarray | None:
+    """The file's bytes followed by ``_PAD`` (one read, no copy), or None."""
+    try:
+        with open(path, "rb") as fh:
+            size = os.fstat(fh.fileno()).st_size
+            buf = np.empty(size + _PAD.size, dtype=np.uint8)
+            got = fh.readinto(memoryview(buf)[:size])
+    except OSError:
+        return None
+    if got != size:
+        return None
+    buf[size:] = _PAD
+    return buf
+
+
+def parse_plain_csv(buf: np.ndarray, n_cols: int, padded: bool = False) -> np.ndarray | None:
+    """Data rows (after the first line) of CSV bytes ``buf`` as an (n_rows, n_cols) float
+    array, or None if the file is not plain enough for this parser.
+
+    Accepted: rows of exactly ``n_cols`` comma-separated cells, each empty, ``NaN``,
+    ``nan``, ``NAN`` (NaN) or a decimal number ``[+-]digits[.digits][(e|E)[+-]digits]``
+    with at least one and at most 18 digits; ``\\n`` or ``\\r\\n`` line ends; empty
+    lines skipped. A number is converted only when one IEEE operation makes it exact
+    (integer mantissa at most 2**53, decimal exponent within +-22), so the result is the
+    correctly rounded value, as pandas' parser gives; the integer ``-0`` is refused (in an
+    all-integer column pandas reads it as int64 +0). Anything else -- quotes, spaces,
+    other text, ragged rows, a lone ``\\r`` inside the file, non-ASCII bytes -- returns
+    None so the caller uses the careful reader. The header line is skipped, not parsed.
+    ``padded``: ``buf`` already ends with the 16 sentinel bytes ``_PAD`` (``\\n`` + 15 NUL) (as
+    :func:`read_numeric` reads files); otherwise they are appended here (a copy)."""
+    b = np.ascontiguousarray(buf, dtype=np.uint8)
+    if not padded:
+        b = np.concatenate((b, _PAD))
+    n = b.size - _PAD.size
+    n_lines = int(np.count_nonzero(b == 10))  # includes the sentinel: >= header + rows
+    out = np.empty(n_lines * n_cols)
+    n_vals = _parse_plain_kernel(b, n, n_cols, out, _POW10)
+    if n_vals < 0:
+        return None
+    return out[:n_vals].reshape(n_vals // n_cols, n_cols) if n_cols else np.empty((0, 0))
+
+
+@njit(cache=True)
+def _parse_plain_kernel(b, n, n_cols, out, pow10):  # pragma: no cover - compiled
+    """Parse the body of ``b[:n]`` (``b[n:]`` = ``_PAD`` sentinels) into the flat ``out``;
+    returns the number of values written or -1 (not a plain file)."""
+    i = 0
+    # skip the header line (a quote in it could hide a line break: refuse)
+    while b[i] != 10:
+        c = b[i]
+        if c == 34 or (c == 13 and b[i + 1] != 10):
+            return -1
+        i += 1
+    i += 1
+    k = 0
+    nan = np.nan
+    while i < n:
+        c = b[i]
+        if c == 10:  # empty line: skipped
+            i += 1
+            continue
+        if c == 13:
+            if b[i + 1] == 10:
+                i += 2
+                continue
+            return -1
+        row_end = k + n_cols
+        while True:  # one cell per iteration; i at the cell's first byte
+            c = b[i]
+            if c == 44 or c == 10 or c == 13:  # empty cell
+                v = nan
+            elif c == 78 or c == 110:  # N / n: NaN, nan, NAN
+                c1 = b[i + 1]
+                c2 = b[i + 2]
+                if not ((c == 78 and c1 == 97 and c2 == 78) or (c == 110 and c1 == 97
+                        and c2 == 110) or (c == 78 and c1 == 65 and c2 == 78)):
+                    return -1
+                v = nan
+                i += 3
+            else:
+                neg = c == 45
+                if neg or c == 43:
+                    i += 1
+                mant = 0
+                start = i
+                while True:
+                    d = np.int64(b[i]) - 48
+                    if d < 0 or d > 9:
+                        break
+                    mant = mant * 10 + d
+                    i += 1
+                nd = i - start
+                exp10 = 0
+                plain_int = True
+                if b[i] == 46:
+                    plain_int = False
+                    i += 1
+                    fs = i
+                    # common case (our writers' %.6f): exactly 6 decimals, no loop
+                    d1 = np.int64(b[i]) - 48
+                    d2 = np.int64(b[i + 1]) - 48
+                    d3 = np.int64(b[i + 2]) - 48
+                    d4 = np.int64(b[i + 3]) - 48
+                    d5 = np.int64(b[i + 4]) - 48
+                    d6 = np.int64(b[i + 5]) - 48
+                    d7 = np.int64(b[i + 6]) - 48
+                    if ((d1 | d2 | d3 | d4 | d5 | d6) & ~np.int64(15)) == 0 and (
+                        d1 <= 9 and d2 <= 9 and d3 <= 9 and d4 <= 9 and d5 <= 9 and d6 <= 9
+                    ) and not (0 <= d7 <= 9):
+                        mant = mant * 1000000 + (
+                            ((((d1 * 10 + d2) * 10 + d3) * 10 + d4) * 10 + d5) * 10 + d6
+                        )
+                        i += 6
+                    while True:
+                        d = np.int64(b[i]) - 48
+                        if d < 0 or d > 9:
+                            break
+                        mant = mant * 10 + d
+                        i += 1
+                    exp10 = fs - i
+                    nd += i - fs
+                if nd == 0 or nd > 18 or mant > 9007199254740992:  # 2**53
+                    return -1
+                c = b[i]
+                if c == 101 or c == 69:  # e / E
+                    plain_int = False
+                    i += 1
+                    eneg = b[i] == 45
+                    if eneg or b[i] == 43:
+                        i += 1
+                    es = i
+                    e = 0
+                    while True:
+                        d = np.int64(b[i]) - 48
+                        if d < 0 or d > 9:
+                            break
+                        if e < 100000:
+                            e = e * 10 + d
+                        i += 1
+                    if i == es:
+                        return -1
+                    exp10 += -e if eneg else e
+                if neg and mant == 0 and plain_int:
+                    return -1
+                v = float(mant)
+                if mant != 0 and exp10 != 0:
+                    if 0 < exp10 <= 22:
+                        v = v * pow10[exp10]
+                    elif -22 <= exp10 < 0:
+                        v = v / pow10[-exp10]
+                    else:
+                        return -1
+                if neg:
+                    v = -v
+            out[k] = v
+            k += 1
+            c = b[i]
+            if c == 44:  # another cell must follow in this row
+                if k >= row_end:
+                    return -1
+                i += 1
+                continue
+            if c == 10:
+                i += 1
+                break
+            if c == 13 and b[i + 1] == 10:
+                i += 2
+                break
+            return -1
+        if k != row_end:
+            return -1
+    return k
+
+
+def read_numeric_careful(
+    path: Path, cols: list[str]
+) -> tuple[np.ndarray | None, list[Issue]]:
+    """The pandas reader of :func:`read_numeric`: any CSV pandas accepts, one issue per
+    column with non-numeric cells (first such row named), or a ragged-row issue."""
     issues: list[Issue] = []
     try:
         df = pd.read_csv(
