@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 from numba import njit
 
-from threep_analysis.measure.kalman import smooth_ca
+from threep_analysis.measure.kalman import median_exact, smooth_ca
 from threep_analysis.measure.stats import _percentile_ci
 
 STICK = np.int8(0)
@@ -60,7 +60,7 @@ def claw_velocity(claw_s_mm: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.nd
     A raw finite difference would have noise sd ~ sigma / (sqrt(2) dt): at 20 samples per
     cycle and pixel-level sigma this is comparable to the 35 mm/s threshold, so states
     would flicker; the smoother's noise is several times lower and it bridges dropouts."""
-    res = smooth_ca(claw_s_mm, dt_s)
+    res = smooth_ca(claw_s_mm, dt_s, compute_loglik=False)
     return res.velocity_mm_s, res.velocity_sd_mm_s
 
 
@@ -82,7 +82,7 @@ def classify_states(
     else:
         sd = np.ascontiguousarray(velocity_sd_mm_s, dtype=float).ravel()
         fin = np.isfinite(sd)
-        ref = float(np.median(sd[fin])) if fin.any() else np.inf
+        ref = median_exact(sd[fin]) if fin.any() else np.inf
         limit = max_sd_ratio * ref
     out = _classify_kernel(v, float(threshold_mm_s), sd, float(limit))
     return out.reshape(np.shape(velocity_mm_s))

@@ -37,6 +37,12 @@ _MAD_TO_SD = 1.482602218505602
 
 @njit(cache=True)
 def _ca_rts(y, dt, q, r, xs_out, ps_out):  # pragma: no cover - compiled
+    """:func:`_ca_rts_ll` with the log-likelihood (see there)."""
+    return _ca_rts_ll(y, dt, q, r, xs_out, ps_out, True)
+
+
+@njit(cache=True)
+def _ca_rts_ll(y, dt, q, r, xs_out, ps_out, want_ll):  # pragma: no cover - compiled
     """Forward KF + RTS smoother, unrolled scalar code (covariances as 6 unique entries).
 
     The covariance recursions do not depend on the data, only on the dropout pattern.
@@ -47,7 +53,8 @@ def _ca_rts(y, dt, q, r, xs_out, ps_out):  # pragma: no cover - compiled
     the 1e-12 level (checked against :func:`_ca_rts_reference` in the tests).
 
     Writes the smoothed state (n,3) and the diagonal of the smoothed covariance (n,3).
-    Returns the innovations log-likelihood of the valid samples."""
+    Returns the innovations log-likelihood of the valid samples, or NaN when
+    ``want_ll`` is False (its ``log`` per frame is then skipped; nothing else changes)."""
     n = y.shape[0]
     h = dt
     g = 0.5 * dt * dt
@@ -135,14 +142,16 @@ def _ca_rts(y, dt, q, r, xs_out, ps_out):  # pragma: no cover - compiled
         if valid:
             nu = yk - a0
             if ss:
-                loglik += -0.5 * (log2pi + logsS + nu * nu / sS)
+                if want_ll:
+                    loglik += -0.5 * (log2pi + logsS + nu * nu / sS)
                 a0 += sk0 * nu
                 a1 += sk1 * nu
                 a2 += sk2 * nu
                 steady[k] = True
             else:
                 S = p00 + r
-                loglik += -0.5 * (log2pi + np.log(S) + nu * nu / S)
+                if want_ll:
+                    loglik += -0.5 * (log2pi + np.log(S) + nu * nu / S)
                 k0 = p00 / S
                 k1 = p01 / S
                 k2 = p02 / S
@@ -341,7 +350,7 @@ def _ca_rts(y, dt, q, r, xs_out, ps_out):  # pragma: no cover - compiled
         ps_out[k, 0] = S00
         ps_out[k, 1] = S11
         ps_out[k, 2] = S22
-    return loglik
+    return loglik if want_ll else np.nan
 
 
 @njit(cache=True)
@@ -552,6 +561,24 @@ def _ca_loglik(y, dt, q, r):  # pragma: no cover - compiled
     return _ca_rts(y, dt, q, r, xs, ps)
 
 
+def median_exact(a: np.ndarray) -> float:
+    """``np.median`` of a 1-D float array, bit for bit, with less overhead: the same
+    ``np.partition`` (middle order statistic(s) and the maximum, so a NaN anywhere gives
+    NaN), the mean of two middle values as ``(a + b) / 2`` as ``np.median`` computes it.
+    NaN if empty."""
+    m = a.size
+    if m == 0:
+        return float("nan")
+    h = m // 2
+    if m % 2:
+        part = np.partition(a, (h, -1))
+        med = part[h]
+    else:
+        part = np.partition(a, (h - 1, h, -1))
+        med = (part[h - 1] + part[h]) / 2.0
+    return float("nan") if np.isnan(part[-1]) else float(med)
+
+
 def measurement_sd_mm(y_mm: np.ndarray) -> float:
     """Robust measurement-noise sd (mm) from the 4th difference of a position series.
 
@@ -567,7 +594,7 @@ def measurement_sd_mm(y_mm: np.ndarray) -> float:
     d4 = _abs_diff4(y)  # |4th differences| whose 5 samples are all valid (compiled)
     if d4.size < 5:
         return float("nan")
-    return float(_MAD_TO_SD * np.median(d4) / np.sqrt(_DIFF4_VAR))
+    return float(_MAD_TO_SD * median_exact(d4) / np.sqrt(_DIFF4_VAR))
 
 
 @njit(cache=True)
@@ -592,39 +619,66 @@ def _abs_diff4(y):  # pragma: no cover - compiled
     return out[:m]
 
 
-def _valid_runs(ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Start and end (exclusive) indices of runs of True."""
-    padded = np.concatenate(([False], ok, [False]))
-    edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
-    return edges[0::2], edges[1::2]
-
-
 @lru_cache(maxsize=16)
 def _hann(seg: int) -> np.ndarray:
     return np.hanning(seg)
+
+
+@lru_cache(maxsize=16)
+def _hann_power(seg: int) -> float:
+    return float(np.sum(_hann(seg) ** 2))
 
 
 def _welch_d3(y: np.ndarray, seg: int) -> tuple[np.ndarray, np.ndarray, int]:
     """Hann-windowed Welch periodogram of the 3rd difference over valid runs.
 
     Returns (omega in rad/sample, mean periodogram, number of segments)."""
-    d3 = np.diff(y, n=3)
-    starts, ends = _valid_runs(np.isfinite(d3))
-    n_seg = (ends - starts) // seg
-    keep = n_seg > 0
-    if not np.any(keep):
-        return np.empty(0), np.empty(0), 0
-    # segment start indices (vectorised over runs, one row per segment)
-    st = starts[keep]
-    ms = n_seg[keep]
-    run_of_seg = np.repeat(np.arange(st.size), ms)
-    first = np.cumsum(ms) - ms
-    seg_starts = st[run_of_seg] + seg * (np.arange(run_of_seg.size) - first[run_of_seg])
-    block = d3[seg_starts[:, None] + np.arange(seg)[None, :]]
     win = _hann(seg)
-    spec = np.abs(np.fft.rfft(block * win, axis=1)) ** 2 / np.sum(win**2)
+    block = _d3_segments(np.ascontiguousarray(y, dtype=float), seg, win)  # compiled
+    if block.shape[0] == 0:
+        return np.empty(0), np.empty(0), 0
+    spec = np.abs(np.fft.rfft(block, axis=1)) ** 2 / _hann_power(seg)
     omega = 2.0 * np.pi * np.arange(spec.shape[1]) / seg
     return omega[1:], spec.mean(axis=0)[1:], int(block.shape[0])
+
+
+@njit(cache=True)
+def _d3_segments(y, seg, win):  # pragma: no cover - compiled
+    """Windowed segments (one per row) of the 3rd difference of ``y``: every run of finite
+    3rd differences is cut into whole ``seg``-sample segments from its start; rows in
+    run order. Same arithmetic as ``np.diff(y, n=3)`` (three first differences) times
+    ``win``."""
+    n = y.shape[0] - 3
+    if n <= 0:
+        return np.empty((0, seg))
+    d3 = np.empty(n)
+    for i in range(n):
+        a1 = y[i + 1] - y[i]
+        a2 = y[i + 2] - y[i + 1]
+        a3 = y[i + 3] - y[i + 2]
+        d3[i] = (a3 - a2) - (a2 - a1)
+    # count the segments, then fill
+    m = 0
+    run = 0
+    for i in range(n + 1):
+        if i < n and np.isfinite(d3[i]):
+            run += 1
+        else:
+            m += run // seg
+            run = 0
+    out = np.empty((m, seg))
+    r = 0
+    start = 0
+    for i in range(n + 1):
+        if i < n and np.isfinite(d3[i]):
+            continue
+        for s in range((i - start) // seg):
+            o = start + s * seg
+            for j in range(seg):
+                out[r, j] = d3[o + j] * win[j]
+            r += 1
+        start = i + 1
+    return out
 
 
 @lru_cache(maxsize=16)
@@ -708,6 +762,7 @@ def smooth_ca(
     dt_s: float,
     measurement_sd: float | None = None,
     jerk_psd: float | None = None,
+    compute_loglik: bool = True,
 ) -> SmoothResult:
     """Kalman/RTS-smooth a 1-D position series (mm) sampled every ``dt_s`` seconds.
 
@@ -715,11 +770,13 @@ def smooth_ca(
     (mm^2/s^5) are estimated from the data when None (see the module docstring). If the
     series has no usable samples the result is all-NaN; if noise cannot be estimated
     (too short), a DataError-free fallback uses the sample sd of first differences.
+    ``compute_loglik=False`` skips the innovations log-likelihood (``loglik`` is then NaN;
+    every other field is unchanged), which saves a ``log`` per frame.
     """
     y = np.ascontiguousarray(y_mm, dtype=float)
     n = y.size
-    nan = np.full(n, np.nan)
     if n == 0 or not np.any(np.isfinite(y)):
+        nan = np.full(n, np.nan)
         return SmoothResult(nan, nan, nan, nan, nan, float("nan"), float("nan"), float("nan"))
     sd = measurement_sd_mm(y) if measurement_sd is None else float(measurement_sd)
     if not np.isfinite(sd) or sd <= 0:
@@ -733,7 +790,7 @@ def smooth_ca(
         q = r / dt_s**5  # unit signal-to-noise ratio per sample
     xs = np.empty((n, 3))
     ps = np.empty((n, 3))
-    ll = _ca_rts(y, float(dt_s), q, r, xs, ps)
+    ll = _ca_rts_ll(y, float(dt_s), q, r, xs, ps, bool(compute_loglik))
     return SmoothResult(
         position_mm=xs[:, 0],
         velocity_mm_s=xs[:, 1],

@@ -18,7 +18,7 @@ from threep_analysis.measure.claws import (
     state_fractions,
     state_labels,
 )
-from threep_analysis.measure.kalman import measurement_sd_mm, smooth_ca
+from threep_analysis.measure.kalman import measurement_sd_mm, median_exact, smooth_ca
 from threep_analysis.measure.stats import _percentile_ci
 
 KINEMATICS_COLUMNS = [
@@ -73,6 +73,44 @@ def _bridge_gaps(y):  # pragma: no cover - compiled
     return out
 
 
+@njit(cache=True)
+def _finite_rows(a):  # pragma: no cover - compiled
+    """Rows of the 2-D ``a`` that are all finite (bool, n), their count, and the first
+    and last such row (-1 if none): ``np.all(np.isfinite(a), axis=1)`` and friends."""
+    n = a.shape[0]
+    k = a.shape[1]
+    ok = np.empty(n, dtype=np.bool_)
+    cnt = 0
+    first = -1
+    last = -1
+    for i in range(n):
+        good = True
+        for j in range(k):
+            if not np.isfinite(a[i, j]):
+                good = False
+                break
+        ok[i] = good
+        if good:
+            cnt += 1
+            if first < 0:
+                first = i
+            last = i
+    return ok, cnt, first, last
+
+
+@njit(cache=True)
+def _gradient_uniform(f, dt):  # pragma: no cover - compiled
+    """``np.gradient(f, dt)`` (edge order 1) for n >= 2, same arithmetic."""
+    n = f.shape[0]
+    out = np.empty(n)
+    two_dt = 2.0 * dt
+    for i in range(1, n - 1):
+        out[i] = (f[i + 1] - f[i - 1]) / two_dt
+    out[0] = (f[1] - f[0]) / dt
+    out[n - 1] = (f[n - 1] - f[n - 2]) / dt
+    return out
+
+
 def cycle_average(y: np.ndarray, window: int) -> np.ndarray:
     """Moving average over ``window`` samples, only where the window is complete (length
     ``n - window + 1``; value i is the mean of samples i..i+window-1). A boxcar one drive
@@ -111,21 +149,28 @@ def cycle_averaged_path(xy_mm: np.ndarray, dt_s: float, frequency_hz: float) -> 
     Only the span from the first to the last tracked frame is used (see below).
     """
     xy = np.asarray(xy_mm, dtype=float)
+    ok = np.flatnonzero(np.all(np.isfinite(xy), axis=1))
+    span = (int(ok[0]), int(ok[-1]) + 1) if ok.size else None
+    return _path_on_span(xy, dt_s, frequency_hz, span)
+
+
+def _path_on_span(
+    xy: np.ndarray, dt_s: float, frequency_hz: float, span: tuple[int, int] | None
+) -> PathResult:
+    """:func:`cycle_averaged_path` given the tracked span ``(first, last + 1)`` of the
+    finite rows of ``xy`` (None: no finite row)."""
     n = xy.shape[0]
     window = max(int(round(1.0 / (frequency_hz * dt_s))), 1)
-    nan2 = np.full((n, 2), np.nan)
-    bad = PathResult(nan2, nan2, np.full(n, np.nan), float("nan"), float("nan"), float("nan"))
     # only the tracked span (first to last tracked frame) is used: untracked frames at the
     # ends (the robot leaving the field of view) would otherwise be filled with the edge
     # position and count as time without progress (speed 10-20 % low at 20-90 Hz on
     # virtual-lab runs that leave the view); interior gaps are bridged linearly
-    ok = np.flatnonzero(np.all(np.isfinite(xy), axis=1))
-    if ok.size == 0:
-        return bad
-    i0, i1 = int(ok[0]), int(ok[-1]) + 1
+    if span is None or span[1] - span[0] < window + 1:
+        nan2 = np.full((n, 2), np.nan)
+        return PathResult(nan2, nan2, np.full(n, np.nan), float("nan"), float("nan"),
+                          float("nan"))
+    i0, i1 = span
     m = i1 - i0
-    if m < window + 1:
-        return bad
     sub = xy[i0:i1]
     p_sub, h_sub, s_sub, length = _path_kernel(
         _bridge_gaps(np.ascontiguousarray(sub[:, 0])),
@@ -347,12 +392,11 @@ def analyze_trial(
     t = np.asarray(time_s, dtype=float)
     body = np.asarray(body_xyz_mm, dtype=float)
     n = t.size
-    dt = float(np.median(np.diff(t))) if n > 1 else float("nan")
-    valid = np.all(np.isfinite(body[:, :2]), axis=1)
-    lost = 1.0 - float(valid.mean()) if n else 1.0
-    if valid.any():
-        tv = t[valid]
-        n_cycles = float((tv[-1] - tv[0]) * frequency_hz)
+    dt = median_exact(np.diff(t)) if n > 1 else float("nan")
+    valid, n_valid, first, last = _finite_rows(body[:, :2])  # compiled
+    lost = 1.0 - n_valid / n if n else 1.0
+    if n_valid:
+        n_cycles = float((t[last] - t[first]) * frequency_hz)
     else:
         n_cycles = 0.0
     reasons = []
@@ -369,12 +413,12 @@ def analyze_trial(
     }
     nan = np.full(n, np.nan)
     noise = {}
-    path = cycle_averaged_path(body[:, :2], dt, frequency_hz) if n > 2 else None
+    span = (first, last + 1) if n_valid else None
+    path = _path_on_span(body[:, :2], dt, frequency_hz, span) if n > 2 else None
     if path is not None and np.isfinite(path.length_mm):
         body_s = claw_along_path_mm(body[:, :2], path.path_xy_mm, path.heading_xy, path.path_s_mm)
-        with np.errstate(invalid="ignore"):
-            vraw = np.gradient(body_s, dt)
-        sm = smooth_ca(body_s, dt)
+        vraw = _gradient_uniform(body_s, dt)  # np.gradient(body_s, dt), compiled
+        sm = smooth_ca(body_s, dt, compute_loglik=False)
         vkf = sm.velocity_mm_s
         noise["body_sd_mm"] = sm.measurement_sd_mm
         mean_speed = path.mean_speed_mm_s
@@ -398,8 +442,8 @@ def analyze_trial(
             frames[f"{name}_state"] = state_labels(np.full(n, UNKNOWN))
             continue
         cxy = np.asarray(claw, dtype=float)[:, :2]
-        claw_obs = np.all(np.isfinite(cxy), axis=1)
-        if np.mean(claw_obs) < 1.0 - max_lost_frac:
+        claw_obs, n_obs, _, _ = _finite_rows(cxy)  # compiled
+        if n_obs / n < 1.0 - max_lost_frac:
             frames[f"{name}_vel_mm_s"] = nan
             frames[f"{name}_state"] = state_labels(np.full(n, UNKNOWN))
             claw_fr[name] = {"used": False, "reason": f"{name} tracking lost"}
