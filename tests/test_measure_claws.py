@@ -117,3 +117,25 @@ def test_claw_state_fit_noise_free_exact():
     assert fit.a_ == pytest.approx(0.388, rel=1e-2)
     assert fit.c_ == pytest.approx(0.024, abs=2e-3)
     assert fit.score(f, pf, ps, pb) > -1e-6
+
+
+def test_compiled_locomotion_helpers_equal_numpy():
+    """The compiled helpers analyze_trial uses give numpy's values bit for bit."""
+    from threep_analysis.measure.locomotion import _finite_rows, _gradient_uniform
+
+    rng = np.random.default_rng(4)
+    for n in (2, 3, 50, 4001):
+        f = np.cumsum(rng.normal(0, 1, n))
+        dt = float(rng.uniform(1e-4, 1e-2))
+        got, ref = _gradient_uniform(f, dt), np.gradient(f, dt)
+        assert np.array_equal(got.view(np.int64), ref.view(np.int64))
+        a = rng.normal(size=(n, 3))
+        a[rng.random((n, 3)) < 0.1] = np.nan
+        for sub in (a, a[:, :2]):
+            ok, cnt, first, last = _finite_rows(sub)
+            want = np.all(np.isfinite(sub), axis=1)
+            idx = np.flatnonzero(want)
+            assert np.array_equal(ok, want) and cnt == want.sum()
+            assert (first, last) == ((idx[0], idx[-1]) if idx.size else (-1, -1))
+    ok, cnt, first, last = _finite_rows(np.full((4, 2), np.nan))
+    assert cnt == 0 and first == last == -1 and not ok.any()

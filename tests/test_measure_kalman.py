@@ -132,3 +132,75 @@ def test_steady_state_kernel_matches_reference(seed):
     sl = slice(8, None)
     assert np.allclose(a[sl], b[sl], rtol=1e-7, atol=1e-9)
     assert np.allclose(pa[sl, :2], pb[sl, :2], rtol=1e-6)
+
+
+# --------------------------------------------------------------------------------------
+# speed-ups that must not change any number (compared with the numpy code they replace)
+
+
+def _same_bits(a, b) -> bool:
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return a.shape == b.shape and np.array_equal(a.view(np.int64), b.view(np.int64))
+
+
+def test_median_exact_is_np_median():
+    from threep_analysis.measure.kalman import median_exact
+
+    rng = np.random.default_rng(5)
+    for m in [1, 2, 3, 4, 7, 10, 101, 1000, 3999]:
+        a = rng.normal(0, 1, m) * 10.0 ** rng.uniform(-3, 3, m)
+        assert _same_bits(median_exact(a.copy()), np.median(a)), m
+        a[rng.integers(0, m)] = np.nan  # a NaN anywhere gives NaN, as np.median does
+        assert np.isnan(median_exact(a)) and np.isnan(np.median(a))
+    ties = np.array([1.0, 2.0, 2.0, 3.0])
+    assert median_exact(ties) == np.median(ties) == 2.0
+    assert np.isnan(median_exact(np.empty(0)))
+
+
+def _welch_reference(y, seg):
+    """The numpy Welch periodogram of diff^3 that _welch_d3 replaced (valid runs cut into
+    whole segments from their start)."""
+    d3 = np.diff(y, n=3)
+    padded = np.concatenate(([False], np.isfinite(d3), [False]))
+    edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
+    starts, ends = edges[0::2], edges[1::2]
+    rows = [d3[s + k * seg: s + (k + 1) * seg] for s, e in zip(starts, ends, strict=True)
+            for k in range((e - s) // seg)]
+    if not rows:
+        return np.empty(0), np.empty(0), 0
+    block = np.array(rows)
+    win = np.hanning(seg)
+    spec = np.abs(np.fft.rfft(block * win, axis=1)) ** 2 / np.sum(win**2)
+    omega = 2.0 * np.pi * np.arange(spec.shape[1]) / seg
+    return omega[1:], spec.mean(axis=0)[1:], int(block.shape[0])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_welch_segments_match_numpy_reference(seed):
+    from threep_analysis.measure.kalman import _welch_d3
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(50, 5000))
+    y = np.cumsum(rng.normal(0, 1, n))
+    y[rng.random(n) < rng.uniform(0, 0.05)] = np.nan
+    if seed == 3:
+        y[: n // 2] = np.nan
+    for seg in (16, 32, 128):
+        got = _welch_d3(y, seg)
+        ref = _welch_reference(y, seg)
+        assert got[2] == ref[2]
+        assert _same_bits(got[0], ref[0]) and _same_bits(got[1], ref[1])
+    assert _welch_d3(np.full(10, np.nan), 16)[2] == 0
+
+
+def test_smooth_without_loglik_changes_nothing_else():
+    rng = np.random.default_rng(8)
+    dt, _, _, y, _ = _abs_sine_track(60.0, 0.2, 5.0, 0.01, 8)
+    y[rng.random(y.size) < 0.03] = np.nan
+    a = smooth_ca(y, dt)
+    b = smooth_ca(y, dt, compute_loglik=False)
+    assert np.isfinite(a.loglik) and np.isnan(b.loglik)
+    for f in ("position_mm", "velocity_mm_s", "accel_mm_s2", "position_sd_mm",
+              "velocity_sd_mm_s"):
+        assert _same_bits(getattr(a, f), getattr(b, f)), f
+    assert a.measurement_sd_mm == b.measurement_sd_mm and a.jerk_psd == b.jerk_psd
