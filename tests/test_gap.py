@@ -141,11 +141,69 @@ def test_diagnose_end_to_end_writes_report(quick_results, tmp_path):
     assert rep["gap"]["before"] >= 0
 
 
-@pytest.mark.slow
-def test_benchmark_three_datasets(tmp_path):
-    from threep_analysis.gap.benchmark import run_benchmark
+def test_vertical_excess_peaks_at_the_mode_only():
+    from threep_analysis.gap.observables import vertical_excess_mm
 
-    agg = run_benchmark(3, 1, tmp_path)
-    assert agg["n"] == 3
-    assert (tmp_path / "benchmark.json").is_file()
-    assert 0.0 <= agg["accuracy"] <= 1.0
+    def vsd(d):
+        f = d["frequency_hz"].to_numpy()
+        return 0.02 + 1e-4 * f + 0.08 * np.exp(-0.5 * ((f - 50.0) / 8.0) ** 2)
+
+    obs = _loco_obs(lambda d: 4 * 0.45 * d["frequency_hz"].to_numpy(), freqs=range(10, 251, 10))
+    lo = obs.loco.assign(vertical_sd_mm=vsd(obs.loco) + np.random.default_rng(1).normal(0, 2e-3, len(obs.loco)))
+    e = vertical_excess_mm(lo)
+    at = lo["frequency_hz"].to_numpy() == 50.0
+    far = np.abs(lo["frequency_hz"].to_numpy() - 50.0) > 40
+    assert np.all(e[at] > 0.06)
+    assert np.median(e[far]) < 0.005
+
+
+def test_body_resonance_costs_more_at_reduced_amplitude():
+    ts = sim.TransmissionState(0.6)
+    cond = pd.DataFrame({"setup": ["tunnel", "tunnel"], "amplitude": [1.0, 0.5],
+                         "frequency_hz": [50.0, 50.0], "claw_amplitude_mm": [0.9, 0.45],
+                         "vertical_excess_mm": [0.05, 0.05]})
+    plain = LocomotionModel((), ts)
+    res = LocomotionModel(("body_resonance",), ts)
+    v0 = plain.predict_conditions(cond, GEO, np.array([4.3, -0.4]))
+    v1 = res.predict_conditions(cond, GEO, np.array([4.3, -0.4, 1.0]))
+    loss = 1 - v1 / v0
+    assert loss == pytest.approx([0.05 / 0.9, 0.05 / 0.45], rel=1e-6)
+
+
+def test_claw_slip_with_measured_probability_recovers_beta():
+    ts = sim.TransmissionState(0.6)
+    p_of_f = lambda d: 0.9 * (1 - np.exp(-d["frequency_hz"].to_numpy() / 80.0))  # noqa: E731
+    truth = LocomotionModel(("claw_slip",), ts)
+
+    def speed(d):
+        return truth.predict_conditions(d.assign(claw_p_slip=p_of_f(d)), GEO,
+                                        np.array([4.6, -0.6, 0.3, 1.0, 0.0]))
+
+    obs = _loco_obs(speed, trials=2, noise=0.5, seed=4)
+    obs = Observations("s", GEO, obs.loco.assign(claw_p_slip=p_of_f(obs.loco)))
+    sp = make_split(obs)
+    m = LocomotionModel(("claw_slip",), ts).fit(sp.train)
+    c = m.params_["claw_slip"]
+    # the slip probability is an input: its scale is identified (1 = the measured one);
+    # beta trades off against gamma and F+max (common random numbers: piecewise-constant
+    # objective), so only loosely
+    assert c["beta"] == pytest.approx(0.3, abs=0.12)
+    assert c["slip_probability_scale"] == pytest.approx(1.0, abs=0.15)
+    base = LocomotionModel((), ts).fit(sp.train)
+    assert m.statistic(sp.heldout)["rmse_mm_s"] < base.statistic(sp.heldout)["rmse_mm_s"]
+
+
+def test_benchmark_three_datasets(tmp_path):
+    """The default-suite benchmark: three tiny virtual-lab datasets with designed hidden
+    causes (none, transmission compliance, wall contact), diagnosed blind and scored."""
+    from threep_analysis.gap.benchmark import TINY_PRESET, run_benchmark
+
+    causes = [{}, {"transmission_compliance": 1.0}, {"wall_contact": 1.2}]
+    agg = run_benchmark(3, 1, tmp_path, preset=TINY_PRESET, n_boot_test=4, causes=causes,
+                        figure=False)
+    assert agg["n"] == 3 and (tmp_path / "benchmark.json").is_file()
+    by = {tuple(r["true_effects"]): r for r in agg["datasets"]}
+    assert by[()]["status"] == "no_gap" and by[()]["predicted_effects"] == []
+    assert "transmission_compliance" in by[("transmission_compliance",)]["selected"]["transmission"]
+    assert "wall_contact" in by[("wall_contact",)]["selected"]["locomotion"]
+    assert agg["false_attribution_rate_no_effect"] == 0.0

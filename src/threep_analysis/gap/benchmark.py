@@ -24,6 +24,32 @@ PathLike = str | os.PathLike
 
 BENCH_PRESET = "gap_bench"
 """Lab preset of the benchmark's datasets (``lab/params.py`` PRESETS)."""
+TINY_PRESET = "gap_tiny"
+"""Preset of the default-test benchmark (3 datasets in well under a minute)."""
+TINY_PLAN: dict = {
+    "loc_frequencies_hz": [20, 60, 100, 140, 180, 220],
+    "loc_conditions": [("tunnel", 1.0), ("tunnel", 0.5), ("free", 1.0)],
+    "loc_trials": 2,
+    "loc_cycles": 10,
+    "warmup_cycles": 8,
+    "xyzpts_every": 3,
+    "drag_trials": 1,
+    "drag_duration_s": 3.0,
+    "drag_rate_hz": 500.0,
+    "self_pull_trials": 1,
+    "self_pull_duration_s": 0.3,
+    "self_pull_rate_hz": 5000.0,
+    "self_pull_frequency_hz": 80.0,
+    "stopping_speeds_mm_s": [150.0, 250.0],
+    "stopping_rate_hz": 2000.0,
+    "bench_amplitudes": [1.0],
+    "bench_frequency_hz": 20.0,
+    "bench_cycles": 3,
+    "sweep_frequencies_hz": [10, 60, 110, 160, 210, 250],
+    "sweep_cycles": 6,
+}
+"""Plan of :data:`TINY_PRESET` (6 locomotion frequencies, short trials). Registered in the
+lab's PRESETS at run time when the lab does not define it (to be moved to lab/params.py)."""
 STRENGTH_RANGE: tuple[float, float] = (0.6, 1.5)
 """Strengths of the hidden effects (uniform)."""
 EFFECT_NAMES: tuple[str, ...] = tuple(sorted(LIBRARY))
@@ -57,22 +83,33 @@ def _measure(raw: Path, res: Path) -> None:
                      res / "claws", n_boot=100)
 
 
-def run_one(index: int, seed: int, work_dir: PathLike, n_boot_test: int = 19) -> dict:
+def _ensure_preset(preset: str) -> None:
+    from threep_analysis.lab.params import PRESETS
+
+    if preset == TINY_PRESET and preset not in PRESETS:
+        PRESETS[preset] = TINY_PLAN
+
+
+def run_one(index: int, seed: int, work_dir: PathLike, n_boot_test: int = 19,
+            preset: str = BENCH_PRESET, cause: dict[str, float] | None = None) -> dict:
     """Generate, measure and diagnose dataset ``index``; score it against its hidden cause.
 
-    Layout under ``work_dir``: ``raw/bNNN`` (dataset), ``hidden/bNNN.json`` (kept apart,
-    read only after the diagnosis), ``results/bNNN`` (measured tables and ``gap/``)."""
+    ``cause`` (effect -> strength) overrides the random draw of :func:`draw_cause` (a
+    designed check, e.g. the default tests). Layout under ``work_dir``: ``raw/bNNN``
+    (dataset), ``hidden/bNNN.json`` (kept apart, read only after the diagnosis),
+    ``results/bNNN`` (measured tables and ``gap/``)."""
     from threep_analysis.gap.diagnose import diagnose
     from threep_analysis.lab import generate as lab_generate
 
+    _ensure_preset(preset)
     work = Path(work_dir)
     name = f"b{index:03d}"
-    cause = draw_cause(index, seed)
+    cause = draw_cause(index, seed) if cause is None else dict(cause)
     effects = {n: 0.0 for n in EFFECT_NAMES}
     effects.update(cause)
     raw, res, hidden = work / "raw" / name, work / "results" / name, work / "hidden" / f"{name}.json"
     t0 = time.perf_counter()
-    lab_generate.generate_dataset(raw, hidden, seed=int(seed) * 1000 + index + 1, preset=BENCH_PRESET,
+    lab_generate.generate_dataset(raw, hidden, seed=int(seed) * 1000 + index + 1, preset=preset,
                                   effects=effects, randomize=True)
     t_gen = time.perf_counter() - t0
     _measure(raw, res)
@@ -89,8 +126,9 @@ def run_one(index: int, seed: int, work_dir: PathLike, n_boot_test: int = 19) ->
 
     truth = json.loads(hidden.read_text(encoding="utf-8"))
     if "body_resonance" in cause:
-        c = rep["subsystems"]["locomotion"]["candidates"]["body_resonance"]["params"]["body_resonance"]
-        loc_err = abs(c["f0_hz"] - float(truth["parameters"]["vertical_mode_hz"]))
+        ev = rep["subsystems"]["locomotion"]["candidates"]["body_resonance"]["evidence"]
+        if ev.get("frequency_hz") is not None:
+            loc_err = abs(ev["frequency_hz"] - float(truth["parameters"]["vertical_mode_hz"]))
     return {"index": index, "dataset": name, "cause": cause, "true_effects": true_set,
             "status": v["status"], "predicted_effects": pred_set,
             "selected": {k: s["selected"] for k, s in rep["subsystems"].items()},
@@ -125,14 +163,25 @@ def aggregate(results: list[dict]) -> dict:
             "datasets": results}
 
 
-def run_benchmark(n: int, seed: int, out_dir: PathLike) -> dict:
+def run_benchmark(n: int, seed: int, out_dir: PathLike, *, preset: str = BENCH_PRESET,
+                  n_boot_test: int = 19, causes: list[dict[str, float]] | None = None,
+                  figure: bool = True) -> dict:
     """Run :func:`run_one` for indices 0..n-1 serially, aggregate, write
-    ``out_dir/benchmark.json`` and ``out_dir/benchmark.png``."""
+    ``out_dir/benchmark.json`` (and ``out_dir/benchmark.png``).
+
+    ``causes`` (one dict per index) replaces the random draws (designed checks);
+    ``preset`` and ``n_boot_test`` trade fidelity for time (the default tests use
+    :data:`TINY_PRESET` and few bootstrap replicates)."""
     out = Path(out_dir)
-    res = [run_one(i, seed, out / "work") for i in range(int(n))]
+    if causes is not None and len(causes) != int(n):
+        raise ValueError(f"causes: need {n} entries, got {len(causes)}")
+    res = [run_one(i, seed, out / "work", n_boot_test=n_boot_test, preset=preset,
+                   cause=None if causes is None else causes[i]) for i in range(int(n))]
     agg = aggregate(res)
+    agg.update({"preset": preset, "seed": int(seed), "n_boot_test": int(n_boot_test)})
     write_json(out / "benchmark.json", agg)
-    _figure(agg, out / "benchmark.png")
+    if figure:
+        _figure(agg, out / "benchmark.png")
     return agg
 
 

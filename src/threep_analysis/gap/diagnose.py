@@ -105,6 +105,16 @@ def _evidence(obs: Observations, name: str, base: LocomotionModel | None, fitted
                         "method": "pooled relative variance of trial means in the upper third of "
                                   "frequencies; lower 95 % bound by chi-square",
                         "supports": bool(sd_lo95 > MIN_STOCHASTIC_REL_SD), "gate": True})
+        if "claw_slip" in fitted and obs.claws is not None and not obs.claws.empty:
+            sc = fitted["claw_slip"]["slip_probability_scale"]
+            out["slip_probability_scale"] = {
+                "observable": "claws/fractions.csv per-stroke slip probability p_backward / "
+                              "(p_stick + p_backward), the candidate's input: fitted scale s "
+                              "(1 = the speeds agree with the measured claw states)",
+                "value": float(sc), "agrees": bool(0.5 <= sc <= 2.0)}
+            if out.get("supports") is True and not (0.5 <= sc <= 2.0):
+                out["supports"] = False
+                out["detail"] = "fitted slip probability disagrees with the measured claw states"
         if obs.claws is not None and not obs.claws.empty and base is not None:
             cl = obs.claws
             fc = np.unique(cl["frequency_hz"])
@@ -117,21 +127,16 @@ def _evidence(obs: Observations, name: str, base: LocomotionModel | None, fitted
                 "value": float(np.mean(ex))}
         return out
     if name == "body_resonance":
-        v = lo[np.isfinite(lo["vertical_sd_mm"])]
-        if v.empty or name not in fitted:
+        pk = _vertical_peak(obs)
+        if pk is None:
             return {"observable": "vertical oscillation sd", "supports": None}
-        f0 = fitted[name]["f0_hz"]
-        c = sim.condition_means(v, "vertical_sd_mm").groupby("frequency_hz")["mean"].mean()
-        fs = c.index.to_numpy(float)
-        k = int(np.argmin(np.abs(fs - f0)))
-        trend = np.median(c.to_numpy())
-        mad = np.median(np.abs(c.to_numpy() - trend)) * 1.4826 + 1e-9
-        z = float((c.iloc[k] - trend) / mad)
-        rel = float(c.iloc[k] / trend - 1.0)
-        return {"observable": "vertical oscillation sd at the fitted mode vs its median over "
-                "frequencies (robust z and relative excess)", "frequency_hz": float(fs[k]),
-                "value": z, "relative_excess": rel,
-                "supports": bool(z > 3.0 and rel > MIN_VERTICAL_EXCESS), "gate": True}
+        return {"observable": "locomotion/trials.csv vertical_sd_mm at full drive amplitude: "
+                "peak above a robust linear trend in f (robust z and relative excess); the "
+                "candidate's speed loss is driven by this measured excess",
+                "frequency_hz": pk["frequency_hz"], "value": pk["z"],
+                "relative_excess": pk["relative_excess"],
+                "supports": bool(pk["z"] > 3.0 and pk["relative_excess"] > MIN_VERTICAL_EXCESS),
+                "gate": True}
     if name == "velocity_drag":
         st = obs.stopping
         if st is None or len(st) < 2 or np.ptp(st["v0_mm_s"]) < 50:
@@ -162,6 +167,40 @@ def _evidence(obs: Observations, name: str, base: LocomotionModel | None, fitted
         return {"observable": "sweep amplitude, upper vs lower third of frequencies (relative)",
                 "value": rel, "supports": bool(rel < -0.01), "gate": True}
     return {"observable": None, "supports": None, "detail": "no independent observable"}
+
+
+def _vertical_peak(obs: Observations) -> dict | None:
+    """Peak of the full-amplitude condition-mean vertical sd (setups averaged) above a
+    robust (biweight) linear trend in f: frequency (Hz, the body-mode estimate), z and
+    relative excess. The z scale is the larger of the residuals' MAD and the trial-to-trial
+    standard error of a frequency's mean (pooled within-condition sd), so measurement noise
+    of a few trials is never a peak. None without vertical data or with < 4 frequencies."""
+    lo = obs.loco
+    v = lo[np.isfinite(lo["vertical_sd_mm"])]
+    if v.empty:
+        return None
+    v = v[np.isclose(v["amplitude"], v["amplitude"].max())]
+    c = v.groupby("frequency_hz")["vertical_sd_mm"].mean()
+    if c.size < 4:
+        return None
+    # trial-to-trial scale of a frequency's mean: pooled within-condition sd / sqrt(n per f)
+    g = v.groupby(["setup", "frequency_hz"])["vertical_sd_mm"]
+    var, dof = g.var(ddof=1), g.count() - 1
+    ok = dof > 0
+    pooled = float(np.sqrt(np.sum(var[ok] * dof[ok]) / np.sum(dof[ok]))) if ok.any() else 0.0
+    se_f = pooled / np.sqrt(max(float(v.groupby("frequency_hz").size().median()), 1.0))
+    f, y = c.index.to_numpy(float), c.to_numpy(float)
+    w = np.ones_like(y)
+    for _ in range(5):
+        coef = np.polynomial.polynomial.polyfit(f, y, 1, w=np.sqrt(w))
+        r = y - np.polynomial.polynomial.polyval(f, coef)
+        sc = max(1.4826 * np.median(np.abs(r - np.median(r))), se_f) + 1e-9
+        u = r / (4.685 * sc)
+        w = np.where(np.abs(u) < 1, (1 - u**2) ** 2, 0.0) + 1e-6
+    trend = np.polynomial.polynomial.polyval(f, coef)
+    k = int(np.argmax(r / sc))
+    return {"frequency_hz": float(f[k]), "z": float(r[k] / sc),
+            "relative_excess": float(r[k] / max(trend[k], 1e-9))}
 
 
 def _sim_claw_backward(model: LocomotionModel, obs: Observations, freqs: np.ndarray,
@@ -332,7 +371,7 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
             if not failing and name not in supported:
                 continue
             key = chosen + (name,)
-            m = fitted_models.get(key) or fit_fn(key)
+            m = fitted_models.get(key) or fit_fn(key, cur)
             fitted_models[key] = m
             s = m.statistic(split.heldout)
             if best is None or s["T"] < best[1]["T"]:
@@ -359,11 +398,22 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
         ev = per[name]["evidence"]
         if name in chosen or not (ev.get("gate") and ev.get("supports") is True):
             continue
+        conf = [c for c in CONFOUNDED_EVIDENCE.get(name, ()) if c in chosen]
+        if conf:
+            steps.append({"tried": name, "accepted": False,
+                          "reason": f"its observable ({ev.get('observable')}) is also explained by "
+                                    f"the selected {', '.join(conf)}; not added on it alone"})
+            continue
         key = chosen + (name,)
-        m = fitted_models.get(key) or fit_fn(key)
+        m = fitted_models.get(key) or fit_fn(key, cur)
         fitted_models[key] = m
         s = m.statistic(split.heldout)
-        if s["T"] <= 1.1 * cur_stat["T"] + 4.0:
+        change = _prediction_change(cur, m, split)
+        if change is not None and change < MIN_EFFECT_SIZE:
+            steps.append({"tried": name, "heldout_T": s["T"], "accepted": False,
+                          "reason": f"supported by its observable but the fitted effect changes "
+                                    f"the predicted speeds by only {100 * change:.2f} %"})
+        elif s["T"] <= 1.1 * cur_stat["T"] + 4.0:
             chosen = key
             cur, cur_stat = m, s
             cur_test = test_fn(m)
@@ -395,6 +445,28 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
             "share_of_statistic_closed": shares, "_models": (base, cur)}
 
 
+CONFOUNDED_EVIDENCE: dict[str, tuple[str, ...]] = {"velocity_drag": ("claw_slip",)}
+"""Independent observables that another selected effect also explains: a stopping
+deceleration rising with speed is also what claws dragging over asperities produce (the
+claw-ground contact that ``claw_slip`` is about), so once ``claw_slip`` is selected
+``velocity_drag`` needs the held-out speeds, not the stopping tests alone."""
+MIN_EFFECT_SIZE: float = 0.005
+"""An effect added on its independent evidence alone must change the predicted speeds by at
+least 0.5 % (max over train and held-out conditions); a fitted effect of zero size is not
+an explanation."""
+
+
+def _prediction_change(a, b, split: Split) -> float | None:
+    """Max relative difference of two locomotion models' condition-mean predictions over
+    train and held-out conditions (None for transmission models)."""
+    if not hasattr(a, "predict_conditions"):
+        return None
+    cond = sim.condition_means(pd.concat([split.train.loco, split.heldout.loco], ignore_index=True))
+    pa = a.predict_conditions(cond, split.train.geometry)
+    pb = b.predict_conditions(cond, split.train.geometry)
+    return float(np.max(np.abs(pb - pa) / np.maximum(np.abs(pa), 1e-6)))
+
+
 def diagnose(results_dir: PathLike, raw_dir: PathLike, out_dir: PathLike, *,
              tolerance_rel: float = TOLERANCE_REL, n_boot_test: int = gst.DEFAULT_N_BOOT_TEST,
              figures: bool = True, seed: int = 0) -> dict:
@@ -414,7 +486,7 @@ def diagnose(results_dir: PathLike, raw_dir: PathLike, out_dir: PathLike, *,
     tm_final = None
     ts = sim.TransmissionState()
     if has_tr:
-        def fit_t(effs):
+        def fit_t(effs, warm=None):
             m = TransmissionModel(effs, tolerance_rel).set_noise(split.train)
             return m.fit(split.train)
 
@@ -438,8 +510,8 @@ def diagnose(results_dir: PathLike, raw_dir: PathLike, out_dir: PathLike, *,
     else:
         report["notes"].append("no transmission bench or sweep: transmission not diagnosed, rigid link assumed")
     # ---- locomotion
-    def fit_l(effs):
-        return LocomotionModel(effs, ts, tolerance_rel).fit(split.train)
+    def fit_l(effs, warm=None):
+        return LocomotionModel(effs, ts, tolerance_rel).fit(split.train, warm=warm)
 
     paper = LocomotionModel((), ts, tolerance_rel, fixed_base=(sim.PAPER_A_PLUS_MM_S2, sim.PAPER_GAMMA))
     paper.fit(split.train)
@@ -451,7 +523,8 @@ def diagnose(results_dir: PathLike, raw_dir: PathLike, out_dir: PathLike, *,
     p_paper = paper.predict_conditions(cond_h, obs.geometry)
     p_base = lm_base.predict_conditions(cond_h, obs.geometry)
     p_fin = lm_final.predict_conditions(cond_h, obs.geometry)
-    gap_l = gst.rmse_closure(split.heldout.loco, p_base, p_fin, cond_h, seed=seed)
+    gap_l = gst.rmse_closure(split.heldout.loco, p_base, p_fin, cond_h, seed=seed,
+                             noise=lm_base.noise_)
     gap_l["metric"] = "held-out locomotion speed-vs-frequency RMSE (mm/s), recalibrated sim -> sim + effects"
     par = gst.rmse_closure(split.heldout.loco, p_paper, p_base, cond_h, n_boot=200, seed=seed)
     sel_l["parameter_gap"] = {"paper_default_params": paper.params_["sim"],

@@ -7,11 +7,20 @@ Effects (fitting coordinates in brackets; see docs/gap.md for the physics):
   bench output and, through the claw amplitude, the locomotion.
 - ``amplitude_rolloff`` (transmission): actuator second-order low-pass with corner f_c
   (damping ratio fixed at 0.7) [log10 f_c]; output amplitude falls with frequency.
-- ``claw_slip`` (locomotion): the stochastic model (eqs. 17-19): a stroke slips with
-  probability p(f) = p_max (1 - exp(-f / f_slip)) and then has thrust beta F+max
-  [p_max, log10 f_slip, beta].
-- ``body_resonance`` (locomotion): thrust (speed) loss around a vertical body mode,
-  factor 1 - d exp(-(f - f0)^2 / (2 w^2)) [f0, log10 w, d] (an effective model).
+- ``claw_slip`` (locomotion): the stochastic model (eqs. 17-19): a propulsion stroke slips
+  with probability clip(s p(f)) and then has thrust beta F+max [beta, s]. p is the
+  *measured* per-stroke slip probability of the condition (claw states:
+  p_backward / (p_stick + p_backward), claws/fractions.csv), as in the paper, which
+  parameterized the stochastic model with its measured Fig. 9(b) fits; without claw
+  states the paper's fits. s = 1 means the speeds agree with the measured claw states.
+  Third parameter: the engagement loss d (mm): a claw slides back by d before it catches
+  an asperity at each stroke (below the 35 mm/s tracking threshold at low frequency), so
+  the effective claw amplitude is A - d [beta, s, d].
+- ``body_resonance`` (locomotion): thrust lost while a vertical body mode lifts the claws:
+  speed factor 1 - k e / A with e the measured vertical-sd excess over its trend
+  (``observables.vertical_excess_mm``) and A the claw stroke amplitude [k]. The fraction
+  of the stroke with the pins lifted grows with the vertical excursion relative to the
+  stroke, so the same vertical response costs more at reduced drive amplitude.
 - ``wall_contact`` (locomotion): extra resistance in tunnel runs only: fractional speed
   loss c0 + c1 v / (100 mm/s) (constant rubbing plus collisions whose rate and cost grow
   with speed) [c0, c1] (an effective model).
@@ -100,38 +109,52 @@ class AmplitudeRolloff(Effect):
 class ClawSlip(Effect):
     name = "claw_slip"
     subsystem = "locomotion"
-    names = ("p_max", "log10_f_slip_hz", "beta")
-    lower = (0.0, 1.0, 0.0)
-    upper = (1.0, 3.5, 1.0)
+    names = ("beta", "slip_scale", "engagement_loss_mm")
+    lower = (0.0, 0.3, 0.0)
+    upper = (1.0, 3.0, 0.5)
 
     def starts(self, obs):
-        return [np.array(s) for s in ((0.5, 2.0, 0.3), (0.8, 2.3, 0.5), (0.3, 1.7, 0.1),
-                                      (0.6, 2.6, 0.3))]
+        return [np.array(s) for s in ((0.1, 1.0, 0.0), (0.3, 1.0, 0.05), (0.6, 1.0, 0.0),
+                                      (0.2, 0.6, 0.1), (0.2, 1.6, 0.1))]
 
     def apply(self, x, ts, ls):
-        ls.slip = (float(x[0]), float(10 ** x[1]), float(x[2]))
+        ls.slip = (float(x[0]), float(x[1]))
+        ls.engagement_loss_mm = float(x[2])
 
     def physical(self, x):
-        return {"p_max": float(x[0]), "f_slip_hz": float(10 ** x[1]), "beta": float(x[2])}
+        return {"beta": float(x[0]), "slip_probability_scale": float(x[1]),
+                "engagement_loss_mm": float(x[2])}
+
+
+MIN_LOAD_FRACTION: float = 0.05
+"""Floor of the claw-engagement factor of ``body_resonance`` (the thrust never vanishes)."""
 
 
 class BodyResonance(Effect):
     name = "body_resonance"
     subsystem = "locomotion"
-    names = ("f0_hz", "log10_width_hz", "depth")
-    lower = (5.0, 0.3, 0.0)
-    upper = (300.0, 1.6, 0.95)
+    names = ("loss_per_excess_over_amplitude",)
+    lower = (0.0,)
+    upper = (20.0,)
 
     def starts(self, obs):
-        fs = np.unique(obs.loco["frequency_hz"].to_numpy(float))
-        return [np.array([f, 0.8, 0.2]) for f in fs]
+        return [np.array([v]) for v in (0.3, 1.0, 3.0)]
 
     def apply(self, x, ts, ls):
-        f0, w, d = float(x[0]), float(10 ** x[1]), float(x[2])
-        ls.factors.append(lambda c: 1.0 - d * np.exp(-0.5 * ((c.frequency_hz - f0) / w) ** 2))
+        k = float(x[0])
+
+        def factor(c):
+            e = np.nan_to_num(np.asarray(c.vertical_excess_mm, float), nan=0.0) \
+                if c.vertical_excess_mm is not None else np.zeros(np.shape(c.frequency_hz))
+            a = np.asarray(c.claw_amplitude_mm, float) if c.claw_amplitude_mm is not None \
+                else np.full(np.shape(e), np.nan)
+            a = np.where(np.isfinite(a) & (a > 0), a, 1.0)
+            return np.maximum(1.0 - k * e / a, MIN_LOAD_FRACTION)
+
+        ls.factors.append(factor)
 
     def physical(self, x):
-        return {"f0_hz": float(x[0]), "width_hz": float(10 ** x[1]), "depth": float(x[2])}
+        return {"loss_per_excess_over_amplitude": float(x[0])}
 
 
 class WallContact(Effect):
@@ -399,8 +422,12 @@ class LocomotionModel:
         return cholesky(self.cov(cond, tol), lower=True)
 
     def fit(self, obs: Observations, start: np.ndarray | None = None, max_nfev: int = 40,
-            noise: tuple[float, float] | None = None) -> LocomotionModel:
-        """Fit on the training trials of ``obs``. ``start`` warm-starts (bootstrap refits)."""
+            noise: tuple[float, float] | None = None, warm: LocomotionModel | None = None
+            ) -> LocomotionModel:
+        """Fit on the training trials of ``obs``. ``start`` warm-starts (bootstrap refits);
+        ``warm`` is a fitted model whose effects are a prefix of this one's: its parameters,
+        extended by each start of the added effects, join the multi-start (forward
+        selection), so a combination is never fitted worse than its parent."""
 
         self.noise_ = noise if noise is not None else sim.noise_model(obs.loco)
         cond = sim.condition_means(obs.loco)
@@ -431,7 +458,15 @@ class LocomotionModel:
                 bc = [float(np.sum(((y - plain.predict_conditions(cond, geo, b)) / sig) ** 2))
                       for b in base]
                 base = [base[i] for i in np.argsort(bc)[:2]]
+            if effs and not self.fixed_base:
+                # the stochastic / loss effects trade off against the thrust scale: also
+                # start each effect from every base grid point ranked best for it alone
+                base = base + [b for b in _rank_base(self, cond, geo, sig, y) if
+                               not any(np.array_equal(b, x) for x in base)]
             starts = [np.concatenate(c) for c in _product([base] + [e.starts(obs) for e in effs])]
+            if warm is not None and tuple(warm.effects) == self.effects[:len(warm.effects)]:
+                rest = [e.starts(obs) for e in effs[len(warm.effects):]]
+                starts = [np.concatenate((warm.theta_, *c)) for c in _product(rest)] + starts
         th, cost = sim.fit_least_squares(resid, sim.ParamSpec(names, lo, hi, starts), max_nfev,
                                          diff_step=2e-3)
         self.theta_ = th
@@ -472,6 +507,21 @@ class LocomotionModel:
         """Held-out score sqrt(T / n_conditions) (standardized RMS; lower is better)."""
         s = self.statistic(obs)
         return float(np.sqrt(s["T"] / max(s["n_conditions"], 1)))
+
+
+def _rank_base(model: LocomotionModel, cond: pd.DataFrame, geo, sig: np.ndarray, y: np.ndarray,
+               n: int = 2) -> list[np.ndarray]:
+    """The ``n`` base grid points (log10 a_plus, log10 gamma) with the lowest cost when the
+    model's effects sit at their first start (coarse multi-start for effects that trade
+    off against the thrust scale)."""
+    effs = model._effects()
+    mid = np.concatenate([e.starts(None)[0] for e in effs]) if effs else np.zeros(0)
+    grid = [np.array([a, g]) for a in np.linspace(3.0, 6.0, 7) for g in (-1.0, -0.5, 0.0, 0.5)]
+    cost = []
+    for b in grid:
+        r = (y - model.predict_conditions(cond, geo, np.concatenate([b, mid]))) / sig
+        cost.append(float(r @ r) if np.all(np.isfinite(r)) else np.inf)
+    return [grid[i] for i in np.argsort(cost)[:n]]
 
 
 def _product(lists: list[list[np.ndarray]]) -> list[tuple[np.ndarray, ...]]:

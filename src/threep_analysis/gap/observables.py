@@ -43,7 +43,10 @@ class Observations:
     - ``loco``: one row per used locomotion trial: ``trial, setup, amplitude,
       frequency_hz, speed_mm_s, vertical_sd_mm, claw_amplitude_mm`` (the last: measured
       claw stroke amplitude relative to the body, half peak-to-peak, from the claw tracks;
-      NaN without claw tracks).
+      NaN without claw tracks), ``claw_p_slip`` (measured per-stroke backward-slip
+      probability p_backward / (p_stick + p_backward) from claws/fractions.csv: the
+      propulsion-stroke outcomes, forward slip being the reset; NaN without claw states) and
+      ``vertical_excess_mm`` (:func:`vertical_excess_mm`).
     - ``claws``: per trial ``trial, setup, amplitude, frequency_hz, p_forward, p_stick,
       p_backward`` (or None).
     - ``bench``: per sample ``trial, cycle, input_mm, output_mm`` (or None).
@@ -190,6 +193,35 @@ def smooth_claw_amplitude(loco: pd.DataFrame, degree: int = 2) -> np.ndarray:
     return out
 
 
+def vertical_excess_mm(loco: pd.DataFrame) -> np.ndarray:
+    """Per trial: the vertical oscillation sd (mm) above a robust linear trend in frequency,
+    clipped at 0 (the excitation of a vertical body mode; the sim has none).
+
+    The trend is fitted per (setup, drive amplitude) to the condition-mean vertical sd by
+    iteratively reweighted least squares (Tukey biweight on the MAD scale, 5 passes), so a
+    narrow resonance peak does not pull it up. NaN where the vertical sd is not measured."""
+    out = np.full(len(loco), np.nan)
+    vs = loco["vertical_sd_mm"].to_numpy(float)
+    for _, g in loco.groupby(["setup", "amplitude"], sort=True):
+        ok = g.index[np.isfinite(vs[g.index])]
+        if ok.size == 0:
+            continue
+        cm = g.loc[ok].groupby("frequency_hz")["vertical_sd_mm"].mean()
+        f, y = cm.index.to_numpy(float), cm.to_numpy(float)
+        w = np.ones_like(y)
+        coef = np.array([float(np.median(y)), 0.0])
+        if f.size >= 3:
+            for _ in range(5):
+                coef = np.polynomial.polynomial.polyfit(f, y, 1, w=np.sqrt(w))
+                r = y - np.polynomial.polynomial.polyval(f, coef)
+                s = 1.4826 * np.median(np.abs(r - np.median(r))) + 1e-9
+                u = r / (4.685 * s)
+                w = np.where(np.abs(u) < 1, (1 - u**2) ** 2, 0.0) + 1e-6
+        trend = np.polynomial.polynomial.polyval(g.loc[ok, "frequency_hz"].to_numpy(float), coef)
+        out[ok] = np.maximum(vs[ok] - np.maximum(trend, 0.0), 0.0)
+    return out
+
+
 def _waveforms(kin_path: Path, trials: pd.DataFrame) -> pd.DataFrame | None:
     if not kin_path.is_file():
         return None
@@ -273,6 +305,14 @@ def load_observations(results_dir: PathLike, raw_dir: PathLike, name: str | None
     loco["claw_amplitude_mm"] = smooth_claw_amplitude(loco)
     if amp is None or not np.isfinite(loco["claw_amplitude_mm"]).any():
         notes.append("no claw tracks: the sim takes the claw amplitude from the transmission model")
+    if claws is not None and not claws.empty:
+        c = claws.set_index("trial")
+        den = (c["p_stick"] + c["p_backward"]).astype(float)
+        ps = (c["p_backward"].astype(float) / den.where(den > 0)).clip(0.0, 1.0)
+        loco["claw_p_slip"] = loco["trial"].map(ps).astype(float)
+    else:
+        loco["claw_p_slip"] = np.nan
+    loco["vertical_excess_mm"] = vertical_excess_mm(loco)
     wf = _waveforms(res / "locomotion" / "kinematics.parquet", loco) if waveform else None
     stop = None
     stp = res / "friction" / "stopping.csv"

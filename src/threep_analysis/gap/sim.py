@@ -52,6 +52,11 @@ class LocoInputs:
     frequency_hz: np.ndarray
     claw_amplitude_mm: np.ndarray | None = None
     """Measured claw stroke amplitude per condition (mm); NaN/None: from the transmission."""
+    p_slip: np.ndarray | None = None
+    """Measured per-stroke backward-slip probability per condition (claw states); NaN/None:
+    the paper's Fig. 9(b) fit (``model.params.ClawSlipModel``)."""
+    vertical_excess_mm: np.ndarray | None = None
+    """Measured vertical-sd excess over its trend per condition (mm); NaN/None: 0."""
 
 
 @dataclass
@@ -82,13 +87,15 @@ def claw_amplitude_mm(geo: Geometry, ts: TransmissionState, amplitude: np.ndarra
 @dataclass
 class LocoState:
     """Locomotion parameters as set by the baseline and its effects (per-unit-mass forces
-    in mm/s^2). Effects add: ``slip`` (p_max, f_slip_hz, beta), ``drag_per_s`` (k: extra
-    resistance k v), ``speed_factor`` callables."""
+    in mm/s^2). Effects add: ``slip`` (beta, scale s: a stroke slips with probability
+    clip(s p(f)), p the measured per-stroke slip probability), ``drag_per_s`` (k: extra
+    resistance k v), ``factors`` and ``speed_losses`` callables."""
 
     a_plus_mm_s2: float
     gamma: float
     slip: tuple[float, float, float] | None = None
     drag_per_s: float = 0.0
+    engagement_loss_mm: float = 0.0
     factors: list = field(default_factory=list)
     speed_losses: list = field(default_factory=list)
 
@@ -108,7 +115,7 @@ def loco_speed(geo: Geometry, ts: TransmissionState, ls: LocoState, x: LocoInput
 
     Stochastic slip uses one fixed sequence of uniforms per stroke (common random numbers,
     so the prediction is a deterministic function of the parameters): stroke j slips when
-    u_j < p(f) = p_max (1 - exp(-f / f_slip)). A speed-proportional resistance k v is
+    u_j < clip(s p), p the per-stroke slip probability of :func:`slip_probability`. A speed-proportional resistance k v is
     included as a constant resistive acceleration k v_mean per stroke phase, iterated to a
     fixed point (3 passes): thrust bound a_plus - k v, braking bound gamma a_plus + k v.
     """
@@ -118,16 +125,18 @@ def loco_speed(geo: Geometry, ts: TransmissionState, ls: LocoState, x: LocoInput
         am = np.asarray(x.claw_amplitude_mm, float)
         A = np.where(np.isfinite(am) & (am > 0), am, A)
     A = np.where(np.isfinite(A) & (A > 0), A, 1e-6)
+    if ls.engagement_loss_mm > 0:  # claw_slip: lost motion before the claw catches
+        A = np.maximum(A - ls.engagement_loss_mm, 0.05 * A)
     ap0 = np.full(f.shape, ls.a_plus_mm_s2)
     am0 = ls.gamma * ap0
     flags = None
     beta = 1.0
     n_cyc = N_CYCLES_DET
     if ls.slip is not None:
-        p_max, f_s, beta = ls.slip
+        beta, scale = ls.slip
         n_cyc = n_cycles_stochastic
         u = _uniforms(2 * (N_WARMUP + n_cyc))
-        p = p_max * (1.0 - np.exp(-f / f_s))
+        p = np.clip(scale * slip_probability(x), 0.0, 1.0)
         flags = u[None, :] < p[:, None]
     v = np.zeros_like(f)
     n_pass = 3 if ls.drag_per_s > 0 else 1
@@ -142,6 +151,20 @@ def loco_speed(geo: Geometry, ts: TransmissionState, ls: LocoState, x: LocoInput
     for loss in ls.speed_losses:  # fractional losses that depend on the speed itself
         v = v * (1.0 - loss(x, v))
     return v
+
+
+def slip_probability(x: LocoInputs) -> np.ndarray:
+    """Per-stroke backward-slip probability per condition: the measured one (claw states,
+    ``x.p_slip``) where finite, else the paper's Fig. 9(b) fit P_backward / (P_stick +
+    P_backward) at the drive frequency (``model.params.ClawSlipModel``)."""
+    from threep_analysis.model.params import ClawSlipModel
+
+    f = np.asarray(x.frequency_hz, float)
+    prior = np.asarray(ClawSlipModel()(f), float) * np.ones_like(f)
+    if x.p_slip is None:
+        return prior
+    m = np.asarray(x.p_slip, float)
+    return np.where(np.isfinite(m), m, prior)
 
 
 @dataclass
@@ -189,20 +212,25 @@ def fit_least_squares(resid, spec: ParamSpec, max_nfev: int = 200, diff_step: fl
 def loco_inputs(df: pd.DataFrame) -> LocoInputs:
     """Condition arrays from a table with setup, amplitude, frequency_hz columns (and the
     optional measured ``claw_amplitude_mm``)."""
-    am = df["claw_amplitude_mm"].to_numpy(float) if "claw_amplitude_mm" in df.columns else None
+    def col(name):
+        return df[name].to_numpy(float) if name in df.columns else None
+
     return LocoInputs(df["setup"].to_numpy(str), df["amplitude"].to_numpy(float),
-                      df["frequency_hz"].to_numpy(float), am)
+                      df["frequency_hz"].to_numpy(float), col("claw_amplitude_mm"),
+                      col("claw_p_slip"), col("vertical_excess_mm"))
 
 
 def condition_means(loco: pd.DataFrame, value: str = "speed_mm_s") -> pd.DataFrame:
     """Per condition (setup, amplitude, frequency_hz): mean, sd (ddof 1, NaN if n = 1), n,
-    and the median measured claw amplitude (mm) when the table has it."""
+    and the medians of the measured claw amplitude (mm), per-stroke slip probability and
+    vertical-sd excess (mm) when the table has them (inputs of the sim and its effects)."""
     key = ["setup", "amplitude", "frequency_hz"]
     g = loco.groupby(key, sort=True)[value]
     out = g.agg(["mean", "std", "count"]).reset_index()
-    if "claw_amplitude_mm" in loco.columns:
-        a = loco.groupby(key, sort=True)["claw_amplitude_mm"].median().reset_index()
-        out = out.merge(a, on=key, how="left")
+    for extra in ("claw_amplitude_mm", "claw_p_slip", "vertical_excess_mm"):
+        if extra in loco.columns and extra != value:
+            a = loco.groupby(key, sort=True)[extra].median().reset_index()
+            out = out.merge(a, on=key, how="left")
     return out.rename(columns={"std": "sd", "count": "n"})
 
 

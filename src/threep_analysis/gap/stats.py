@@ -108,10 +108,17 @@ def transmission_test(model: TransmissionModel, split: Split, n_boot: int = DEFA
 
 
 def rmse_closure(loco_heldout: pd.DataFrame, pred_before: np.ndarray, pred_after: np.ndarray,
-                 cond: pd.DataFrame, n_boot: int = 500, seed: int = 0) -> dict:
+                 cond: pd.DataFrame, n_boot: int = 500, seed: int = 0,
+                 noise: tuple[float, float] | None = None) -> dict:
     """Held-out speed-vs-frequency RMSE (mm/s, over condition means) before and after, the
     closed fraction 1 - after/before, and its 95 % CI by bootstrap over held-out trials
-    within conditions (predictions held fixed)."""
+    within conditions (predictions held fixed).
+
+    With ``noise`` = (s0, r) of the trial-noise model (sigma^2 = s0^2 + (r v)^2) also the
+    noise-corrected RMSE sqrt(max(MSE - mean(sigma^2 / n), 0)): an estimate of the RMSE
+    between the *true* condition means and the prediction (the raw RMSE cannot fall below
+    the sampling error of the held-out means, which for a stochastic gait with few trials
+    is a large part of it), and its closed fraction (same bootstrap)."""
     key = ["setup", "amplitude", "frequency_hz"]
     lo = loco_heldout.merge(cond.assign(_pb=pred_before, _pa=pred_after)[key + ["_pb", "_pa"]], on=key)
     gid = lo.groupby(key, sort=True).ngroup().to_numpy()
@@ -120,26 +127,45 @@ def rmse_closure(loco_heldout: pd.DataFrame, pred_before: np.ndarray, pred_after
     pa = lo.groupby(gid)["_pa"].first().to_numpy()
     ng = gid.max() + 1 if gid.size else 0
 
-    def metric(yy):
-        m = np.bincount(gid, yy, ng) / np.bincount(gid, minlength=ng)
-        b = float(np.sqrt(np.mean((m - pb) ** 2)))
-        a = float(np.sqrt(np.mean((m - pa) ** 2)))
-        return b, a
+    cnt = np.bincount(gid, minlength=ng).astype(float)
+
+    def metric(yy, corrected=False):
+        m = np.bincount(gid, yy, ng) / cnt
+        mb, ma = float(np.mean((m - pb) ** 2)), float(np.mean((m - pa) ** 2))
+        if corrected:
+            s0, r = noise
+            v = float(np.mean((s0**2 + (r * m) ** 2) / cnt))
+            mb, ma = max(mb - v, 0.0), max(ma - v, 0.0)
+        return float(np.sqrt(mb)), float(np.sqrt(ma))
 
     b, a = metric(y)
     rng = np.random.default_rng(seed)
     idx_by_g = [np.flatnonzero(gid == g) for g in range(ng)]
-    fr = []
+    fr, frc = [], []
     for _ in range(n_boot):
         take = np.concatenate([rng.choice(ix, ix.size) for ix in idx_by_g])
         yy = np.empty_like(y)
         yy[np.concatenate(idx_by_g)] = y[take]
         bb, aa = metric(yy)
         fr.append(1.0 - aa / bb if bb > 0 else np.nan)
-    fr = np.asarray(fr)
-    ci = [float(np.nanpercentile(fr, 2.5)), float(np.nanpercentile(fr, 97.5))] if np.isfinite(fr).any() else [None, None]
+        if noise is not None:
+            bb, aa = metric(yy, True)
+            frc.append(1.0 - aa / bb if bb > 0 else np.nan)
+
+    def ci95(x):
+        x = np.asarray(x, float)
+        return ([float(np.nanpercentile(x, 2.5)), float(np.nanpercentile(x, 97.5))]
+                if np.isfinite(x).any() else [None, None])
+
+    extra = {}
+    if noise is not None:
+        bc, ac = metric(y, True)
+        extra = {"noise_corrected": {
+            "before": bc, "after": ac, "closed_fraction": (1.0 - ac / bc) if bc > 0 else 0.0,
+            "closed_fraction_ci95": ci95(frc),
+            "method": "sqrt(max(MSE - mean(sigma^2/n), 0)) with the fitted trial-noise model"}}
     return {"before": b, "after": a, "closed_fraction": (1.0 - a / b) if b > 0 else 0.0,
-            "closed_fraction_ci95": ci, "units": "mm/s",
+            "closed_fraction_ci95": ci95(fr), "units": "mm/s", **extra,
             "method": "RMSE over held-out conditions of condition-mean speed vs prediction; CI: "
                       f"bootstrap over held-out trials within conditions ({n_boot} resamples)"}
 
