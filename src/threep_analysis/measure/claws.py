@@ -113,7 +113,7 @@ def state_labels(codes: np.ndarray) -> pd.Categorical:
     """Labels 'stick', 'forward', 'backward' ('' for unknown) of state codes, as a pandas
     Categorical (cheap to build and dictionary-encoded in Parquet; compares to strings)."""
     c = np.asarray(codes, dtype=np.int8)
-    idx = _LABEL_LUT[c.view(np.uint8)]  # int8 code -> category index (lookup table)
+    idx = np.take(_LABEL_LUT, c.view(np.uint8))  # int8 code -> category index (table)
     return pd.Categorical.from_codes(idx, dtype=STATE_DTYPE, validate=False)
 
 

@@ -562,21 +562,20 @@ def _ca_loglik(y, dt, q, r):  # pragma: no cover - compiled
 
 
 def median_exact(a: np.ndarray) -> float:
-    """``np.median`` of a 1-D float array, bit for bit, with less overhead: the same
-    ``np.partition`` (middle order statistic(s) and the maximum, so a NaN anywhere gives
-    NaN), the mean of two middle values as ``(a + b) / 2`` as ``np.median`` computes it.
-    NaN if empty."""
+    """``np.median`` of a 1-D float array with less overhead: NaN if ``a`` is empty or
+    holds a NaN, else the middle order statistic (``np.partition`` at the middle; for an
+    even size the largest value below it is the other one) and the mean of two as
+    ``(lo + hi) / 2``, which is how ``np.median`` averages them. Equal to ``np.median``
+    bit for bit (tested) -- at most the sign of a zero median could differ, if ``a`` mixes
+    -0.0 and 0.0 at the middle."""
     m = a.size
-    if m == 0:
+    if m == 0 or np.isnan(a).any():
         return float("nan")
     h = m // 2
+    part = np.partition(a, h)
     if m % 2:
-        part = np.partition(a, (h, -1))
-        med = part[h]
-    else:
-        part = np.partition(a, (h - 1, h, -1))
-        med = (part[h - 1] + part[h]) / 2.0
-    return float("nan") if np.isnan(part[-1]) else float(med)
+        return float(part[h])
+    return float((part[:h].max() + part[h]) / 2.0)
 
 
 def measurement_sd_mm(y_mm: np.ndarray) -> float:

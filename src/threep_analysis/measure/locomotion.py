@@ -467,8 +467,25 @@ def analyze_trial(
         "used": not reasons,
         "reason": "; ".join(reasons),
     }
-    table = pd.DataFrame({c: frames[c] for c in KINEMATICS_COLUMNS}, copy=False)
+    table = _frame_table([frames[c] for c in KINEMATICS_COLUMNS], n)
     return TrialResult(frames=table, row=row, claw_fractions=claw_fr, noise=noise)
+
+
+_KINEMATICS_INDEX = pd.Index(KINEMATICS_COLUMNS)
+
+
+def _frame_table(columns: list, n: int) -> pd.DataFrame:
+    """The per-frame DataFrame (KINEMATICS_COLUMNS) from its column arrays (1-D numpy
+    arrays or Categoricals of length ``n``). Uses pandas' internal array constructor,
+    which skips the per-column checks of the dict constructor (a third of the cost of a
+    4000-frame table); the result ``equals`` ``pd.DataFrame(dict)`` (tested), and the
+    public constructor is used if the internal one is missing or refuses."""
+    try:
+        return pd.DataFrame._from_arrays(
+            columns, columns=_KINEMATICS_INDEX, index=pd.RangeIndex(n), verify_integrity=False
+        )
+    except (AttributeError, TypeError, ValueError):  # pragma: no cover - other pandas
+        return pd.DataFrame(dict(zip(KINEMATICS_COLUMNS, columns, strict=True)), copy=False)
 
 
 def condition_table(trials: pd.DataFrame, value: str = "mean_speed_mm_s") -> pd.DataFrame:
