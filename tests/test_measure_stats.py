@@ -184,3 +184,20 @@ def test_pooled_dip_false_positive_rate_two_setups():
         res = detect_dips_pooled(_two_setups(500 + seed, 0.0, 0.0, noise=0.06), min_rel_depth=0.0)
         n_any += bool(res.dip.any())
     assert n_any / 200 < 0.08
+
+
+def test_breakpoint_ci_coverage_two_trials_per_frequency():
+    """With 2 trials per frequency a plain bootstrap over trials has (n-1)/n = 1/2 of the
+    sampling variance; the rescaled resample keeps the coverage near nominal."""
+    fu = np.arange(10.0, 251.0, 10.0)
+    f = np.repeat(fu, 2)
+    hits = np.zeros(2)
+    n_sets = 24
+    for s in range(n_sets):
+        rng = np.random.default_rng(7000 + s)
+        f1, f2 = rng.uniform(80, 120), rng.uniform(150, 190)
+        truth = 2 + 4 * np.minimum(f, f1) + 2 * np.maximum(f - f2, 0)
+        y = truth * (1 + rng.normal(0, 0.04, f.size))
+        bb = bootstrap_breakpoints(f, y, n_boot=250, seed=s)
+        hits += [bb.f1_ci95[0] <= f1 <= bb.f1_ci95[1], bb.f2_ci95[0] <= f2 <= bb.f2_ci95[1]]
+    assert (hits / n_sets >= 0.8).all(), hits / n_sets
