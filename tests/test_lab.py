@@ -123,6 +123,33 @@ def test_speed_frequency_shape_and_50hz_dip(base):
     assert 250 < truth["quantities"]["locomotion.max_speed_mm_s"] < 650
 
 
+def test_dip_truth_is_the_pooled_ensemble_depth(base):
+    """Dip truth = expected-speed relative depth pooled over the full-amplitude setups,
+    >= 0.08; every interior frequency has a depth and a standard error well below 0.08."""
+    _, truth = base
+    q = truth["quantities"]
+    freqs = PRESETS["quick"]["loc_frequencies_hz"]
+    depth = q["locomotion.dip_rel_depth"]
+    assert set(depth) == {f"{f:g}" for f in freqs[1:-1]}
+    assert q["locomotion.dip_frequencies_hz"] == sorted(float(f) for f, v in depth.items()
+                                                        if v >= 0.08)
+    se = truth["quantity_sd"]["locomotion.dip_rel_depth"]
+    assert set(se) == set(depth) and max(se.values()) < 0.04
+    # recompute one depth from the recorded ensemble means
+    ens = truth["ensemble_speed_mm_s"]
+    assert set(ens) == {s for s, a in PRESETS["quick"]["loc_conditions"] if a == 1.0}
+    per = []
+    for e in ens.values():
+        m30, m50, m80 = (e[k]["mean"] for k in ("30", "50", "80"))
+        line = m30 + (m80 - m30) * 20 / 50
+        per.append((line - m50) / line)
+    assert depth["50"] == pytest.approx(float(np.mean(per)), rel=1e-9)
+    # the ensemble estimates the same trials: condition means lie near it
+    for setup, e in ens.items():
+        for f, v in _cond(truth, setup, 1.0).items():
+            assert v == pytest.approx(e[f"{f:g}"]["mean"], rel=0.2), (setup, f)
+
+
 def test_vertical_oscillation_grows_above_the_body_mode(base):
     _, truth = base
     sd: dict[float, list] = {}

@@ -41,6 +41,7 @@ __all__ = ["EFFECTS", "PRESETS", "DEFAULT_PARAMETERS", "RANDOM_RANGES", "generat
 LAB_VERSION = "3"
 DT_MAX_S = 2e-5
 N_DRAWS = 200_000
+ENSEMBLE_DRAWS = 8192  # asperity draws per claw of an ensemble run (recycled)
 _NO_WALL = (np.array([1e12]), np.zeros(1), np.zeros(1))
 
 
@@ -73,15 +74,14 @@ def _heading(rng, s_mm: np.ndarray, p: dict) -> np.ndarray:
     return np.cumsum(kappa * ds) + rng.normal(0.0, 0.05)
 
 
-def _locomotion(out_dir, rel, trial, setup, amp, f, p, d, eff, plan, seed, coefs,
-                as_xyz, cosine_output=False):
-    rng = _rng(seed, trial)
+def _loco_sim(rng, wrng, setup, amp, f, p, d, eff, warm, cyc, cosine_output, n_draws):
+    """One noise-free locomotion run: kernel output at 20 frames per cycle after ``warm``
+    warm-up cycles (``cyc`` cycles kept)."""
     k = _steps_per_frame(f)
     dt = 1.0 / (20 * f * k)
-    warm, cyc = plan["warmup_cycles"], plan["loc_cycles"]
     n = (warm + cyc) * 20 * k
-    contacts = _contacts(rng, p, eff)
-    wrng = _rng(seed, trial + "/walls")
+    hf, sf, rf = draw_contacts(rng, p, eff["claw_slip"], n_draws)
+    hr, sr, rr = draw_contacts(rng, p, eff["claw_slip"], n_draws)
     tunnel = setup == "tunnel"
     lam = p["wall_collision_rate_per_mm"] * eff["wall_contact"]
     if tunnel and lam > 0:
@@ -93,8 +93,45 @@ def _locomotion(out_dir, rel, trial, setup, amp, f, p, d, eff, plan, seed, coefs
         walls = _NO_WALL
     pv = param_vector(p, d, eff, frequency_hz=f, amplitude=amp,
                       tunnel=tunnel and eff["wall_contact"] > 0, cosine_output=cosine_output)
-    o, _ = simulate(pv, dt, n, k, *contacts, *walls)
-    o = o[warm * 20:]
+    o, _ = simulate(pv, dt, n, k, hf, sf, rf, hr, sr, rr, *walls)
+    return o[warm * 20:]
+
+
+def _ensemble_speed(setup: str, f: float, p, d, eff, plan, seed, cosine_output) -> tuple:
+    """Expected (ensemble-mean) speed of a full-amplitude trial and its standard error
+    (mm/s), from extra truth-only noise-free runs with independent claw/wall draws.
+
+    Runs are added in batches until the relative standard error of the mean is at most
+    ``dip_ensemble_rel_se`` or the runs used ``dip_ensemble_max_steps`` kernel steps
+    (at least ``dip_ensemble_min_runs`` runs). Deterministic for a seed.
+    """
+    k = _steps_per_frame(f)
+    cyc, warm = plan["dip_ensemble_cycles"], plan["dip_ensemble_warmup_cycles"]
+    steps_per_run = (warm + cyc) * 20 * k
+    n_min = int(plan["dip_ensemble_min_runs"])
+    v: list[float] = []
+    while True:
+        key = f"ensemble_{setup}_f{int(f):03d}_e{len(v)}"
+        o = _loco_sim(_rng(seed, key), _rng(seed, key + "/walls"), setup, 1.0, f, p, d, eff,
+                      warm, cyc, cosine_output, ENSEMBLE_DRAWS)
+        v.append(float((o[-1, 0] - o[0, 0]) * f / cyc))
+        n = len(v)
+        if n < n_min or n % 2:
+            continue
+        a = np.asarray(v)
+        m = float(a.mean())
+        se = float(a.std(ddof=1) / np.sqrt(n))
+        if se <= plan["dip_ensemble_rel_se"] * abs(m) or (n + 2) * steps_per_run > \
+                plan["dip_ensemble_max_steps"]:
+            return m, se
+
+
+def _locomotion(out_dir, rel, trial, setup, amp, f, p, d, eff, plan, seed, coefs,
+                as_xyz, cosine_output=False):
+    rng = _rng(seed, trial)
+    o = _loco_sim(rng, _rng(seed, trial + "/walls"), setup, amp, f, p, d, eff,
+                  plan["warmup_cycles"], plan["loc_cycles"], cosine_output, N_DRAWS)
+    cyc = plan["loc_cycles"]
     nfr = o.shape[0]
     t = np.arange(nfr) / (20 * f)
     s = o[:, 0]
@@ -347,6 +384,13 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
                 "mean_speed_mm_s": float(np.mean([x["mean_speed_mm_s"] for x in sp])),
                 "vertical_sd_mm": float(np.mean([x["vertical_sd_mm"] for x in sp])),
             })
+    # expected speeds at full amplitude (truth-only ensemble runs, for the dip truth)
+    ensemble: dict[str, dict[float, tuple[float, float]]] = {}
+    for setup, amp in plan["loc_conditions"]:
+        if amp == 1.0:
+            ensemble[setup] = {float(f): _ensemble_speed(setup, float(f), p, d, eff, plan, seed,
+                                                         cosine_output)
+                               for f in plan["loc_frequencies_hz"]}
     drag_pk, pull_pk, decel = [], [], []
     for r in range(1, plan["drag_trials"] + 1):
         row, pk = _drag(out_dir, f"drag_r{r}", p, d, eff, plan, seed)
@@ -395,16 +439,42 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
                        "effective_length_mm": effective_length_mm(
                            p, eff["transmission_compliance"])},
         "quantities": _quantities(conditions, trials_truth, drag_pk, pull_pk, decel,
-                                  sweep_f, sweep_a, p, d, eff),
+                                  sweep_f, sweep_a, p, d, eff, ensemble),
         "trials": trials_truth,
         "conditions": conditions,
     }
     truth["quantity_sd"] = {
         "friction.drag_peak_force_mN": _sd(drag_pk),
         "friction.self_pull_peak_force_mN": _sd(pull_pk),
+        # standard error of the pooled ensemble depth (independent setups and frequencies)
+        "locomotion.dip_rel_depth": _depth_se(ensemble),
     }
+    truth["ensemble_speed_mm_s"] = {
+        setup: {f"{f:g}": {"mean": m, "se": se} for f, (m, se) in sorted(e.items())}
+        for setup, e in sorted(ensemble.items())}
     write_json(truth_path, truth)
     return truth
+
+
+def _depth_se(ensemble: dict) -> dict[str, float]:
+    """Standard error of the pooled relative depth at each interior frequency (delta
+    method on the ensemble means; setups and frequencies independent)."""
+    per = []
+    for e in ensemble.values():
+        fr = sorted(e)
+        out = {}
+        for i in range(1, len(fr) - 1):
+            (m0, s0), (m1, s1), (m2, s2) = e[fr[i - 1]], e[fr[i]], e[fr[i + 1]]
+            w = (fr[i] - fr[i - 1]) / (fr[i + 1] - fr[i - 1])
+            nb = (1 - w) * m0 + w * m2
+            # depth = 1 - m1 / nb
+            var = (s1 / nb) ** 2 + (m1 / nb**2) ** 2 * (((1 - w) * s0) ** 2 + (w * s2) ** 2)
+            out[fr[i]] = var
+        per.append(out)
+    if not per:
+        return {}
+    common = sorted(set.intersection(*(set(x) for x in per)))
+    return {f"{f:g}": float(np.sqrt(np.sum([x[f] for x in per])) / len(per)) for f in common}
 
 
 def _sd(chunks: list[np.ndarray]) -> float:
@@ -413,7 +483,7 @@ def _sd(chunks: list[np.ndarray]) -> float:
 
 
 def _quantities(conditions, trials_truth, drag_pk, pull_pk, decel, sweep_f, sweep_a, p, d,
-                eff) -> dict:
+                eff, ensemble) -> dict:
     q: dict = {}
     sa = np.asarray(sweep_a)
     sf = np.asarray(sweep_f)
@@ -435,11 +505,14 @@ def _quantities(conditions, trials_truth, drag_pk, pull_pk, decel, sweep_f, swee
     cond = pd.DataFrame(conditions)
     tun = cond[(cond.setup == "tunnel") & (cond.amplitude == 1.0)].sort_values("frequency_hz")
     full = cond[cond.amplitude == 1.0]
-    dip_set: set[float] = set()
-    for _, g in full.groupby("setup"):
-        g = g.sort_values("frequency_hz")
-        dip_set.update(tr.dips(g.frequency_hz.to_numpy(), g.mean_speed_mm_s.to_numpy()))
-    q["locomotion.dip_frequencies_hz"] = sorted(dip_set)
+    curves = {}
+    for setup, e in sorted(ensemble.items()):
+        fr = sorted(e)
+        curves[setup] = (np.array(fr), np.array([e[x][0] for x in fr]))
+    dip_list, pooled = tr.pooled_dips(curves)
+    dip_set = set(dip_list)
+    q["locomotion.dip_frequencies_hz"] = dip_list
+    q["locomotion.dip_rel_depth"] = {f"{f:g}": v for f, v in pooled.items()}
     if len(tun) >= 6:
         keep = ~tun.frequency_hz.isin(dip_set)
         q["locomotion.breakpoints_hz"] = tr.two_breakpoints(

@@ -150,6 +150,13 @@ RANDOM_RANGES: dict[str, tuple[float, float, str]] = {
 
 PRESETS: dict[str, dict] = {
     "paper": {
+        # dip truth: truth-only full-amplitude runs per frequency and setup, added until the
+        # relative s.e. of their mean is <= rel_se or they cost max_steps kernel steps
+        "dip_ensemble_min_runs": 4,
+        "dip_ensemble_max_steps": 400000,
+        "dip_ensemble_rel_se": 0.01,
+        "dip_ensemble_cycles": 20,
+        "dip_ensemble_warmup_cycles": 10,
         "loc_frequencies_hz": list(range(10, 251, 10)),
         "loc_conditions": [("tunnel", 1.0), ("tunnel", 0.5), ("free", 1.0)],
         "loc_trials": 3,
@@ -172,6 +179,13 @@ PRESETS: dict[str, dict] = {
         "sweep_cycles": 20,
     },
     "quick": {
+        # dip truth: truth-only full-amplitude runs per frequency and setup, added until the
+        # relative s.e. of their mean is <= rel_se or they cost max_steps kernel steps
+        "dip_ensemble_min_runs": 2,
+        "dip_ensemble_max_steps": 200000,
+        "dip_ensemble_rel_se": 0.03,
+        "dip_ensemble_cycles": 12,
+        "dip_ensemble_warmup_cycles": 8,
         "loc_frequencies_hz": [10, 30, 50, 80, 120, 170, 250],
         "loc_conditions": [("tunnel", 1.0), ("tunnel", 0.5), ("free", 1.0)],
         "loc_trials": 2,
@@ -196,6 +210,13 @@ PRESETS: dict[str, dict] = {
     # the gap-diagnosis benchmark's datasets (threep gap benchmark): 13 locomotion
     # frequencies (20 Hz steps), 2 short trials, minimal friction/transmission tests
     "gap_bench": {
+        # dip truth: truth-only full-amplitude runs per frequency and setup, added until the
+        # relative s.e. of their mean is <= rel_se or they cost max_steps kernel steps
+        "dip_ensemble_min_runs": 2,
+        "dip_ensemble_max_steps": 150000,
+        "dip_ensemble_rel_se": 0.02,
+        "dip_ensemble_cycles": 15,
+        "dip_ensemble_warmup_cycles": 8,
         "loc_frequencies_hz": list(range(10, 251, 20)),
         "loc_conditions": [("tunnel", 1.0), ("tunnel", 0.5), ("free", 1.0)],
         "loc_trials": 2,

@@ -89,18 +89,39 @@ def two_breakpoints(freq_hz: np.ndarray, speed: np.ndarray, step_hz: float = 2.0
     return [best[1], best[2]]
 
 
-def dips(freq_hz: np.ndarray, speed: np.ndarray, depth: float = 0.12) -> list[float]:
-    """Frequencies whose speed is more than ``depth`` below the linear interpolation
-    between both neighbouring frequencies."""
+DIP_MIN_REL_DEPTH = 0.08
+"""A truth dip: pooled ensemble relative depth at least this (``pooled_dips``)."""
+
+
+def rel_depths(freq_hz: np.ndarray, speed: np.ndarray) -> dict[float, float]:
+    """Relative depth of every interior frequency: (line through both neighbours - value)
+    / line, where the line interpolates linearly in frequency (positive = below)."""
     f = np.asarray(freq_hz, dtype=float)
     y = np.asarray(speed, dtype=float)
-    out = []
+    out = {}
     for i in range(1, len(f) - 1):
         w = (f[i] - f[i - 1]) / (f[i + 1] - f[i - 1])
         nb = (1 - w) * y[i - 1] + w * y[i + 1]
-        if y[i] < (1 - depth) * nb:
-            out.append(float(f[i]))
+        out[float(f[i])] = float((nb - y[i]) / nb)
     return out
+
+
+def pooled_dips(curves: dict[str, tuple[np.ndarray, np.ndarray]],
+                depth: float = DIP_MIN_REL_DEPTH) -> tuple[list[float], dict[float, float]]:
+    """Dips of the robot: relative depths of the expected speed (``rel_depths``) averaged
+    over the setups in ``curves`` (setup -> (frequency_hz, expected speed mm/s)) at each
+    interior frequency they share; a dip when the pooled depth is >= ``depth``.
+    Returns (sorted dip frequencies, {frequency: pooled depth})."""
+    per = [rel_depths(f, y) for f, y in curves.values()]
+    common = sorted(set.intersection(*(set(d) for d in per))) if per else []
+    pooled = {f: float(np.mean([d[f] for d in per])) for f in common}
+    return [f for f in common if pooled[f] >= depth], pooled
+
+
+def dips(freq_hz: np.ndarray, speed: np.ndarray, depth: float = 0.12) -> list[float]:
+    """Frequencies whose speed is more than ``depth`` below the linear interpolation
+    between both neighbouring frequencies (one curve)."""
+    return [f for f, r in rel_depths(freq_hz, speed).items() if r > depth]
 
 
 def linear_slope(x: np.ndarray, y: np.ndarray) -> float:
