@@ -1,28 +1,34 @@
-"""Throughput of the locomotion chain: 3-D reconstruction -> smoothing -> claw states.
+"""Throughput of the locomotion chain: DLTdv file ingest -> 3-D reconstruction ->
+smoothing -> claw states, frames per second on one core.
 
-Generates a large synthetic 2-camera dataset in memory (body + two claws per frame,
-projected with ideal pinhole DLT cameras from :mod:`threep_analysis.io.dlt`, pixel noise,
-dropouts), then times on one core:
+Generates a large synthetic 2-camera dataset (body + two claws per frame, projected with
+ideal pinhole DLT cameras from :mod:`threep_analysis.io.dlt`, pixel noise, dropouts) and
+writes every trial as a DLTdv ``*xypts.csv`` (3 points x 2 cameras,
+:func:`threep_analysis.io.dltdv.write_xypts`, not timed) to a temporary folder. Then, in
+one timed pass over the trials, per trial:
 
-1. ``reconstruct``: DLT least-squares 3-D reconstruction of the three points, all frames;
-2. ``analyze``: per trial :func:`threep_analysis.measure.locomotion.analyze_trial` -- the
+1. ``ingest``: :func:`threep_analysis.io.dltdv.read_xypts` parses the file;
+2. ``reconstruct``: DLT least-squares 3-D reconstruction of the three points;
+3. ``analyze``: :func:`threep_analysis.measure.locomotion.analyze_trial` -- the
    cycle-averaged path, position along the path, Kalman/RTS body velocity and both claw
    velocities with data-driven noise, claw-state classification, the per-frame table.
 
-Prints frames per second of each stage and of the whole chain (goal >= 1e6 frames/s).
-Separately it times file ingest: parsing DLTdv ``*xypts.csv`` files (3 points x 2
-cameras, written with :func:`threep_analysis.io.dltdv.write_xypts` to a temporary folder)
-with :func:`threep_analysis.io.dltdv.read_xypts`, and prints the chain rate including it.
-Usage: ``python benchmarks/bench_throughput.py [--trials N] [--cycles C] [--repeat R]
-[--ingest-trials K]``.
-Numba kernels are compiled (or loaded from cache) in a warm-up run that is not timed.
+The headline is the whole chain, file -> claw states, in frames per second of process CPU
+time (what one core delivers, also on a shared machine); each stage's own rate comes from
+the same pass. Best of ``--repeat`` passes, after a warm-up pass over a few trials that
+compiles the numba kernels or loads them from the cache. Also printed: the wall-clock
+rate of the best pass, the load average and the CPU model.
+Usage: ``python benchmarks/bench_throughput.py [--trials N] [--cycles C] [--repeat R]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import platform
+import tempfile
 import time
+from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -81,63 +87,52 @@ def make_dataset(n_trials: int, cycles: int, seed: int = 0):
     return coefs, trials
 
 
-def run(coefs, trials, clock=time.process_time):
-    """Returns (seconds reconstruct, seconds analyze, frames) on ``clock`` (default: this
-    process's CPU time, which is what one core delivers even on a shared, loaded machine;
-    wall time is printed too)."""
-    roles = ("body", "claw_front", "claw_rear")
-    frames = sum(t[0].size for t in trials)
-    t0 = clock()
-    # batched reconstruction of every frame of every trial
-    xyz = {}
-    for role in roles:
-        uv = np.concatenate([tr[1][role] for tr in trials], axis=0)
-        xyz[role], _ = reconstruct(coefs, uv)
-    t1 = clock()
-    off = 0
-    n_rows = 0
-    for t, _, f, k in trials:
-        n = t.size
-        sl = slice(off, off + n)
-        res = analyze_trial(
-            f"t{k}",
-            t,
-            xyz["body"][sl],
-            f,
-            "free",
-            1.0,
-            xyz["claw_front"][sl],
-            xyz["claw_rear"][sl],
-            35.0,
-        )
-        n_rows += len(res.frames)
-        off += n
-    t2 = clock()
-    assert n_rows == frames
-    return t1 - t0, t2 - t1, frames
+ROLES = ("body", "claw_front", "claw_rear")
+POINTS = {"pt1": "body", "pt2": "claw_front", "pt3": "claw_rear"}
 
 
-def ingest_rate(trials, k: int, repeat: int) -> float:
-    """Frames/s of parsing ``k`` trials' DLTdv xypts files (best of ``repeat``, CPU)."""
-    import tempfile
-    from pathlib import Path
+def write_files(trials, folder: Path) -> list[Path]:
+    """Write each trial as a DLTdv xypts file (pt1 body, pt2 front claw, pt3 rear claw)."""
+    paths = []
+    for _t, uv, _, i in trials:
+        path = folder / f"t{i}xypts.csv"
+        write_xypts(path, {pt: uv[role] for pt, role in POINTS.items()})
+        paths.append(path)
+    return paths
 
-    with tempfile.TemporaryDirectory() as d:
-        paths = []
-        for _t, uv, _, i in trials[:k]:
-            path = Path(d) / f"t{i}xypts.csv"
-            write_xypts(path, {"pt1": uv["body"], "pt2": uv["claw_front"],
-                               "pt3": uv["claw_rear"]})
-            paths.append(path)
-        frames = sum(t[0].size for t in trials[:k])
-        read_xypts(paths[0])
-        best = float("inf")
-        for _ in range(repeat):
-            t0 = time.process_time()
-            for path in paths:
-                read_xypts(path)
-            best = min(best, time.process_time() - t0)
-    return frames / best
+
+def run(coefs, trials, paths) -> tuple[dict, float, int]:
+    """One pass file -> claw states over all trials. Returns (CPU seconds per stage,
+    wall seconds of the pass, frames)."""
+    cpu = {"ingest": 0.0, "reconstruct": 0.0, "analyze": 0.0}
+    clock = time.process_time
+    frames = 0
+    w0 = time.perf_counter()
+    for (t, _, f, k), path in zip(trials, paths, strict=True):
+        c0 = clock()
+        pts = read_xypts(path)
+        c1 = clock()
+        xyz = {role: reconstruct(coefs, pts[pt])[0] for pt, role in POINTS.items()}
+        c2 = clock()
+        res = analyze_trial(f"t{k}", t, xyz["body"], f, "free", 1.0, xyz["claw_front"],
+                            xyz["claw_rear"], 35.0)
+        c3 = clock()
+        cpu["ingest"] += c1 - c0
+        cpu["reconstruct"] += c2 - c1
+        cpu["analyze"] += c3 - c2
+        assert len(res.frames) == t.size
+        frames += t.size
+    return cpu, time.perf_counter() - w0, frames
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 def main() -> None:
@@ -145,33 +140,36 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=300)
     ap.add_argument("--cycles", type=int, default=200)
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--ingest-trials", type=int, default=30)
     a = ap.parse_args()
     coefs, trials = make_dataset(a.trials, a.cycles)
-    run(coefs, trials[:3])  # warm-up: numba compile / cache load
-    best = None
-    best_wall = None
-    for _ in range(a.repeat):
-        r = run(coefs, trials)
-        if best is None or sum(r[:2]) < sum(best[:2]):
-            best = r
-        w = run(coefs, trials, time.perf_counter)
-        if best_wall is None or sum(w[:2]) < sum(best_wall[:2]):
-            best_wall = w
-    t_rec, t_an, frames = best
-    print(f"frames: {frames} in {a.trials} trials of {a.cycles * 20} frames (20 per cycle)")
-    print(f"reconstruction (3 points, 2 cameras): {frames / t_rec:,.0f} frames/s")
-    print(f"path + Kalman/RTS (body, 2 claws) + claw states: {frames / t_an:,.0f} frames/s")
-    print(f"whole chain: {frames / (t_rec + t_an):,.0f} frames/s (goal >= 1,000,000)")
-    if a.ingest_trials > 0:
-        r_in = ingest_rate(trials, a.ingest_trials, a.repeat)
-        chain = 1.0 / (1.0 / r_in + (t_rec + t_an) / frames)
-        print(f"ingest, parse DLTdv xypts CSV ({a.ingest_trials} files): {r_in:,.0f} frames/s")
-        print(f"whole chain including file parsing: {chain:,.0f} frames/s")
-    print(
-        f"(best of {a.repeat}, process CPU time; wall-clock whole chain: "
-        f"{frames / sum(best_wall[:2]):,.0f} frames/s, load average {os.getloadavg()[0]:.1f})"
-    )
+    load_before = os.getloadavg()
+    with tempfile.TemporaryDirectory() as d:
+        paths = write_files(trials, Path(d))
+        mb = sum(p.stat().st_size for p in paths) / 1e6
+        run(coefs, trials[:3], paths[:3])  # warm-up: numba compile / cache load
+        best = None
+        for _ in range(a.repeat):
+            r = run(coefs, trials, paths)
+            if best is None or sum(r[0].values()) < sum(best[0].values()):
+                best = r
+    cpu, wall, frames = best
+    total = sum(cpu.values())
+    load_after = os.getloadavg()
+    print(f"frames: {frames} in {a.trials} trials of {a.cycles * 20} frames (20 per cycle), "
+          f"{a.trials} DLTdv xypts files ({mb:.0f} MB)")
+    print(f"ingest, parse DLTdv xypts CSV (3 points x 2 cameras): "
+          f"{frames / cpu['ingest']:,.0f} frames/s")
+    print(f"reconstruction (3 points, 2 cameras): {frames / cpu['reconstruct']:,.0f} frames/s")
+    print(f"path + Kalman/RTS (body, 2 claws) + claw states: "
+          f"{frames / cpu['analyze']:,.0f} frames/s")
+    print(f"without ingest (image points in memory -> claw states): "
+          f"{frames / (cpu['reconstruct'] + cpu['analyze']):,.0f} frames/s")
+    print(f"WHOLE CHAIN, DLTdv files -> claw states: {frames / total:,.0f} frames/s per core "
+          f"(goal >= 1,000,000; {frames / total / 1e6:.2f}x the goal)")
+    print(f"(best of {a.repeat} passes, process CPU time, one thread; wall clock of that "
+          f"pass: {frames / wall:,.0f} frames/s; CPU: {_cpu_model()}, {os.cpu_count()} "
+          f"logical cores; load average {load_before[0]:.1f} before, {load_after[0]:.1f} "
+          f"after)")
 
 
 if __name__ == "__main__":

@@ -174,6 +174,10 @@ def _random_token(rng) -> str:
                                "123456789012345678", "9007199254740993", "9007199254740992",
                                "1.7976931348623157e308", "0.1", "1e", "1.2.3", "--1", " 1",
                                "1 ", '"1"', "inf", "-nan", "1,5", "TRUE"]))
+    if r < 0.5:  # near the writers' %.6f: 1-7 integer digits, 5-7 decimals
+        t = "".join(rng.choice(list("0123456789"), int(rng.integers(1, 8))))
+        t += "." + "".join(rng.choice(list("0123456789"), int(rng.integers(5, 8))))
+        return str(rng.choice(["", "", "-", "+"])) + t + str(rng.choice(["", "", "", "e1"]))
     nd = int(rng.integers(1, 20))
     s = "".join(rng.choice(list("0123456789"), nd))
     k = int(rng.integers(0, nd + 1))
@@ -198,7 +202,7 @@ def test_fast_parser_matches_careful_reader_bit_for_bit(tmp_path):
 
     rng = np.random.default_rng(0)
     accepted = refused = 0
-    for f in range(600):
+    for f in range(800):
         ncol = int(rng.integers(1, 5))
         rows = [",".join(_random_token(rng) for _ in range(ncol))
                 for _ in range(int(rng.integers(0, 6)))]

@@ -113,8 +113,9 @@ def parse_plain_csv(buf: np.ndarray, n_cols: int, padded: bool = False) -> np.nd
     if not padded:
         b = np.concatenate((b, _PAD))
     n = b.size - _PAD.size
-    n_lines = int(np.count_nonzero(b == 10))  # includes the sentinel: >= header + rows
-    out = np.empty(n_lines * n_cols)
+    # a row takes at least n_cols bytes (n_cols - 1 commas and a line end); pages of
+    # ``out`` beyond the rows written are never touched
+    out = np.empty((n // max(n_cols, 1) + 1) * n_cols)
     n_vals = _parse_plain_kernel(b, n, n_cols, out, _POW10)
     if n_vals < 0:
         return None
@@ -148,7 +149,50 @@ def _parse_plain_kernel(b, n, n_cols, out, pow10):  # pragma: no cover - compile
         row_end = k + n_cols
         while True:  # one cell per iteration; i at the cell's first byte
             c = b[i]
-            if c == 44 or c == 10 or c == 13:  # empty cell
+            # fast path with few data-dependent branches, for [-]d{1,5}.d{6} followed by
+            # , \n or \r (the %.6f our writers produce); the general code below handles
+            # everything else and gives the same value for these cells (tested)
+            neg = c == 45
+            j = i + 1 if neg else i
+            e0 = np.int64(b[j]) - 48
+            e1 = np.int64(b[j + 1]) - 48
+            e2 = np.int64(b[j + 2]) - 48
+            e3 = np.int64(b[j + 3]) - 48
+            e4 = np.int64(b[j + 4]) - 48
+            t1 = np.uint64(e1) <= 9
+            t2 = t1 & (np.uint64(e2) <= 9)
+            t3 = t2 & (np.uint64(e3) <= 9)
+            t4 = t3 & (np.uint64(e4) <= 9)
+            n_int = 1 + np.int64(t1) + np.int64(t2) + np.int64(t3) + np.int64(t4)
+            iv = e0
+            iv = iv * 10 + e1 if t1 else iv
+            iv = iv * 10 + e2 if t2 else iv
+            iv = iv * 10 + e3 if t3 else iv
+            iv = iv * 10 + e4 if t4 else iv
+            q = j + n_int + 1  # first decimal
+            f0 = np.int64(b[q]) - 48
+            f1 = np.int64(b[q + 1]) - 48
+            f2 = np.int64(b[q + 2]) - 48
+            f3 = np.int64(b[q + 3]) - 48
+            f4 = np.int64(b[q + 4]) - 48
+            f5 = np.int64(b[q + 5]) - 48
+            sep = b[q + 6]
+            fast = (
+                (np.uint64(e0) <= 9)
+                & (b[q - 1] == 46)
+                & (np.uint64(f0) <= 9) & (np.uint64(f1) <= 9) & (np.uint64(f2) <= 9)
+                & (np.uint64(f3) <= 9) & (np.uint64(f4) <= 9) & (np.uint64(f5) <= 9)
+                & ((sep == 44) | (sep == 10) | (sep == 13))
+            )
+            if fast:
+                mant = iv * 1000000 + (
+                    ((((f0 * 10 + f1) * 10 + f2) * 10 + f3) * 10 + f4) * 10 + f5
+                )
+                v = float(mant) / pow10[6]
+                if neg:
+                    v = -v
+                i = q + 6
+            elif c == 44 or c == 10 or c == 13:  # empty cell
                 v = nan
             elif c == 78 or c == 110:  # N / n: NaN, nan, NAN
                 c1 = b[i + 1]
