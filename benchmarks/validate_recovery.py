@@ -120,6 +120,8 @@ def run_pipeline(raw: Path, res: Path, n_boot: int = 2000, seed: int = 0,
     stages.run_claws(res / "locomotion" / "kinematics.parquet",
                      res / "locomotion" / "trials.csv", res / "claws", n_boot=n_boot, seed=seed)
     parts = [res / s / f"{s}.json" for s in ("transmission", "friction", "locomotion", "claws")]
+    if paths["stopping"] is not None:
+        parts.append(res / "friction" / "stopping.json")
     return write_summary(parts, res / "summary.json")
 
 

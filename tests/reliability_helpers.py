@@ -150,8 +150,13 @@ def run_stages(raw: Path, results: Path, n_boot: int = 200,
                                       "--sweep", s, "--out", str(results / "transmission"),
                                       *boot]))
         parts.append(results / "transmission" / "transmission.json")
-    if ({"stopping"} | set(FORCE)) & exps:
-        st = str(tk / "stopping.parquet") if "stopping" in exps else ""
+    if "stopping" in exps:
+        plan.append(("stopping", ["stopping", "--dataset", str(raw), "--tracks",
+                                  str(tk / "stopping.parquet"), "--out", str(results / "friction"),
+                                  *boot]))
+        parts.append(results / "friction" / "stopping.json")
+    if set(FORCE) & exps:
+        st = str(results / "friction" / "stopping.csv") if "stopping" in exps else ""
         plan.append(("friction", ["friction", "--dataset", str(raw), "--stopping", st,
                                   "--out", str(results / "friction"), *boot]))
         parts.append(results / "friction" / "friction.json")

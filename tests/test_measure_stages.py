@@ -52,6 +52,7 @@ def quick(tmp_path_factory):
     parts = [
         res / "transmission" / "transmission.json",
         res / "friction" / "friction.json",
+        res / "friction" / "stopping.json",
         res / "locomotion" / "locomotion.json",
         res / "claws" / "claws.json",
     ]

@@ -323,7 +323,8 @@ def test_force_time_not_increasing(case, tmp_path, mutate, what):
     out = run(raw, tmp_path)
     assert_bad_input(out, "friction", "force/drag_r1.csv, row 11, column time_s",
                      f"time not strictly increasing ({what}")
-    assert not (out.results / "friction").exists()
+    # nothing of the failing stage (the stopping fits, a separate stage, may be there)
+    assert not {"friction.json", "peaks.csv"} & {p.name for p in (out.results / "friction").glob("*")}
 
 
 # --- transmission -------------------------------------------------------------------------
@@ -393,7 +394,8 @@ def test_dataset_without_transmission(case, tmp_path):
     # the workflow plans no transmission, overlay or viewer job (they need the amplitude)
     jobs = _dry_run_jobs(raw, tmp_path)
     assert not {"transmission", "model_overlay", "viewer"} & set(jobs), jobs
-    assert jobs["tracks"] == 2 and jobs["friction"] == 1 and jobs["locomotion"] == 1
+    assert jobs["tracks"] == 2 and jobs["friction"] == 1 and jobs["stopping"] == 1
+    assert jobs["locomotion"] == 1
 
 
 def test_dataset_with_only_locomotion(case, tmp_path):
@@ -402,8 +404,8 @@ def test_dataset_with_only_locomotion(case, tmp_path):
     assert list(out.codes) == ["ingest:locomotion", "locomotion", "claws", "summary"]
     assert all(k.split(".")[0] in ("locomotion", "claws") for k in out.summary["quantities"])
     jobs = _dry_run_jobs(raw, tmp_path)
-    measure = {"tracks", "transmission", "friction", "locomotion", "claws", "summary",
-               "model_overlay", "viewer"}
+    measure = {"tracks", "transmission", "friction", "stopping", "locomotion", "claws",
+               "summary", "model_overlay", "viewer"}
     assert {k: v for k, v in jobs.items() if k in measure} == {
         "tracks": 1, "locomotion": 1, "claws": 1, "summary": 1}, jobs
     assert jobs.get("figures") == 1, jobs

@@ -26,6 +26,7 @@ set-resources:
   tracks:             {mem_mb: "max(4000, 8 * input.size_mb) * attempt", runtime: "30 * attempt"}
   transmission:       {mem_mb: "4000 * attempt", runtime: "30 * attempt"}
   friction:           {mem_mb: "4000 * attempt", runtime: "30 * attempt"}
+  stopping:           {mem_mb: "4000 * attempt", runtime: "30 * attempt"}
   locomotion:         {mem_mb: "8000 * attempt", runtime: "60 * attempt"}
   claws:              {mem_mb: "8000 * attempt", runtime: "60 * attempt"}
   summary:            {mem_mb: "2000 * attempt", runtime: "15 * attempt"}

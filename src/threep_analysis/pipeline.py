@@ -251,6 +251,14 @@ def _parser() -> argparse.ArgumentParser:
     s.set_defaults(func=lambda a: _stages().run_transmission(
         a.dataset, _opt(a.bench), _opt(a.sweep), a.out, n_boot=a.n_boot, seed=a.seed))
 
+    s = sub.add_parser("stopping")
+    s.add_argument("--dataset", required=True, type=Path)
+    s.add_argument("--tracks", required=True, type=Path)
+    s.add_argument("--out", required=True, type=Path)
+    boot(s)
+    s.set_defaults(func=lambda a: _stages().run_stopping(
+        a.dataset, a.tracks, a.out, n_boot=a.n_boot, seed=a.seed))
+
     s = sub.add_parser("friction")
     s.add_argument("--dataset", required=True, type=Path)
     s.add_argument("--stopping", default="")

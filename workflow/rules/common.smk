@@ -94,13 +94,20 @@ def tracks_of(experiment):
     return str(RES / "tracks" / f"{experiment}.parquet") if experiment in TRACKED else []
 
 
+def stopping_fits():
+    """The stopping fits table (mu- for the force ratio), or nothing without stopping tests."""
+    return str(RES / "friction" / "stopping.csv") if "stopping" in EXPERIMENTS else []
+
+
 def stage_jsons():
     """The per-stage JSON files that make up summary.json, for the experiments present."""
     parts = []
     if {"transmission_bench", "transmission_sweep"} & set(EXPERIMENTS):
         parts.append(RES / "transmission" / "transmission.json")
-    if {"claw_drag", "claw_self_pull", "stopping"} & set(EXPERIMENTS):
+    if {"claw_drag", "claw_self_pull"} & set(EXPERIMENTS):
         parts.append(RES / "friction" / "friction.json")
+    if "stopping" in EXPERIMENTS:
+        parts.append(RES / "friction" / "stopping.json")
     if "locomotion" in EXPERIMENTS:
         parts += [RES / "locomotion" / "locomotion.json", RES / "claws" / "claws.json"]
     return [str(p) for p in parts]
@@ -133,8 +140,10 @@ def figure_tables():
     t = []
     if "transmission_bench" in exp or "transmission_sweep" in exp:
         t += [RES / "transmission" / "bench.csv", RES / "transmission" / "sweep.csv"]
-    if {"claw_drag", "claw_self_pull", "stopping"} & exp:
-        t += [RES / "friction" / "peaks.csv", RES / "friction" / "stopping.csv"]
+    if {"claw_drag", "claw_self_pull"} & exp:
+        t.append(RES / "friction" / "peaks.csv")
+    if "stopping" in exp:
+        t.append(RES / "friction" / "stopping.csv")
     if "locomotion" in exp:
         t += [RES / "locomotion" / "kinematics.parquet", RES / "locomotion" / "trials.csv",
               RES / "locomotion" / "conditions.csv", RES / "claws" / "fractions.csv"]
@@ -158,7 +167,7 @@ def gap_inputs():
          RES / "tracks" / "locomotion.parquet", RES / "claws" / "fractions.csv"]
     if {"transmission_bench", "transmission_sweep"} & exp:
         t += [RES / "transmission" / "bench.csv", RES / "transmission" / "sweep.csv"]
-    if {"claw_drag", "claw_self_pull", "stopping"} & exp:
+    if "stopping" in exp:
         t.append(RES / "friction" / "stopping.csv")
     return [str(x) for x in t]
 

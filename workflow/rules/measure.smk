@@ -27,15 +27,36 @@ rule transmission:
         "|| (cat {log:q} >&2; exit 1)"
 
 
-rule friction:
-    """Drag and self-pull peak forces, mu+, stopping fits (mu-, resistive force)."""
+rule stopping:
+    """Stopping tests: constant-deceleration fits, mu- and the resistive force."""
     input:
-        stopping=tracks_of("stopping"),
+        tracks=RES / "tracks" / "stopping.parquet",
+        meta=meta_files(),
+    output:
+        fits=RES / "friction" / "stopping.csv",
+        json=RES / "friction" / "stopping.json",
+    params:
+        stage=STAGE,
+        dataset=RAW,
+        boot=BOOT,
+        outdir=lambda wc, output: Path(output.json).parent,
+    conda:
+        ENV
+    log:
+        RES / "logs" / "stopping.log",
+    shell:
+        "{params.stage} stopping --dataset {params.dataset:q} --tracks {input.tracks:q} "
+        "--out {params.outdir:q} {params.boot} 2> {log:q} || (cat {log:q} >&2; exit 1)"
+
+
+rule friction:
+    """Drag and self-pull peak forces, mu+ and the force ratio mu+/mu-."""
+    input:
+        stopping=stopping_fits(),
         forces=trial_files("claw_drag") + trial_files("claw_self_pull"),
         meta=meta_files(),
     output:
         peaks=RES / "friction" / "peaks.csv",
-        stopping=RES / "friction" / "stopping.csv",
         json=RES / "friction" / "friction.json",
     params:
         stage=STAGE,

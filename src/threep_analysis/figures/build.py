@@ -58,7 +58,8 @@ def load_quantities(results_dir: str | Path) -> dict[str, Any]:
     if (r / "summary.json").is_file():
         return dict(json.loads((r / "summary.json").read_text())["quantities"])
     q: dict[str, Any] = {}
-    for f in ("transmission/transmission.json", "friction/friction.json", "locomotion/locomotion.json", "claws/claws.json"):
+    for f in ("transmission/transmission.json", "friction/friction.json", "friction/stopping.json",
+              "locomotion/locomotion.json", "claws/claws.json"):
         if (r / f).is_file():
             q.update(json.loads((r / f).read_text()).get("quantities", {}))
     return q

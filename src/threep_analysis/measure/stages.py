@@ -310,21 +310,34 @@ def run_transmission(
 # friction
 
 
+STOPPING_COLUMNS = ["trial", "decel_mm_s2", "se_decel_mm_s2", "mu_minus", "v0_mm_s",
+                    "t_release_s", "t_stop_s", "rmse_mm"]
+"""Columns of ``friction/stopping.csv`` (one constant-deceleration fit per trial)."""
+
+
 def run_friction(
     dataset_dir: PathLike,
-    tracks_stopping_parquet: PathLike | None,
+    stopping: PathLike | None,
     out_dir: PathLike,
     n_boot: int = 2000,
     seed: int = 0,
 ) -> dict:
-    """Drag peaks, self-pull per-cycle peaks, mu+, stopping fits (mu-, resistive force) and
-    the force asymmetry ratio. Force traces are read (and checked) with
-    :func:`threep_analysis.io.forces.load_force`. Writes ``out_dir/peaks.csv`` (trial,
-    experiment, time_s, force_mN), ``out_dir/stopping.csv`` (per trial fit) and
-    ``out_dir/friction.json``."""
+    """Drag peaks, self-pull per-cycle peaks, mu+ and the force asymmetry ratio mu+/mu-.
+
+    Force traces are read (and checked) with :func:`threep_analysis.io.forces.load_force`.
+    ``stopping``: the stopping fits ``friction/stopping.csv`` written by
+    :func:`run_stopping` (mu- for the ratio), None (no ratio), or -- for scripts -- the
+    stopping tracks ``tracks/stopping.parquet``, in which case :func:`run_stopping` is run
+    first into ``out_dir``. Writes ``out_dir/peaks.csv`` (trial, experiment, time_s,
+    force_mN) and ``out_dir/friction.json``; the workflow runs the two separately so that a
+    force file does not re-run what depends on the stopping fits only."""
     from threep_analysis.io.forces import load_force
 
     out = Path(out_dir)
+    stop_q: dict = {}
+    if stopping is not None and str(stopping).endswith(".parquet"):
+        stop_q = run_stopping(dataset_dir, stopping, out, n_boot, seed)
+        stopping = out / "stopping.csv"
     ds = load_dataset(dataset_dir, validate=True, experiments=["claw_drag", "claw_self_pull"])
     mass = _robot(ds, "mass_mg")
     w = weight_mN(mass)
@@ -433,58 +446,68 @@ def run_friction(
         out / "peaks.csv",
         pd.DataFrame(peak_rows, columns=["trial", "experiment", "time_s", "force_mN"]),
     )
-    # stopping
+    if stopping is not None and num_reps is not None:
+        fits = _read_stopping_fits(stopping)
+        if fits:
+            mm = fr.mu_minus_from_trials(fits, mass, n_boot, seed + 1)
+            q["friction.force_asymmetry_ratio"] = entry(
+                "friction.force_asymmetry_ratio",
+                q["friction.mu_plus"]["value"] / mm.mu_minus,
+                fr.ratio_ci(num_reps, mm.replicates),
+                "mu+ / mu-; CI: percentile of the ratio of independent bootstrap replicates",
+                len(sp_vals) + mm.n_trials,
+            )
+    write_stage_json(out / "friction.json", "friction", q, excl, notes)
+    return {**stop_q, **q}
+
+
+def _read_stopping_fits(path: PathLike) -> list[fr.StoppingResult]:
+    """The per-trial fits of ``friction/stopping.csv`` (only what mu- needs)."""
+    t = pd.read_csv(path)
+    return [fr.StoppingResult(float(r.decel_mm_s2), float(r.se_decel_mm_s2), float(r.t_stop_s),
+                              float("nan"), float(r.v0_mm_s), float(r.t_release_s),
+                              float(r.rmse_mm), 0) for r in t.itertuples()]
+
+
+def run_stopping(
+    dataset_dir: PathLike,
+    tracks_stopping_parquet: PathLike,
+    out_dir: PathLike,
+    n_boot: int = 2000,
+    seed: int = 0,
+) -> dict:
+    """Stopping tests: a constant-deceleration fit per trial (cruise, then uniform
+    deceleration to rest), mu- = mean deceleration / g and the resistive force mu- m g.
+
+    Writes ``out_dir/stopping.csv`` (:data:`STOPPING_COLUMNS`) and ``out_dir/stopping.json``
+    (stage ``stopping``: ``friction.mu_minus``, ``friction.resistive_force_mN``)."""
+    out = Path(out_dir)
+    ds = load_dataset(dataset_dir, validate=False)
+    mass = _robot(ds, "mass_mg")
+    q: dict[str, dict] = {}
+    excl: list[dict] = []
     stop_rows = []
     fits = []
-    if tracks_stopping_parquet is not None:
-        df = _read_tracks(tracks_stopping_parquet)
-        for tid, g in df.groupby("trial", sort=True):
-            xy = _cols(g, "body", tracks_stopping_parquet, "xy")
-            s = _principal_projection(xy)
-            t = g["time_s"].to_numpy(float)
-            try:
-                r = fr.fit_stopping(t, s)
-            except ValueError as exc:
-                excl.append(excluded(tid, "friction", f"stopping fit: {exc}"))
-                continue
-            if not (r.t_stop_s < t[np.isfinite(s)][-1]):
-                excl.append(
-                    excluded(
-                        tid,
-                        "friction",
-                        "stopping: body not at rest before the end of the recording",
-                    )
-                )
-                continue
-            fits.append(r)
-            stop_rows.append(
-                {
-                    "trial": tid,
-                    "decel_mm_s2": r.decel_mm_s2,
-                    "se_decel_mm_s2": r.se_decel_mm_s2,
-                    "mu_minus": r.mu_minus,
-                    "v0_mm_s": r.v0_mm_s,
-                    "t_release_s": r.t_release_s,
-                    "t_stop_s": r.t_stop_s,
-                    "rmse_mm": r.rmse_mm,
-                }
-            )
-    write_csv(
-        out / "stopping.csv",
-        pd.DataFrame(
-            stop_rows,
-            columns=[
-                "trial",
-                "decel_mm_s2",
-                "se_decel_mm_s2",
-                "mu_minus",
-                "v0_mm_s",
-                "t_release_s",
-                "t_stop_s",
-                "rmse_mm",
-            ],
-        ),
-    )
+    df = _read_tracks(tracks_stopping_parquet)
+    for tid, g in df.groupby("trial", sort=True):
+        xy = _cols(g, "body", tracks_stopping_parquet, "xy")
+        s = _principal_projection(xy)
+        t = g["time_s"].to_numpy(float)
+        try:
+            r = fr.fit_stopping(t, s)
+        except ValueError as exc:
+            excl.append(excluded(tid, "friction", f"stopping fit: {exc}"))
+            continue
+        if not (r.t_stop_s < t[np.isfinite(s)][-1]):
+            excl.append(excluded(tid, "friction",
+                                 "stopping: body not at rest before the end of the recording"))
+            continue
+        fits.append(r)
+        stop_rows.append({"trial": tid, "decel_mm_s2": r.decel_mm_s2,
+                          "se_decel_mm_s2": r.se_decel_mm_s2, "mu_minus": r.mu_minus,
+                          "v0_mm_s": r.v0_mm_s, "t_release_s": r.t_release_s,
+                          "t_stop_s": r.t_stop_s, "rmse_mm": r.rmse_mm})
+    write_csv(out / "stopping.csv", pd.DataFrame(stop_rows, columns=STOPPING_COLUMNS))
     if fits:
         mm = fr.mu_minus_from_trials(fits, mass, n_boot, seed + 1)
         q["friction.mu_minus"] = entry(
@@ -497,16 +520,7 @@ def run_friction(
             f"mu- m g with m = {mass:g} mg; " + mm.method,
             mm.n_trials,
         )
-        if num_reps is not None:
-            ratio = q["friction.mu_plus"]["value"] / mm.mu_minus
-            q["friction.force_asymmetry_ratio"] = entry(
-                "friction.force_asymmetry_ratio",
-                ratio,
-                fr.ratio_ci(num_reps, mm.replicates),
-                "mu+ / mu-; CI: percentile of the ratio of independent bootstrap replicates",
-                len(sp_vals) + mm.n_trials,
-            )
-    write_stage_json(out / "friction.json", "friction", q, excl, notes)
+    write_stage_json(out / "stopping.json", "stopping", q, excl, [])
     return q
 
 
