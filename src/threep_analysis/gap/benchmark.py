@@ -28,28 +28,17 @@ TINY_PRESET = "gap_tiny"
 """Preset of the default-test benchmark (3 datasets in well under a minute)."""
 TINY_PLAN: dict = {
     "loc_frequencies_hz": [20, 60, 100, 140, 180, 220],
-    "loc_conditions": [("tunnel", 1.0), ("tunnel", 0.5), ("free", 1.0)],
-    "loc_trials": 2,
     "loc_cycles": 10,
     "warmup_cycles": 8,
-    "xyzpts_every": 3,
-    "drag_trials": 1,
     "drag_duration_s": 3.0,
-    "drag_rate_hz": 500.0,
-    "self_pull_trials": 1,
     "self_pull_duration_s": 0.3,
-    "self_pull_rate_hz": 5000.0,
-    "self_pull_frequency_hz": 80.0,
-    "stopping_speeds_mm_s": [150.0, 250.0],
-    "stopping_rate_hz": 2000.0,
-    "bench_amplitudes": [1.0],
-    "bench_frequency_hz": 20.0,
-    "bench_cycles": 3,
     "sweep_frequencies_hz": [10, 60, 110, 160, 210, 250],
     "sweep_cycles": 6,
 }
-"""Plan of :data:`TINY_PRESET` (6 locomotion frequencies, short trials). Registered in the
-lab's PRESETS at run time when the lab does not define it (to be moved to lab/params.py)."""
+"""Overrides of the lab's ``gap_bench`` plan that make :data:`TINY_PRESET` (6 locomotion
+frequencies, short trials and tests). Registered in the lab's PRESETS at run time when the
+lab does not define it (to be moved to lab/params.py); every other key comes from
+``gap_bench``, so plan keys the lab adds later are inherited."""
 STRENGTH_RANGE: tuple[float, float] = (0.6, 1.5)
 """Strengths of the hidden effects (uniform)."""
 EFFECT_NAMES: tuple[str, ...] = tuple(sorted(LIBRARY))
@@ -87,7 +76,7 @@ def _ensure_preset(preset: str) -> None:
     from threep_analysis.lab.params import PRESETS
 
     if preset == TINY_PRESET and preset not in PRESETS:
-        PRESETS[preset] = TINY_PLAN
+        PRESETS[preset] = {**PRESETS[BENCH_PRESET], **TINY_PLAN}
 
 
 def run_one(index: int, seed: int, work_dir: PathLike, n_boot_test: int = 19,

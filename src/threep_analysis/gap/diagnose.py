@@ -408,7 +408,7 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
         m = fitted_models.get(key) or fit_fn(key, cur)
         fitted_models[key] = m
         s = m.statistic(split.heldout)
-        change = _prediction_change(cur, m, split)
+        change = _effect_size(m, name, split)
         if change is not None and change < MIN_EFFECT_SIZE:
             steps.append({"tried": name, "heldout_T": s["T"], "accepted": False,
                           "reason": f"supported by its observable but the fitted effect changes "
@@ -452,18 +452,19 @@ claw-ground contact that ``claw_slip`` is about), so once ``claw_slip`` is selec
 ``velocity_drag`` needs the held-out speeds, not the stopping tests alone."""
 MIN_EFFECT_SIZE: float = 0.005
 """An effect added on its independent evidence alone must change the predicted speeds by at
-least 0.5 % (max over train and held-out conditions); a fitted effect of zero size is not
-an explanation."""
+least 0.5 % (max over train and held-out conditions, the effect switched off at the fitted
+values of everything else); a fitted effect of zero size is not an explanation."""
 
 
-def _prediction_change(a, b, split: Split) -> float | None:
-    """Max relative difference of two locomotion models' condition-mean predictions over
-    train and held-out conditions (None for transmission models)."""
-    if not hasattr(a, "predict_conditions"):
+def _effect_size(model, name: str, split: Split) -> float | None:
+    """Max relative change of a fitted locomotion model's condition-mean predictions (train
+    and held-out conditions) when effect ``name`` is switched off at the fitted values of
+    everything else (None for transmission models)."""
+    if not hasattr(model, "without"):
         return None
     cond = sim.condition_means(pd.concat([split.train.loco, split.heldout.loco], ignore_index=True))
-    pa = a.predict_conditions(cond, split.train.geometry)
-    pb = b.predict_conditions(cond, split.train.geometry)
+    pa = model.predict_conditions(cond, split.train.geometry, model.without(name))
+    pb = model.predict_conditions(cond, split.train.geometry)
     return float(np.max(np.abs(pb - pa) / np.maximum(np.abs(pa), 1e-6)))
 
 

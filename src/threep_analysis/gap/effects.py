@@ -54,6 +54,8 @@ class Effect:
     names: tuple[str, ...] = ()
     lower: tuple[float, ...] = ()
     upper: tuple[float, ...] = ()
+    null: tuple[float, ...] | None = None
+    """Parameters (fitting coordinates) at which the effect does nothing (None: none)."""
 
     def starts(self, obs: Observations) -> list[np.ndarray]:
         """Starting points (fitting coordinates); may depend on the data design."""
@@ -113,6 +115,8 @@ class ClawSlip(Effect):
     lower = (0.0, 0.3, 0.0)
     upper = (1.0, 3.0, 0.5)
 
+    null = (1.0, 1.0, 0.0)
+
     def starts(self, obs):
         return [np.array(s) for s in ((0.1, 1.0, 0.0), (0.3, 1.0, 0.05), (0.6, 1.0, 0.0),
                                       (0.2, 0.6, 0.1), (0.2, 1.6, 0.1))]
@@ -136,6 +140,8 @@ class BodyResonance(Effect):
     names = ("loss_per_excess_over_amplitude",)
     lower = (0.0,)
     upper = (20.0,)
+
+    null = (0.0,)
 
     def starts(self, obs):
         return [np.array([v]) for v in (0.3, 1.0, 3.0)]
@@ -164,6 +170,8 @@ class WallContact(Effect):
     lower = (-0.1, -0.05)
     upper = (0.6, 0.3)
 
+    null = (0.0, 0.0)
+
     def starts(self, obs):
         return [np.array(v) for v in ((0.0, 0.0), (0.02, 0.01), (0.1, 0.0))]
 
@@ -181,6 +189,8 @@ class VelocityDrag(Effect):
     names = ("log10_k_per_s",)
     lower = (-1.0, )
     upper = (3.5,)
+
+    null = (-9.0,)
 
     def starts(self, obs):
         return [np.array([v]) for v in (0.0, 1.0, 2.0)]
@@ -474,6 +484,17 @@ class LocomotionModel:
         self.cost_ = cost
         self.params_ = self.physical()
         return self
+
+    def without(self, name: str) -> np.ndarray:
+        """Fitted parameters with effect ``name`` switched off (its ``null`` values)."""
+        th = np.array(self.theta_, float)
+        i = 0 if self.fixed_base is not None else 2
+        for e in self._effects():
+            k = len(e.names)
+            if e.name == name and e.null is not None:
+                th[i:i + k] = e.null
+            i += k
+        return th
 
     def physical(self) -> dict[str, dict[str, float]]:
         th = self.theta_
