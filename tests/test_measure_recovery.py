@@ -2,8 +2,8 @@
 (benchmarks/validate_recovery.py): a fast check on one small randomized dataset, and the
 full validation set (3 seeds + 3 randomized parameter sets, paper preset) as a slow test.
 
-The dip set, whose pipeline definition differs from the lab truth's (see
-docs/validation.md), is checked for structure, not for agreement."""
+The dip set is not judged on the quick dataset (7 frequencies, 2 trials: the pooled dip
+test has little power there; docs/validation.md); its yardstick is tested on its own."""
 
 from __future__ import annotations
 
@@ -38,8 +38,8 @@ CORE = [
     "locomotion.max_speed_mm_s",
     "claws.p_forward",
 ]
-# not compared with the truth: the dip set's definition differs from the lab's (a
-# significance test vs a 12 % effect size; docs/validation.md)
+# not held to the truth in the quick test: 2 trials at 7 frequencies give the pooled dip
+# test little power (the full validation set judges it; docs/validation.md)
 DEFINITION_DIFFERS = {"locomotion.dip_frequencies_hz"}
 
 
@@ -88,6 +88,20 @@ def test_harness_compare_logic():
     assert rows["transmission.amplitude_max_rel_deviation"]["pass"] is True
     summary["quantities"].pop("a.x")
     assert _by_quantity(vr.compare("t", summary, truth))["a.x"]["pass"] is None
+
+
+def test_harness_dip_yardstick():
+    """Truth dips must be found; an extra detection is wrong only where the true depth is
+    clearly small, and near-threshold frequencies may go either way."""
+    vr = _harness()
+    depth = {"30": -0.02, "50": 0.15, "80": 0.05, "120": 0.0}
+    j = vr.judge_dips
+    assert j([50.0], [50.0], depth)["pass"] is True
+    assert j([], [50.0], depth)["pass"] is False                     # missed
+    assert j([50.0, 120.0], [50.0], depth)["pass"] is False          # false: depth 0
+    r = j([50.0, 80.0], [50.0], depth)                                # 5 %: near threshold
+    assert r["pass"] is True and "near-threshold" in r["note"]
+    assert j([50.0], [50.0, 80.0], None)["pass"] is False            # no depths: set equality
 
 
 @pytest.mark.slow
