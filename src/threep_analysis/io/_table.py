@@ -122,43 +122,43 @@ def parse_plain_csv(buf: np.ndarray, n_cols: int, padded: bool = False) -> np.nd
     return out[:n_vals].reshape(n_vals // n_cols, n_cols) if n_cols else np.empty((0, 0))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _parse_plain_kernel(b, n, n_cols, out, pow10):  # pragma: no cover - compiled
-    """Parse the body of ``b[:n]`` (``b[n:]`` = ``_PAD`` sentinels) into the flat ``out``;
+    """Parse the body of ``b[np.uint64(:n)]`` (``b[np.uint64(n:)]`` = ``_PAD`` sentinels) into the flat ``out``;
     returns the number of values written or -1 (not a plain file)."""
     i = 0
     # skip the header line (a quote in it could hide a line break: refuse)
-    while b[i] != 10:
-        c = b[i]
-        if c == 34 or (c == 13 and b[i + 1] != 10):
+    while b[np.uint64(i)] != 10:
+        c = b[np.uint64(i)]
+        if c == 34 or (c == 13 and b[np.uint64(i + 1)] != 10):
             return -1
         i += 1
     i += 1
     k = 0
     nan = np.nan
     while i < n:
-        c = b[i]
+        c = b[np.uint64(i)]
         if c == 10:  # empty line: skipped
             i += 1
             continue
         if c == 13:
-            if b[i + 1] == 10:
+            if b[np.uint64(i + 1)] == 10:
                 i += 2
                 continue
             return -1
         row_end = k + n_cols
         while True:  # one cell per iteration; i at the cell's first byte
-            c = b[i]
+            c = b[np.uint64(i)]
             # fast path with few data-dependent branches, for [-]d{1,5}.d{6} followed by
             # , \n or \r (the %.6f our writers produce); the general code below handles
             # everything else and gives the same value for these cells (tested)
             neg = c == 45
             j = i + 1 if neg else i
-            e0 = np.int64(b[j]) - 48
-            e1 = np.int64(b[j + 1]) - 48
-            e2 = np.int64(b[j + 2]) - 48
-            e3 = np.int64(b[j + 3]) - 48
-            e4 = np.int64(b[j + 4]) - 48
+            e0 = np.int64(b[np.uint64(j)]) - 48
+            e1 = np.int64(b[np.uint64(j + 1)]) - 48
+            e2 = np.int64(b[np.uint64(j + 2)]) - 48
+            e3 = np.int64(b[np.uint64(j + 3)]) - 48
+            e4 = np.int64(b[np.uint64(j + 4)]) - 48
             t1 = np.uint64(e1) <= 9
             t2 = t1 & (np.uint64(e2) <= 9)
             t3 = t2 & (np.uint64(e3) <= 9)
@@ -170,16 +170,16 @@ def _parse_plain_kernel(b, n, n_cols, out, pow10):  # pragma: no cover - compile
             iv = iv * 10 + e3 if t3 else iv
             iv = iv * 10 + e4 if t4 else iv
             q = j + n_int + 1  # first decimal
-            f0 = np.int64(b[q]) - 48
-            f1 = np.int64(b[q + 1]) - 48
-            f2 = np.int64(b[q + 2]) - 48
-            f3 = np.int64(b[q + 3]) - 48
-            f4 = np.int64(b[q + 4]) - 48
-            f5 = np.int64(b[q + 5]) - 48
-            sep = b[q + 6]
+            f0 = np.int64(b[np.uint64(q)]) - 48
+            f1 = np.int64(b[np.uint64(q + 1)]) - 48
+            f2 = np.int64(b[np.uint64(q + 2)]) - 48
+            f3 = np.int64(b[np.uint64(q + 3)]) - 48
+            f4 = np.int64(b[np.uint64(q + 4)]) - 48
+            f5 = np.int64(b[np.uint64(q + 5)]) - 48
+            sep = b[np.uint64(q + 6)]
             fast = (
                 (np.uint64(e0) <= 9)
-                & (b[q - 1] == 46)
+                & (b[np.uint64(q - 1)] == 46)
                 & (np.uint64(f0) <= 9) & (np.uint64(f1) <= 9) & (np.uint64(f2) <= 9)
                 & (np.uint64(f3) <= 9) & (np.uint64(f4) <= 9) & (np.uint64(f5) <= 9)
                 & ((sep == 44) | (sep == 10) | (sep == 13))
@@ -195,8 +195,8 @@ def _parse_plain_kernel(b, n, n_cols, out, pow10):  # pragma: no cover - compile
             elif c == 44 or c == 10 or c == 13:  # empty cell
                 v = nan
             elif c == 78 or c == 110:  # N / n: NaN, nan, NAN
-                c1 = b[i + 1]
-                c2 = b[i + 2]
+                c1 = b[np.uint64(i + 1)]
+                c2 = b[np.uint64(i + 2)]
                 if not ((c == 78 and c1 == 97 and c2 == 78) or (c == 110 and c1 == 97
                         and c2 == 110) or (c == 78 and c1 == 65 and c2 == 78)):
                     return -1
@@ -209,7 +209,7 @@ def _parse_plain_kernel(b, n, n_cols, out, pow10):  # pragma: no cover - compile
                 mant = 0
                 start = i
                 while True:
-                    d = np.int64(b[i]) - 48
+                    d = np.int64(b[np.uint64(i)]) - 48
                     if d < 0 or d > 9:
                         break
                     mant = mant * 10 + d
@@ -217,18 +217,18 @@ def _parse_plain_kernel(b, n, n_cols, out, pow10):  # pragma: no cover - compile
                 nd = i - start
                 exp10 = 0
                 plain_int = True
-                if b[i] == 46:
+                if b[np.uint64(i)] == 46:
                     plain_int = False
                     i += 1
                     fs = i
                     # common case (our writers' %.6f): exactly 6 decimals, no loop
-                    d1 = np.int64(b[i]) - 48
-                    d2 = np.int64(b[i + 1]) - 48
-                    d3 = np.int64(b[i + 2]) - 48
-                    d4 = np.int64(b[i + 3]) - 48
-                    d5 = np.int64(b[i + 4]) - 48
-                    d6 = np.int64(b[i + 5]) - 48
-                    d7 = np.int64(b[i + 6]) - 48
+                    d1 = np.int64(b[np.uint64(i)]) - 48
+                    d2 = np.int64(b[np.uint64(i + 1)]) - 48
+                    d3 = np.int64(b[np.uint64(i + 2)]) - 48
+                    d4 = np.int64(b[np.uint64(i + 3)]) - 48
+                    d5 = np.int64(b[np.uint64(i + 4)]) - 48
+                    d6 = np.int64(b[np.uint64(i + 5)]) - 48
+                    d7 = np.int64(b[np.uint64(i + 6)]) - 48
                     if ((d1 | d2 | d3 | d4 | d5 | d6) & ~np.int64(15)) == 0 and (
                         d1 <= 9 and d2 <= 9 and d3 <= 9 and d4 <= 9 and d5 <= 9 and d6 <= 9
                     ) and not (0 <= d7 <= 9):
@@ -237,7 +237,7 @@ def _parse_plain_kernel(b, n, n_cols, out, pow10):  # pragma: no cover - compile
                         )
                         i += 6
                     while True:
-                        d = np.int64(b[i]) - 48
+                        d = np.int64(b[np.uint64(i)]) - 48
                         if d < 0 or d > 9:
                             break
                         mant = mant * 10 + d
@@ -246,17 +246,17 @@ def _parse_plain_kernel(b, n, n_cols, out, pow10):  # pragma: no cover - compile
                     nd += i - fs
                 if nd == 0 or nd > 18 or mant > 9007199254740992:  # 2**53
                     return -1
-                c = b[i]
+                c = b[np.uint64(i)]
                 if c == 101 or c == 69:  # e / E
                     plain_int = False
                     i += 1
-                    eneg = b[i] == 45
-                    if eneg or b[i] == 43:
+                    eneg = b[np.uint64(i)] == 45
+                    if eneg or b[np.uint64(i)] == 43:
                         i += 1
                     es = i
                     e = 0
                     while True:
-                        d = np.int64(b[i]) - 48
+                        d = np.int64(b[np.uint64(i)]) - 48
                         if d < 0 or d > 9:
                             break
                         if e < 100000:
@@ -277,9 +277,9 @@ def _parse_plain_kernel(b, n, n_cols, out, pow10):  # pragma: no cover - compile
                         return -1
                 if neg:
                     v = -v
-            out[k] = v
+            out[np.uint64(k)] = v
             k += 1
-            c = b[i]
+            c = b[np.uint64(i)]
             if c == 44:  # another cell must follow in this row
                 if k >= row_end:
                     return -1
@@ -288,7 +288,7 @@ def _parse_plain_kernel(b, n, n_cols, out, pow10):  # pragma: no cover - compile
             if c == 10:
                 i += 1
                 break
-            if c == 13 and b[i + 1] == 10:
+            if c == 13 and b[np.uint64(i + 1)] == 10:
                 i += 2
                 break
             return -1
