@@ -225,13 +225,11 @@ def condition_means(loco: pd.DataFrame, value: str = "speed_mm_s") -> pd.DataFra
     and the medians of the measured claw amplitude (mm), per-stroke slip probability and
     vertical-sd excess (mm) when the table has them (inputs of the sim and its effects)."""
     key = ["setup", "amplitude", "frequency_hz"]
-    g = loco.groupby(key, sort=True)[value]
-    out = g.agg(["mean", "std", "count"]).reset_index()
+    spec = {"mean": (value, "mean"), "sd": (value, "std"), "n": (value, "count")}
     for extra in ("claw_amplitude_mm", "claw_p_slip", "vertical_excess_mm"):
         if extra in loco.columns and extra != value:
-            a = loco.groupby(key, sort=True)[extra].median().reset_index()
-            out = out.merge(a, on=key, how="left")
-    return out.rename(columns={"std": "sd", "count": "n"})
+            spec[extra] = (extra, "median")
+    return loco.groupby(key, sort=True).agg(**spec).reset_index()
 
 
 def noise_model(loco: pd.DataFrame) -> tuple[float, float]:
