@@ -52,8 +52,8 @@ DEFAULT_PARAMETERS: dict[str, float] = {
     "kinetic_ratio": 0.12,  # ploughing force / median holding strength while slipping backward
     "plough_strengthening": 1.5,
     "plough_speed_ref_mm_s": 30.0,  # ploughing strengthens as 1 + k ln(1 + |u| / this)
-    "forward_impact_drag_mN_s2_per_mm2": 3.5e-6,  # pins hitting asperities sliding forward
-    "backward_impact_drag_mN_s2_per_mm2": 1.6e-5,  # pins ploughing fibres backward (~u^2)
+    "forward_impact_drag_mN_s2_per_mm2": 5.0e-6,  # pins hitting asperities sliding forward
+    "backward_impact_drag_mN_s2_per_mm2": 2.6e-5,  # pins ploughing fibres backward (~u^2)
     "catch_skip_speed_mm_s": 600.0,  # catch probability 1 / (1 + (|u| / this)^4) at an asperity
     "pin_vertical_coupling": 0.03,  # vertical force per unit claw force (pin angle)
     "inertial_coupling_mg": 12.0,  # effective moving mass coupling output accel to vertical
@@ -117,8 +117,8 @@ RANDOM_RANGES: dict[str, tuple[float, float, str]] = {
     "kinetic_ratio": (0.09, 0.15, "lin"),
     "plough_strengthening": (1.0, 2.0, "lin"),
     "plough_speed_ref_mm_s": (15.0, 60.0, "log"),
-    "forward_impact_drag_mN_s2_per_mm2": (2.8e-6, 4.5e-6, "log"),
-    "backward_impact_drag_mN_s2_per_mm2": (1.2e-5, 2.1e-5, "log"),
+    "forward_impact_drag_mN_s2_per_mm2": (4.0e-6, 6.3e-6, "log"),
+    "backward_impact_drag_mN_s2_per_mm2": (2.0e-5, 3.4e-5, "log"),
     "catch_skip_speed_mm_s": (450.0, 800.0, "log"),
     "pin_vertical_coupling": (0.0, 0.06, "lin"),
     "inertial_coupling_mg": (9.0, 15.0, "lin"),
