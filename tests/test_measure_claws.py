@@ -139,3 +139,35 @@ def test_compiled_locomotion_helpers_equal_numpy():
             assert (first, last) == ((idx[0], idx[-1]) if idx.size else (-1, -1))
     ok, cnt, first, last = _finite_rows(np.full((4, 2), np.nan))
     assert cnt == 0 and first == last == -1 and not ok.any()
+
+
+@pytest.mark.parametrize("trial", ["loc_free_a100_f010_r1", "", "123", "t ä/β"])
+def test_per_frame_table_equals_public_pandas_construction(trial):
+    """analyze_trial builds its table with pandas' unvalidated constructors; the result
+    equals the public ones (values, dtypes, categories, index)."""
+    import pandas as pd
+
+    from threep_analysis.measure.locomotion import (
+        KINEMATICS_COLUMNS,
+        _frame_table,
+        _trial_column,
+    )
+
+    n = 50
+    rng = np.random.default_rng(1)
+    col = _trial_column(trial, n)
+    ref = pd.Categorical.from_codes(np.zeros(n, dtype=np.int8), categories=[trial],
+                                    validate=False)
+    assert col.dtype == ref.dtype and list(col.categories) == [trial]
+    assert col.categories.dtype == ref.categories.dtype
+    assert pd.Series(col).equals(pd.Series(ref))
+    codes = rng.choice(np.array([STICK, FORWARD, BACKWARD, UNKNOWN]), n)
+    columns = [col, np.arange(n, dtype=np.int64)]
+    columns += [rng.normal(size=n) for _ in range(7)]
+    columns += [state_labels(codes), state_labels(codes[::-1].copy())]
+    columns[6] = rng.normal(size=(n, 3))[:, 2]  # a strided view, as body_z_mm is
+    got = _frame_table(columns, n)
+    want = pd.DataFrame(dict(zip(KINEMATICS_COLUMNS, columns, strict=True)), copy=False)
+    assert got.equals(want)
+    assert list(got.columns) == KINEMATICS_COLUMNS and got.columns.dtype == want.columns.dtype
+    assert (got.dtypes == want.dtypes).all() and got.index.equals(want.index)

@@ -405,9 +405,7 @@ def analyze_trial(
     if n_cycles < min_cycles:
         reasons.append(f"too few cycles tracked ({n_cycles:.1f} < {min_cycles:g})")
     frames: dict[str, object] = {
-        "trial": pd.Categorical.from_codes(
-            np.zeros(n, dtype=np.int8), categories=[trial], validate=False
-        ),
+        "trial": _trial_column(trial, n),
         "frame": np.arange(n, dtype=np.int64),
         "time_s": t,
     }
@@ -472,6 +470,19 @@ def analyze_trial(
 
 
 _KINEMATICS_INDEX = pd.Index(KINEMATICS_COLUMNS)
+
+
+def _trial_column(trial: str, n: int) -> pd.Categorical:
+    """``pd.Categorical.from_codes(zeros(n), categories=[trial])``: one category, so the
+    categories need no uniqueness / NaN validation, which is most of the cost (about
+    0.1 ms per trial); pandas' unvalidated dtype constructor is used when present (same
+    result, tested), the public one otherwise."""
+    codes = np.zeros(n, dtype=np.int8)
+    try:
+        dtype = pd.CategoricalDtype._from_fastpath(pd.Index([trial]), False)
+    except (AttributeError, TypeError):  # pragma: no cover - other pandas
+        return pd.Categorical.from_codes(codes, categories=[trial], validate=False)
+    return pd.Categorical.from_codes(codes, dtype=dtype, validate=False)
 
 
 def _frame_table(columns: list, n: int) -> pd.DataFrame:
