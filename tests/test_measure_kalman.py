@@ -204,3 +204,23 @@ def test_smooth_without_loglik_changes_nothing_else():
               "velocity_sd_mm_s"):
         assert _same_bits(getattr(a, f), getattr(b, f)), f
     assert a.measurement_sd_mm == b.measurement_sd_mm and a.jerk_psd == b.jerk_psd
+
+
+def test_compiled_sd_and_any_finite_equal_numpy():
+    from threep_analysis.measure.kalman import _any_finite, _sd_from_var
+
+    rng = np.random.default_rng(2)
+    ps = rng.normal(0, 1, (500, 3)) * 10.0 ** rng.uniform(-8, 4, (500, 3))
+    ps[:6, :2] = [[-0.0, 0.0], [np.nan, -1.0], [np.inf, -np.inf], [0.0, -0.0],
+                  [-1e-300, 5e-324], [np.nan, np.nan]]
+    a, b = _sd_from_var(ps)
+    for got, j in ((a, 0), (b, 1)):
+        with np.errstate(invalid="ignore"):
+            want = np.sqrt(np.maximum(ps[:, j], 0.0))
+        assert got.flags.c_contiguous
+        assert np.array_equal(np.isnan(got), np.isnan(want))
+        ok = ~np.isnan(want)
+        assert np.array_equal(got[ok].view(np.int64), want[ok].view(np.int64))
+    for y in (np.full(5, np.nan), np.array([np.nan, np.inf, 1.0]), np.array([np.inf]),
+              np.empty(0), np.array([-np.inf, np.nan])):
+        assert _any_finite(y) == bool(np.any(np.isfinite(y)))

@@ -741,6 +741,30 @@ def jerk_psd_whittle(y_mm: np.ndarray, dt_s: float, r_mm2: float, seg: int = 128
     return float(10.0**best * r_mm2 / dt_s**5)
 
 
+@njit(cache=True)
+def _any_finite(y):  # pragma: no cover - compiled
+    """``np.any(np.isfinite(y))`` with an early exit."""
+    for i in range(y.shape[0]):
+        if np.isfinite(y[i]):
+            return True
+    return False
+
+
+@njit(cache=True)
+def _sd_from_var(ps):  # pragma: no cover - compiled
+    """``np.sqrt(np.maximum(ps[:, j], 0.0))`` for j = 0, 1 as contiguous arrays (same
+    values: NaN stays NaN; on a tie, -0.0 vs 0.0, ``np.maximum`` returns its second operand, 0.0)."""
+    n = ps.shape[0]
+    a = np.empty(n)
+    b = np.empty(n)
+    for i in range(n):
+        x = ps[i, 0]
+        a[i] = np.sqrt(x if (x > 0.0 or np.isnan(x)) else 0.0)
+        x = ps[i, 1]
+        b[i] = np.sqrt(x if (x > 0.0 or np.isnan(x)) else 0.0)
+    return a, b
+
+
 @dataclass(frozen=True)
 class SmoothResult:
     """Smoothed track: position (mm), velocity (mm/s), acceleration (mm/s^2) and the
@@ -774,7 +798,7 @@ def smooth_ca(
     """
     y = np.ascontiguousarray(y_mm, dtype=float)
     n = y.size
-    if n == 0 or not np.any(np.isfinite(y)):
+    if n == 0 or not _any_finite(y):
         nan = np.full(n, np.nan)
         return SmoothResult(nan, nan, nan, nan, nan, float("nan"), float("nan"), float("nan"))
     sd = measurement_sd_mm(y) if measurement_sd is None else float(measurement_sd)
@@ -790,12 +814,13 @@ def smooth_ca(
     xs = np.empty((n, 3))
     ps = np.empty((n, 3))
     ll = _ca_rts_ll(y, float(dt_s), q, r, xs, ps, bool(compute_loglik))
+    pos_sd, vel_sd = _sd_from_var(ps)  # sqrt(maximum(var, 0)) of columns 0, 1 (compiled)
     return SmoothResult(
         position_mm=xs[:, 0],
         velocity_mm_s=xs[:, 1],
         accel_mm_s2=xs[:, 2],
-        position_sd_mm=np.sqrt(np.maximum(ps[:, 0], 0.0)),
-        velocity_sd_mm_s=np.sqrt(np.maximum(ps[:, 1], 0.0)),
+        position_sd_mm=pos_sd,
+        velocity_sd_mm_s=vel_sd,
         measurement_sd_mm=sd,
         jerk_psd=q,
         loglik=float(ll),
