@@ -82,7 +82,7 @@ def classify_states(
     else:
         sd = np.ascontiguousarray(velocity_sd_mm_s, dtype=float).ravel()
         fin = np.isfinite(sd)
-        ref = median_exact(sd[fin]) if fin.any() else np.inf
+        ref = median_exact(sd if fin.all() else sd[fin]) if fin.any() else np.inf
         limit = max_sd_ratio * ref
     out = _classify_kernel(v, float(threshold_mm_s), sd, float(limit))
     return out.reshape(np.shape(velocity_mm_s))
