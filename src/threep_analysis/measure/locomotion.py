@@ -515,7 +515,10 @@ def max_condition_speed(
 
     The CI bootstraps trials within every condition and takes the maximum of the
     condition means in each replicate (so the selection of the fastest condition is part of
-    the uncertainty). Returns dict(value, ci95, setup, frequency_hz, n_trials)."""
+    the uncertainty). Within a condition the trials' deviations from their mean are
+    rescaled by sqrt(n/(n-1)) before resampling, so a replicate mean has the variance s^2/n
+    (a plain resample of the 2-3 trials of a condition has (n-1)/n of it). Returns
+    dict(value, ci95, setup, frequency_hz, n_trials)."""
     used = trials[
         trials["used"].astype(bool)
         & np.isclose(trials["amplitude"].astype(float), amplitude)
@@ -529,7 +532,8 @@ def max_condition_speed(
     reps = np.empty((n_boot, len(groups)))
     for j, (_, g) in enumerate(groups):  # per condition
         v = g["mean_speed_mm_s"].to_numpy(float)
-        reps[:, j] = v[rng.integers(0, v.size, size=(n_boot, v.size))].mean(axis=1)
+        d = (v - v.mean()) * (np.sqrt(v.size / (v.size - 1.0)) if v.size > 1 else 0.0)
+        reps[:, j] = v.mean() + d[rng.integers(0, v.size, size=(n_boot, v.size))].mean(axis=1)
     k = int(np.argmax(means))
     (setup, freq), gk = groups[k]
     return {
