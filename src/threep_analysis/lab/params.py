@@ -152,8 +152,8 @@ PRESETS: dict[str, dict] = {
     "paper": {
         # dip truth: truth-only full-amplitude runs per frequency and setup, added until the
         # relative s.e. of their mean is <= rel_se or they cost max_steps kernel steps
-        "dip_ensemble_min_runs": 4,
-        "dip_ensemble_max_steps": 400000,
+        "dip_ensemble_min_runs": 2,
+        "dip_ensemble_max_steps": 300000,
         "dip_ensemble_rel_se": 0.01,
         "dip_ensemble_cycles": 20,
         "dip_ensemble_warmup_cycles": 10,
