@@ -107,8 +107,10 @@ def parse_plain_csv(buf: np.ndarray, n_cols: int, padded: bool = False) -> np.nd
     all-integer column pandas reads it as int64 +0). Anything else -- quotes, spaces,
     other text, ragged rows, a lone ``\\r`` inside the file, non-ASCII bytes -- returns
     None so the caller uses the careful reader. The header line is skipped, not parsed.
-    ``padded``: ``buf`` already ends with the 16 sentinel bytes ``_PAD`` (``\\n`` + 15 NUL) (as
-    :func:`read_numeric` reads files); otherwise they are appended here (a copy)."""
+    ``padded``: ``buf`` already ends with the 16 sentinel bytes ``_PAD`` (a line end and
+    15 NUL, as :func:`read_numeric` reads files); otherwise they are appended (a copy)."""
+    if n_cols < 1:
+        return None
     b = np.ascontiguousarray(buf, dtype=np.uint8)
     if not padded:
         b = np.concatenate((b, _PAD))
@@ -119,13 +121,17 @@ def parse_plain_csv(buf: np.ndarray, n_cols: int, padded: bool = False) -> np.nd
     n_vals = _parse_plain_kernel(b, n, n_cols, out, _POW10)
     if n_vals < 0:
         return None
-    return out[:n_vals].reshape(n_vals // n_cols, n_cols) if n_cols else np.empty((0, 0))
+    return out[:n_vals].reshape(n_vals // n_cols, n_cols)
 
 
 @njit(cache=True, error_model="numpy")
 def _parse_plain_kernel(b, n, n_cols, out, pow10):  # pragma: no cover - compiled
-    """Parse the body of ``b[np.uint64(:n)]`` (``b[np.uint64(n:)]`` = ``_PAD`` sentinels) into the flat ``out``;
-    returns the number of values written or -1 (not a plain file)."""
+    """Parse the body of ``b[:n]`` (``b[n:]`` = ``_PAD`` sentinels) into the flat ``out``;
+    returns the number of values written or -1 (not a plain file).
+
+    Indices are cast to unsigned when reading (they are never negative), which spares
+    numba's negative-index wraparound on every byte (2-3x faster); ``error_model="numpy"``
+    drops the zero-division check (the divisors are powers of ten)."""
     i = 0
     # skip the header line (a quote in it could hide a line break: refuse)
     while b[np.uint64(i)] != 10:
