@@ -193,17 +193,23 @@ def test_welch_segments_match_numpy_reference(seed):
     assert _welch_d3(np.full(10, np.nan), 16)[2] == 0
 
 
-def test_smooth_without_loglik_changes_nothing_else():
+def test_smooth_without_loglik_or_sd_changes_nothing_else():
     rng = np.random.default_rng(8)
     dt, _, _, y, _ = _abs_sine_track(60.0, 0.2, 5.0, 0.01, 8)
     y[rng.random(y.size) < 0.03] = np.nan
     a = smooth_ca(y, dt)
     b = smooth_ca(y, dt, compute_loglik=False)
-    assert np.isfinite(a.loglik) and np.isnan(b.loglik)
+    c = smooth_ca(y, dt, compute_loglik=False, compute_sd=False)
+    assert np.isfinite(a.loglik) and np.isnan(b.loglik) and np.isnan(c.loglik)
     for f in ("position_mm", "velocity_mm_s", "accel_mm_s2", "position_sd_mm",
               "velocity_sd_mm_s"):
         assert _same_bits(getattr(a, f), getattr(b, f)), f
-    assert a.measurement_sd_mm == b.measurement_sd_mm and a.jerk_psd == b.jerk_psd
+    for f in ("position_mm", "velocity_mm_s", "accel_mm_s2"):
+        assert _same_bits(getattr(a, f), getattr(c, f)), f
+    assert np.isnan(c.position_sd_mm).all() and np.isnan(c.velocity_sd_mm_s).all()
+    assert np.isfinite(a.velocity_sd_mm_s).all()
+    for r in (b, c):
+        assert a.measurement_sd_mm == r.measurement_sd_mm and a.jerk_psd == r.jerk_psd
 
 
 def test_compiled_sd_and_any_finite_equal_numpy():

@@ -37,12 +37,12 @@ _MAD_TO_SD = 1.482602218505602
 
 @njit(cache=True)
 def _ca_rts(y, dt, q, r, xs_out, ps_out):  # pragma: no cover - compiled
-    """:func:`_ca_rts_ll` with the log-likelihood (see there)."""
-    return _ca_rts_ll(y, dt, q, r, xs_out, ps_out, True)
+    """:func:`_ca_rts_ll` with the log-likelihood and covariances (see there)."""
+    return _ca_rts_ll(y, dt, q, r, xs_out, ps_out, True, True)
 
 
 @njit(cache=True)
-def _ca_rts_ll(y, dt, q, r, xs_out, ps_out, want_ll):  # pragma: no cover - compiled
+def _ca_rts_ll(y, dt, q, r, xs_out, ps_out, want_ll, want_cov):  # pragma: no cover
     """Forward KF + RTS smoother, unrolled scalar code (covariances as 6 unique entries).
 
     The covariance recursions do not depend on the data, only on the dropout pattern.
@@ -54,7 +54,9 @@ def _ca_rts_ll(y, dt, q, r, xs_out, ps_out, want_ll):  # pragma: no cover - comp
 
     Writes the smoothed state (n,3) and the diagonal of the smoothed covariance (n,3).
     Returns the innovations log-likelihood of the valid samples, or NaN when
-    ``want_ll`` is False (its ``log`` per frame is then skipped; nothing else changes)."""
+    ``want_ll`` is False (its ``log`` per frame is then skipped; nothing else changes).
+    ``want_cov`` False skips the smoothed-covariance recursion of the backward pass (a
+    third of the work; the smoothed state does not depend on it) and ``ps_out`` is NaN."""
     n = y.shape[0]
     h = dt
     g = 0.5 * dt * dt
@@ -304,7 +306,7 @@ def _ca_rts_ll(y, dt, q, r, xs_out, ps_out, want_ll):  # pragma: no cover - comp
         s2 = xf[k, 2] + C20 * d0 + C21 * d1 + C22 * d2
         if bss:
             S00, S01, S02, S11, S12, S22 = T00, T01, T02, T11, T12, T22
-        else:
+        elif want_cov:
             D00 = S00 - pp[k + 1, 0]
             D01 = S01 - pp[k + 1, 1]
             D02 = S02 - pp[k + 1, 2]
@@ -350,6 +352,8 @@ def _ca_rts_ll(y, dt, q, r, xs_out, ps_out, want_ll):  # pragma: no cover - comp
         ps_out[k, 0] = S00
         ps_out[k, 1] = S11
         ps_out[k, 2] = S22
+    if not want_cov:
+        ps_out[:, :] = np.nan
     return loglik if want_ll else np.nan
 
 
@@ -786,6 +790,7 @@ def smooth_ca(
     measurement_sd: float | None = None,
     jerk_psd: float | None = None,
     compute_loglik: bool = True,
+    compute_sd: bool = True,
 ) -> SmoothResult:
     """Kalman/RTS-smooth a 1-D position series (mm) sampled every ``dt_s`` seconds.
 
@@ -794,7 +799,10 @@ def smooth_ca(
     series has no usable samples the result is all-NaN; if noise cannot be estimated
     (too short), a DataError-free fallback uses the sample sd of first differences.
     ``compute_loglik=False`` skips the innovations log-likelihood (``loglik`` is then NaN;
-    every other field is unchanged), which saves a ``log`` per frame.
+    every other field is unchanged), which saves a ``log`` per frame. ``compute_sd=False``
+    skips the smoothed covariances (``position_sd_mm`` and ``velocity_sd_mm_s`` are then
+    NaN; the smoothed position, velocity and acceleration are unchanged), about a third
+    of the smoother's work.
     """
     y = np.ascontiguousarray(y_mm, dtype=float)
     n = y.size
@@ -813,8 +821,11 @@ def smooth_ca(
         q = r / dt_s**5  # unit signal-to-noise ratio per sample
     xs = np.empty((n, 3))
     ps = np.empty((n, 3))
-    ll = _ca_rts_ll(y, float(dt_s), q, r, xs, ps, bool(compute_loglik))
-    pos_sd, vel_sd = _sd_from_var(ps)  # sqrt(maximum(var, 0)) of columns 0, 1 (compiled)
+    ll = _ca_rts_ll(y, float(dt_s), q, r, xs, ps, bool(compute_loglik), bool(compute_sd))
+    if compute_sd:
+        pos_sd, vel_sd = _sd_from_var(ps)  # sqrt(maximum(var, 0)) of columns 0, 1 (compiled)
+    else:
+        pos_sd = vel_sd = np.full(n, np.nan)
     return SmoothResult(
         position_mm=xs[:, 0],
         velocity_mm_s=xs[:, 1],

@@ -416,7 +416,7 @@ def analyze_trial(
     if path is not None and np.isfinite(path.length_mm):
         body_s = claw_along_path_mm(body[:, :2], path.path_xy_mm, path.heading_xy, path.path_s_mm)
         vraw = _gradient_uniform(body_s, dt)  # np.gradient(body_s, dt), compiled
-        sm = smooth_ca(body_s, dt, compute_loglik=False)
+        sm = smooth_ca(body_s, dt, compute_loglik=False, compute_sd=False)  # velocity only
         vkf = sm.velocity_mm_s
         noise["body_sd_mm"] = sm.measurement_sd_mm
         mean_speed = path.mean_speed_mm_s
