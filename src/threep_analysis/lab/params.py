@@ -52,15 +52,15 @@ DEFAULT_PARAMETERS: dict[str, float] = {
     "kinetic_ratio": 0.12,  # ploughing force / median holding strength while slipping backward
     "plough_strengthening": 1.5,
     "plough_speed_ref_mm_s": 30.0,  # ploughing strengthens as 1 + k ln(1 + |u| / this)
-    "forward_impact_drag_mN_s2_per_mm2": 5.0e-6,  # pins hitting asperities sliding forward
-    "backward_impact_drag_mN_s2_per_mm2": 2.6e-5,  # pins ploughing fibres backward (~u^2)
-    "catch_skip_speed_mm_s": 600.0,  # catch probability 1 / (1 + (|u| / this)^4) at an asperity
+    "forward_impact_drag_mN_s2_per_mm2": 6.5e-6,  # pins hitting asperities sliding forward
+    "backward_impact_drag_mN_s2_per_mm2": 3.2e-5,  # pins ploughing fibres backward (~u^2)
+    "catch_skip_speed_mm_s": 470.0,  # catch probability 1 / (1 + (|u| / this)^4) at an asperity
     "pin_vertical_coupling": 0.03,  # vertical force per unit claw force (pin angle)
     "inertial_coupling_mg": 12.0,  # effective moving mass coupling output accel to vertical
     "catch_min_load_ratio": 0.3,  # a pin cannot catch below this fraction of its static load
     "landing_friction": 6.0,
     "landing_search_mm": 0.4,  # extra search distance after touchdown at 30 mm/s  # forward speed lost per unit touchdown speed after a bounce
-    "foot_load_coupling_mg": -0.35,  # folded-foot modal mass: claw load -/+ this * w_f^2 y
+    "foot_load_coupling_mg": -0.15,  # folded-foot modal mass: claw load -/+ this * w_f^2 y
     "foot_mode_hz": 140.0,  # vertical mode of the folded cardstock feet
     "foot_damping_ratio": 0.45,
     "catch_kick_ratio": 0.006,  # vertical body speed kick per unit claw catch speed
@@ -117,15 +117,15 @@ RANDOM_RANGES: dict[str, tuple[float, float, str]] = {
     "kinetic_ratio": (0.09, 0.15, "lin"),
     "plough_strengthening": (1.0, 2.0, "lin"),
     "plough_speed_ref_mm_s": (15.0, 60.0, "log"),
-    "forward_impact_drag_mN_s2_per_mm2": (4.0e-6, 6.3e-6, "log"),
-    "backward_impact_drag_mN_s2_per_mm2": (2.0e-5, 3.4e-5, "log"),
-    "catch_skip_speed_mm_s": (450.0, 800.0, "log"),
+    "forward_impact_drag_mN_s2_per_mm2": (5.2e-6, 8.2e-6, "log"),
+    "backward_impact_drag_mN_s2_per_mm2": (2.5e-5, 4.1e-5, "log"),
+    "catch_skip_speed_mm_s": (350.0, 630.0, "log"),
     "pin_vertical_coupling": (0.0, 0.06, "lin"),
     "inertial_coupling_mg": (9.0, 15.0, "lin"),
     "catch_min_load_ratio": (0.2, 0.4, "lin"),
     "landing_friction": (4.0, 8.0, "lin"),
     "landing_search_mm": (0.25, 0.6, "lin"),
-    "foot_load_coupling_mg": (-0.45, -0.25, "lin"),
+    "foot_load_coupling_mg": (-0.22, -0.1, "lin"),
     "foot_mode_hz": (125.0, 155.0, "lin"),
     "foot_damping_ratio": (0.35, 0.55, "lin"),
     "wall_collision_rate_per_mm": (0.04, 0.15, "log"),
