@@ -368,7 +368,8 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
         for name in candidates:
             if name in chosen or (per[name]["evidence"].get("gate") and per[name]["evidence"].get("supports") is False):
                 continue
-            if not failing and name not in supported:
+            if not failing and (name not in supported
+                                or any(c in chosen for c in CONFOUNDED_EVIDENCE.get(name, ()))):
                 continue
             key = chosen + (name,)
             m = fitted_models.get(key) or fit_fn(key, cur)
@@ -448,8 +449,9 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
 CONFOUNDED_EVIDENCE: dict[str, tuple[str, ...]] = {"velocity_drag": ("claw_slip",)}
 """Independent observables that another selected effect also explains: a stopping
 deceleration rising with speed is also what claws dragging over asperities produce (the
-claw-ground contact that ``claw_slip`` is about), so once ``claw_slip`` is selected
-``velocity_drag`` needs the held-out speeds, not the stopping tests alone."""
+claw-ground contact that ``claw_slip`` is about), so once ``claw_slip`` is selected the
+stopping tests no longer count as support for ``velocity_drag``: it is added only while
+the current model fails the absolute test (on the held-out speeds)."""
 MIN_EFFECT_SIZE: float = 0.005
 """An effect added on its independent evidence alone must change the predicted speeds by at
 least 0.5 % (max over train and held-out conditions, the effect switched off at the fitted
