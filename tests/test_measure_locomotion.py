@@ -165,3 +165,23 @@ def test_velocities_are_nan_where_the_smoother_only_extrapolates() -> None:
     assert np.isnan(out[:2]).all() and np.isnan(out[12:17]).all() and np.isnan(out[19:]).all()
     assert np.isfinite(out[2:12]).all() and np.isfinite(out[17:19]).all()
     assert np.isnan(mask_unobserved(v, np.zeros(20, bool), 3)).all()
+
+
+def test_max_condition_speed_ci_covers_with_two_trials():
+    """2 trials per condition: the rescaled within-condition bootstrap keeps the CI of the
+    highest condition mean near nominal (a plain resample has half the variance)."""
+    import pandas as pd
+
+    from threep_analysis.measure.locomotion import max_condition_speed
+
+    hits, n_sets = 0, 40
+    f = np.arange(10.0, 251.0, 20.0)
+    for s in range(n_sets):
+        rng = np.random.default_rng(900 + s)
+        true = 2.0 * f  # the fastest condition (250 Hz) is clear of the others
+        rows = [{"trial": f"t{i}{k}", "setup": "free", "amplitude": 1.0, "frequency_hz": fi,
+                 "used": True, "mean_speed_mm_s": ti * (1 + rng.normal(0, 0.03))}
+                for i, (fi, ti) in enumerate(zip(f, true, strict=True)) for k in range(2)]
+        r = max_condition_speed(pd.DataFrame(rows), 1.0, 1000, s)
+        hits += r["ci95"][0] <= true.max() <= r["ci95"][1]
+    assert hits / n_sets >= 0.85, hits / n_sets

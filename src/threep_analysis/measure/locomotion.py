@@ -508,17 +508,49 @@ def condition_table(trials: pd.DataFrame, value: str = "mean_speed_mm_s") -> pd.
     return out
 
 
+MAX_SPEED_POOL_HALF_WIDTH = 2
+"""Neighbouring frequencies on each side whose trials pool the within-condition spread."""
+
+
+def _local_relative_se(groups: list, means: np.ndarray, half_width: int) -> tuple[np.ndarray, np.ndarray]:
+    """Relative standard error of each condition mean and its degrees of freedom, from the
+    trials' relative deviations pooled over the condition and its ``half_width``
+    neighbouring frequencies of the same setup and amplitude (NaN where nothing pools)."""
+    keys = [k for k, _ in groups]
+    se = np.full(len(groups), np.nan)
+    dof = np.zeros(len(groups))
+    by_setup: dict = {}
+    for j, (setup, _f) in enumerate(keys):
+        by_setup.setdefault(setup, []).append(j)
+    for idx in by_setup.values():
+        idx = sorted(idx, key=lambda j: keys[j][1])
+        ss = np.array([float(np.sum((g["mean_speed_mm_s"].to_numpy(float) / means[j] - 1.0) ** 2))
+                       for j, (_, g) in ((j, groups[j]) for j in idx)])
+        nn = np.array([len(groups[j][1]) for j in idx], dtype=float)
+        for a, j in enumerate(idx):
+            lo, hi = max(0, a - half_width), min(len(idx), a + half_width + 1)
+            d = float(np.sum(nn[lo:hi] - 1.0))
+            if d > 0:
+                se[j] = np.sqrt(np.sum(ss[lo:hi]) / d / nn[a])
+                dof[j] = d
+    return se, dof
+
+
 def max_condition_speed(
     trials: pd.DataFrame, amplitude: float = 1.0, n_boot: int = 2000, seed: int = 0
 ) -> dict:
     """Highest condition-mean speed over setups at ``amplitude`` (mm/s) with a CI.
 
-    The CI bootstraps trials within every condition and takes the maximum of the
-    condition means in each replicate (so the selection of the fastest condition is part of
-    the uncertainty). Within a condition the trials' deviations from their mean are
-    rescaled by sqrt(n/(n-1)) before resampling, so a replicate mean has the variance s^2/n
-    (a plain resample of the 2-3 trials of a condition has (n-1)/n of it). Returns
-    dict(value, ci95, setup, frequency_hz, n_trials)."""
+    CI: parametric bootstrap of every condition mean, m_j (1 + se_j T), T ~ Student t,
+    then the maximum over conditions in each replicate, so the selection of the fastest
+    condition is part of the uncertainty. se_j is the relative standard error of the
+    condition mean from the trials' relative spread pooled over the condition and its
+    :data:`MAX_SPEED_POOL_HALF_WIDTH` neighbouring frequencies on each side (same setup),
+    with the pooled degrees of freedom. With the 2-3 trials per condition of a locomotion
+    experiment a bootstrap of the condition's own trials is far too narrow (with 2 trials
+    it covers the true maximum in about 60 % of synthetic cases); the pooled t version
+    keeps it near nominal, assuming the relative spread changes slowly with frequency.
+    Returns dict(value, ci95, setup, frequency_hz, n_trials)."""
     used = trials[
         trials["used"].astype(bool)
         & np.isclose(trials["amplitude"].astype(float), amplitude)
@@ -529,11 +561,13 @@ def max_condition_speed(
     rng = np.random.default_rng(seed)
     groups = list(used.groupby(["setup", "frequency_hz"], sort=True))
     means = np.array([g["mean_speed_mm_s"].mean() for _, g in groups])
+    se, dof = _local_relative_se(groups, means, MAX_SPEED_POOL_HALF_WIDTH)
     reps = np.empty((n_boot, len(groups)))
-    for j, (_, g) in enumerate(groups):  # per condition
-        v = g["mean_speed_mm_s"].to_numpy(float)
-        d = (v - v.mean()) * (np.sqrt(v.size / (v.size - 1.0)) if v.size > 1 else 0.0)
-        reps[:, j] = v.mean() + d[rng.integers(0, v.size, size=(n_boot, v.size))].mean(axis=1)
+    for j in range(len(groups)):  # per condition (tens)
+        if np.isfinite(se[j]):
+            reps[:, j] = means[j] * (1.0 + se[j] * rng.standard_t(dof[j], n_boot))
+        else:
+            reps[:, j] = means[j]
     k = int(np.argmax(means))
     (setup, freq), gk = groups[k]
     return {
