@@ -147,7 +147,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--out", required=True, help="dataset folder to write (data/raw/NAME)")
     g.add_argument("--truth", required=True, help="truth JSON, outside the dataset folder")
     g.add_argument("--seed", type=int, default=0)
-    g.add_argument("--preset", default="paper", choices=["paper", "quick", "gap_bench"])
+    g.add_argument("--preset", default="paper", choices=["paper", "quick", "gap_bench", "gap_tiny"])
     g.add_argument("--effect", action="append", metavar="NAME=STRENGTH",
                    help="switch/scale a physical effect (0 = off); repeatable")
     g.add_argument("--randomize", action="store_true",

@@ -240,6 +240,17 @@ PRESETS: dict[str, dict] = {
     },
 }
 """Experiment plans: which trials each preset generates and how long they are."""
+# the default tests' 3-dataset gap benchmark: gap_bench with 6 frequencies, short trials
+PRESETS["gap_tiny"] = {
+    **PRESETS["gap_bench"],
+    "loc_frequencies_hz": [20, 60, 100, 140, 180, 220],
+    "loc_cycles": 10,
+    "warmup_cycles": 8,
+    "drag_duration_s": 3.0,
+    "self_pull_duration_s": 0.3,
+    "sweep_frequencies_hz": [10, 60, 110, 160, 210, 250],
+    "sweep_cycles": 6,
+}
 
 
 def resolve_effects(effects: dict[str, float] | None) -> dict[str, float]:
