@@ -132,29 +132,39 @@ def _num(x):
 DIP_DEPTH_KEY = "locomotion.dip_rel_depth"
 """Truth-only key: {frequency: pooled ensemble relative depth} (the yardstick of the dips)."""
 TRUTH_ONLY = {DIP_DEPTH_KEY}
+DIP_TRUTH_THRESHOLD = 0.08
+"""The lab's rule: a truth dip has a pooled ensemble relative depth >= this."""
 DIP_CLEAR_NO = 0.03
 """Frequencies whose true pooled relative depth is below this are clearly not dips."""
 
 
-def judge_dips(estimate: list, truth_set: list, depth: dict | None) -> dict:
+def judge_dips(estimate: list, truth_set: list, depth: dict | None,
+               depth_se: dict | None = None) -> dict:
     """Row fields for the dip set. With the truth's per-frequency ensemble depths: pass when
-    every truth dip is detected and nothing with a true depth < DIP_CLEAR_NO is; a
-    frequency in between (a shallow depression near the truth's threshold) may go either
-    way. Without them: pass on set equality."""
+    every clear truth dip (depth - 2 se >= DIP_TRUTH_THRESHOLD, se = the ensemble's own
+    standard error, 0 if not given) is detected and nothing whose true depth + 2 se is
+    < DIP_CLEAR_NO is; a frequency in between (a shallow depression, or a truth dip whose
+    ensemble depth is within 2 se of the threshold) may go either way. Without depths:
+    pass on set equality."""
     est = sorted(float(a) for a in estimate)
     tru = sorted(float(a) for a in truth_set)
     if depth is None:
         return {"estimate": est, "ci95": None, "truth": tru, "yardstick": "set",
                 "pass": est == tru, "note": ""}
     d = {float(k): float(x) for k, x in depth.items()}
-    missed = [f for f in tru if f not in est]
-    false = [f for f in est if f not in tru and d.get(f, 0.0) < DIP_CLEAR_NO]
+    se = {float(k): float(x) for k, x in (depth_se or {}).items()}
+    clear = [f for f in tru if d.get(f, 1.0) - 2 * se.get(f, 0.0) >= DIP_TRUTH_THRESHOLD]
+    missed = [f for f in clear if f not in est]
+    grey_missed = [f for f in tru if f not in clear and f not in est]
+    false = [f for f in est if f not in tru and d.get(f, 0.0) + 2 * se.get(f, 0.0) < DIP_CLEAR_NO]
     grey = [f for f in est if f not in tru and f not in false]
     note = "; ".join(x for x in (f"missed {missed}" if missed else "",
                                   f"false {false}" if false else "",
-                                  f"near-threshold extra {grey}" if grey else "") if x)
+                                  f"near-threshold extra {grey}" if grey else "",
+                                  f"near-threshold truth dips not found {grey_missed}"
+                                  if grey_missed else "") if x)
     return {"estimate": est, "ci95": None, "truth": tru,
-            "yardstick": f"truth dips found, none with true depth < {DIP_CLEAR_NO}",
+            "yardstick": f"clear truth dips found, none with true depth < {DIP_CLEAR_NO}",
             "pass": not missed and not false, "note": note}
 
 
@@ -175,7 +185,8 @@ def compare(name: str, summary: dict, truth: dict) -> list[dict]:
             continue
         v, ci = e["value"], e.get("ci95")
         if key == "locomotion.dip_frequencies_hz":
-            rows.append({**base, **judge_dips(v, tv, truth["quantities"].get(DIP_DEPTH_KEY))})
+            rows.append({**base, **judge_dips(v, tv, truth["quantities"].get(DIP_DEPTH_KEY),
+                                              truth.get("quantity_sd", {}).get(DIP_DEPTH_KEY))})
             continue
         if isinstance(tv, dict):
             comps = [(f"{key}.{c}", v.get(c), (ci or {}).get(c), tv[c]) for c in tv]

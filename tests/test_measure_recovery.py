@@ -102,6 +102,10 @@ def test_harness_dip_yardstick():
     r = j([50.0, 80.0], [50.0], depth)                                # 5 %: near threshold
     assert r["pass"] is True and "near-threshold" in r["note"]
     assert j([50.0], [50.0, 80.0], None)["pass"] is False            # no depths: set equality
+    # a truth dip within 2 s.e. of the lab's 0.08 threshold need not be found
+    d2 = {"50": 0.15, "150": 0.085}
+    assert j([50.0], [50.0, 150.0], d2, {"50": 0.01, "150": 0.018})["pass"] is True
+    assert j([50.0], [50.0, 150.0], d2, {"50": 0.01, "150": 0.001})["pass"] is False
 
 
 @pytest.mark.slow
