@@ -108,6 +108,20 @@ def test_harness_dip_yardstick():
     assert j([50.0], [50.0, 150.0], d2, {"50": 0.01, "150": 0.001})["pass"] is False
 
 
+def test_harness_stick_c_tolerance():
+    """claws.p_stick.c: CI, or within the stated absolute tolerance of the truth."""
+    vr = _harness()
+    truth = {"quantities": {"claws.p_stick": {"c": 0.027}}}
+
+    def row(est, lo, hi):
+        summ = {"quantities": {"claws.p_stick": {"value": {"c": est}, "ci95": {"c": [lo, hi]}}}}
+        return _by_quantity(vr.compare("t", summ, truth))["claws.p_stick.c"]
+
+    assert row(0.02, 0.0, 0.03)["pass"] is True                 # inside the CI
+    assert row(0.009, -0.03, 0.026)["pass"] is True             # outside, within 0.025
+    assert row(-0.01, -0.05, 0.0)["pass"] is False              # 0.037 off
+
+
 @pytest.mark.slow
 def test_recovery_full_validation_set(tmp_path):
     """3 seeds + 3 randomized parameter sets (paper preset, not the demo)."""

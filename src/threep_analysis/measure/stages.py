@@ -783,7 +783,10 @@ def run_claws(
             "claws.p_stick",
             {"a": fit.a_, "b_per_hz": fit.b_per_hz_, "c": fit.c_},
             {"a": ci["a"], "b_per_hz": ci["b_per_hz"], "c": ci["c"]},
-            "P_stick = a exp(-b f) + c; " + fit.method_,
+            "P_stick = a exp(-b f) + c; " + fit.method_ + "; stick episodes of about one "
+            "frame are partly smoothed over by the claw-velocity smoother, so at 20 frames "
+            "per cycle the stick fraction above ~170 Hz (and c) runs ~0.02 low on "
+            "virtual-lab data (docs/validation.md)",
             n,
         )
         q["claws.p_backward"] = entry(
