@@ -45,6 +45,10 @@ MIN_STOCHASTIC_REL_SD: float = 0.005
 """claw_slip evidence: trial-to-trial relative sd of free-run mean speed at high frequency
 above 0.5 % (lower 95 % bound), i.e. far above the tracking error of a multi-cycle mean:
 stochastic slip. (wall contact is stochastic too but acts in tunnel runs only.)"""
+SLIP_P_RANGE: tuple[float, float] = (0.1, 0.9)
+"""claw_slip evidence: the trial scatter is pooled over the conditions whose measured
+per-stroke slip probability is in this range (stroke outcomes uncertain), when there are
+>= 3 such free-run conditions; otherwise over the upper third of frequencies."""
 MIN_DRAG_SLOPE_PER_100MM_S: float = 0.015
 """velocity_drag evidence: stopping deceleration rising with the initial speed by more
 than 1.5 % per 100 mm/s (and z > 3)."""
@@ -81,9 +85,11 @@ def _evidence(obs: Observations, name: str, base: LocomotionModel | None, fitted
         c = c[(c["n"] >= 2) & (c["mean"] > 0)]
         free = c[c["setup"] == "free"] if (c["setup"] == "free").any() else c
         fs = np.unique(free["frequency_hz"])
-        out = {"observable": "trial-to-trial relative sd of mean speed, free runs if any, upper "
-               "third of frequencies (locomotion/trials.csv); a deterministic gait (and the "
-               "tracking error of a multi-cycle mean, ~1e-4) gives far less", "supports": None}
+        out = {"observable": "trial-to-trial relative sd of mean speed, free runs if any, at the "
+               "frequencies where the measured claw states (claws/fractions.csv) give a per-stroke "
+               "slip probability in SLIP_P_RANGE, else the upper third of frequencies "
+               "(locomotion/trials.csv); a deterministic gait (and the tracking error of a "
+               "multi-cycle mean, ~1e-4) gives far less", "supports": None}
         if fs.size >= 3:
             from scipy.stats import f as f_dist
 
@@ -91,6 +97,16 @@ def _evidence(obs: Observations, name: str, base: LocomotionModel | None, fitted
             dof = (free["n"] - 1).to_numpy(float)
             f = free["frequency_hz"].to_numpy(float)
             hi_m, lo_m = f >= np.quantile(fs, 2 / 3), f <= np.quantile(fs, 1 / 3)
+            band = "upper third of frequencies"
+            ps = free["claw_p_slip"].to_numpy(float) if "claw_p_slip" in free else np.full(f.size, np.nan)
+            mid = np.isfinite(ps) & (ps >= SLIP_P_RANGE[0]) & (ps <= SLIP_P_RANGE[1])
+            if np.count_nonzero(mid) >= 3 and np.count_nonzero(lo_m & ~mid) >= 1:
+                # where the measured claw states say a stroke's outcome is uncertain: a
+                # mean over many strokes scatters most there (binomial in the slip count);
+                # where nearly every stroke slips (or none does) the gait is regular again
+                hi_m, lo_m = mid, lo_m & ~mid
+                band = (f"frequencies where the measured per-stroke slip probability is in "
+                        f"[{SLIP_P_RANGE[0]:g}, {SLIP_P_RANGE[1]:g}]")
             v_hi = float(np.sum(rel2[hi_m] * dof[hi_m]) / np.sum(dof[hi_m]))
             v_lo = float(np.sum(rel2[lo_m] * dof[lo_m]) / np.sum(dof[lo_m]))
             d_hi, d_lo = float(np.sum(dof[hi_m])), float(np.sum(dof[lo_m]))
@@ -102,8 +118,9 @@ def _evidence(obs: Observations, name: str, base: LocomotionModel | None, fitted
             out.update({"value": float(np.sqrt(v_hi)), "ci95_lower": sd_lo95,
                         "ratio_high_to_low_f": float(np.sqrt(ratio)),
                         "ratio_ci95_lower": float(np.sqrt(lower)),
-                        "method": "pooled relative variance of trial means in the upper third of "
-                                  "frequencies; lower 95 % bound by chi-square",
+                        "method": f"pooled relative variance of trial means, {band} (reference: "
+                                  "lower third of frequencies outside it); lower 95 % bound by "
+                                  "chi-square",
                         "supports": bool(sd_lo95 > MIN_STOCHASTIC_REL_SD), "gate": True})
         if "claw_slip" in fitted and obs.claws is not None and not obs.claws.empty:
             sc = fitted["claw_slip"]["slip_probability_scale"]

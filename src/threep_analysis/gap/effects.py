@@ -411,9 +411,13 @@ class LocomotionModel:
             i += k
         return ls
 
-    def predict_conditions(self, cond: pd.DataFrame, geo, theta: np.ndarray | None = None) -> np.ndarray:
-        """Mean speed (mm/s) for each row (setup, amplitude, frequency_hz) of ``cond``."""
-        return sim.loco_speed(geo, self.ts, self.state(theta), sim.loco_inputs(cond))
+    def predict_conditions(self, cond: pd.DataFrame, geo, theta: np.ndarray | None = None,
+                           mc: tuple[int, int] | None = None) -> np.ndarray:
+        """Mean speed (mm/s) for each row (setup, amplitude, frequency_hz) of ``cond``.
+        ``mc`` = (stream, n_cycles) evaluates a stochastic model with an independent
+        stroke sequence and more cycles (default: the fits' common random numbers)."""
+        kw = {} if mc is None else {"stream": int(mc[0]), "n_cycles_stochastic": int(mc[1])}
+        return sim.loco_speed(geo, self.ts, self.state(theta), sim.loco_inputs(cond), **kw)
 
     def cov(self, cond: pd.DataFrame, tol: float | None = None) -> np.ndarray:
         """Covariance of condition means about the model (noise + declared discrepancy),

@@ -100,21 +100,42 @@ class LocoState:
     speed_losses: list = field(default_factory=list)
 
 
-_U_CACHE: dict[int, np.ndarray] = {}
+N_CYCLES_STOCHASTIC: int = 300
+"""Simulated gait cycles per condition of the stochastic (claw-slip) prediction. With
+stratified stroke uniforms (:func:`stroke_uniforms`) the Monte-Carlo sd of a condition's
+predicted mean is then a few % of the held-out standard error (measured on
+development datasets: median 3-15 %, 100 iid cycles 40-65 %)."""
+MC_SEED: int = 12345
+_U_CACHE: dict[tuple[int, int, int], np.ndarray] = {}
 
 
-def _uniforms(n: int, seed: int = 12345) -> np.ndarray:
-    if n not in _U_CACHE:
-        _U_CACHE[n] = np.random.default_rng(seed).random(n)
-    return _U_CACHE[n]
+def stroke_uniforms(n_warmup_strokes: int, n_strokes: int, stream: int = 0,
+                    seed: int = MC_SEED) -> np.ndarray:
+    """Uniforms deciding each simulated stroke's slip (stroke j slips when u_j < p).
+
+    Warm-up strokes: iid. Measured strokes: stratified (Latin hypercube in one
+    dimension): u = (pi_j + V_j) / n with pi a random permutation of 0..n-1 and V iid
+    uniform, so the number of slipping strokes in the averaging window is n p to within
+    one for every p (no binomial count noise, which dominates the Monte-Carlo error of
+    the mean speed when p is near 0 or 1), while the order stays exchangeable (each stroke
+    slips with probability p; pairs are dependent only at O(1/n)). ``stream`` selects an
+    independent sequence (0: the common random numbers of the fits)."""
+    key = (int(n_warmup_strokes), int(n_strokes), int(stream))
+    if key not in _U_CACHE:
+        rng = np.random.default_rng([int(seed), int(stream)])
+        w = rng.random(key[0])
+        m = (rng.permutation(key[1]) + rng.random(key[1])) / key[1]
+        _U_CACHE[key] = np.concatenate([w, m])
+    return _U_CACHE[key]
 
 
 def loco_speed(geo: Geometry, ts: TransmissionState, ls: LocoState, x: LocoInputs,
-               n_cycles_stochastic: int = 100) -> np.ndarray:
+               n_cycles_stochastic: int = N_CYCLES_STOCHASTIC, stream: int = 0) -> np.ndarray:
     """Mean speed (mm/s) per condition of the two-anchor model with the given states.
 
     Stochastic slip uses one fixed sequence of uniforms per stroke (common random numbers,
-    so the prediction is a deterministic function of the parameters): stroke j slips when
+    so the prediction is a deterministic function of the parameters; stratified, see
+    :func:`stroke_uniforms`; ``stream`` > 0 gives an independent sequence): stroke j slips when
     u_j < clip(s p), p the per-stroke slip probability of :func:`slip_probability`. A speed-proportional resistance k v is
     included as a constant resistive acceleration k v_mean per stroke phase, iterated to a
     fixed point (3 passes): thrust bound a_plus - k v, braking bound gamma a_plus + k v.
@@ -135,7 +156,7 @@ def loco_speed(geo: Geometry, ts: TransmissionState, ls: LocoState, x: LocoInput
     if ls.slip is not None:
         beta, scale = ls.slip
         n_cyc = n_cycles_stochastic
-        u = _uniforms(2 * (N_WARMUP + n_cyc))
+        u = stroke_uniforms(2 * N_WARMUP, 2 * n_cyc, stream)
         p = np.clip(scale * slip_probability(x), 0.0, 1.0)
         flags = u[None, :] < p[:, None]
     v = np.zeros_like(f)

@@ -18,12 +18,26 @@ DEFAULT_N_BOOT_TEST: int = 19
 """Replicates of the parametric-bootstrap test (p-value resolution 1/20)."""
 
 
+REFIT_NFEV: int = 2
+"""Gauss-Newton iterations of a replicate refit (warm start at the fitted parameters)."""
+REFIT_NFEV_STOCHASTIC: int = 10
+"""The same for a stochastic (claw-slip) model: its five parameters trade off (thrust scale,
+resistance ratio, slip thrust, slip-probability scale, engagement loss) and a truncated
+refit stays near the fitted values, understating how far the parameters fitted on the
+full-amplitude training runs move between replicates, and with them the held-out
+predictions (measured on development datasets: the largest of 19 replicate T rose from
+34 to 47 between 2 and 20 iterations; 10 and 40 gave the same replicates)."""
+MC_REFERENCE_FACTOR: int = 4
+"""The replicates of a stochastic model are drawn around its prediction with an independent
+stroke sequence of this many times the fits' cycles (Monte-Carlo variance 1/4 of theirs)."""
+
+
 def _p_value(t_obs: float, t_rep: np.ndarray) -> float:
     return float((1 + np.sum(t_rep >= t_obs)) / (1 + t_rep.size))
 
 
 def loco_test(model: LocomotionModel, split: Split, n_boot: int = DEFAULT_N_BOOT_TEST,
-              seed: int = 0, refit_nfev: int = 2) -> dict:
+              seed: int = 0, refit_nfev: int | None = None) -> dict:
     """Absolute test of a fitted locomotion model on the held-out split.
 
     Statistic T (``LocomotionModel.statistic``) on held-out condition means. Replicates:
@@ -31,9 +45,14 @@ def loco_test(model: LocomotionModel, split: Split, n_boot: int = DEFAULT_N_BOOT
     discrepancy (``effects.discrepancy_cov``, scaled by the prediction) + per-trial noise
     from the fitted noise model; the model is refitted on the replicate training split (warm start at the
     fitted parameters, ``refit_nfev`` Gauss-Newton iterations) and T recomputed on the
-    replicate held-out split. p = (1 + #{T* >= T}) / (1 + B). Also returns the strict
+    replicate held-out split. p = (1 + #{T* >= T}) / (1 + B). For a stochastic (claw-slip)
+    model the replicate means are its prediction with an independent stroke sequence and
+    more cycles (``MC_REFERENCE_FACTOR``), so T* includes the sim's Monte-Carlo error as the
+    observed T does. Also returns the strict
     p-value with zero tolerance (noise only) from the same replicates rescaled."""
     rng = np.random.default_rng(seed)
+    if refit_nfev is None:
+        refit_nfev = REFIT_NFEV_STOCHASTIC if model.state().slip is not None else REFIT_NFEV
     obs_t, obs_h = split.train, split.heldout
     t_obs = model.statistic(obs_h)["T"]
     t_strict = model.statistic(obs_h, tol=0.0)["T"]
@@ -42,6 +61,14 @@ def loco_test(model: LocomotionModel, split: Split, n_boot: int = DEFAULT_N_BOOT
     allc = sim.condition_means(pd.concat([obs_t.loco, obs_h.loco], ignore_index=True))
     p_all = model.predict_conditions(allc, obs_t.geometry)
     kd = discrepancy_cov(allc, p_all, model.tolerance_rel)
+    if model.state().slip is not None:
+        # a stochastic model's prediction is a Monte-Carlo estimate (common random
+        # numbers): the replicates' truth is its expectation, estimated with an
+        # independent stroke sequence and MC_REFERENCE_FACTOR x the cycles, so the refitted
+        # common-random-number prediction differs from it by the sim's own Monte-Carlo
+        # error, as the real data's truth does
+        p_all = model.predict_conditions(
+            allc, obs_t.geometry, mc=(1, MC_REFERENCE_FACTOR * sim.N_CYCLES_STOCHASTIC))
     w, v = np.linalg.eigh(kd)
     root = v * np.sqrt(np.clip(w, 0.0, None))
     pmap = dict(zip(map(tuple, allc[key].to_numpy()), p_all, strict=True))
