@@ -118,7 +118,28 @@ def quick_results(tmp_path_factory):
     return raw, res
 
 
-def test_diagnose_end_to_end_writes_report(quick_results, tmp_path):
+@pytest.fixture
+def fast_stochastic(monkeypatch):
+    """Fewer simulated slip cycles and truncated replicate refits (time, not semantics: the
+    default-suite datasets carry no claw slip, so the candidate is gated out anyway)."""
+    monkeypatch.setattr(sim, "N_CYCLES_STOCHASTIC", 100)
+    monkeypatch.setattr(gst, "REFIT_NFEV_STOCHASTIC", 2)
+
+
+def test_stroke_uniforms_fix_the_slip_count_and_differ_between_streams():
+    nw, nm = 60, 600
+    u = sim.stroke_uniforms(nw, nm)
+    assert u.shape == (nw + nm,) and np.all((u >= 0) & (u < 1))
+    assert np.array_equal(u, sim.stroke_uniforms(nw, nm))  # common random numbers
+    for p in (0.02, 0.3, 0.77, 0.98):
+        # stratified: the measured window holds n p slipping strokes to within one
+        assert abs(np.count_nonzero(u[nw:] < p) - p * nm) <= 1.0
+    iid = np.random.default_rng(0).random((200, nm))
+    assert np.std(np.count_nonzero(iid < 0.5, axis=1)) > 5  # what stratification removes
+    assert not np.allclose(u, sim.stroke_uniforms(nw, nm, stream=1))
+
+
+def test_diagnose_end_to_end_writes_report(quick_results, tmp_path, fast_stochastic):
     from threep_analysis.gap.diagnose import diagnose
 
     raw, res = quick_results
@@ -193,7 +214,7 @@ def test_claw_slip_with_measured_probability_recovers_beta():
     assert m.statistic(sp.heldout)["rmse_mm_s"] < base.statistic(sp.heldout)["rmse_mm_s"]
 
 
-def test_benchmark_three_datasets(tmp_path):
+def test_benchmark_three_datasets(tmp_path, fast_stochastic):
     """The default-suite benchmark: three tiny virtual-lab datasets with designed hidden
     causes (none, transmission compliance, wall contact), diagnosed blind and scored."""
     from threep_analysis.gap.benchmark import TINY_PRESET, run_benchmark

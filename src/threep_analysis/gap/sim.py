@@ -130,12 +130,13 @@ def stroke_uniforms(n_warmup_strokes: int, n_strokes: int, stream: int = 0,
 
 
 def loco_speed(geo: Geometry, ts: TransmissionState, ls: LocoState, x: LocoInputs,
-               n_cycles_stochastic: int = N_CYCLES_STOCHASTIC, stream: int = 0) -> np.ndarray:
+               n_cycles_stochastic: int | None = None, stream: int = 0) -> np.ndarray:
     """Mean speed (mm/s) per condition of the two-anchor model with the given states.
 
     Stochastic slip uses one fixed sequence of uniforms per stroke (common random numbers,
     so the prediction is a deterministic function of the parameters; stratified, see
-    :func:`stroke_uniforms`; ``stream`` > 0 gives an independent sequence): stroke j slips when
+    :func:`stroke_uniforms`; ``stream`` > 0 gives an independent sequence;
+    ``n_cycles_stochastic`` None: :data:`N_CYCLES_STOCHASTIC` at call time): stroke j slips when
     u_j < clip(s p), p the per-stroke slip probability of :func:`slip_probability`. A speed-proportional resistance k v is
     included as a constant resistive acceleration k v_mean per stroke phase, iterated to a
     fixed point (3 passes): thrust bound a_plus - k v, braking bound gamma a_plus + k v.
@@ -155,7 +156,7 @@ def loco_speed(geo: Geometry, ts: TransmissionState, ls: LocoState, x: LocoInput
     n_cyc = N_CYCLES_DET
     if ls.slip is not None:
         beta, scale = ls.slip
-        n_cyc = n_cycles_stochastic
+        n_cyc = N_CYCLES_STOCHASTIC if n_cycles_stochastic is None else int(n_cycles_stochastic)
         u = stroke_uniforms(2 * N_WARMUP, 2 * n_cyc, stream)
         p = np.clip(scale * slip_probability(x), 0.0, 1.0)
         flags = u[None, :] < p[:, None]
