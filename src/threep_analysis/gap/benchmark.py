@@ -25,20 +25,7 @@ PathLike = str | os.PathLike
 BENCH_PRESET = "gap_bench"
 """Lab preset of the benchmark's datasets (``lab/params.py`` PRESETS)."""
 TINY_PRESET = "gap_tiny"
-"""Preset of the default-test benchmark (3 datasets in well under a minute)."""
-TINY_PLAN: dict = {
-    "loc_frequencies_hz": [20, 60, 100, 140, 180, 220],
-    "loc_cycles": 10,
-    "warmup_cycles": 8,
-    "drag_duration_s": 3.0,
-    "self_pull_duration_s": 0.3,
-    "sweep_frequencies_hz": [10, 60, 110, 160, 210, 250],
-    "sweep_cycles": 6,
-}
-"""Overrides of the lab's ``gap_bench`` plan that make :data:`TINY_PRESET` (6 locomotion
-frequencies, short trials and tests). Registered in the lab's PRESETS at run time when the
-lab does not define it (to be moved to lab/params.py); every other key comes from
-``gap_bench``, so plan keys the lab adds later are inherited."""
+"""Lab preset of the default-test benchmark (3 datasets in well under a minute; ``lab/params.py``)."""
 STRENGTH_RANGE: tuple[float, float] = (0.6, 1.5)
 """Strengths of the hidden effects (uniform)."""
 EFFECT_NAMES: tuple[str, ...] = tuple(sorted(LIBRARY))
@@ -72,13 +59,6 @@ def _measure(raw: Path, res: Path) -> None:
                      res / "claws", n_boot=100)
 
 
-def _ensure_preset(preset: str) -> None:
-    from threep_analysis.lab.params import PRESETS
-
-    if preset == TINY_PRESET and preset not in PRESETS:
-        PRESETS[preset] = {**PRESETS[BENCH_PRESET], **TINY_PLAN}
-
-
 def run_one(index: int, seed: int, work_dir: PathLike, n_boot_test: int = 19,
             preset: str = BENCH_PRESET, cause: dict[str, float] | None = None) -> dict:
     """Generate, measure and diagnose dataset ``index``; score it against its hidden cause.
@@ -90,7 +70,6 @@ def run_one(index: int, seed: int, work_dir: PathLike, n_boot_test: int = 19,
     from threep_analysis.gap.diagnose import diagnose
     from threep_analysis.lab import generate as lab_generate
 
-    _ensure_preset(preset)
     work = Path(work_dir)
     name = f"b{index:03d}"
     cause = draw_cause(index, seed) if cause is None else dict(cause)
