@@ -34,13 +34,18 @@ def _loco_obs(speed_fn, freqs=range(10, 251, 20), trials=3, noise=1.0, seed=0) -
     return Observations("synthetic", GEO, lo)
 
 
-def test_split_is_deterministic_and_holds_out_half_amplitude():
+def test_split_is_deterministic_and_holds_out_every_condition():
     obs = _loco_obs(lambda d: 4 * 0.45 * d["frequency_hz"].to_numpy())
     s1, s2 = make_split(obs), make_split(obs)
     assert set(s1.train.loco["trial"]) == set(s2.train.loco["trial"])
-    assert (s1.heldout.loco["amplitude"] == 0.5).sum() == (obs.loco["amplitude"] == 0.5).sum()
-    assert not (s1.train.loco["amplitude"] == 0.5).any()
     assert set(s1.train.loco["trial"]).isdisjoint(s1.heldout.loco["trial"])
+    # every condition (setup x amplitude) has held-out frequencies not used for training,
+    # and the reduced-amplitude runs also train (amplitude dependence must be learnable)
+    for setup, amp in obs.loco[["setup", "amplitude"]].drop_duplicates().itertuples(index=False):
+        tr = s1.train.loco[(s1.train.loco["setup"] == setup) & (s1.train.loco["amplitude"] == amp)]
+        ho = s1.heldout.loco[(s1.heldout.loco["setup"] == setup) & (s1.heldout.loco["amplitude"] == amp)]
+        assert len(tr) and len(ho), (setup, amp)
+        assert set(ho["frequency_hz"]) - set(tr["frequency_hz"]), (setup, amp)
     # every full-amplitude frequency keeps training data in some setup
     tr = s1.train.loco
     assert set(tr["frequency_hz"]) == set(obs.loco.loc[obs.loco["amplitude"] == 1.0, "frequency_hz"])

@@ -2,10 +2,12 @@
 
 Held out (never used for fitting the sim or any candidate):
 
-- locomotion: every trial at a reduced drive amplitude (the half-amplitude runs, held out
-  entirely); every third full-amplitude frequency of each setup (sorted; the k-th setup in
-  alphabetical order starts with frequency index 1 + k, so every frequency keeps training
-  data in some setup when there are several setups, and a narrow feature is not lost);
+- locomotion: every third frequency of each condition (setup x drive amplitude; sorted;
+  the k-th condition, setups alphabetically and full amplitude first, starts with
+  frequency index 1 + k, so every frequency keeps training data in some condition and a
+  narrow feature is not lost). Reduced-amplitude runs train at two thirds of their
+  frequencies: an effect whose size depends on the drive amplitude (claw slip, body
+  resonance) cannot be learned from full-amplitude runs alone;
   and, in conditions with >= 3 trials, the last replicate (sorted by trial id);
 - transmission bench: every third drive cycle of each bench trial (cycles 2, 5, 8, ...);
   when there are several bench trials the held-out cycles cover all of them;
@@ -42,11 +44,13 @@ def _every_third(values: np.ndarray, start: int = 1) -> set[float]:
 def make_split(obs: Observations) -> Split:
     """Split ``obs`` with the module's deterministic rule (see the module docstring)."""
     lo = obs.loco
-    full = np.isclose(lo["amplitude"].to_numpy(float), lo["amplitude"].max())
-    held = ~full
+    held = np.zeros(len(lo), dtype=bool)
     hf: set[float] = set()
-    for k, setup in enumerate(sorted(lo["setup"].unique())):
-        m = full & (lo["setup"] == setup).to_numpy()
+    amp = lo["amplitude"].to_numpy(float)
+    groups = sorted({(s, float(a)) for s, a in zip(lo["setup"], amp, strict=True)},
+                    key=lambda g: (g[0], -g[1]))
+    for k, (setup, a) in enumerate(groups):
+        m = (lo["setup"] == setup).to_numpy() & np.isclose(amp, a)
         hk = _every_third(lo.loc[m, "frequency_hz"], 1 + k)
         hf |= hk
         held = held | (m & lo["frequency_hz"].isin(hk).to_numpy())
@@ -72,8 +76,8 @@ def make_split(obs: Observations) -> Split:
         hs = obs.sweep["frequency_hz"].isin(sf)
         tr_s = set(obs.sweep.loc[~hs, "trial"])
         ho_s = set(obs.sweep.loc[hs, "trial"])
-    rule = ("held out: reduced-amplitude runs (all), every third full-amplitude frequency per "
-            f"setup (offset by setup; union {', '.join(f'{x:g}' for x in sorted(hf))} Hz), the "
+    rule = ("held out: every third frequency per setup and drive amplitude "
+            f"(offset by condition; union {', '.join(f'{x:g}' for x in sorted(hf))} Hz), the "
             "last replicate of conditions "
             "with >= 3 trials; every third bench cycle; every third sweep frequency")
     return Split(obs.subset(tr_ids, tr_b, tr_s), obs.subset(ho_ids, ho_b, ho_s), sorted(hf), rule)
