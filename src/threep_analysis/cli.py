@@ -176,6 +176,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--n", type=int, default=40)
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--out", default="results/benchmark")
+    b.add_argument("--preset", default="gap_bench", choices=["gap_bench", "gap_tiny", "quick", "paper"],
+                   help="lab preset of the generated datasets (default gap_bench)")
+    b.add_argument("--n-boot-test", type=int, default=19,
+                   help="parametric-bootstrap replicates of the absolute test (p resolution 1/(B+1))")
     b.set_defaults(func=_cmd_gap_benchmark)
 
     vw = sub.add_parser("view", help="open a trial's rerun recording")

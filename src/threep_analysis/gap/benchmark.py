@@ -179,8 +179,10 @@ def _figure(agg: dict, path: Path) -> None:
 
 
 def benchmark_cli(args: argparse.Namespace) -> int:
-    """CLI entry: ``args.n``, ``args.seed``, ``args.out``; prints the headline numbers."""
-    agg = run_benchmark(args.n, args.seed, args.out)
+    """CLI entry: ``args.n``, ``args.seed``, ``args.out`` (and optionally ``args.preset``,
+    ``args.n_boot_test``); prints the headline numbers."""
+    agg = run_benchmark(args.n, args.seed, args.out, preset=getattr(args, "preset", BENCH_PRESET),
+                        n_boot_test=getattr(args, "n_boot_test", 19))
     print(f"benchmark n={agg['n']}: accuracy {agg['accuracy']:.2f}, false attribution on "
           f"no-effect {agg['false_attribution_rate_no_effect']}")
     return 0
