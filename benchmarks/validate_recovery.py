@@ -121,7 +121,11 @@ def run_pipeline(raw: Path, res: Path, n_boot: int = 2000, seed: int = 0,
         paths[e] = p if ids else None
     stages.run_transmission(raw, paths["transmission_bench"], paths["transmission_sweep"],
                             res / "transmission", n_boot=n_boot, seed=seed)
-    stages.run_friction(raw, paths["stopping"], res / "friction", n_boot=n_boot, seed=seed)
+    stop_csv = None
+    if paths["stopping"] is not None:
+        stages.run_stopping(raw, paths["stopping"], res / "friction", n_boot=n_boot, seed=seed)
+        stop_csv = res / "friction" / "stopping.csv"
+    stages.run_friction(raw, stop_csv, res / "friction", n_boot=n_boot, seed=seed)
     stages.run_locomotion(raw, tk / "locomotion.parquet", res / "locomotion",
                           threshold_mm_s, n_boot=n_boot, seed=seed)
     stages.run_claws(res / "locomotion" / "kinematics.parquet",

@@ -31,7 +31,8 @@ def quick(tmp_path_factory) -> dict:
         ingest(ds, e, res / "tracks" / f"{e}.parquet")
     S.run_transmission(ds, res / "tracks/transmission_bench.parquet", res / "tracks/transmission_sweep.parquet",
                        res / "transmission", n_boot=100)
-    S.run_friction(ds, res / "tracks/stopping.parquet", res / "friction", n_boot=100)
+    S.run_stopping(ds, res / "tracks/stopping.parquet", res / "friction", n_boot=100)
+    S.run_friction(ds, res / "friction/stopping.csv", res / "friction", n_boot=100)
     S.run_locomotion(ds, res / "tracks/locomotion.parquet", res / "locomotion", n_boot=100)
     S.run_claws(res / "locomotion/kinematics.parquet", res / "locomotion/trials.csv", res / "claws", n_boot=100)
     write_fig10(res / "model", seeds=1)

@@ -41,7 +41,8 @@ def quick(tmp_path_factory):
         res / "transmission",
         n_boot=nb,
     )
-    stages.run_friction(raw, tk / "stopping.parquet", res / "friction", n_boot=nb)
+    stages.run_stopping(raw, tk / "stopping.parquet", res / "friction", n_boot=nb)
+    stages.run_friction(raw, res / "friction" / "stopping.csv", res / "friction", n_boot=nb)
     stages.run_locomotion(raw, tk / "locomotion.parquet", res / "locomotion", 35.0, n_boot=nb)
     stages.run_claws(
         res / "locomotion" / "kinematics.parquet",

@@ -130,6 +130,9 @@ def _cmd_gap_benchmark(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``threep`` (exposed for tests and docs)."""
+    from threep_analysis.lab.params import PRESETS
+
+    presets = sorted(PRESETS)
     p = argparse.ArgumentParser(
         prog="threep",
         description="Analysis pipeline for the 3P push-pull crawling robot (Zhou & Gravish 2020).",
@@ -147,7 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--out", required=True, help="dataset folder to write (data/raw/NAME)")
     g.add_argument("--truth", required=True, help="truth JSON, outside the dataset folder")
     g.add_argument("--seed", type=int, default=0)
-    g.add_argument("--preset", default="paper", choices=["paper", "quick", "gap_bench", "gap_tiny"])
+    g.add_argument("--preset", default="paper", choices=presets)
     g.add_argument("--effect", action="append", metavar="NAME=STRENGTH",
                    help="switch/scale a physical effect (0 = off); repeatable")
     g.add_argument("--randomize", action="store_true",
@@ -176,7 +179,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--n", type=int, default=40)
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--out", default="results/benchmark")
-    b.add_argument("--preset", default="gap_bench", choices=["gap_bench", "gap_tiny", "quick", "paper"],
+    b.add_argument("--preset", default="gap_bench", choices=presets,
                    help="lab preset of the generated datasets (default gap_bench)")
     b.add_argument("--n-boot-test", type=int, default=19,
                    help="parametric-bootstrap replicates of the absolute test (p resolution 1/(B+1))")

@@ -47,7 +47,8 @@ def _measure(raw: Path, res: Path) -> None:
     for e in ("locomotion", "stopping", "transmission_bench", "transmission_sweep"):
         ingest(raw, e, res / "tracks" / f"{e}.parquet")
     try:  # stopping tests are independent evidence only; the stage may be mid-development
-        stages.run_friction(raw, res / "tracks/stopping.parquet", res / "friction", n_boot=100)
+        stages.run_stopping(raw, res / "tracks/stopping.parquet", res / "friction", n_boot=100)
+        stages.run_friction(raw, res / "friction/stopping.csv", res / "friction", n_boot=100)
     except Exception as exc:  # noqa: BLE001 - diagnosis proceeds without friction evidence
         import warnings
 

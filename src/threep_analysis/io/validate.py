@@ -665,16 +665,18 @@ def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
         return  # reported by the schema
     res_all = []
     xyz_by_role = {}
+    uv_by_role = {}
     for role, a in present.items():
         uv = a.copy()
         if flip:
             uv[:, :, 1] = np.asarray(heights[:n_cams], float)[None, :] - uv[:, :, 1]
+        uv_by_role[role] = uv
         xyz_by_role[role], res = reconstruct(coefs[:, :n_cams], uv)
         res_all.append(res[np.isfinite(res)])
     res_all = np.concatenate(res_all) if res_all else np.empty(0)
     if res_all.size:
         med = float(np.median(res_all))
-        swapped = _better_camera_order(coefs[:, :n_cams], present, heights if flip else None, med)
+        swapped = _better_camera_order(coefs[:, :n_cams], list(uv_by_role.values()), med)
         if swapped is not None:
             order, med_sw = swapped
             ctx.probs.append(Problem(rel, "", f"camera order looks wrong: median DLT residual "
@@ -697,10 +699,12 @@ SWAP_GAIN = 5.0
 """A camera order that lowers the median residual this many times is called the right one."""
 
 
-def _better_camera_order(coefs: np.ndarray, present: dict, heights: list | None,
+def _better_camera_order(coefs: np.ndarray, uvs: list[np.ndarray],
                          med_px: float) -> tuple[list[int], float] | None:
     """A permutation of the cameras (1-based order) that fits the tracks ``SWAP_GAIN``x
     better than the given order, with its median residual (px); None if there is none.
+    ``uvs``: the trial's image points per tracked point, (n, cameras, 2), already in the
+    calibration's image convention (bottom-left origin).
 
     Tested only for 2-3 cameras and when the given order's median residual is above
     ``SWAP_MIN_RES_PX`` (a well-calibrated trial costs nothing). A swap on a nearly
@@ -716,10 +720,7 @@ def _better_camera_order(coefs: np.ndarray, present: dict, heights: list | None,
         if perm == tuple(range(n)):
             continue
         res_all = []
-        for a in present.values():
-            uv = a.copy()
-            if heights is not None:
-                uv[:, :, 1] = np.asarray(heights[:n], float)[None, :] - uv[:, :, 1]
+        for uv in uvs:
             # camera k of the file is calibrated by column perm[k]
             _, res = reconstruct(coefs[:, list(perm)], uv)
             res_all.append(res[np.isfinite(res)])

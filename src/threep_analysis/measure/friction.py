@@ -389,7 +389,18 @@ class MuMinusResult:
 def mu_minus_from_trials(
     fits: list[StoppingResult], mass_mg: float, n_boot: int = 2000, seed: int = 0
 ) -> MuMinusResult:
-    """Combine per-trial stopping fits: mu- = mean(a_i) / g, resistive force = mu- m g.
+    """:func:`mu_minus_from_decelerations` of the fits' decelerations and standard errors."""
+    return mu_minus_from_decelerations(
+        np.array([f.decel_mm_s2 for f in fits], dtype=float),
+        np.array([f.se_decel_mm_s2 for f in fits], dtype=float), mass_mg, n_boot, seed)
+
+
+def mu_minus_from_decelerations(
+    decel_mm_s2: np.ndarray, se_decel_mm_s2: np.ndarray, mass_mg: float, n_boot: int = 2000,
+    seed: int = 0,
+) -> MuMinusResult:
+    """Combine per-trial stopping fits (decelerations a_i and their LS standard errors,
+    mm/s^2): mu- = mean(a_i) / g, resistive force = mu- m g.
 
     The estimand is the unweighted mean over trials (the deceleration may depend on the
     initial speed, so weighting by precision would change what is estimated). CI: Student-t
@@ -398,8 +409,8 @@ def mu_minus_from_trials(
     estimated, so replicates come from the per-trial LS normal approximations
     ``N(a_i, se_i^2)`` (stated in ``method``).
     """
-    a = np.array([f.decel_mm_s2 for f in fits], dtype=float)
-    se = np.array([f.se_decel_mm_s2 for f in fits], dtype=float)
+    a = np.asarray(decel_mm_s2, dtype=float)
+    se = np.asarray(se_decel_mm_s2, dtype=float)
     if a.size == 0:
         raise ValueError("no stopping trials")
     mu = float(np.mean(a) / G_MM_S2)

@@ -317,7 +317,7 @@ STOPPING_COLUMNS = ["trial", "decel_mm_s2", "se_decel_mm_s2", "mu_minus", "v0_mm
 
 def run_friction(
     dataset_dir: PathLike,
-    stopping: PathLike | None,
+    stopping_csv: PathLike | None,
     out_dir: PathLike,
     n_boot: int = 2000,
     seed: int = 0,
@@ -325,19 +325,14 @@ def run_friction(
     """Drag peaks, self-pull per-cycle peaks, mu+ and the force asymmetry ratio mu+/mu-.
 
     Force traces are read (and checked) with :func:`threep_analysis.io.forces.load_force`.
-    ``stopping``: the stopping fits ``friction/stopping.csv`` written by
-    :func:`run_stopping` (mu- for the ratio), None (no ratio), or -- for scripts -- the
-    stopping tracks ``tracks/stopping.parquet``, in which case :func:`run_stopping` is run
-    first into ``out_dir``. Writes ``out_dir/peaks.csv`` (trial, experiment, time_s,
-    force_mN) and ``out_dir/friction.json``; the workflow runs the two separately so that a
-    force file does not re-run what depends on the stopping fits only."""
+    ``stopping_csv``: the stopping fits ``friction/stopping.csv`` written by
+    :func:`run_stopping` (mu- for the ratio), or None (no ratio). Writes
+    ``out_dir/peaks.csv`` (trial, experiment, time_s, force_mN) and
+    ``out_dir/friction.json``; the workflow runs the two stages separately so that a force
+    file does not re-run what depends on the stopping fits only."""
     from threep_analysis.io.forces import load_force
 
     out = Path(out_dir)
-    stop_q: dict = {}
-    if stopping is not None and str(stopping).endswith(".parquet"):
-        stop_q = run_stopping(dataset_dir, stopping, out, n_boot, seed)
-        stopping = out / "stopping.csv"
     ds = load_dataset(dataset_dir, validate=True, experiments=["claw_drag", "claw_self_pull"])
     mass = _robot(ds, "mass_mg")
     w = weight_mN(mass)
@@ -446,10 +441,12 @@ def run_friction(
         out / "peaks.csv",
         pd.DataFrame(peak_rows, columns=["trial", "experiment", "time_s", "force_mN"]),
     )
-    if stopping is not None and num_reps is not None:
-        fits = _read_stopping_fits(stopping)
-        if fits:
-            mm = fr.mu_minus_from_trials(fits, mass, n_boot, seed + 1)
+    if stopping_csv is not None and num_reps is not None:
+        fits = pd.read_csv(stopping_csv)
+        if len(fits):
+            mm = fr.mu_minus_from_decelerations(fits["decel_mm_s2"].to_numpy(float),
+                                                fits["se_decel_mm_s2"].to_numpy(float),
+                                                mass, n_boot, seed + 1)
             q["friction.force_asymmetry_ratio"] = entry(
                 "friction.force_asymmetry_ratio",
                 q["friction.mu_plus"]["value"] / mm.mu_minus,
@@ -458,15 +455,7 @@ def run_friction(
                 len(sp_vals) + mm.n_trials,
             )
     write_stage_json(out / "friction.json", "friction", q, excl, notes)
-    return {**stop_q, **q}
-
-
-def _read_stopping_fits(path: PathLike) -> list[fr.StoppingResult]:
-    """The per-trial fits of ``friction/stopping.csv`` (only what mu- needs)."""
-    t = pd.read_csv(path)
-    return [fr.StoppingResult(float(r.decel_mm_s2), float(r.se_decel_mm_s2), float(r.t_stop_s),
-                              float("nan"), float(r.v0_mm_s), float(r.t_release_s),
-                              float(r.rmse_mm), 0) for r in t.itertuples()]
+    return q
 
 
 def run_stopping(

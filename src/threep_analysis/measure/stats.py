@@ -387,22 +387,14 @@ def detect_dips_pooled(
         per["p"] = sps.t.sf(per["t"], per["dof"])
     per["dip"] = False
     # pooled, equal weights over the curves present at each frequency
-    per["_k"] = per.groupby("frequency_hz")["curve"].transform("size")
-    for c in comp:
-        per["_w" + c] = per[c] / per["_k"] ** 2
+    k2 = per.groupby("frequency_hz")["curve"].transform("size") ** 2
+    w = per[comp].div(k2, axis=0)  # variance components of the equal-weight mean
+    per["_var"] = w.sum(axis=1)
+    per["_den"] = sum(w[c] ** 2 / per[d] for c, d in zip(comp, dofc, strict=True))
     g = per.groupby("frequency_hz", sort=True)
-    pool = pd.DataFrame(
-        {
-            "mean": g["mean"].mean(),
-            "line": g["line"].mean(),
-            "rel_depth": g["rel_depth"].mean(),
-        }
-    )
-    var = sum(g["_w" + c].sum() for c in comp)
-    den = sum(
-        g.apply(lambda d, c=c, dd=dd: float(np.sum(d["_w" + c] ** 2 / d[dd])), include_groups=False)
-        for c, dd in zip(comp, dofc, strict=True)
-    )
+    pool = g[["mean", "line", "rel_depth"]].mean()
+    var = g["_var"].sum()
+    den = g["_den"].sum()
     with np.errstate(invalid="ignore", divide="ignore"):
         pool["se"] = np.sqrt(var)
         pool["dof"] = var**2 / den
