@@ -233,3 +233,53 @@ def test_benchmark_three_datasets(tmp_path, fast_stochastic):
     assert "transmission_compliance" in by[("transmission_compliance",)]["selected"]["transmission"]
     assert "wall_contact" in by[("wall_contact",)]["selected"]["locomotion"]
     assert agg["false_attribution_rate_no_effect"] == 0.0
+
+
+def test_wall_evidence_supports_contradicts_or_is_inconclusive():
+    from threep_analysis.gap.diagnose import _evidence
+
+    ts = sim.TransmissionState(0.6)
+    base = _sim_speed((), [4.3, -0.4], ts)
+
+    def with_wall(loss, noise):
+        def fn(d):
+            return base(d) * np.where(d["setup"] == "tunnel", 1.0 - loss, 1.0)
+        return _loco_obs(fn, noise=noise, seed=3)
+
+    assert _evidence(with_wall(0.08, 1.0), "wall_contact", None, {})["supports"] is True
+    assert _evidence(with_wall(0.0, 0.01), "wall_contact", None, {})["supports"] is False
+    # a 3 % loss under 40 mm/s trial scatter: not significant, and not evidence against it
+    ev = _evidence(with_wall(0.03, 40.0), "wall_contact", None, {})
+    assert ev["ci95"][0] < 0.995 < ev["ci95"][1]
+    assert ev["supports"] is None
+
+
+def _vertical_peak_obs(height_mm: float) -> Observations:
+    ts = sim.TransmissionState(0.6)
+    obs = _loco_obs(_sim_speed((), [4.3, -0.4], ts), freqs=range(10, 251, 20), noise=1.0)
+    f = obs.loco["frequency_hz"].to_numpy()
+    rng = np.random.default_rng(2)
+    vsd = 0.02 + 1e-4 * f + height_mm * (f == 50.0) + rng.normal(0, 1e-3, f.size)
+    return Observations("synthetic", GEO, obs.loco.assign(vertical_sd_mm=vsd))
+
+
+@pytest.mark.parametrize(("height_mm", "reported"), [(0.06, True), (0.0, False)])
+def test_strong_vertical_mode_is_reported_even_without_a_speed_cost(height_mm, reported):
+    """A vertical body mode is a gap of the vertical observable (the sim has none); with a
+    z far above STRONG_EVIDENCE_Z it is reported although the speeds carry no loss."""
+    from threep_analysis.gap.diagnose import STRONG_EVIDENCE_Z, _evidence, _select
+
+    obs = _vertical_peak_obs(height_mm)
+    split = make_split(obs)
+    ts = sim.TransmissionState(0.6)
+    ev = _evidence(obs, "body_resonance", None, {})
+    assert (ev["value"] >= STRONG_EVIDENCE_Z) is reported
+    out = _select("locomotion", ("body_resonance", "wall_contact"), split,
+                  lambda effs, warm=None: LocomotionModel(effs, ts).fit(split.train),
+                  lambda m: gst.loco_test(m, split, 9, 0),
+                  lambda n, b, p: _evidence(obs, n, b, p))
+    assert ("body_resonance" in out["selected"]) is reported
+    assert out["status"] == ("explained" if reported else "no_gap")
+    if reported:
+        step = next(s for s in out["selection_steps"] if s.get("added") == "body_resonance")
+        assert "own observable" in step["reason"]

@@ -9,6 +9,7 @@ rule gap_diagnose:
         meta=meta_files(),
     output:
         json=RES / "gap" / "report.json",
+        heldout=RES / "gap" / "heldout_speeds.csv",
         figs=[
             report(RES / "gap" / f"{name}.png", caption=f"../report/gap_{name}.rst",
                    category="Gap")

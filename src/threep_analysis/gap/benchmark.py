@@ -22,8 +22,10 @@ from threep_analysis.gap.effects import LIBRARY
 
 PathLike = str | os.PathLike
 
-BENCH_PRESET = "gap_bench"
-"""Lab preset of the benchmark's datasets (``lab/params.py`` PRESETS)."""
+BENCH_PRESET = "gap_protocol"
+"""Lab preset of the benchmark's datasets (``lab/params.py`` PRESETS): the paper's protocol
+of >= 3 trials per condition on 13 frequencies. ``gap_bench`` (2 trials, minimal friction
+and transmission tests) is the harder, lower-power design of earlier runs."""
 TINY_PRESET = "gap_tiny"
 """Lab preset of the default-test benchmark (3 datasets in well under a minute; ``lab/params.py``)."""
 STRENGTH_RANGE: tuple[float, float] = (0.6, 1.5)

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from threep_analysis.atomic import write_json
+from threep_analysis.atomic import write_csv, write_json
 from threep_analysis.gap import sim
 from threep_analysis.gap import stats as gst
 from threep_analysis.gap.effects import (
@@ -54,6 +54,15 @@ MIN_DRAG_SLOPE_PER_100MM_S: float = 0.015
 than 1.5 % per 100 mm/s (and z > 3)."""
 MIN_VERTICAL_EXCESS: float = 0.2
 """body_resonance evidence: vertical sd at the fitted mode >= 20 % above its median."""
+STRONG_EVIDENCE_Z: float = 6.0
+"""An effect whose independent observable is itself a strong gap of the sim, one that
+nothing else the sim does can produce, is reported even when its fitted speed change is
+below ``MIN_EFFECT_SIZE``: a vertical-sd peak this far above its trend (robust z; the z
+scale includes the trial-to-trial error; the sim has no vertical degree of freedom:
+``body_resonance``), or a stopping deceleration rising with speed at this z (the sim's
+chassis resistance is Coulomb, speed-independent: ``velocity_drag``, not when
+``claw_slip`` is selected, see ``CONFOUNDED_EVIDENCE``). Below this z (but above the
+gate's 3) the effect still needs the speeds."""
 
 
 # --------------------------------------------------------------------------------------
@@ -75,9 +84,13 @@ def _evidence(obs: Observations, name: str, base: LocomotionModel | None, fitted
         ratio = (pv["tunnel"] / pv["free"]).to_numpy()
         bs = [np.mean(rng.choice(ratio, ratio.size)) for _ in range(500)]
         ci = [float(np.percentile(bs, 2.5)), float(np.percentile(bs, 97.5))]
+        # supports: tunnel runs slower (CI); contradicts: tunnel runs not slower (CI above
+        # the contrast floor); otherwise inconclusive (None): with stochastic slip the
+        # trial scatter can hide a few-% wall loss, which is not evidence against it
+        thr = 1.0 - MIN_SETUP_CONTRAST
+        sup = True if ci[1] < thr else (False if ci[0] > thr else None)
         return {"observable": "tunnel-vs-free speed ratio (full amplitude, matched frequencies)",
-                "value": float(np.mean(ratio)), "ci95": ci,
-                "supports": bool(ci[1] < 1.0 - MIN_SETUP_CONTRAST), "gate": True}
+                "value": float(np.mean(ratio)), "ci95": ci, "supports": sup, "gate": True}
     if name == "claw_slip":
         # stochastic slip makes trial means scatter, more so at high frequency; the
         # deterministic sim (and measurement noise of a multi-cycle mean) does not
@@ -427,7 +440,17 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
         fitted_models[key] = m
         s = m.statistic(split.heldout)
         change = _effect_size(m, name, split)
-        if change is not None and change < MIN_EFFECT_SIZE:
+        own_gap = _gap_in_own_observable(name, ev)
+        if own_gap and s["T"] <= 1.1 * cur_stat["T"] + 4.0:
+            chosen = key
+            cur, cur_stat = m, s
+            cur_test = test_fn(m)
+            steps.append({"added": name, "heldout_T": s["T"], "p_value": cur_test["p_value"],
+                          "accepted": True, "reason": "gap in its own observable: "
+                          f"{ev.get('observable')} (z >= {STRONG_EVIDENCE_Z:g}); fitted "
+                          "speed change "
+                          f"{100 * (change or 0.0):.2f} %"})
+        elif change is not None and change < MIN_EFFECT_SIZE:
             steps.append({"tried": name, "heldout_T": s["T"], "accepted": False,
                           "reason": f"supported by its observable but the fitted effect changes "
                                     f"the predicted speeds by only {100 * change:.2f} %"})
@@ -461,6 +484,15 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
             "final": {"heldout": cur_stat, "test": cur_test, "params": cur.params_},
             "candidates": per, "selection_steps": steps,
             "share_of_statistic_closed": shares, "_models": (base, cur)}
+
+
+def _gap_in_own_observable(name: str, ev: dict) -> bool:
+    """True when the effect's independent observable is itself a strong discrepancy of the
+    sim that nothing else in it produces (see :data:`STRONG_EVIDENCE_Z`)."""
+    if ev.get("supports") is not True:
+        return False
+    z = {"body_resonance": ev.get("value"), "velocity_drag": ev.get("z")}.get(name)
+    return z is not None and float(z) >= STRONG_EVIDENCE_Z
 
 
 CONFOUNDED_EVIDENCE: dict[str, tuple[str, ...]] = {"velocity_drag": ("claw_slip",)}
@@ -576,6 +608,10 @@ def diagnose(results_dir: PathLike, raw_dir: PathLike, out_dir: PathLike, *,
                          "claims": _claims(report)}
     report["gap"] = {k: v for k, v in gap_l.items()}
     out = Path(out_dir)
+    # the numbers behind the before/after overlay: one row per held-out condition
+    write_csv(out / "heldout_speeds.csv", cond_h[["setup", "amplitude", "frequency_hz", "n", "mean", "sd"]]
+              .rename(columns={"mean": "mean_speed_mm_s", "sd": "sd_speed_mm_s"})
+              .assign(pred_before_mm_s=p_base, pred_after_mm_s=p_fin, pred_paper_mm_s=p_paper))
     if figures:
         from threep_analysis.gap.figures import write_figures
 
@@ -589,12 +625,17 @@ def diagnose(results_dir: PathLike, raw_dir: PathLike, out_dir: PathLike, *,
 
 def _claims(report: dict) -> list[str]:
     out = []
+    word = {True: "supports", False: "contradicts", None: "inconclusive or absent"}
     for name, s in report["subsystems"].items():
+        speeds = ("held-out bench/sweep (observable: transmission/bench.csv, sweep.csv)"
+                  if name == "transmission" else
+                  "held-out speed-vs-frequency (observable: locomotion/trials.csv mean_speed_mm_s)")
         for e in s["selected"]:
             ev = s["candidates"][e]["evidence"]
-            out.append(f"{name}: {e} selected on held-out {'bench/sweep' if name == 'transmission' else 'speed-vs-frequency'}"
-                       f" (observable: {'transmission/bench.csv, sweep.csv' if name == 'transmission' else 'locomotion/trials.csv mean_speed_mm_s'}); "
-                       f"independent evidence: {ev.get('observable')} supports={ev.get('supports')}")
+            step = next((st for st in s["selection_steps"] if st.get("added") == e), {})
+            on = (f"its independent observable ({step['reason']})" if step.get("reason") else speeds)
+            out.append(f"{name}: {e} selected on {on}; independent evidence: "
+                       f"{ev.get('observable')}: {word.get(ev.get('supports'), ev.get('supports'))}")
         out.append(f"{name}: status {s['status']} (absolute test p = {s['final']['test']['p_value']:.3f} "
                    "on held-out data)")
     return out

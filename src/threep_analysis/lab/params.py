@@ -240,6 +240,22 @@ PRESETS: dict[str, dict] = {
     },
 }
 """Experiment plans: which trials each preset generates and how long they are."""
+# the gap benchmark with the paper's protocol on 13 frequencies: 3 trials per condition
+# (paper: >= 3), 30 cycles, five stopping speeds, three self-pulls, two bench amplitudes
+PRESETS["gap_protocol"] = {
+    **PRESETS["gap_bench"],
+    "loc_trials": 3,
+    "loc_cycles": 30,
+    "warmup_cycles": 12,
+    "drag_trials": 2,
+    "self_pull_trials": 3,
+    "self_pull_duration_s": 1.0,
+    "stopping_speeds_mm_s": [80.0, 130.0, 180.0, 230.0, 280.0],
+    "bench_amplitudes": [1.0, 0.6],
+    "bench_cycles": 5,
+    "sweep_frequencies_hz": list(range(10, 251, 20)),
+}
+
 # the default tests' 3-dataset gap benchmark: gap_bench with 6 frequencies, short trials
 PRESETS["gap_tiny"] = {
     **PRESETS["gap_bench"],
