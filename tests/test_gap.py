@@ -283,3 +283,22 @@ def test_strong_vertical_mode_is_reported_even_without_a_speed_cost(height_mm, r
     if reported:
         step = next(s for s in out["selection_steps"] if s.get("added") == "body_resonance")
         assert "own observable" in step["reason"]
+
+
+@pytest.mark.parametrize(("replicate_sd", "added"), [(0.0, True), (1e6, False)])
+def test_unsupported_effect_needs_a_gain_beyond_the_replicate_spread(replicate_sd, added):
+    """An effect whose own observable is inconclusive is added on the held-out speeds only
+    if T falls by more than UNSUPPORTED_GAIN_SD replicate sd of the current model."""
+    from threep_analysis.gap.diagnose import _select
+
+    ts = sim.TransmissionState(0.6)
+    obs = _loco_obs(_sim_speed(("wall_contact",), [4.3, -0.4, 0.05, 0.02], ts), noise=1.0)
+    split = make_split(obs)
+    out = _select("locomotion", ("wall_contact",), split,
+                  lambda effs, warm=None: LocomotionModel(effs, ts).fit(split.train),
+                  lambda m: {"p_value": 0.05 if not m.effects else 0.5, "replicate_sd": replicate_sd},
+                  lambda n, b, p: {"observable": "stub", "supports": None, "gate": True})
+    assert ("wall_contact" in out["selected"]) is added
+    if not added:
+        assert "no independent support" in out["selection_steps"][0]["reason"]
+

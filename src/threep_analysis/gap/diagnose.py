@@ -84,11 +84,13 @@ def _evidence(obs: Observations, name: str, base: LocomotionModel | None, fitted
         ratio = (pv["tunnel"] / pv["free"]).to_numpy()
         bs = [np.mean(rng.choice(ratio, ratio.size)) for _ in range(500)]
         ci = [float(np.percentile(bs, 2.5)), float(np.percentile(bs, 97.5))]
-        # supports: tunnel runs slower (CI); contradicts: tunnel runs not slower (CI above
-        # the contrast floor); otherwise inconclusive (None): with stochastic slip the
-        # trial scatter can hide a few-% wall loss, which is not evidence against it
+        # supports: tunnel runs slower (CI below the contrast floor); contradicts: tunnel
+        # runs not slower (CI, or the estimate itself, at or above the floor); otherwise
+        # inconclusive (None): with stochastic slip the trial scatter can hide a few-% wall
+        # loss, which is not evidence against it
         thr = 1.0 - MIN_SETUP_CONTRAST
-        sup = True if ci[1] < thr else (False if ci[0] > thr else None)
+        est = float(np.mean(ratio))
+        sup = True if ci[1] < thr else (False if ci[0] > thr or est >= thr else None)
         return {"observable": "tunnel-vs-free speed ratio (full amplitude, matched frequencies)",
                 "value": float(np.mean(ratio)), "ci95": ci, "supports": sup, "gate": True}
     if name == "claw_slip":
@@ -411,15 +413,23 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
             break
         name, s, m = best
         gain = cur_stat["T"] - s["T"]
-        if not (gain > 4.0 and gain >= MIN_REL_IMPROVEMENT * cur_stat["T"]):
+        alone = (name not in supported
+                 or any(c in chosen for c in CONFOUNDED_EVIDENCE.get(name, ())))
+        need = UNSUPPORTED_GAIN_SD * float(cur_test.get("replicate_sd", 0.0)) if alone else 0.0
+        if not (gain > 4.0 and gain >= MIN_REL_IMPROVEMENT * cur_stat["T"] and gain > need):
             steps.append({"tried": name, "heldout_T": s["T"], "accepted": False,
-                          "reason": "held-out improvement too small"})
+                          "reason": "held-out improvement too small" + (
+                              f" (no independent support: needs > {need:.1f}, "
+                              f"{UNSUPPORTED_GAIN_SD:g} sd of the current model's replicate T)"
+                              if alone and gain > 4.0 and gain >= MIN_REL_IMPROVEMENT * cur_stat["T"]
+                              else "")})
             break
         chosen = chosen + (name,)
         cur, cur_stat = m, s
         cur_test = test_fn(m)
         steps.append({"added": name, "heldout_T": s["T"], "p_value": cur_test["p_value"],
                       "accepted": True})
+    zero_cost: list[str] = []  # reported on their own observable, not part of the final model
     # an effect whose independent observable contradicts the sim (the sim predicts none of
     # it: equal tunnel/free speeds, no trial scatter, speed-independent stopping
     # deceleration, no vertical peak, flat sweep) is added when the held-out speeds do not
@@ -441,15 +451,20 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
         s = m.statistic(split.heldout)
         change = _effect_size(m, name, split)
         own_gap = _gap_in_own_observable(name, ev)
-        if own_gap and s["T"] <= 1.1 * cur_stat["T"] + 4.0:
-            chosen = key
-            cur, cur_stat = m, s
-            cur_test = test_fn(m)
-            steps.append({"added": name, "heldout_T": s["T"], "p_value": cur_test["p_value"],
-                          "accepted": True, "reason": "gap in its own observable: "
-                          f"{ev.get('observable')} (z >= {STRONG_EVIDENCE_Z:g}); fitted "
-                          "speed change "
-                          f"{100 * (change or 0.0):.2f} %"})
+        if own_gap:
+            why = (f"gap in its own observable: {ev.get('observable')} (z >= "
+                   f"{STRONG_EVIDENCE_Z:g}); ")
+            if s["T"] <= 1.1 * cur_stat["T"] + 4.0:
+                chosen = key
+                cur, cur_stat = m, s
+                cur_test = test_fn(m)
+                why += f"fitted speed change {100 * (change or 0.0):.2f} %"
+            else:  # the effect is there; its fitted speed cost is not: report it at zero cost
+                zero_cost.append(name)
+                why += (f"its fitted speed cost is contradicted by the held-out speeds (T "
+                        f"{s['T']:.1f} vs {cur_stat['T']:.1f}): reported with zero speed cost")
+            steps.append({"added": name, "heldout_T": cur_stat["T"], "p_value": cur_test["p_value"],
+                          "accepted": True, "reason": why})
         elif change is not None and change < MIN_EFFECT_SIZE:
             steps.append({"tried": name, "heldout_T": s["T"], "accepted": False,
                           "reason": f"supported by its observable but the fitted effect changes "
@@ -466,9 +481,10 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
                           "reason": "supported by its observable but contradicted by held-out speeds"})
     for name in candidates:  # per-candidate absolute tests
         per[name]["test"] = test_fn(fitted_models[(name,)]) if (name,) != chosen else cur_test
-    if test0["p_value"] > ALPHA and not chosen:
+    named = list(chosen) + zero_cost
+    if test0["p_value"] > ALPHA and not named:
         status = "no_gap"
-    elif cur_test["p_value"] > ALPHA and chosen:
+    elif cur_test["p_value"] > ALPHA and named:
         status = "explained"
     else:
         status = "unexplained"
@@ -479,8 +495,9 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
         T_i = fitted_models[chosen[:i + 1]].statistic(split.heldout)["T"]
         shares[name] = (prev - T_i) / st0["T"] if st0["T"] > 0 else 0.0
         prev = T_i
-    return {"status": status, "effects": list(chosen) if status == "explained" else [],
-            "selected": list(chosen), "baseline": {"heldout": st0, "test": test0, "params": base.params_},
+    shares.update({name: 0.0 for name in zero_cost})
+    return {"status": status, "effects": named if status == "explained" else [],
+            "selected": named, "reported_at_zero_speed_cost": zero_cost, "baseline": {"heldout": st0, "test": test0, "params": base.params_},
             "final": {"heldout": cur_stat, "test": cur_test, "params": cur.params_},
             "candidates": per, "selection_steps": steps,
             "share_of_statistic_closed": shares, "_models": (base, cur)}
@@ -493,6 +510,14 @@ def _gap_in_own_observable(name: str, ev: dict) -> bool:
         return False
     z = {"body_resonance": ev.get("value"), "velocity_drag": ev.get("z")}.get(name)
     return z is not None and float(z) >= STRONG_EVIDENCE_Z
+
+
+UNSUPPORTED_GAIN_SD: float = 2.0
+"""Forward selection of an effect without independent support (its observable is
+inconclusive, or explained by an already selected effect) needs a held-out T gain above
+this many standard deviations of the current model's replicate T (its parametric
+bootstrap): a structural misfit of the current model lowers T for any flexible addition,
+by an amount of the order of T's own sampling spread."""
 
 
 CONFOUNDED_EVIDENCE: dict[str, tuple[str, ...]] = {"velocity_drag": ("claw_slip",)}

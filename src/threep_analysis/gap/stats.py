@@ -89,6 +89,7 @@ def loco_test(model: LocomotionModel, split: Split, n_boot: int = DEFAULT_N_BOOT
         t_rep_strict.append(m2.statistic(reps[1], tol=0.0)["T"])
     t_rep = np.asarray(t_rep)
     return {"statistic": t_obs, "p_value": _p_value(t_obs, t_rep), "n_boot": int(n_boot),
+            "replicate_sd": float(np.std(t_rep, ddof=1)) if t_rep.size > 1 else 0.0,
             "statistic_strict": t_strict,
             "p_value_strict_upper_bound": _p_value(t_strict, np.asarray(t_rep_strict)),
             "method": "parametric bootstrap from the fitted model (refit on replicate train, "
@@ -127,6 +128,7 @@ def transmission_test(model: TransmissionModel, split: Split, n_boot: int = DEFA
         t_rep.append(m2.statistic(reps[1])["T"])
         t_rep_s.append(m2.statistic(reps[1], tol=0.0)["T"])
     return {"statistic": t_obs, "p_value": _p_value(t_obs, np.asarray(t_rep)), "n_boot": int(n_boot),
+            "replicate_sd": float(np.std(t_rep, ddof=1)) if len(t_rep) > 1 else 0.0,
             "statistic_strict": t_strict,
             "p_value_strict_upper_bound": _p_value(t_strict, np.asarray(t_rep_s)),
             "method": "parametric bootstrap from the fitted model (refit on replicate train); T = "
