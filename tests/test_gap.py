@@ -302,3 +302,25 @@ def test_unsupported_effect_needs_a_gain_beyond_the_replicate_spread(replicate_s
     if not added:
         assert "no independent support" in out["selection_steps"][0]["reason"]
 
+
+
+def test_rolloff_fits_a_lightly_damped_actuator_whose_amplitude_rises():
+    """zeta = 0.5, f_c = 300 Hz: the sweep amplitude *rises* ~13 % by 250 Hz; the candidate
+    (damping fitted) recovers both and the evidence counts the rise as support."""
+    from threep_analysis.gap.diagnose import _evidence
+
+    rng = np.random.default_rng(4)
+    sw_f = np.arange(10, 251, 10.0)
+    r = sw_f / 300.0
+    gain = 1.0 / np.sqrt((1 - r**2) ** 2 + (2 * 0.5 * r) ** 2)
+    a0 = 0.5 * output_displacement_mm(0.25, 0.6 * 5.0, 10.0)
+    sweep = pd.DataFrame({"trial": [f"s{int(f)}" for f in sw_f], "frequency_hz": sw_f, "amplitude": 1.0,
+                          "amplitude_mm": a0 * gain + rng.normal(0, 3e-4, sw_f.size)})
+    obs = Observations("t", GEO, pd.DataFrame(columns=["trial", "setup", "amplitude", "frequency_hz",
+                                                        "speed_mm_s", "vertical_sd_mm"]), sweep=sweep)
+    m = TransmissionModel(("transmission_compliance", "amplitude_rolloff")).set_noise(obs).fit(obs)
+    p = m.params_["amplitude_rolloff"]
+    assert p["corner_hz"] == pytest.approx(300.0, rel=0.1)
+    assert p["damping_ratio"] == pytest.approx(0.5, abs=0.1)
+    ev = _evidence(obs, "amplitude_rolloff", None, {})
+    assert ev["value"] > 0.05 and ev["supports"] is True

@@ -196,8 +196,11 @@ def _evidence(obs: Observations, name: str, base: LocomotionModel | None, fitted
         hi = a[f >= np.quantile(f, 2 / 3)].mean()
         lo_ = a[f <= np.quantile(f, 1 / 3)].mean()
         rel = float(hi / lo_ - 1.0)
-        return {"observable": "sweep amplitude, upper vs lower third of frequencies (relative)",
-                "value": rel, "supports": bool(rel < -0.01), "gate": True}
+        # the rigid link's output amplitude is flat in f; a second-order actuator makes it
+        # fall above its corner, or rise towards a resonant peak below it (zeta < 0.71)
+        return {"observable": "sweep amplitude, upper vs lower third of frequencies (relative; "
+                "the rigid link predicts 0)",
+                "value": rel, "supports": bool(abs(rel) > 0.01), "gate": True}
     return {"observable": None, "supports": None, "detail": "no independent observable"}
 
 

@@ -6,7 +6,8 @@ Effects (fitting coordinates in brackets; see docs/gap.md for the physics):
 - ``transmission_compliance`` (transmission): effective link L_eff = r L [r]; changes the
   bench output and, through the claw amplitude, the locomotion.
 - ``amplitude_rolloff`` (transmission): actuator second-order low-pass with corner f_c
-  (damping ratio fixed at 0.7) [log10 f_c]; output amplitude falls with frequency.
+  and damping ratio zeta [log10 f_c, zeta]; output amplitude falls with frequency above
+  f_c (and rises towards a resonant peak below it when zeta < 0.71).
 - ``claw_slip`` (locomotion): the stochastic model (eqs. 17-19): a propulsion stroke slips
   with probability clip(s p(f)) and then has thrust beta F+max [beta, s]. p is the
   *measured* per-stroke slip probability of the condition (claw states:
@@ -88,24 +89,25 @@ class TransmissionCompliance(Effect):
 
 
 class AmplitudeRolloff(Effect):
+    """Second-order actuator response with corner f_c and damping ratio zeta, both fitted:
+    the amplitude falls above f_c and, for zeta < 0.71, first rises towards a resonant
+    peak below it (a lightly damped bimorph)."""
+
     name = "amplitude_rolloff"
     subsystem = "transmission"
-    names = ("log10_corner_hz",)
-    lower = (1.5,)
-    upper = (4.0,)
-
-    def __init__(self, damping_ratio: float = 0.7) -> None:
-        self.damping_ratio = damping_ratio
+    names = ("log10_corner_hz", "damping_ratio")
+    lower = (1.5, 0.2)
+    upper = (4.0, 1.5)
 
     def starts(self, obs):
-        return [np.array([v]) for v in (2.2, 2.6, 3.2)]
+        return [np.array([c, z]) for c in (2.2, 2.6, 3.2) for z in (0.5, 0.7, 1.0)]
 
     def apply(self, x, ts, ls):
         ts.corner_hz = float(10 ** x[0])
-        ts.damping_ratio = self.damping_ratio
+        ts.damping_ratio = float(x[1])
 
     def physical(self, x):
-        return {"corner_hz": float(10 ** x[0]), "damping_ratio": self.damping_ratio}
+        return {"corner_hz": float(10 ** x[0]), "damping_ratio": float(x[1])}
 
 
 class ClawSlip(Effect):
