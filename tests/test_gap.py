@@ -323,4 +323,22 @@ def test_rolloff_fits_a_lightly_damped_actuator_whose_amplitude_rises():
     assert p["corner_hz"] == pytest.approx(300.0, rel=0.1)
     assert p["damping_ratio"] == pytest.approx(0.5, abs=0.1)
     ev = _evidence(obs, "amplitude_rolloff", None, {})
-    assert ev["value"] > 0.05 and ev["supports"] is True
+    assert ev["value"] > 0.03 and ev["supports"] is True
+    flat = obs.sweep.assign(amplitude_mm=a0 + rng.normal(0, 3e-4, sw_f.size))
+    assert _evidence(Observations("t", GEO, obs.loco, sweep=flat), "amplitude_rolloff", None, {})["supports"] is False
+
+
+def test_rolloff_evidence_sees_a_peak_that_has_fallen_back_by_the_top_frequency():
+    """f_c 292 Hz, zeta 0.58 (seed 3141592 b000): gain 1.06 at 170 Hz, 0.97 at 250 Hz; the
+    upper third's mean is within 1 % of the lower third's, the peak is not."""
+    from threep_analysis.gap.diagnose import _evidence
+
+    sw_f = np.arange(10, 251, 20.0)
+    r = sw_f / 292.0
+    amp = 0.9 / np.sqrt((1 - r**2) ** 2 + (2 * 0.58 * r) ** 2)
+    obs = Observations("t", GEO, pd.DataFrame(columns=["trial", "setup", "amplitude", "frequency_hz",
+                                                        "speed_mm_s", "vertical_sd_mm"]),
+                       sweep=pd.DataFrame({"trial": [f"s{int(f)}" for f in sw_f], "frequency_hz": sw_f,
+                                           "amplitude": 1.0, "amplitude_mm": amp}))
+    ev = _evidence(obs, "amplitude_rolloff", None, {})
+    assert ev["value"] > 0.03 and ev["supports"] is True

@@ -192,15 +192,23 @@ def _evidence(obs: Observations, name: str, base: LocomotionModel | None, fitted
         s = obs.sweep
         if s is None or len(s) < 4:
             return {"observable": "sweep amplitude vs frequency", "supports": None}
-        f, a = s["frequency_hz"].to_numpy(float), s["amplitude_mm"].to_numpy(float)
-        hi = a[f >= np.quantile(f, 2 / 3)].mean()
-        lo_ = a[f <= np.quantile(f, 1 / 3)].mean()
-        rel = float(hi / lo_ - 1.0)
         # the rigid link's output amplitude is flat in f; a second-order actuator makes it
-        # fall above its corner, or rise towards a resonant peak below it (zeta < 0.71)
-        return {"observable": "sweep amplitude, upper vs lower third of frequencies (relative; "
-                "the rigid link predicts 0)",
-                "value": rel, "supports": bool(abs(rel) > 0.01), "gate": True}
+        # fall above its corner, or rise towards a resonant peak below it (zeta < 0.71),
+        # or both within the sweep: the largest relative departure from the lower third's
+        # level counts, beyond 1 % and beyond 3 x the sweep's point-to-point noise
+        o = np.argsort(s["frequency_hz"].to_numpy(float))
+        f, a = s["frequency_hz"].to_numpy(float)[o], s["amplitude_mm"].to_numpy(float)[o]
+        low = f <= np.quantile(f, 1 / 3)
+        lo_ = a[low].mean()
+        dev = a[~low] / lo_ - 1.0
+        k = int(np.argmax(np.abs(dev)))
+        d2 = np.diff(a, 2)  # second differences: a smooth response cancels, noise does not
+        noise = float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0) / lo_)
+        rel = float(dev[k])
+        return {"observable": "sweep amplitude: largest relative departure from the lower "
+                "third of frequencies (the rigid link predicts 0)",
+                "value": rel, "frequency_hz": float(f[~low][k]), "noise_rel": noise,
+                "supports": bool(abs(rel) > max(0.01, 3.0 * noise)), "gate": True}
     return {"observable": None, "supports": None, "detail": "no independent observable"}
 
 
