@@ -165,6 +165,33 @@ def test_diagnose_end_to_end_writes_report(quick_results, tmp_path, fast_stochas
     if data["verdict"]["status"] != "explained":
         assert data["verdict"]["effects"] == []
     assert rep["gap"]["before"] >= 0
+    # the held-out table holds the scored predictions: it reproduces the reported RMSE
+    h = pd.read_csv(tmp_path / "gap" / "heldout_speeds.csv")
+    for col, key in (("pred_before_mm_s", "before"), ("pred_after_mm_s", "after")):
+        rmse = float(np.sqrt(np.mean((h["mean_speed_mm_s"] - h[col]) ** 2)))
+        assert rmse == pytest.approx(data["gap"][key], rel=1e-6)
+
+
+def test_overlay_draws_the_scored_held_out_predictions():
+    """The before/after figure must show the predictions that are scored (the table), not
+    a curve of the model evaluated without the conditions' measured inputs."""
+    from threep_analysis.figures._common import style
+    from threep_analysis.gap.figures import overlay_figure
+
+    f = np.array([10.0, 70.0, 130.0, 190.0, 250.0])
+    h = pd.concat([pd.DataFrame({"setup": s, "amplitude": a, "frequency_hz": f[::-1], "n": 3,
+                                 "mean_speed_mm_s": 2.0 * f[::-1], "sd_speed_mm_s": 1.0,
+                                 "pred_before_mm_s": 1.5 * f[::-1] + k, "pred_after_mm_s": 1.9 * f[::-1] + k})
+                   for k, (s, a) in enumerate((("free", 1.0), ("tunnel", 0.5), ("tunnel", 1.0)))])
+    with style():
+        fig = overlay_figure(h)
+    axes = fig.axes
+    assert [ax.get_title("left") or ax.get_title() for ax in axes] == ["free, a = 1", "tunnel, a = 0.5", "tunnel, a = 1"]
+    for k, ax in enumerate(axes):
+        before, after = (ln for ln in ax.get_lines() if ln.get_label() in ("sim (recalibrated)", "sim + effects"))
+        np.testing.assert_allclose(before.get_xdata(), f)
+        np.testing.assert_allclose(before.get_ydata(), 1.5 * f + k)
+        np.testing.assert_allclose(after.get_ydata(), 1.9 * f + k)
 
 
 def test_vertical_excess_peaks_at_the_mode_only():

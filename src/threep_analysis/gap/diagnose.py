@@ -645,13 +645,14 @@ def diagnose(results_dir: PathLike, raw_dir: PathLike, out_dir: PathLike, *,
     report["gap"] = {k: v for k, v in gap_l.items()}
     out = Path(out_dir)
     # the numbers behind the before/after overlay: one row per held-out condition
-    write_csv(out / "heldout_speeds.csv", cond_h[["setup", "amplitude", "frequency_hz", "n", "mean", "sd"]]
-              .rename(columns={"mean": "mean_speed_mm_s", "sd": "sd_speed_mm_s"})
-              .assign(pred_before_mm_s=p_base, pred_after_mm_s=p_fin, pred_paper_mm_s=p_paper))
+    heldout = (cond_h[["setup", "amplitude", "frequency_hz", "n", "mean", "sd"]]
+               .rename(columns={"mean": "mean_speed_mm_s", "sd": "sd_speed_mm_s"})
+               .assign(pred_before_mm_s=p_base, pred_after_mm_s=p_fin, pred_paper_mm_s=p_paper))
+    write_csv(out / "heldout_speeds.csv", heldout)
     if figures:
         from threep_analysis.gap.figures import write_figures
 
-        report["figures"] = write_figures(out, report, rmap, obs, split, lm_base, lm_final)
+        report["figures"] = write_figures(out, report, rmap, heldout)
     write_json(out / "report.json", _clean(report))
     # wall time is returned (and logged by the CLI), never written: report.json must be
     # byte-identical between runs

@@ -11,7 +11,6 @@ import pandas as pd
 
 from threep_analysis.atomic import atomic_path, write_csv
 from threep_analysis.figures._common import new_figure, style
-from threep_analysis.gap import sim
 
 _META = {"Software": None}
 
@@ -22,8 +21,31 @@ def _save(fig, path: Path) -> str:
     return path.name
 
 
-def write_figures(out: Path, report: dict, rmap: pd.DataFrame, obs, split, lm_base, lm_final) -> list[str]:
-    """Write the three figures (+ the residual-map table) into ``out``; returns file names."""
+def overlay_figure(heldout: pd.DataFrame):
+    """Before/after overlay from the held-out table (``gap/heldout_speeds.csv``: setup,
+    amplitude, frequency_hz, mean_speed_mm_s, sd_speed_mm_s, pred_before_mm_s,
+    pred_after_mm_s): exactly the predictions that are scored, made at the held-out
+    conditions with their measured inputs. Returns the figure (call inside ``style()``)."""
+    fig = new_figure(7.0, 3.2)
+    groups = list(heldout.groupby(["setup", "amplitude"], sort=True))
+    for i, ((setup, amp), g) in enumerate(groups):
+        ax = fig.add_subplot(1, len(groups), i + 1)
+        g = g.sort_values("frequency_hz")
+        ax.errorbar(g["frequency_hz"], g["mean_speed_mm_s"], yerr=np.nan_to_num(g["sd_speed_mm_s"]),
+                    fmt="o", ms=3, color="k", label="held-out")
+        ax.plot(g["frequency_hz"], g["pred_before_mm_s"], ".-", ms=3, label="sim (recalibrated)")
+        ax.plot(g["frequency_hz"], g["pred_after_mm_s"], ".-", ms=3, label="sim + effects")
+        ax.set_title(f"{setup}, a = {amp:g}", fontsize=8)
+        ax.set_xlabel("frequency (Hz)")
+        if i == 0:
+            ax.set_ylabel("speed (mm/s)")
+            ax.legend(fontsize=6)
+    return fig
+
+
+def write_figures(out: Path, report: dict, rmap: pd.DataFrame, heldout: pd.DataFrame) -> list[str]:
+    """Write the three figures (+ the residual-map table) into ``out``; returns file names.
+    ``heldout``: the held-out table of :func:`overlay_figure`."""
     names = []
     with style():
         # residual map
@@ -42,23 +64,7 @@ def write_figures(out: Path, report: dict, rmap: pd.DataFrame, obs, split, lm_ba
             fig.colorbar(im, ax=ax, label="z")
             names.append(_save(fig, out / "residual_map.png"))
         # before/after overlays on held-out conditions
-        cond = sim.condition_means(split.heldout.loco)
-        fig = new_figure(7.0, 3.2)
-        groups = list(cond.groupby(["setup", "amplitude"], sort=True))
-        for i, ((setup, amp), g) in enumerate(groups):
-            ax = fig.add_subplot(1, len(groups), i + 1)
-            ff = np.linspace(g["frequency_hz"].min(), g["frequency_hz"].max(), 60)
-            cc = pd.DataFrame({"setup": setup, "amplitude": amp, "frequency_hz": ff})
-            ax.errorbar(g["frequency_hz"], g["mean"], yerr=np.nan_to_num(g["sd"]), fmt="o", ms=3,
-                        color="k", label="held-out")
-            ax.plot(ff, lm_base.predict_conditions(cc, obs.geometry), label="sim (recalibrated)")
-            ax.plot(ff, lm_final.predict_conditions(cc, obs.geometry), label="sim + effects")
-            ax.set_title(f"{setup}, a = {amp:g}", fontsize=8)
-            ax.set_xlabel("frequency (Hz)")
-            if i == 0:
-                ax.set_ylabel("speed (mm/s)")
-                ax.legend(fontsize=6)
-        names.append(_save(fig, out / "overlay_heldout.png"))
+        names.append(_save(overlay_figure(heldout), out / "overlay_heldout.png"))
         # candidate ranking
         rows = []
         for sub, s in report["subsystems"].items():
