@@ -92,7 +92,7 @@ def _evidence(obs: Observations, name: str, base: LocomotionModel | None, fitted
         est = float(np.mean(ratio))
         sup = True if ci[1] < thr else (False if ci[0] > thr or est >= thr else None)
         return {"observable": "tunnel-vs-free speed ratio (full amplitude, matched frequencies)",
-                "value": float(np.mean(ratio)), "ci95": ci, "supports": sup, "gate": True}
+                "value": est, "ci95": ci, "supports": sup, "gate": True}
     if name == "claw_slip":
         # stochastic slip makes trial means scatter, more so at high frequency; the
         # deterministic sim (and measurement noise of a multi-cycle mean) does not
@@ -427,13 +427,13 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
         alone = (name not in supported
                  or any(c in chosen for c in CONFOUNDED_EVIDENCE.get(name, ())))
         need = UNSUPPORTED_GAIN_SD * float(cur_test.get("replicate_sd", 0.0)) if alone else 0.0
-        if not (gain > 4.0 and gain >= MIN_REL_IMPROVEMENT * cur_stat["T"] and gain > need):
-            steps.append({"tried": name, "heldout_T": s["T"], "accepted": False,
-                          "reason": "held-out improvement too small" + (
-                              f" (no independent support: needs > {need:.1f}, "
-                              f"{UNSUPPORTED_GAIN_SD:g} sd of the current model's replicate T)"
-                              if alone and gain > 4.0 and gain >= MIN_REL_IMPROVEMENT * cur_stat["T"]
-                              else "")})
+        enough = gain > 4.0 and gain >= MIN_REL_IMPROVEMENT * cur_stat["T"]
+        if not (enough and gain > need):
+            why = "held-out improvement too small"
+            if enough:  # large enough with support, not without
+                why += (f" (no independent support: needs > {need:.1f}, "
+                        f"{UNSUPPORTED_GAIN_SD:g} sd of the current model's replicate T)")
+            steps.append({"tried": name, "heldout_T": s["T"], "accepted": False, "reason": why})
             break
         chosen = chosen + (name,)
         cur, cur_stat = m, s
@@ -462,31 +462,27 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
         s = m.statistic(split.heldout)
         change = _effect_size(m, name, split)
         own_gap = _gap_in_own_observable(name, ev)
-        if own_gap:
-            why = (f"gap in its own observable: {ev.get('observable')} (z >= "
-                   f"{STRONG_EVIDENCE_Z:g}); ")
-            if s["T"] <= 1.1 * cur_stat["T"] + 4.0:
-                chosen = key
-                cur, cur_stat = m, s
-                cur_test = test_fn(m)
-                why += f"fitted speed change {100 * (change or 0.0):.2f} %"
-            else:  # the effect is there; its fitted speed cost is not: report it at zero cost
-                zero_cost.append(name)
-                why += (f"its fitted speed cost is contradicted by the held-out speeds (T "
-                        f"{s['T']:.1f} vs {cur_stat['T']:.1f}): reported with zero speed cost")
+        fits_speeds = s["T"] <= 1.1 * cur_stat["T"] + 4.0
+        own = (f"gap in its own observable: {ev.get('observable')} (z >= {STRONG_EVIDENCE_Z:g}); "
+               if own_gap else "")
+        if own_gap and not fits_speeds:  # the effect is there, its fitted speed cost is not
+            zero_cost.append(name)
             steps.append({"added": name, "heldout_T": cur_stat["T"], "p_value": cur_test["p_value"],
-                          "accepted": True, "reason": why})
-        elif change is not None and change < MIN_EFFECT_SIZE:
+                          "accepted": True, "reason": own + "its fitted speed cost is contradicted "
+                          f"by the held-out speeds (T {s['T']:.1f} vs {cur_stat['T']:.1f}): "
+                          "reported with zero speed cost"})
+        elif not own_gap and change is not None and change < MIN_EFFECT_SIZE:
             steps.append({"tried": name, "heldout_T": s["T"], "accepted": False,
                           "reason": f"supported by its observable but the fitted effect changes "
                                     f"the predicted speeds by only {100 * change:.2f} %"})
-        elif s["T"] <= 1.1 * cur_stat["T"] + 4.0:
+        elif fits_speeds:
             chosen = key
             cur, cur_stat = m, s
             cur_test = test_fn(m)
             steps.append({"added": name, "heldout_T": s["T"], "p_value": cur_test["p_value"],
-                          "accepted": True, "reason": "independent observable: "
-                          f"{ev.get('observable')}"})
+                          "accepted": True, "reason": (
+                              own + f"fitted speed change {100 * (change or 0.0):.2f} %" if own_gap
+                              else f"independent observable: {ev.get('observable')}")})
         else:
             steps.append({"tried": name, "heldout_T": s["T"], "accepted": False,
                           "reason": "supported by its observable but contradicted by held-out speeds"})
