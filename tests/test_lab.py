@@ -56,6 +56,12 @@ def root(tmp_path_factory):
     return tmp_path_factory.mktemp("lab_effects")
 
 
+@pytest.fixture(scope="module")
+def other_seed(root):
+    """The quick preset with seed 1 (same default constants, independent draws)."""
+    return _gen(root, "other", seed=1)
+
+
 def _files(ds: Path) -> dict[str, bytes]:
     return {str(p.relative_to(ds)): p.read_bytes() for p in sorted(ds.rglob("*")) if p.is_file()}
 
@@ -148,6 +154,27 @@ def test_dip_truth_is_the_pooled_ensemble_depth(base):
     for setup, e in ens.items():
         for f, v in _cond(truth, setup, 1.0).items():
             assert v == pytest.approx(e[f"{f:g}"]["mean"], rel=0.2), (setup, f)
+
+
+def test_ensemble_standard_errors_are_honest(base, other_seed):
+    """Two seeds (same constants, independent runs) estimate the same expected speeds:
+    their difference is within its combined standard error. The ensemble size is set by
+    a pilot, never by stopping when the runs so far happen to agree (that rule, before
+    LAB_VERSION 5, stopped at 2 runs and under-stated the s.e. in the stochastic band)."""
+    plan = PRESETS["quick"]
+    (_, t0), (_, t1) = base, other_seed
+    z = []
+    for setup, e0 in t0["ensemble_speed_mm_s"].items():
+        for f, a in e0.items():
+            b = t1["ensemble_speed_mm_s"][setup][f]
+            assert a["n_runs"] >= 2 and b["n_runs"] >= 2
+            # the pilot is always run unless the step budget allows fewer runs
+            if a["n_runs"] < plan["dip_ensemble_min_runs"]:
+                assert a["n_runs"] == b["n_runs"], (setup, f)
+            z.append((a["mean"] - b["mean"]) / np.hypot(a["se"], b["se"]))
+    z = np.asarray(z)
+    assert np.max(np.abs(z)) < 4.5, np.round(z, 1)
+    assert np.sqrt(np.mean(z**2)) < 2.0, np.round(z, 1)
 
 
 def test_vertical_oscillation_grows_above_the_body_mode(base):
@@ -351,10 +378,10 @@ def test_force_files_match_truth_and_stay_in_rating(base):
     assert q["transmission.effective_length_ratio"] == pytest.approx(0.6)
 
 
-def test_same_seed_is_byte_identical_other_seed_differs(base, root):
+def test_same_seed_is_byte_identical_other_seed_differs(base, root, other_seed):
     ds0, _ = base
     ds1, _ = _gen(root, "again", seed=0)
-    ds2, _ = _gen(root, "other", seed=1)
+    ds2, _ = other_seed
     a, b, c = _files(ds0), _files(ds1), _files(ds2)
     assert set(a) == set(b)
     # dataset.yaml carries the folder name; everything else must be identical

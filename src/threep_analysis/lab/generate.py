@@ -38,7 +38,7 @@ from threep_analysis.lab.transmission import effective_length_mm, input_mm, outp
 
 __all__ = ["EFFECTS", "PRESETS", "DEFAULT_PARAMETERS", "RANDOM_RANGES", "generate_dataset"]
 
-LAB_VERSION = "4"
+LAB_VERSION = "5"
 DT_MAX_S = 2e-5
 N_DRAWS = 200_000
 ENSEMBLE_DRAWS = 8192  # asperity draws per claw of an ensemble run (recycled)
@@ -98,32 +98,37 @@ def _loco_sim(rng, wrng, setup, amp, f, p, d, eff, warm, cyc, cosine_output, n_d
 
 
 def _ensemble_speed(setup: str, f: float, p, d, eff, plan, seed, cosine_output) -> tuple:
-    """Expected (ensemble-mean) speed of a full-amplitude trial and its standard error
-    (mm/s), from extra truth-only noise-free runs with independent claw/wall draws.
+    """Expected (ensemble-mean) speed of a full-amplitude trial, its standard error
+    (mm/s) and the number of runs, from extra truth-only noise-free runs with independent claw/wall draws.
 
-    Runs are added in batches until the relative standard error of the mean is at most
-    ``dip_ensemble_rel_se`` or the runs used ``dip_ensemble_max_steps`` kernel steps
-    (at least ``dip_ensemble_min_runs`` runs). Deterministic for a seed.
+    Two-stage design (the number of runs never depends on the mean it estimates):
+    ``dip_ensemble_min_runs`` pilot runs give the spread ``s0``; the ensemble then has
+    ``ceil((s0 / (dip_ensemble_rel_se * mean0))**2)`` runs, at least the pilot and at most
+    what ``dip_ensemble_max_steps`` kernel steps allow (never fewer than 2). The mean and
+    s.e. are over all runs. (Before LAB_VERSION 5 runs were added in pairs until the s.e.
+    of the runs so far fell below the target, which stopped at 2 runs whenever two runs
+    happened to agree and biased both the mean and its s.e. in the stochastic band.)
+    Deterministic for a seed.
     """
     k = _steps_per_frame(f)
     cyc, warm = plan["dip_ensemble_cycles"], plan["dip_ensemble_warmup_cycles"]
     steps_per_run = (warm + cyc) * 20 * k
-    n_min = int(plan["dip_ensemble_min_runs"])
-    v: list[float] = []
-    while True:
-        key = f"ensemble_{setup}_f{int(f):03d}_e{len(v)}"
+    n_max = max(2, int(plan["dip_ensemble_max_steps"] // steps_per_run))
+    n_pilot = min(max(2, int(plan["dip_ensemble_min_runs"])), n_max)
+
+    def run(j: int) -> float:
+        key = f"ensemble_{setup}_f{int(f):03d}_e{j}"
         o = _loco_sim(_rng(seed, key), _rng(seed, key + "/walls"), setup, 1.0, f, p, d, eff,
                       warm, cyc, cosine_output, ENSEMBLE_DRAWS)
-        v.append(float((o[-1, 0] - o[0, 0]) * f / cyc))
-        n = len(v)
-        if n < n_min or n % 2:
-            continue
-        a = np.asarray(v)
-        m = float(a.mean())
-        se = float(a.std(ddof=1) / np.sqrt(n))
-        if se <= plan["dip_ensemble_rel_se"] * abs(m) or (n + 2) * steps_per_run > \
-                plan["dip_ensemble_max_steps"]:
-            return m, se
+        return float((o[-1, 0] - o[0, 0]) * f / cyc)
+
+    v = [run(j) for j in range(n_pilot)]
+    m0, s0 = float(np.mean(v)), float(np.std(v, ddof=1))
+    target = plan["dip_ensemble_rel_se"] * max(abs(m0), 1e-9)
+    n = int(np.clip(np.ceil((s0 / target) ** 2), n_pilot, n_max))
+    v += [run(j) for j in range(n_pilot, n)]
+    a = np.asarray(v)
+    return float(a.mean()), float(a.std(ddof=1) / np.sqrt(len(a))), len(a)
 
 
 def _locomotion(out_dir, rel, trial, setup, amp, f, p, d, eff, plan, seed, coefs,
@@ -385,7 +390,7 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
                 "vertical_sd_mm": float(np.mean([x["vertical_sd_mm"] for x in sp])),
             })
     # expected speeds at full amplitude (truth-only ensemble runs, for the dip truth)
-    ensemble: dict[str, dict[float, tuple[float, float]]] = {}
+    ensemble: dict[str, dict[float, tuple[float, float, int]]] = {}
     for setup, amp in plan["loc_conditions"]:
         if amp == 1.0:
             ensemble[setup] = {float(f): _ensemble_speed(setup, float(f), p, d, eff, plan, seed,
@@ -450,7 +455,7 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
         "locomotion.dip_rel_depth": _depth_se(ensemble),
     }
     truth["ensemble_speed_mm_s"] = {
-        setup: {f"{f:g}": {"mean": m, "se": se} for f, (m, se) in sorted(e.items())}
+        setup: {f"{f:g}": {"mean": m, "se": se, "n_runs": n} for f, (m, se, n) in sorted(e.items())}
         for setup, e in sorted(ensemble.items())}
     write_json(truth_path, truth)
     return truth
@@ -464,7 +469,7 @@ def _depth_se(ensemble: dict) -> dict[str, float]:
         fr = sorted(e)
         out = {}
         for i in range(1, len(fr) - 1):
-            (m0, s0), (m1, s1), (m2, s2) = e[fr[i - 1]], e[fr[i]], e[fr[i + 1]]
+            (m0, s0, _), (m1, s1, _), (m2, s2, _) = e[fr[i - 1]], e[fr[i]], e[fr[i + 1]]
             w = (fr[i] - fr[i - 1]) / (fr[i + 1] - fr[i - 1])
             nb = (1 - w) * m0 + w * m2
             # depth = 1 - m1 / nb
