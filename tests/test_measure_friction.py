@@ -104,6 +104,20 @@ def test_stopping_fit_track_starts_after_release_and_moves_negative():
     r = fit_stopping(t, -x)
     assert abs(r.decel_mm_s2 - a) < 3 * r.se_decel_mm_s2
     assert r.mu_minus == pytest.approx(0.33, rel=0.05)
+    # the release is not in the track: the initial speed is the speed at the first
+    # sample (not an extrapolation to an unidentified earlier release)
+    assert r.t_release_s == t[0]
+    assert abs(r.v0_mm_s) == pytest.approx(100.0 - a * 0.005, rel=0.03)
+
+
+@pytest.mark.parametrize("v0", [80.0, 180.0, 280.0])
+def test_stopping_initial_speed_when_tracking_starts_at_release(v0):
+    """Tracked from the release on (as the virtual lab and many rigs do): v0 is the
+    launch speed, so deceleration-vs-initial-speed plots use the right abscissa."""
+    t, x, a = _stop_track(int(v0), 0.33, v0=v0, t_release=0.0, t_end=0.15, rate=2000.0)
+    r = fit_stopping(t, x)
+    assert r.v0_mm_s == pytest.approx(v0, rel=0.03)
+    assert r.t_release_s == pytest.approx(0.0, abs=0.002)
 
 
 def test_mu_minus_over_trials_ci_and_asymmetry():

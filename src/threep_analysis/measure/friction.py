@@ -253,7 +253,9 @@ class StoppingResult:
 
     ``decel_mm_s2`` a, ``se_decel_mm_s2`` its LS standard error, ``t_stop_s``, ``v0_mm_s``
     (speed at the start of the deceleration), ``t_release_s`` = t_stop - v0/a,
-    ``rmse_mm``, ``n`` samples used."""
+    ``rmse_mm``, ``n`` samples used. When the track starts after the release, the start of
+    the deceleration is the first sample: ``v0_mm_s`` is the speed there and
+    ``t_release_s`` its time."""
 
     decel_mm_s2: float
     se_decel_mm_s2: float
@@ -360,13 +362,20 @@ def fit_stopping(time_s: np.ndarray, position_mm: np.ndarray) -> StoppingResult:
     except np.linalg.LinAlgError:  # pragma: no cover
         se_a = float("nan")
     x_stop, t_stop, a, v0 = (float(v) for v in res.x)
+    t_release = t_stop - v0 / a
+    if t_release < t[0]:
+        # release before the first sample: (t0, v0) are not identified separately (any
+        # earlier t0 with a larger v0 fits the same); report what the track shows, the
+        # speed at its first sample and that sample's time
+        t_release = float(t[0])
+        v0 = max(a * (t_stop - t_release), 0.0)
     return StoppingResult(
         decel_mm_s2=a,
         se_decel_mm_s2=se_a,
         t_stop_s=t_stop,
         x_stop_mm=sign * x_stop,
         v0_mm_s=sign * v0,
-        t_release_s=t_stop - v0 / a,
+        t_release_s=t_release,
         rmse_mm=float(np.sqrt(np.mean(resid**2))),
         n=int(t.size),
     )
