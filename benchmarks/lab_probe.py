@@ -1,0 +1,131 @@
+"""Calibration probe of the virtual lab: what one set of constants does to the
+quantities the paper reports, in seconds instead of a whole paper-preset generation.
+
+Usage::
+
+    python benchmarks/lab_probe.py '{"forward_impact_drag_mN_s2_per_mm2": 8e-6}' [--randomize SEED] [--runs N]
+
+The JSON overrides ``lab.params.DEFAULT_PARAMETERS`` (after ``--randomize`` drew them, if
+given). Prints, for the default effects:
+
+* expected speeds (mean of ``--runs`` noise-free runs of 20 cycles after 10 warm-up per
+  frequency >= 70 Hz, 3 runs below) on 10-250 Hz (10 Hz steps) for tunnel and free runs
+  at full amplitude and (20 Hz steps) tunnel at half amplitude; least-squares slopes of
+  10-90 / 100-170 / 170-250 Hz, speed at 250 Hz; the truth's two breakpoints and pooled
+  dips on these curves; the frequencies where half amplitude is not slower;
+* claw-state fractions of the free runs (35 mm/s threshold) and the vertical sd;
+* drag peaks (3 x 20 s) and self-pull per-cycle peaks (3 x 3 s at 80 Hz): mean, sd.
+
+The probe's own noise on speeds is about 2-3 % at 8 runs. Used for the sensitivity table
+in docs/virtual-lab.md ("Sensitivities measured for the next calibration").
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from threep_analysis.lab import generate as g
+from threep_analysis.lab import truth as tr
+from threep_analysis.lab.dynamics import param_vector, simulate
+from threep_analysis.lab.params import PRESETS, derived, draw_parameters, resolve_effects
+
+
+def friction_peaks(p: dict, d: dict, eff: dict, seeds=(0, 1, 2)) -> dict[str, np.ndarray]:
+    """Drag and self-pull peaks (mN) with the paper preset's protocol."""
+    plan = PRESETS["paper"]
+    drag, pull = [], []
+    for s in seeds:
+        rate = plan["drag_rate_hz"]
+        k = int(round(1 / (rate * g.DT_MAX_S)))
+        dt = 1 / (rate * k)
+        pv = param_vector(p, d, eff, wire_stiffness_mN_per_mm=p["drag_wire_stiffness_mN_per_mm"],
+                          anchor_speed_mm_s=-p["stage_speed_mm_s"])
+        o, _ = simulate(pv, dt, int(plan["drag_duration_s"] / dt), k,
+                        *g._contacts(g._rng(s, "drag_r1"), p, eff), *g._NO_WALL)
+        drag.append(tr.drag_peaks(o[:, 7]))
+        f, spc = plan["self_pull_frequency_hz"], 64
+        k = max(1, int(np.ceil(1 / (spc * f * g.DT_MAX_S))))
+        dt = 1 / (spc * f * k)
+        pv = param_vector(p, d, eff, frequency_hz=f, amplitude=1.0,
+                          wire_stiffness_mN_per_mm=p["wire_stiffness_mN_per_mm"])
+        o, _ = simulate(pv, dt, int(plan["self_pull_duration_s"] * f) * spc * k, k,
+                        *g._contacts(g._rng(s, "self_pull_r1"), p, eff), *g._NO_WALL)
+        pull.append(tr.cycle_peaks(o[:, 7], spc, int(0.3 * f)))
+    return {"drag": np.concatenate(drag), "self_pull": np.concatenate(pull)}
+
+
+def speeds(p: dict, d: dict, eff: dict, runs: int) -> tuple[dict, dict, dict]:
+    """Expected speeds per (setup, amplitude), free-run claw fractions and vertical sd."""
+    f25, f13 = list(range(10, 251, 10)), list(range(10, 251, 20))
+    curves, claws, vz = {}, {}, {}
+    for setup, amp, freqs in (("tunnel", 1.0, f25), ("free", 1.0, f25), ("tunnel", 0.5, f13)):
+        v_f = []
+        for f in freqs:
+            v, cf, zz = [], [], []
+            for j in range(runs if f >= 70 else 3):
+                key = f"probe_{setup}_{amp}_{f}_{j}"
+                o = g._loco_sim(g._rng(11, key), g._rng(11, key + "/w"), setup, amp, float(f),
+                                p, d, eff, 10, 20, False, g.ENSEMBLE_DRAWS)
+                v.append((o[-1, 0] - o[0, 0]) * f / 20)
+                if setup == "free":
+                    cf.append(tr.claw_fractions(o[:, 5:7]))
+                    zz.append(np.std(o[:, 2]))
+            v_f.append(np.mean(v))
+            if cf:
+                claws[f] = {k: float(np.mean([c[k] for c in cf])) for k in cf[0]}
+                vz[f] = float(np.mean(zz))
+        curves[(setup, amp)] = (np.array(freqs, float), np.array(v_f))
+    return curves, claws, vz
+
+
+def _slope(f: np.ndarray, v: np.ndarray, lo: float, hi: float) -> float:
+    m = (f >= lo) & (f <= hi)
+    return float(np.polyfit(f[m], v[m], 1)[0])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("overrides", nargs="?", default="{}", help="JSON {constant: value}")
+    ap.add_argument("--randomize", type=int, default=None, metavar="SEED")
+    ap.add_argument("--runs", type=int, default=8)
+    a = ap.parse_args()
+    over = json.loads(a.overrides)
+    rng = g._rng(a.randomize, "parameters") if a.randomize is not None else None
+    p = draw_parameters(rng)
+    unknown = set(over) - set(p)
+    if unknown:
+        raise SystemExit(f"unknown constants: {sorted(unknown)}")
+    p.update(over)
+    d, eff = derived(p), resolve_effects(None)
+    t0 = time.perf_counter()
+    curves, claws, vz = speeds(p, d, eff, a.runs)
+    fz = friction_peaks(p, d, eff)
+    print(json.dumps(over), "randomize", a.randomize, f"({time.perf_counter() - t0:.0f} s)")
+    for (setup, amp), (f, v) in curves.items():
+        print(f"  {setup} a={amp:g}: slope 10-90 {_slope(f, v, 10, 90):.2f}, 100-170 "
+              f"{_slope(f, v, 100, 170):+.2f}, 170-250 {_slope(f, v, 170, 250):+.2f} mm/s/Hz; "
+              f"250 Hz {v[-1]:.0f} mm/s; speeds {np.round(v).astype(int).tolist()}")
+    ft, vt = curves[("tunnel", 1.0)]
+    fh, vh = curves[("tunnel", 0.5)]
+    dips, pooled = tr.pooled_dips({s: curves[(s, 1.0)] for s in ("tunnel", "free")})
+    print(f"  breakpoints (tunnel, 50 Hz excluded) {tr.two_breakpoints(ft[ft != 50], vt[ft != 50])}; "
+          f"dips {dips} (50 Hz depth {pooled.get(50.0, float('nan')):.3f}); half amplitude not slower at "
+          f"{[int(x) for x, y in zip(fh, vh, strict=True) if y >= np.interp(x, ft, vt)]} Hz")
+    print("  claws (free) forward/stick/backward: " + ", ".join(
+        f"{f} Hz {c['forward']:.2f}/{c['stick']:.2f}/{c['backward']:.2f}"
+        for f, c in claws.items() if f in (10, 30, 70, 110, 170, 250))
+        + f"; mean forward {np.mean([c['forward'] for c in claws.values()]):.3f}")
+    print("  vertical sd (free) mm: " + ", ".join(f"{f} Hz {vz[f]:.3f}" for f in (30, 50, 100, 170, 250)))
+    dr, pu = fz["drag"], fz["self_pull"]
+    print(f"  drag peaks {dr.mean():.1f} +- {dr.std(ddof=1):.1f} mN (n {dr.size}); self-pull "
+          f"{pu.mean():.1f} +- {pu.std(ddof=1):.1f} mN (n {pu.size}; 5/50/95 % "
+          f"{np.round(np.percentile(pu, [5, 50, 95])).astype(int).tolist()}); mu+ "
+          f"{pu.mean() / d['weight_mN']:.2f}")
+
+
+if __name__ == "__main__":
+    main()
