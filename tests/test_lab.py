@@ -169,7 +169,7 @@ def test_ensemble_standard_errors_are_honest(base, other_seed):
             b = t1["ensemble_speed_mm_s"][setup][f]
             assert a["n_runs"] >= 2 and b["n_runs"] >= 2
             # the pilot is always run unless the step budget allows fewer runs
-            if a["n_runs"] < plan["dip_ensemble_min_runs"]:
+            if a["n_runs"] < plan["dip_ensemble_pilot_runs"]:
                 assert a["n_runs"] == b["n_runs"], (setup, f)
             z.append((a["mean"] - b["mean"]) / np.hypot(a["se"], b["se"]))
     z = np.asarray(z)

@@ -99,10 +99,11 @@ def _loco_sim(rng, wrng, setup, amp, f, p, d, eff, warm, cyc, cosine_output, n_d
 
 def _ensemble_speed(setup: str, f: float, p, d, eff, plan, seed, cosine_output) -> tuple:
     """Expected (ensemble-mean) speed of a full-amplitude trial, its standard error
-    (mm/s) and the number of runs, from extra truth-only noise-free runs with independent claw/wall draws.
+    (mm/s) and the number of runs, from extra truth-only noise-free runs with independent
+    claw/wall draws.
 
     Two-stage design (the number of runs never depends on the mean it estimates):
-    ``dip_ensemble_min_runs`` pilot runs give the spread ``s0``; the ensemble then has
+    ``dip_ensemble_pilot_runs`` pilot runs give the spread ``s0``; the ensemble then has
     ``ceil((s0 / (dip_ensemble_rel_se * mean0))**2)`` runs, at least the pilot and at most
     what ``dip_ensemble_max_steps`` kernel steps allow (never fewer than 2). The mean and
     s.e. are over all runs. (Before LAB_VERSION 5 runs were added in pairs until the s.e.
@@ -114,7 +115,7 @@ def _ensemble_speed(setup: str, f: float, p, d, eff, plan, seed, cosine_output) 
     cyc, warm = plan["dip_ensemble_cycles"], plan["dip_ensemble_warmup_cycles"]
     steps_per_run = (warm + cyc) * 20 * k
     n_max = max(2, int(plan["dip_ensemble_max_steps"] // steps_per_run))
-    n_pilot = min(max(2, int(plan["dip_ensemble_min_runs"])), n_max)
+    n_pilot = min(max(2, int(plan["dip_ensemble_pilot_runs"])), n_max)
 
     def run(j: int) -> float:
         key = f"ensemble_{setup}_f{int(f):03d}_e{j}"

@@ -150,9 +150,9 @@ RANDOM_RANGES: dict[str, tuple[float, float, str]] = {
 
 PRESETS: dict[str, dict] = {
     "paper": {
-        # dip truth: truth-only full-amplitude runs per frequency and setup: min_runs pilot
+        # dip truth: truth-only full-amplitude runs per frequency and setup: pilot_runs
         # runs, then as many as a relative s.e. of rel_se needs, within max_steps steps
-        "dip_ensemble_min_runs": 8,
+        "dip_ensemble_pilot_runs": 8,
         "dip_ensemble_max_steps": 800000,
         "dip_ensemble_rel_se": 0.01,
         "dip_ensemble_cycles": 20,
@@ -179,9 +179,9 @@ PRESETS: dict[str, dict] = {
         "sweep_cycles": 20,
     },
     "quick": {
-        # dip truth: truth-only full-amplitude runs per frequency and setup: min_runs pilot
+        # dip truth: truth-only full-amplitude runs per frequency and setup: pilot_runs
         # runs, then as many as a relative s.e. of rel_se needs, within max_steps steps
-        "dip_ensemble_min_runs": 6,
+        "dip_ensemble_pilot_runs": 6,
         "dip_ensemble_max_steps": 200000,
         "dip_ensemble_rel_se": 0.03,
         "dip_ensemble_cycles": 12,
@@ -210,9 +210,9 @@ PRESETS: dict[str, dict] = {
     # the gap-diagnosis benchmark's datasets (threep gap benchmark): 13 locomotion
     # frequencies (20 Hz steps), 2 short trials, minimal friction/transmission tests
     "gap_bench": {
-        # dip truth: truth-only full-amplitude runs per frequency and setup: min_runs pilot
+        # dip truth: truth-only full-amplitude runs per frequency and setup: pilot_runs
         # runs, then as many as a relative s.e. of rel_se needs, within max_steps steps
-        "dip_ensemble_min_runs": 6,
+        "dip_ensemble_pilot_runs": 6,
         "dip_ensemble_max_steps": 150000,
         "dip_ensemble_rel_se": 0.02,
         "dip_ensemble_cycles": 15,
