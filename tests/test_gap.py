@@ -369,3 +369,50 @@ def test_rolloff_evidence_sees_a_peak_that_has_fallen_back_by_the_top_frequency(
                                            "amplitude": 1.0, "amplitude_mm": amp}))
     ev = _evidence(obs, "amplitude_rolloff", None, {})
     assert ev["value"] > 0.03 and ev["supports"] is True
+
+
+class _StubModel:
+    """A fitted model with a fixed held-out statistic (for the selection rule alone)."""
+
+    def __init__(self, t: float, chi2: float):
+        self.params_ = {}
+        self._s = {"T": t, "chi2": chi2}
+
+    def statistic(self, obs):
+        return dict(self._s)
+
+    def score(self, obs):
+        return float(np.sqrt(self._s["T"]))
+
+
+def _run_select(table: dict, p: dict):
+    from types import SimpleNamespace
+
+    from threep_analysis.gap.diagnose import _select
+
+    models = {k: _StubModel(*v) for k, v in table.items()}
+    return _select("transmission", ("a", "b"), SimpleNamespace(heldout=None, train=None),
+                   lambda effs, warm=None: models[tuple(sorted(effs))],
+                   lambda m: {"p_value": p[next(k for k, v in models.items() if v is m)],
+                              "replicate_sd": 0.1},
+                   lambda name, base, params: {"supports": True, "gate": False,
+                                               "observable": f"{name}'s observable"})
+
+
+def test_selection_gain_rule_uses_the_chi_square_scale():
+    """The transmission statistic is a mean per observable (O(1)); its absolute gain rule
+    must use the chi-square sum. A second effect taking T from 2.43 to 0.017 (chi-square
+    470 -> 3) is accepted (the old rule, gain > 4 on the mean, rejected it: seed 2718281
+    b015, rolloff + compliance ended unexplained)."""
+    table = {(): (40.0, 8000.0), ("a",): (2.43, 470.0), ("b",): (3.42, 650.0),
+             ("a", "b"): (0.0167, 3.2)}
+    p = {(): 0.05, ("a",): 0.05, ("b",): 0.05, ("a", "b"): 0.6}
+    sel = _run_select(table, p)
+    assert sel["selected"] == ["a", "b"] and sel["status"] == "explained"
+    # on a chi-square-sum statistic (locomotion) a gain of 3 is still too small
+    table = {(): (60.0, 60.0), ("a",): (57.0, 57.0), ("b",): (58.0, 58.0),
+             ("a", "b"): (56.0, 56.0)}
+    p = {(): 0.05, ("a",): 0.05, ("b",): 0.05, ("a", "b"): 0.05}
+    sel = _run_select(table, p)
+    assert sel["selected"] == [] and sel["status"] == "unexplained"
+    assert sel["selection_steps"][0]["reason"] == "held-out improvement too small"

@@ -37,7 +37,14 @@ ALPHA: float = 0.05
 19 replicates the smallest possible p is exactly 0.05)."""
 MIN_REL_IMPROVEMENT: float = 0.10
 """Forward selection adds an effect only if it lowers the held-out statistic T by >= 10 %
-and by more than 4 (about two standard deviations of a chi-square difference)."""
+and its chi-square (``statistic()["chi2"]``, the sum of squared standardized residuals)
+by more than ``MIN_CHI2_GAIN``."""
+MIN_CHI2_GAIN: float = 4.0
+"""Absolute part of the selection rule, on the chi-square scale (about two standard
+deviations of a chi-square difference). The locomotion T is that sum; the transmission T
+is a mean per observable, so its chi-square is used (before 2026-12-14 the 4 was applied
+to the transmission mean, which is O(1): an effect that took T from 2.4 to 0.02 was
+rejected as too small)."""
 CLAW_THRESHOLD_MM_S: float = 35.0
 MIN_SETUP_CONTRAST: float = 0.005
 """wall_contact evidence needs tunnel runs >= 0.5 % slower than free runs (CI)."""
@@ -427,7 +434,8 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
         alone = (name not in supported
                  or any(c in chosen for c in CONFOUNDED_EVIDENCE.get(name, ())))
         need = UNSUPPORTED_GAIN_SD * float(cur_test.get("replicate_sd", 0.0)) if alone else 0.0
-        enough = gain > 4.0 and gain >= MIN_REL_IMPROVEMENT * cur_stat["T"]
+        enough = (cur_stat["chi2"] - s["chi2"] > MIN_CHI2_GAIN
+                  and gain >= MIN_REL_IMPROVEMENT * cur_stat["T"])
         if not (enough and gain > need):
             why = "held-out improvement too small"
             if enough:  # large enough with support, not without
@@ -444,7 +452,7 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
     # an effect whose independent observable contradicts the sim (the sim predicts none of
     # it: equal tunnel/free speeds, no trial scatter, speed-independent stopping
     # deceleration, no vertical peak, flat sweep) is added when the held-out speeds do not
-    # contradict it (T rises by at most 10 % + 4): the gap is then located in that
+    # contradict it (its chi-square rises by at most 10 % + 4): the gap is then located in that
     # observable, not in the speeds
     for name in candidates:
         ev = per[name]["evidence"]
@@ -462,7 +470,7 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
         s = m.statistic(split.heldout)
         change = _effect_size(m, name, split)
         own_gap = _gap_in_own_observable(name, ev)
-        fits_speeds = s["T"] <= 1.1 * cur_stat["T"] + 4.0
+        fits_speeds = s["chi2"] <= 1.1 * cur_stat["chi2"] + MIN_CHI2_GAIN
         own = (f"gap in its own observable: {ev.get('observable')} (z >= {STRONG_EVIDENCE_Z:g}); "
                if own_gap else "")
         if own_gap and not fits_speeds:  # the effect is there, its fitted speed cost is not

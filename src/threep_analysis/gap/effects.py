@@ -333,11 +333,14 @@ class TransmissionModel:
 
     def statistic(self, obs: Observations, tol: float | None = None) -> dict[str, float]:
         """Held-out statistic: T = mean squared standardized residual of the bench plus
-        that of the sweep (each observable weighted equally), and RMSEs in mm."""
+        that of the sweep (each observable weighted equally), ``chi2`` = the sum of the
+        squared standardized residuals (the scale of absolute changes, as the locomotion
+        statistic's T), and RMSEs in mm."""
         rb, rs = self.residuals(self.theta_, obs, self.offsets_, tol)
         sb, ss = self._sig(tol)
         t = (float(np.mean(rb**2)) if rb.size else 0.0) + (float(np.mean(rs**2)) if rs.size else 0.0)
-        return {"T": t, "bench_rmse_mm": float(np.sqrt(np.mean((rb * sb) ** 2))) if rb.size else float("nan"),
+        return {"T": t, "chi2": float(np.sum(rb**2) + np.sum(rs**2)),
+                "bench_rmse_mm": float(np.sqrt(np.mean((rb * sb) ** 2))) if rb.size else float("nan"),
                 "sweep_rmse_mm": float(np.sqrt(np.mean((rs * ss) ** 2))) if rs.size else float("nan"),
                 "n_bench": int(rb.size), "n_sweep": int(rs.size)}
 
@@ -519,15 +522,15 @@ class LocomotionModel:
     def statistic(self, obs: Observations, tol: float | None = None) -> dict[str, float]:
         """Held-out statistic over conditions: T = r' Sigma^-1 r with r the residuals of the
         condition means and Sigma = noise/n + declared discrepancy (:meth:`cov`; ``tol`` =
-        0 gives the strict, noise-only statistic), plus the unweighted RMSE (mm/s) of the
-        condition means (the speed-vs-frequency gap metric)."""
+        0 gives the strict, noise-only statistic; ``chi2`` = T, a sum already), plus the
+        unweighted RMSE (mm/s) of the condition means (the speed-vs-frequency gap metric)."""
         from scipy.linalg import solve_triangular
 
         cond = sim.condition_means(obs.loco)
         p = self.predict_conditions(cond, obs.geometry)
         y = cond["mean"].to_numpy(float)
         w = solve_triangular(self._whitener(cond, tol), y - p, lower=True)
-        return {"T": float(w @ w), "n_conditions": int(len(y)),
+        return {"T": float(w @ w), "chi2": float(w @ w), "n_conditions": int(len(y)),
                 "rmse_mm_s": float(np.sqrt(np.mean((y - p) ** 2))) if len(y) else float("nan")}
 
     def score(self, obs: Observations) -> float:
