@@ -30,31 +30,17 @@ import numpy as np
 
 from threep_analysis.lab import generate as g
 from threep_analysis.lab import truth as tr
-from threep_analysis.lab.dynamics import param_vector, simulate
 from threep_analysis.lab.params import PRESETS, derived, draw_parameters, resolve_effects
 
 
 def friction_peaks(p: dict, d: dict, eff: dict, seeds=(0, 1, 2)) -> dict[str, np.ndarray]:
-    """Drag and self-pull peaks (mN) with the paper preset's protocol."""
+    """Drag and self-pull peaks (mN) with the paper preset's protocol (the generator's own
+    noise-free test simulations, one trial per seed)."""
     plan = PRESETS["paper"]
-    drag, pull = [], []
-    for s in seeds:
-        rate = plan["drag_rate_hz"]
-        k = int(round(1 / (rate * g.DT_MAX_S)))
-        dt = 1 / (rate * k)
-        pv = param_vector(p, d, eff, wire_stiffness_mN_per_mm=p["drag_wire_stiffness_mN_per_mm"],
-                          anchor_speed_mm_s=-p["stage_speed_mm_s"])
-        o, _ = simulate(pv, dt, int(plan["drag_duration_s"] / dt), k,
-                        *g._contacts(g._rng(s, "drag_r1"), p, eff), *g._NO_WALL)
-        drag.append(tr.drag_peaks(o[:, 7]))
-        f, spc = plan["self_pull_frequency_hz"], 64
-        k = max(1, int(np.ceil(1 / (spc * f * g.DT_MAX_S))))
-        dt = 1 / (spc * f * k)
-        pv = param_vector(p, d, eff, frequency_hz=f, amplitude=1.0,
-                          wire_stiffness_mN_per_mm=p["wire_stiffness_mN_per_mm"])
-        o, _ = simulate(pv, dt, int(plan["self_pull_duration_s"] * f) * spc * k, k,
-                        *g._contacts(g._rng(s, "self_pull_r1"), p, eff), *g._NO_WALL)
-        pull.append(tr.cycle_peaks(o[:, 7], spc, int(0.3 * f)))
+    f = plan["self_pull_frequency_hz"]
+    drag = [tr.drag_peaks(g.drag_sim(g._rng(s, "drag_r1"), p, d, eff, plan)[:, 7]) for s in seeds]
+    pull = [tr.cycle_peaks(g.self_pull_sim(g._rng(s, "self_pull_r1"), p, d, eff, plan)[:, 7],
+                           g.SELF_PULL_SAMPLES_PER_CYCLE, int(0.3 * f)) for s in seeds]
     return {"drag": np.concatenate(drag), "self_pull": np.concatenate(pull)}
 
 

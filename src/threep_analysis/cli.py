@@ -179,11 +179,12 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--n", type=int, default=40)
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--out", default="results/benchmark")
-    b.add_argument("--preset", default="gap_protocol", choices=presets,
+    b.add_argument("--preset", default=None, choices=presets,
                    help="lab preset of the generated datasets (default gap_protocol: 3 trials "
                         "per condition, 13 frequencies)")
-    b.add_argument("--n-boot-test", type=int, default=19,
-                   help="parametric-bootstrap replicates of the absolute test (p resolution 1/(B+1))")
+    b.add_argument("--n-boot-test", type=int, default=None,
+                   help="parametric-bootstrap replicates of the absolute test (default 19; "
+                        "p resolution 1/(B+1))")
     b.set_defaults(func=_cmd_gap_benchmark)
 
     vw = sub.add_parser("view", help="open a trial's rerun recording")

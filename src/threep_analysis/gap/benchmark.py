@@ -19,6 +19,7 @@ import numpy as np
 
 from threep_analysis.atomic import write_json
 from threep_analysis.gap.effects import LIBRARY
+from threep_analysis.gap.stats import DEFAULT_N_BOOT_TEST
 
 PathLike = str | os.PathLike
 
@@ -62,7 +63,7 @@ def _measure(raw: Path, res: Path) -> None:
                      res / "claws", n_boot=100)
 
 
-def run_one(index: int, seed: int, work_dir: PathLike, n_boot_test: int = 19,
+def run_one(index: int, seed: int, work_dir: PathLike, n_boot_test: int = DEFAULT_N_BOOT_TEST,
             preset: str = BENCH_PRESET, cause: dict[str, float] | None = None) -> dict:
     """Generate, measure and diagnose dataset ``index``; score it against its hidden cause.
 
@@ -135,7 +136,7 @@ def aggregate(results: list[dict]) -> dict:
 
 
 def run_benchmark(n: int, seed: int, out_dir: PathLike, *, preset: str = BENCH_PRESET,
-                  n_boot_test: int = 19, causes: list[dict[str, float]] | None = None,
+                  n_boot_test: int = DEFAULT_N_BOOT_TEST, causes: list[dict[str, float]] | None = None,
                   figure: bool = True) -> dict:
     """Run :func:`run_one` for indices 0..n-1 serially, aggregate, write
     ``out_dir/benchmark.json`` (and ``out_dir/benchmark.png``).
@@ -184,8 +185,9 @@ def _figure(agg: dict, path: Path) -> None:
 def benchmark_cli(args: argparse.Namespace) -> int:
     """CLI entry: ``args.n``, ``args.seed``, ``args.out`` (and optionally ``args.preset``,
     ``args.n_boot_test``); prints the headline numbers."""
-    agg = run_benchmark(args.n, args.seed, args.out, preset=getattr(args, "preset", BENCH_PRESET),
-                        n_boot_test=getattr(args, "n_boot_test", 19))
+    agg = run_benchmark(args.n, args.seed, args.out,
+                        preset=getattr(args, "preset", None) or BENCH_PRESET,
+                        n_boot_test=getattr(args, "n_boot_test", None) or DEFAULT_N_BOOT_TEST)
     print(f"benchmark n={agg['n']}: accuracy {agg['accuracy']:.2f}, false attribution on "
           f"no-effect {agg['false_attribution_rate_no_effect']}")
     return 0

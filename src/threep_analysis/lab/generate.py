@@ -208,15 +208,39 @@ def _stopping(out_dir, trial, v0, p, d, eff, plan, seed, coefs):
     return row, {"initial_speed_mm_s": v0, "deceleration_mm_s2": a}
 
 
-def _drag(out_dir, trial, p, d, eff, plan, seed):
-    rng = _rng(seed, trial)
+SELF_PULL_SAMPLES_PER_CYCLE = 64
+"""Force-sensor samples per drive cycle of the self-pull test."""
+
+
+def drag_sim(rng: np.random.Generator, p: dict, d: dict, eff: dict, plan: dict) -> np.ndarray:
+    """Noise-free drag test (stage at ``stage_speed_mm_s`` pulling the robot through the
+    drag wire): kernel output sampled at ``drag_rate_hz``."""
     rate = plan["drag_rate_hz"]
     k = int(round(1.0 / (rate * DT_MAX_S)))
     dt = 1.0 / (rate * k)
-    n = int(plan["drag_duration_s"] / dt)
     pv = param_vector(p, d, eff, wire_stiffness_mN_per_mm=p["drag_wire_stiffness_mN_per_mm"],
                       anchor_speed_mm_s=-p["stage_speed_mm_s"])
+    o, _ = simulate(pv, dt, int(plan["drag_duration_s"] / dt), k, *_contacts(rng, p, eff),
+                    *_NO_WALL)
+    return o
+
+
+def self_pull_sim(rng: np.random.Generator, p: dict, d: dict, eff: dict, plan: dict) -> np.ndarray:
+    """Noise-free self-pull test (full drive at ``self_pull_frequency_hz`` against the fixed
+    sensor): kernel output, :data:`SELF_PULL_SAMPLES_PER_CYCLE` samples per cycle."""
+    f, spc = plan["self_pull_frequency_hz"], SELF_PULL_SAMPLES_PER_CYCLE
+    k = max(1, int(np.ceil(1.0 / (spc * f * DT_MAX_S))))
+    dt = 1.0 / (spc * f * k)
+    n = int(plan["self_pull_duration_s"] * f) * spc * k
+    pv = param_vector(p, d, eff, frequency_hz=f, amplitude=1.0,
+                      wire_stiffness_mN_per_mm=p["wire_stiffness_mN_per_mm"])
     o, _ = simulate(pv, dt, n, k, *_contacts(rng, p, eff), *_NO_WALL)
+    return o
+
+
+def _drag(out_dir, trial, p, d, eff, plan, seed):
+    rate = plan["drag_rate_hz"]
+    o = drag_sim(_rng(seed, trial), p, d, eff, plan)
     t = np.arange(o.shape[0]) / rate
     srng = _rng(seed, trial + "/sensor")
     force = ins.force_trace(srng, o[:, 7], p["force_noise_sd_mN"], p["force_drift_mN"])
@@ -228,16 +252,9 @@ def _drag(out_dir, trial, p, d, eff, plan, seed):
 
 
 def _self_pull(out_dir, trial, p, d, eff, plan, seed):
-    rng = _rng(seed, trial)
     f = plan["self_pull_frequency_hz"]
-    spc = 64  # sensor samples per drive cycle
-    k = max(1, int(np.ceil(1.0 / (spc * f * DT_MAX_S))))
-    dt = 1.0 / (spc * f * k)
-    rate = spc * f
-    n = int(plan["self_pull_duration_s"] * f) * spc * k
-    pv = param_vector(p, d, eff, frequency_hz=f, amplitude=1.0,
-                      wire_stiffness_mN_per_mm=p["wire_stiffness_mN_per_mm"])
-    o, _ = simulate(pv, dt, n, k, *_contacts(rng, p, eff), *_NO_WALL)
+    rate = SELF_PULL_SAMPLES_PER_CYCLE * f
+    o = self_pull_sim(_rng(seed, trial), p, d, eff, plan)
     t = np.arange(o.shape[0]) / rate
     srng = _rng(seed, trial + "/sensor")
     force = ins.force_trace(srng, o[:, 7], p["force_noise_sd_mN"], p["force_drift_mN"])
@@ -245,7 +262,7 @@ def _self_pull(out_dir, trial, p, d, eff, plan, seed):
     write_force(out_dir / file, t, force)
     row = {"trial": trial, "experiment": "claw_self_pull", "setup": "stage",
            "frequency_hz": f, "amplitude": 1.0, "rate_hz": rate, "file": file}
-    return row, tr.cycle_peaks(o[:, 7], spc, int(0.3 * f))
+    return row, tr.cycle_peaks(o[:, 7], SELF_PULL_SAMPLES_PER_CYCLE, int(0.3 * f))
 
 
 def _bench(out_dir, trial, kind, f, amp, n_cycles, p, eff, seed):
