@@ -262,6 +262,30 @@ def test_benchmark_three_datasets(tmp_path, fast_stochastic):
     assert agg["false_attribution_rate_no_effect"] == 0.0
 
 
+def test_aggregate_separates_selection_from_verdict():
+    """An unexplained verdict with the right selected effects counts against the verdict
+    accuracy but for the selection accuracy; a wrong selection counts against both."""
+    from threep_analysis.gap.benchmark import aggregate
+
+    def r(true, status, pred, sel_loco, sel_tr=()):
+        ok = status == ("explained" if true else "no_gap") and sorted(pred) == sorted(true)
+        return {"true_effects": sorted(true), "status": status, "predicted_effects": sorted(pred),
+                "selected": {"locomotion": list(sel_loco), "transmission": list(sel_tr)},
+                "correct": ok, "resonance_f0_error_hz": None, "closed_fraction": 0.5}
+
+    res = [r([], "no_gap", [], []),
+           r(["claw_slip"], "unexplained", [], ["claw_slip"]),
+           r(["claw_slip", "transmission_compliance"], "explained",
+             ["claw_slip", "transmission_compliance"], ["claw_slip"], ["transmission_compliance"]),
+           r(["claw_slip"], "explained", ["claw_slip", "velocity_drag"], ["claw_slip", "velocity_drag"])]
+    agg = aggregate(res)
+    assert agg["accuracy"] == pytest.approx(2 / 4)
+    assert agg["selection_accuracy"] == pytest.approx(3 / 4)
+    assert agg["n_unexplained_with_right_selection"] == 1
+    legacy = [{k: v for k, v in x.items() if k != "selected"} for x in res]
+    assert aggregate(legacy)["selection_accuracy"] is None
+
+
 def test_wall_evidence_supports_contradicts_or_is_inconclusive():
     from threep_analysis.gap.diagnose import _evidence
 

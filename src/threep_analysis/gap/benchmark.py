@@ -113,9 +113,22 @@ def run_one(index: int, seed: int, work_dir: PathLike, n_boot_test: int = DEFAUL
 def aggregate(results: list[dict]) -> dict:
     """Attribution accuracy, confusion matrix (true effect -> predicted effects, per
     effect), false-attribution rate on no-effect datasets, resonance localization error,
-    held-out gap closure."""
+    held-out gap closure.
+
+    ``accuracy`` scores the verdict (status and effects, as the issue's target).
+    ``selection_accuracy`` scores only which effects the selection chose over all
+    subsystems (``selected``), whether or not the final model then passed the absolute
+    test: it separates "the wrong mechanism" from "the right mechanism, whose candidate
+    form does not fit" (an ``unexplained`` verdict with the right selection). Results
+    without ``selected`` are left out of it (``n_selection``)."""
     n = len(results)
     acc = float(np.mean([r["correct"] for r in results])) if n else float("nan")
+    with_sel = [r for r in results if r.get("selected") is not None]
+    sel_ok = [sorted({e for v in r["selected"].values() for e in v}) == sorted(r["true_effects"])
+              for r in with_sel]
+    sel_acc = float(np.mean(sel_ok)) if sel_ok else None
+    unexpl_right = sum(ok for r, ok in zip(with_sel, sel_ok, strict=True)
+                       if r["status"] == "unexplained")
     none = [r for r in results if not r["true_effects"]]
     false_attr = float(np.mean([bool(r["predicted_effects"]) for r in none])) if none else None
     labels = ["none", *EFFECT_NAMES]
@@ -130,6 +143,8 @@ def aggregate(results: list[dict]) -> dict:
     cl = [r["closed_fraction"] for r in results if r["true_effects"]]
     return {"n": n, "accuracy": acc, "false_attribution_rate_no_effect": false_attr,
             "n_no_effect": len(none), "confusion": conf,
+            "selection_accuracy": sel_acc, "n_selection": len(with_sel),
+            "n_unexplained_with_right_selection": int(unexpl_right),
             "resonance_f0_abs_error_hz_median": float(np.median(loc)) if loc else None,
             "heldout_closed_fraction_median": float(np.median(cl)) if cl else None,
             "datasets": results}
@@ -177,7 +192,10 @@ def _figure(agg: dict, path: Path) -> None:
                     ax.text(j, i, f"{int(m[i, j])}", ha="center", va="center", fontsize=6, color="tab:red")
         ax.set_xlabel("diagnosed")
         ax.set_ylabel("hidden cause")
-        ax.set_title(f"accuracy {agg['accuracy']:.2f} (n = {agg['n']})", fontsize=8)
+        sel = agg.get("selection_accuracy")
+        ax.set_title(f"verdict accuracy {agg['accuracy']:.2f}"
+                     + ("" if sel is None else f", selection accuracy {sel:.2f}")
+                     + f" (n = {agg['n']})", fontsize=8)
         with atomic_path(path) as tmp:
             fig.savefig(tmp, format="png", dpi=150, metadata={"Software": None})
 
@@ -188,6 +206,9 @@ def benchmark_cli(args: argparse.Namespace) -> int:
     agg = run_benchmark(args.n, args.seed, args.out,
                         preset=getattr(args, "preset", None) or BENCH_PRESET,
                         n_boot_test=getattr(args, "n_boot_test", None) or DEFAULT_N_BOOT_TEST)
+    sel = agg["selection_accuracy"]
     print(f"benchmark n={agg['n']}: accuracy {agg['accuracy']:.2f}, false attribution on "
-          f"no-effect {agg['false_attribution_rate_no_effect']}")
+          f"no-effect {agg['false_attribution_rate_no_effect']}; selection accuracy "
+          f"{'n/a' if sel is None else f'{sel:.2f}'} "
+          f"({agg['n_unexplained_with_right_selection']} unexplained with the right selection)")
     return 0
