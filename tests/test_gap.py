@@ -264,7 +264,8 @@ def test_benchmark_three_datasets(tmp_path, fast_stochastic):
 
 def test_aggregate_separates_selection_from_verdict():
     """An unexplained verdict with the right selected effects counts against the verdict
-    accuracy but for the selection accuracy; a wrong selection counts against both."""
+    accuracy but for the selection accuracy; a wrong selection counts against both; the
+    confusion matrix of correct verdicts is diagonal."""
     from threep_analysis.gap.benchmark import aggregate
 
     def r(true, status, pred, sel_loco, sel_tr=()):
@@ -277,11 +278,21 @@ def test_aggregate_separates_selection_from_verdict():
            r(["claw_slip"], "unexplained", [], ["claw_slip"]),
            r(["claw_slip", "transmission_compliance"], "explained",
              ["claw_slip", "transmission_compliance"], ["claw_slip"], ["transmission_compliance"]),
-           r(["claw_slip"], "explained", ["claw_slip", "velocity_drag"], ["claw_slip", "velocity_drag"])]
+           r(["claw_slip"], "explained", ["claw_slip", "velocity_drag"], ["claw_slip", "velocity_drag"]),
+           r(["amplitude_rolloff", "wall_contact"], "explained", ["wall_contact"], ["wall_contact"])]
     agg = aggregate(res)
-    assert agg["accuracy"] == pytest.approx(2 / 4)
-    assert agg["selection_accuracy"] == pytest.approx(3 / 4)
+    assert agg["accuracy"] == pytest.approx(2 / 5)
+    assert agg["selection_accuracy"] == pytest.approx(3 / 5)
     assert agg["n_unexplained_with_right_selection"] == 1
+    conf = agg["confusion"]
+    # the correctly diagnosed pair adds only to the diagonal; the extra drag is a confusion
+    assert conf["transmission_compliance"]["claw_slip"] == 0
+    assert conf["claw_slip"]["claw_slip"] == 2 and conf["claw_slip"]["velocity_drag"] == 1
+    assert conf["claw_slip"]["unexplained"] == 1 and conf["none"]["none"] == 1
+    assert conf["transmission_compliance"]["transmission_compliance"] == 1
+    # the missed roll-off of a (roll-off, wall) cause shows as "none" in its own row
+    assert conf["amplitude_rolloff"]["none"] == 1 and conf["amplitude_rolloff"]["wall_contact"] == 0
+    assert conf["wall_contact"]["wall_contact"] == 1
     legacy = [{k: v for k, v in x.items() if k != "selected"} for x in res]
     assert aggregate(legacy)["selection_accuracy"] is None
 

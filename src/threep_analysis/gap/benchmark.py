@@ -115,6 +115,13 @@ def aggregate(results: list[dict]) -> dict:
     effect), false-attribution rate on no-effect datasets, resonance localization error,
     held-out gap closure.
 
+    Confusion: each dataset adds to the row of every hidden effect (``none`` when there is
+    none) one count per diagnosed effect that is this hidden effect or is not hidden at
+    all (``unexplained`` / ``none`` when nothing is diagnosed); the other hidden effect of
+    a two-effect cause, when diagnosed, counts only in its own row, and a hidden effect
+    missed while its co-effect was found counts as ``none``. A perfect benchmark is
+    therefore diagonal, and every row sums to at least its number of datasets.
+
     ``accuracy`` scores the verdict (status and effects, as the issue's target).
     ``selection_accuracy`` scores only which effects the selection chose over all
     subsystems (``selected``), whether or not the final model then passed the absolute
@@ -137,7 +144,9 @@ def aggregate(results: list[dict]) -> dict:
         ts = r["true_effects"] or ["none"]
         ps = r["predicted_effects"] or (["unexplained"] if r["status"] == "unexplained" else ["none"])
         for t in ts:
-            for p in ps:
+            # a correctly diagnosed co-effect of a two-effect cause is not a confusion of t;
+            # when only that co-effect was found, t itself was missed ("none")
+            for p in [p for p in ps if p == t or p not in ts] or ["none"]:
                 conf[t][p] += 1
     loc = [r["resonance_f0_error_hz"] for r in results if r["resonance_f0_error_hz"] is not None]
     cl = [r["closed_fraction"] for r in results if r["true_effects"]]
