@@ -246,6 +246,48 @@ def test_claw_slip_with_measured_probability_recovers_beta():
     assert m.statistic(sp.heldout)["rmse_mm_s"] < base.statistic(sp.heldout)["rmse_mm_s"]
 
 
+def test_slip_probability_scatter_coefficient():
+    rng = np.random.default_rng(3)
+    rows = []
+    for f, p in zip(range(30, 251, 20), np.linspace(0.2, 0.95, 12), strict=True):
+        for k in range(3):
+            rows.append({"setup": "free", "amplitude": 1.0, "frequency_hz": float(f),
+                         "claw_p_slip": p + 0.1 * np.sqrt(p * (1 - p)) * rng.standard_normal()})
+    c = sim.slip_probability_sd_coef(pd.DataFrame(rows))
+    assert c == pytest.approx(0.1, rel=0.35)
+    assert sim.slip_probability_sd_coef(pd.DataFrame(rows).drop(columns="claw_p_slip")) == 0.0
+
+
+def test_input_errors_of_the_slip_probability_enter_the_statistic():
+    """Near p = 1 the stochastic prediction depends on 1 - p: the sampling error of the
+    measured p is part of the prediction's uncertainty (errors in variables); models
+    without claw slip have none."""
+    ts = sim.TransmissionState(0.6)
+    p_of_f = lambda d: 0.95 * (1 - np.exp(-d["frequency_hz"].to_numpy() / 60.0))  # noqa: E731
+    truth = LocomotionModel(("claw_slip",), ts)
+    th = np.array([4.6, -0.6, 0.1, 1.0, 0.0])
+    obs = _loco_obs(lambda d: truth.predict_conditions(d.assign(claw_p_slip=p_of_f(d)), GEO, th),
+                    trials=3, noise=2.0, seed=5)
+    rng = np.random.default_rng(6)
+    p = np.clip(p_of_f(obs.loco) + 0.02 * rng.standard_normal(len(obs.loco)), 0, 1)
+    obs = Observations("s", GEO, obs.loco.assign(claw_p_slip=p))
+    sp = make_split(obs)
+    m = LocomotionModel(("claw_slip",), ts).fit(sp.train)
+    assert m.p_sd_coef_ > 0
+    cond = sim.condition_means(sp.heldout.loco)
+    sd = m.input_sd(cond, GEO)
+    hi = cond["claw_p_slip"].to_numpy() > 0.8
+    assert np.all(sd >= 0) and np.all(sd[hi] > 0)
+    assert np.allclose(m.input_sd(cond.assign(n=4 * cond["n"]), GEO), sd / 2, rtol=1e-6)
+    with_inputs = m.statistic(sp.heldout)["T"]
+    from scipy.linalg import solve_triangular
+    y = cond["mean"].to_numpy() - m.predict_conditions(cond, GEO)
+    w = solve_triangular(m._whitener(cond), y, lower=True)  # without the input term
+    assert with_inputs < float(w @ w)
+    base = LocomotionModel((), ts).fit(sp.train)
+    assert np.all(base.input_sd(cond, GEO) == 0)
+
+
 def test_benchmark_three_datasets(tmp_path, fast_stochastic):
     """The default-suite benchmark: three tiny virtual-lab datasets with designed hidden
     causes (none, transmission compliance, wall contact), diagnosed blind and scored."""

@@ -435,10 +435,37 @@ class LocomotionModel:
         c[np.diag_indices_from(c)] += (s0**2 + (r * y) ** 2) / n + 1e-12
         return c
 
-    def _whitener(self, cond: pd.DataFrame, tol: float | None = None) -> np.ndarray:
+    def input_sd(self, cond: pd.DataFrame, geo) -> np.ndarray:
+        """Standard deviation (mm/s) of each condition's predicted mean speed that comes from
+        the sampling error of its measured slip-probability input (claw-slip models only;
+        zeros otherwise): |dv/dp| c sqrt(p (1 - p) / n), with dv/dp a central difference at
+        the fitted parameters and c the training trials' pooled slip-probability scatter
+        (:func:`sim.slip_probability_sd_coef`). Near p = 1 the prediction depends on 1 - p,
+        so an input error of 0.01 moves it by several % (errors in variables)."""
+        c = float(getattr(self, "p_sd_coef_", 0.0))
+        if c <= 0 or self.state().slip is None or "claw_p_slip" not in cond.columns:
+            return np.zeros(len(cond))
+        p = cond["claw_p_slip"].to_numpy(float)
+        ok = np.isfinite(p)
+        if not ok.any():
+            return np.zeros(len(cond))
+        eps = 0.01
+        hi = np.where(ok, np.clip(p + eps, 0.0, 1.0), np.nan)
+        lo = np.where(ok, np.clip(p - eps, 0.0, 1.0), np.nan)
+        vh = self.predict_conditions(cond.assign(claw_p_slip=hi), geo)
+        vl = self.predict_conditions(cond.assign(claw_p_slip=lo), geo)
+        dp = np.where(ok, hi - lo, 1.0)
+        dvdp = np.where(ok & (dp > 0), (vh - vl) / np.where(dp > 0, dp, 1.0), 0.0)
+        q = np.where(ok, np.clip(p, 0.0, 1.0) * (1.0 - np.clip(p, 0.0, 1.0)), 0.0)
+        return np.abs(dvdp) * c * np.sqrt(q / cond["n"].to_numpy(float))
+
+    def _whitener(self, cond: pd.DataFrame, tol: float | None = None, geo=None) -> np.ndarray:
         from scipy.linalg import cholesky
 
-        return cholesky(self.cov(cond, tol), lower=True)
+        c = self.cov(cond, tol)
+        if geo is not None:  # the held-out statistic: the inputs' own sampling error too
+            c[np.diag_indices_from(c)] += self.input_sd(cond, geo) ** 2
+        return cholesky(c, lower=True)
 
     def fit(self, obs: Observations, start: np.ndarray | None = None, max_nfev: int = 40,
             noise: tuple[float, float] | None = None, warm: LocomotionModel | None = None
@@ -449,6 +476,7 @@ class LocomotionModel:
         selection), so a combination is never fitted worse than its parent."""
 
         self.noise_ = noise if noise is not None else sim.noise_model(obs.loco)
+        self.p_sd_coef_ = sim.slip_probability_sd_coef(obs.loco)
         cond = sim.condition_means(obs.loco)
         y = cond["mean"].to_numpy(float)
         # fit with per-condition weights (noise/n + (tol y)^2, uncorrelated): a consistent,
@@ -522,14 +550,16 @@ class LocomotionModel:
     def statistic(self, obs: Observations, tol: float | None = None) -> dict[str, float]:
         """Held-out statistic over conditions: T = r' Sigma^-1 r with r the residuals of the
         condition means and Sigma = noise/n + declared discrepancy (:meth:`cov`; ``tol`` =
-        0 gives the strict, noise-only statistic; ``chi2`` = T, a sum already), plus the
+        0 gives the strict statistic, without the discrepancy; ``chi2`` = T, a sum already) + the
+        variance that the sampling error of a claw-slip model's measured slip-probability
+        inputs puts on its predictions (:meth:`input_sd`, on the diagonal), plus the
         unweighted RMSE (mm/s) of the condition means (the speed-vs-frequency gap metric)."""
         from scipy.linalg import solve_triangular
 
         cond = sim.condition_means(obs.loco)
         p = self.predict_conditions(cond, obs.geometry)
         y = cond["mean"].to_numpy(float)
-        w = solve_triangular(self._whitener(cond, tol), y - p, lower=True)
+        w = solve_triangular(self._whitener(cond, tol, obs.geometry), y - p, lower=True)
         return {"T": float(w @ w), "chi2": float(w @ w), "n_conditions": int(len(y)),
                 "rmse_mm_s": float(np.sqrt(np.mean((y - p) ** 2))) if len(y) else float("nan")}
 

@@ -254,6 +254,22 @@ def condition_means(loco: pd.DataFrame, value: str = "speed_mm_s") -> pd.DataFra
     return loco.groupby(key, sort=True).agg(**spec).reset_index()
 
 
+def slip_probability_sd_coef(loco: pd.DataFrame) -> float:
+    """Trial-to-trial scatter of the measured per-stroke slip probability, as c in
+    sd(p) = c sqrt(p (1 - p)) (binomial-like), pooled over the conditions with >= 2 trials
+    and 0.02 <= p <= 0.98. 0 without claw states or replicates."""
+    if "claw_p_slip" not in loco.columns:
+        return 0.0
+    g = loco.groupby(["setup", "amplitude", "frequency_hz"])["claw_p_slip"]
+    m, v, n = g.mean(), g.var(ddof=1), g.count()
+    q = m * (1.0 - m)
+    ok = (n >= 2) & np.isfinite(v) & (m >= 0.02) & (m <= 0.98)
+    if ok.sum() < 2:
+        return 0.0
+    w = (n[ok] - 1).to_numpy(float)
+    return float(np.sqrt(np.sum(w * (v[ok] / q[ok]).to_numpy(float)) / np.sum(w)))
+
+
 def noise_model(loco: pd.DataFrame) -> tuple[float, float]:
     """Trial-to-trial speed scatter sigma(v)^2 = s0^2 + (r v)^2 (mm/s, 1), fitted by
     non-negative least squares to the within-condition variances (conditions with >= 2

@@ -48,7 +48,9 @@ def loco_test(model: LocomotionModel, split: Split, n_boot: int = DEFAULT_N_BOOT
     replicate held-out split. p = (1 + #{T* >= T}) / (1 + B). For a stochastic (claw-slip)
     model the replicate means are its prediction with an independent stroke sequence and
     more cycles (``MC_REFERENCE_FACTOR``), so T* includes the sim's Monte-Carlo error as the
-    observed T does. Also returns the strict
+    observed T does; and each replicate trial gets the speed error that the sampling error
+    of its measured slip-probability input puts on the prediction
+    (``LocomotionModel.input_sd``), which the statistic also allows for. Also returns the strict
     p-value with zero tolerance (noise only) from the same replicates rescaled."""
     rng = np.random.default_rng(seed)
     if refit_nfev is None:
@@ -72,6 +74,10 @@ def loco_test(model: LocomotionModel, split: Split, n_boot: int = DEFAULT_N_BOOT
     w, v = np.linalg.eigh(kd)
     root = v * np.sqrt(np.clip(w, 0.0, None))
     pmap = dict(zip(map(tuple, allc[key].to_numpy()), p_all, strict=True))
+    # per-trial speed error from the sampling error of the slip-probability input (claw
+    # slip models; zeros otherwise), as the observed statistic allows for it
+    isd = model.input_sd(allc.assign(n=1.0), obs_t.geometry)
+    isd_map = dict(zip(map(tuple, allc[key].to_numpy()), isd, strict=True))
     t_rep, t_rep_strict = [], []
     for _ in range(n_boot):
         disc = dict(zip(map(tuple, allc[key].to_numpy()), root @ rng.normal(0.0, 1.0, len(allc)),
@@ -82,6 +88,7 @@ def loco_test(model: LocomotionModel, split: Split, n_boot: int = DEFAULT_N_BOOT
             mu = np.array([pmap[x] for x in k])
             d = np.array([disc[x] for x in k])
             y = mu + d + rng.normal(0.0, 1.0, len(k)) * np.sqrt(s0**2 + (r * mu) ** 2)
+            y = y + rng.normal(0.0, 1.0, len(k)) * np.array([isd_map[x] for x in k])
             reps.append(replace(o, loco=o.loco.assign(speed_mm_s=y)))
         m2 = LocomotionModel(model.effects, model.ts, model.tolerance_rel, model.fixed_base)
         m2.fit(reps[0], start=model.theta_, max_nfev=refit_nfev, noise=model.noise_)
