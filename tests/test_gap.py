@@ -250,7 +250,7 @@ def test_slip_probability_scatter_coefficient():
     rng = np.random.default_rng(3)
     rows = []
     for f, p in zip(range(30, 251, 20), np.linspace(0.2, 0.95, 12), strict=True):
-        for k in range(3):
+        for _ in range(3):
             rows.append({"setup": "free", "amplitude": 1.0, "frequency_hz": float(f),
                          "claw_p_slip": p + 0.1 * np.sqrt(p * (1 - p)) * rng.standard_normal()})
     c = sim.slip_probability_sd_coef(pd.DataFrame(rows))
