@@ -450,21 +450,21 @@ class LocomotionModel:
         if not ok.any():
             return np.zeros(len(cond))
         eps = 0.01
-        hi = np.where(ok, np.clip(p + eps, 0.0, 1.0), np.nan)
-        lo = np.where(ok, np.clip(p - eps, 0.0, 1.0), np.nan)
+        hi, lo = np.clip(p + eps, 0.0, 1.0), np.clip(p - eps, 0.0, 1.0)  # NaN stays NaN
         vh = self.predict_conditions(cond.assign(claw_p_slip=hi), geo)
         vl = self.predict_conditions(cond.assign(claw_p_slip=lo), geo)
-        dp = np.where(ok, hi - lo, 1.0)
-        dvdp = np.where(ok & (dp > 0), (vh - vl) / np.where(dp > 0, dp, 1.0), 0.0)
+        dvdp = np.divide(vh - vl, hi - lo, out=np.zeros(len(cond)), where=ok & (hi > lo))
         q = np.where(ok, np.clip(p, 0.0, 1.0) * (1.0 - np.clip(p, 0.0, 1.0)), 0.0)
         return np.abs(dvdp) * c * np.sqrt(q / cond["n"].to_numpy(float))
 
-    def _whitener(self, cond: pd.DataFrame, tol: float | None = None, geo=None) -> np.ndarray:
+    def _whitener(self, cond: pd.DataFrame, tol: float | None = None,
+                  extra_var: np.ndarray | None = None) -> np.ndarray:
+        """Cholesky factor of :meth:`cov`, plus ``extra_var`` (mm/s)^2 on its diagonal."""
         from scipy.linalg import cholesky
 
         c = self.cov(cond, tol)
-        if geo is not None:  # the held-out statistic: the inputs' own sampling error too
-            c[np.diag_indices_from(c)] += self.input_sd(cond, geo) ** 2
+        if extra_var is not None:
+            c[np.diag_indices_from(c)] += extra_var
         return cholesky(c, lower=True)
 
     def fit(self, obs: Observations, start: np.ndarray | None = None, max_nfev: int = 40,
@@ -554,14 +554,24 @@ class LocomotionModel:
         variance that the sampling error of a claw-slip model's measured slip-probability
         inputs puts on its predictions (:meth:`input_sd`, on the diagonal), plus the
         unweighted RMSE (mm/s) of the condition means (the speed-vs-frequency gap metric)."""
+        return self.statistics(obs, (tol,))[0]
+
+    def statistics(self, obs: Observations, tols: Sequence[float | None]) -> list[dict[str, float]]:
+        """:meth:`statistic` for each tolerance in ``tols`` (e.g. ``(None, 0.0)`` for the
+        statistic and its strict version), sharing the prediction and the input errors."""
         from scipy.linalg import solve_triangular
 
         cond = sim.condition_means(obs.loco)
         p = self.predict_conditions(cond, obs.geometry)
         y = cond["mean"].to_numpy(float)
-        w = solve_triangular(self._whitener(cond, tol, obs.geometry), y - p, lower=True)
-        return {"T": float(w @ w), "chi2": float(w @ w), "n_conditions": int(len(y)),
-                "rmse_mm_s": float(np.sqrt(np.mean((y - p) ** 2))) if len(y) else float("nan")}
+        extra = self.input_sd(cond, obs.geometry) ** 2  # the inputs' own sampling error
+        rmse = float(np.sqrt(np.mean((y - p) ** 2))) if len(y) else float("nan")
+        out = []
+        for tol in tols:
+            w = solve_triangular(self._whitener(cond, tol, extra), y - p, lower=True)
+            out.append({"T": float(w @ w), "chi2": float(w @ w), "n_conditions": int(len(y)),
+                        "rmse_mm_s": rmse})
+        return out
 
     def score(self, obs: Observations) -> float:
         """Held-out score sqrt(T / n_conditions) (standardized RMS; lower is better)."""

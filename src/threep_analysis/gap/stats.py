@@ -56,8 +56,7 @@ def loco_test(model: LocomotionModel, split: Split, n_boot: int = DEFAULT_N_BOOT
     if refit_nfev is None:
         refit_nfev = REFIT_NFEV_STOCHASTIC if model.state().slip is not None else REFIT_NFEV
     obs_t, obs_h = split.train, split.heldout
-    t_obs = model.statistic(obs_h)["T"]
-    t_strict = model.statistic(obs_h, tol=0.0)["T"]
+    t_obs, t_strict = (s["T"] for s in model.statistics(obs_h, (None, 0.0)))
     s0, r = model.noise_
     key = ["setup", "amplitude", "frequency_hz"]
     allc = sim.condition_means(pd.concat([obs_t.loco, obs_h.loco], ignore_index=True))
@@ -92,8 +91,9 @@ def loco_test(model: LocomotionModel, split: Split, n_boot: int = DEFAULT_N_BOOT
             reps.append(replace(o, loco=o.loco.assign(speed_mm_s=y)))
         m2 = LocomotionModel(model.effects, model.ts, model.tolerance_rel, model.fixed_base)
         m2.fit(reps[0], start=model.theta_, max_nfev=refit_nfev, noise=model.noise_)
-        t_rep.append(m2.statistic(reps[1])["T"])
-        t_rep_strict.append(m2.statistic(reps[1], tol=0.0)["T"])
+        st, st_strict = m2.statistics(reps[1], (None, 0.0))
+        t_rep.append(st["T"])
+        t_rep_strict.append(st_strict["T"])
     t_rep = np.asarray(t_rep)
     return {"statistic": t_obs, "p_value": _p_value(t_obs, t_rep), "n_boot": int(n_boot),
             "replicate_sd": float(np.std(t_rep, ddof=1)) if t_rep.size > 1 else 0.0,
