@@ -15,7 +15,8 @@ import pytest
 from threep_analysis.io.dataset import load_dataset, load_track
 from threep_analysis.io.forces import load_force
 from threep_analysis.io.validate import validate_dataset
-from threep_analysis.lab.generate import EFFECTS, PRESETS, generate_dataset
+from threep_analysis.lab.generate import EFFECTS, PRESETS, expected_speeds, generate_dataset
+from threep_analysis.lab.truth import cycle_peaks
 
 SUMMARY_KEYS = {
     "transmission.effective_length_ratio": float,
@@ -175,6 +176,28 @@ def test_ensemble_standard_errors_are_honest(base, other_seed):
     z = np.asarray(z)
     assert np.max(np.abs(z)) < 4.5, np.round(z, 1)
     assert np.sqrt(np.mean(z**2)) < 2.0, np.round(z, 1)
+
+
+def test_expected_speeds_reproduce_the_truth_ensemble(base):
+    """``expected_speeds`` (the benchmark's way to ask for the same dataset with an effect
+    switched off) gives exactly the truth file's ensemble for the same arguments."""
+    _, truth = base
+    e = expected_speeds(0, "quick", truth["effects"], randomize=False)
+    assert set(e) == set(truth["ensemble_speed_mm_s"])
+    for setup, by_f in e.items():
+        for f, (m, se, n) in by_f.items():
+            t = truth["ensemble_speed_mm_s"][setup][f"{f:g}"]
+            assert (m, se, n) == pytest.approx((t["mean"], t["se"], t["n_runs"]), rel=1e-8)
+
+
+def test_short_self_pull_traces_keep_truth_peaks():
+    """The truth skips the first cycles of a self-pull, but never all of them (a 0.3 s
+    trace at 80 Hz has 24 cycles, as many as the default skip)."""
+    spc = 10
+    f = np.tile(np.r_[np.zeros(spc - 1), 1.0], 24) * np.arange(1, 24 * spc + 1)
+    assert cycle_peaks(f, spc, 24).size == 12
+    assert cycle_peaks(f, spc, 3).size == 21
+    assert cycle_peaks(f, spc, 3)[0] == pytest.approx(4 * spc)
 
 
 def test_vertical_oscillation_grows_above_the_body_mode(base):

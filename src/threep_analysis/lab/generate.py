@@ -36,7 +36,8 @@ from threep_analysis.lab.params import (
 )
 from threep_analysis.lab.transmission import effective_length_mm, input_mm, output_mm
 
-__all__ = ["EFFECTS", "PRESETS", "DEFAULT_PARAMETERS", "RANDOM_RANGES", "generate_dataset"]
+__all__ = ["EFFECTS", "PRESETS", "DEFAULT_PARAMETERS", "RANDOM_RANGES", "dataset_parameters",
+           "expected_speeds", "generate_dataset"]
 
 LAB_VERSION = "5"
 DT_MAX_S = 2e-5
@@ -130,6 +131,38 @@ def _ensemble_speed(setup: str, f: float, p, d, eff, plan, seed, cosine_output) 
     v += [run(j) for j in range(n_pilot, n)]
     a = np.asarray(v)
     return float(a.mean()), float(a.std(ddof=1) / np.sqrt(len(a))), len(a)
+
+
+def _ensembles(p, d, eff, plan, seed, cosine_output) -> dict[str, dict[float, tuple]]:
+    """:func:`_ensemble_speed` of every full-amplitude setup and frequency of ``plan``."""
+    return {setup: {float(f): _ensemble_speed(setup, float(f), p, d, eff, plan, seed, cosine_output)
+                    for f in plan["loc_frequencies_hz"]}
+            for setup, amp in plan["loc_conditions"] if amp == 1.0}
+
+
+def dataset_parameters(seed: int, randomize: bool = False) -> tuple[dict, dict]:
+    """The physical constants ``(p, derived(p))`` that :func:`generate_dataset` uses for
+    ``seed`` (the defaults unless ``randomize``)."""
+    p = draw_parameters(_rng(seed, "parameters") if randomize else None)
+    return p, derived(p)
+
+
+def expected_speeds(seed: int, preset: str = "paper", effects: dict[str, float] | None = None,
+                    randomize: bool = False, rel_se: float | None = None,
+                    max_steps_factor: float = 1.0) -> dict[str, dict[float, tuple[float, float, int]]]:
+    """Expected full-amplitude speed (mm/s), its s.e. and number of runs, per setup and
+    frequency of ``preset``, for the dataset that :func:`generate_dataset` would write
+    with the same ``seed``, ``effects`` and ``randomize`` (truth-only ensemble runs; the
+    truth file's ``ensemble_speed_mm_s`` for the same arguments). ``rel_se`` and
+    ``max_steps_factor`` tighten the ensemble's target s.e. and step budget (e.g. to
+    compare the same dataset with an effect switched off: the runs share their random
+    streams, so the difference is paired)."""
+    plan = dict(PRESETS[preset])
+    if rel_se is not None:
+        plan["dip_ensemble_rel_se"] = float(rel_se)
+    plan["dip_ensemble_max_steps"] = int(plan["dip_ensemble_max_steps"] * max_steps_factor)
+    p, d = dataset_parameters(seed, randomize)
+    return _ensembles(p, d, resolve_effects(effects), plan, seed, False)
 
 
 def _locomotion(out_dir, rel, trial, setup, amp, f, p, d, eff, plan, seed, coefs,
@@ -378,8 +411,7 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
         eff = resolve_effects(effects)
     except ValueError as exc:
         raise DataError(f"--effect: {exc}") from None
-    p = draw_parameters(_rng(seed, "parameters") if randomize else None)
-    d = derived(p)
+    p, d = dataset_parameters(seed, randomize)
     out_dir.mkdir(parents=True, exist_ok=True)
     coefs = ins.rig_coefs(_rng(seed, "rig"))
     write_coefs(out_dir / "calibration" / "rigDLTcoefs.csv", coefs)
@@ -408,12 +440,7 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
                 "vertical_sd_mm": float(np.mean([x["vertical_sd_mm"] for x in sp])),
             })
     # expected speeds at full amplitude (truth-only ensemble runs, for the dip truth)
-    ensemble: dict[str, dict[float, tuple[float, float, int]]] = {}
-    for setup, amp in plan["loc_conditions"]:
-        if amp == 1.0:
-            ensemble[setup] = {float(f): _ensemble_speed(setup, float(f), p, d, eff, plan, seed,
-                                                         cosine_output)
-                               for f in plan["loc_frequencies_hz"]}
+    ensemble = _ensembles(p, d, eff, plan, seed, cosine_output)
     drag_pk, pull_pk, decel = [], [], []
     for r in range(1, plan["drag_trials"] + 1):
         row, pk = _drag(out_dir, f"drag_r{r}", p, d, eff, plan, seed)
@@ -425,7 +452,8 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
         row, pk = _self_pull(out_dir, f"selfpull_f080_r{r}", p, d, eff, plan, seed)
         rows.append(row)
         pull_pk.append(pk)
-        trials_truth[row["trial"]] = {"peak_force_mN": float(np.mean(pk)), "n_cycles": len(pk)}
+        trials_truth[row["trial"]] = {"peak_force_mN": float(np.mean(pk)) if len(pk) else None,
+                                      "n_cycles": len(pk)}
     for r, v0 in enumerate(plan["stopping_speeds_mm_s"], start=1):
         row, st = _stopping(out_dir, f"stop_v{int(v0):03d}_r{r}", v0, p, d, eff, plan, seed,
                             coefs)

@@ -32,10 +32,12 @@ def drag_peaks(force_mN: np.ndarray) -> np.ndarray:
 
 
 def cycle_peaks(force_mN: np.ndarray, samples_per_cycle: int, skip_cycles: int) -> np.ndarray:
-    """Per-drive-cycle maxima of a force trace, skipping the first cycles."""
+    """Per-drive-cycle maxima of a force trace, skipping the first ``skip_cycles`` cycles
+    (at most half of them, so a short trace still has peaks)."""
     f = np.asarray(force_mN, dtype=float)
     n = (len(f) // samples_per_cycle) * samples_per_cycle
-    return f[:n].reshape(-1, samples_per_cycle).max(axis=1)[skip_cycles:]
+    peaks = f[:n].reshape(-1, samples_per_cycle).max(axis=1)
+    return peaks[min(int(skip_cycles), peaks.size // 2):]
 
 
 def stopping_deceleration(t_s: np.ndarray, x_mm: np.ndarray, v_mm_s: np.ndarray) -> float:
