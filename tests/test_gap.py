@@ -302,6 +302,45 @@ def test_benchmark_three_datasets(tmp_path, fast_stochastic):
     assert "transmission_compliance" in by[("transmission_compliance",)]["selected"]["transmission"]
     assert "wall_contact" in by[("wall_contact",)]["selected"]["locomotion"]
     assert agg["false_attribution_rate_no_effect"] == 0.0
+    # band truth from the lab: compliance scales the whole sweep; the wall acts on
+    # tunnel runs only, so free runs have no true band
+    comp = by[("transmission_compliance",)]["bands"]
+    assert [b["observable"] for b in comp] == ["sweep_amplitude"]
+    assert comp[0]["true_hz"] == [10.0, 60.0, 110.0, 160.0, 210.0, 250.0]
+    wall = {b["setup"]: b for b in by[("wall_contact",)]["bands"]}
+    assert set(wall) == {"free", "tunnel"} and wall["free"]["true_hz"] == []
+    assert wall["tunnel"]["true_hz"]
+    assert by[()]["bands"] == [] and by[()]["no_effect_speed_bands"] is not None
+    assert agg["band_localization"]["n_with_true_band"] >= 2
+
+
+def test_band_scores_edges_overlap_misses_and_spurious_bands():
+    """Edge errors compare the outermost true and named frequencies; a true band with
+    nothing named is missed; a named band where the effect does not act is spurious."""
+    from threep_analysis.gap.benchmark import _band_summary, band_scores
+
+    grid = [10.0, 30.0, 50.0, 70.0, 90.0, 110.0]
+    rep = {"where": {"speed_vs_frequency": {"conditions": [
+        {"setup": "tunnel", "amplitude": 1.0, "bands_hz": [[30.0, 50.0], [90.0, 90.0]]},
+        {"setup": "tunnel", "amplitude": 0.5, "bands_hz": [[10.0, 110.0]]},
+        {"setup": "free", "amplitude": 1.0, "bands_hz": []}]},
+        "transmission": {"sweep_amplitude": {"bands_hz": [[70.0, 110.0]]}}}}
+    rows = band_scores(rep, [
+        {"effect": "wall_contact", "observable": "speed_vs_frequency", "setup": "tunnel",
+         "grid_hz": grid, "true_hz": [50.0, 70.0, 90.0, 110.0]},
+        {"effect": "claw_slip", "observable": "speed_vs_frequency", "setup": "free",
+         "grid_hz": grid, "true_hz": [70.0, 90.0]},
+        {"effect": "amplitude_rolloff", "observable": "sweep_amplitude", "setup": None,
+         "grid_hz": grid, "true_hz": []}])
+    tun, free, roll = rows
+    assert tun["diagnosed_hz"] == [30.0, 50.0, 90.0]  # the half-amplitude band is not used
+    assert tun["edge_errors_hz"] == [20.0, 20.0] and not tun["missed"]
+    assert tun["jaccard"] == pytest.approx(2 / 5)
+    assert free["missed"] and free["edge_errors_hz"] is None and free["jaccard"] == 0.0
+    assert roll["diagnosed_hz"] == [70.0, 90.0, 110.0] and not roll["missed"]
+    s = _band_summary(rows)
+    assert (s["n_with_true_band"], s["n_without_true_band"], s["n_missed"], s["n_spurious"]) == (2, 1, 1, 1)
+    assert s["edge_abs_error_hz_median"] == 20.0 and s["jaccard_median"] == pytest.approx(0.2)
 
 
 def test_aggregate_separates_selection_from_verdict():

@@ -18,7 +18,12 @@ from pathlib import Path
 import numpy as np
 
 from threep_analysis.atomic import write_json
-from threep_analysis.gap.effects import LIBRARY
+from threep_analysis.gap.effects import (
+    LIBRARY,
+    LOCOMOTION_EFFECTS,
+    TOLERANCE_REL,
+    TRANSMISSION_EFFECTS,
+)
 from threep_analysis.gap.stats import DEFAULT_N_BOOT_TEST
 
 PathLike = str | os.PathLike
@@ -32,6 +37,16 @@ TINY_PRESET = "gap_tiny"
 STRENGTH_RANGE: tuple[float, float] = (0.6, 1.5)
 """Strengths of the hidden effects (uniform)."""
 EFFECT_NAMES: tuple[str, ...] = tuple(sorted(LIBRARY))
+BAND_THRESHOLD_REL: float = 2 * TOLERANCE_REL
+"""A hidden effect's true band: the design frequencies where switching that effect off
+(everything else as drawn) changes the lab's expected value by at least this fraction --
+full-amplitude speed per setup for a locomotion effect, the sweep's output amplitude for a
+transmission effect. Twice the diagnosis's declared tolerance: about the smallest change
+its |z| > 1.96 band rule can name when the noise is small."""
+BAND_ENSEMBLE_REL_SE: float = 0.01
+"""Target relative s.e. of the truth-only expected-speed ensembles behind the true bands."""
+BAND_ENSEMBLE_STEPS_FACTOR: float = 4.0
+"""Their step budget, as a multiple of the preset's (``lab.generate.expected_speeds``)."""
 
 
 def draw_cause(index: int, seed: int) -> dict[str, float]:
@@ -101,19 +116,132 @@ def run_one(index: int, seed: int, work_dir: PathLike, n_boot_test: int = DEFAUL
         ev = rep["subsystems"]["locomotion"]["candidates"]["body_resonance"]["evidence"]
         if ev.get("frequency_hz") is not None:
             loc_err = abs(ev["frequency_hz"] - float(truth["parameters"]["vertical_mode_hz"]))
+    t_band = time.perf_counter()
+    bands = band_scores(rep, true_bands(int(seed) * 1000 + index + 1, preset, effects, cause))
+    no_effect_bands = None if cause else _named_speed_bands(rep)
+    t_band = time.perf_counter() - t_band
     return {"index": index, "dataset": name, "cause": cause, "true_effects": true_set,
             "status": v["status"], "predicted_effects": pred_set,
             "selected": {k: s["selected"] for k, s in rep["subsystems"].items()},
             "correct": bool(correct), "resonance_f0_error_hz": loc_err,
+            "bands": bands, "no_effect_speed_bands": no_effect_bands,
             "closed_fraction": rep["gap"]["closed_fraction"],
             "timing_s": {"generate": round(t_gen, 1), "measure": round(t_meas, 1),
-                         "diagnose": round(t_diag, 1)}}
+                         "diagnose": round(t_diag, 1), "band_truth": round(t_band, 1)}}
+
+
+def true_bands(dataset_seed: int, preset: str, effects: dict[str, float], cause: dict[str, float],
+               threshold_rel: float = BAND_THRESHOLD_REL) -> list[dict]:
+    """Where each hidden effect of ``cause`` acts, from the virtual lab (truth side only).
+
+    For a locomotion effect, per full-amplitude setup: the design frequencies where the
+    lab's expected speed (``lab.generate.expected_speeds``, randomized constants of
+    ``dataset_seed``) with every drawn effect on differs from the same with that effect
+    off by >= ``threshold_rel``; observable ``speed_vs_frequency``. For a transmission
+    effect: the sweep frequencies where the noise-free output amplitude changes as much;
+    observable ``sweep_amplitude``. Rows: ``effect, observable, setup, grid_hz, true_hz``
+    (``true_hz`` may be empty: an effect too weak there, or not acting there at all, e.g.
+    ``wall_contact`` in free runs, ``body_resonance`` without claw slip)."""
+    from threep_analysis.lab import generate as lab
+    from threep_analysis.lab.params import resolve_effects
+    from threep_analysis.lab.transmission import output_amplitude_mm
+
+    def speeds(eff: dict) -> dict:
+        return lab.expected_speeds(dataset_seed, preset, eff, randomize=True,
+                                   rel_se=BAND_ENSEMBLE_REL_SE,
+                                   max_steps_factor=BAND_ENSEMBLE_STEPS_FACTOR)
+
+    def band(grid: list[float], on: np.ndarray, off: np.ndarray) -> list[float]:
+        rel = np.abs(on - off) / np.maximum(np.abs(off), 1e-12)
+        return [float(f) for f, r in zip(grid, rel, strict=True) if r >= threshold_rel]
+
+    rows: list[dict] = []
+    loco = [e for e in sorted(cause) if e in LOCOMOTION_EFFECTS]
+    if loco:
+        on = speeds(effects)
+        for e in loco:
+            off = speeds({**effects, e: 0.0})
+            for setup in sorted(on):
+                grid = sorted(on[setup])
+                rows.append({"effect": e, "observable": "speed_vs_frequency", "setup": setup,
+                             "grid_hz": grid, "true_hz": band(
+                                 grid, np.array([on[setup][f][0] for f in grid]),
+                                 np.array([off[setup][f][0] for f in grid]))})
+    trans = [e for e in sorted(cause) if e in TRANSMISSION_EFFECTS]
+    if trans:
+        p, _ = lab.dataset_parameters(dataset_seed, randomize=True)
+        grid = [float(f) for f in lab.PRESETS[preset]["sweep_frequencies_hz"]]
+        full = resolve_effects(effects)
+        on_a = np.array([output_amplitude_mm(f, 1.0, p, full) for f in grid])
+        for e in trans:
+            off_a = np.array([output_amplitude_mm(f, 1.0, p, {**full, e: 0.0}) for f in grid])
+            rows.append({"effect": e, "observable": "sweep_amplitude", "setup": None,
+                         "grid_hz": grid, "true_hz": band(grid, on_a, off_a)})
+    return rows
+
+
+def _diagnosed_bands(rep: dict, observable: str, setup: str | None) -> list[list[float]] | None:
+    """The diagnosis's named bands of ``observable`` (None when it has no such entry)."""
+    where = rep.get("where") or {}
+    if observable == "speed_vs_frequency":
+        for c in (where.get("speed_vs_frequency") or {}).get("conditions", []):
+            if c["setup"] == setup and float(c["amplitude"]) == 1.0:
+                return c["bands_hz"]
+        return None
+    sweep = (where.get("transmission") or {}).get("sweep_amplitude")
+    return None if sweep is None else sweep["bands_hz"]
+
+
+def _named_speed_bands(rep: dict) -> bool:
+    """Whether the diagnosis names any full-amplitude speed band (any setup)."""
+    conds = ((rep.get("where") or {}).get("speed_vs_frequency") or {}).get("conditions", [])
+    return any(c["bands_hz"] for c in conds if float(c["amplitude"]) == 1.0)
+
+
+def band_scores(rep: dict, bands: list[dict]) -> list[dict]:
+    """Score the diagnosis's named bands (``report.where``) against :func:`true_bands`.
+
+    Per row: the diagnosed frequencies (design frequencies inside a named band of the same
+    observable and setup), ``edge_errors_hz`` = |lowest true - lowest diagnosed| and
+    |highest true - highest diagnosed| (None unless both are non-empty), ``missed`` (a true
+    band but nothing named), and the Jaccard overlap of the two frequency sets."""
+    out = []
+    for b in bands:
+        named = _diagnosed_bands(rep, b["observable"], b["setup"])
+        diag = [f for f in b["grid_hz"] if any(lo <= f <= hi for lo, hi in (named or []))]
+        t, d = set(b["true_hz"]), set(diag)
+        union = t | d
+        edges = ([abs(min(t) - min(d)), abs(max(t) - max(d))] if t and d else None)
+        out.append({**{k: b[k] for k in ("effect", "observable", "setup", "true_hz")},
+                    "diagnosed_hz": diag, "edge_errors_hz": edges,
+                    "missed": bool(t) and not d,
+                    "jaccard": len(t & d) / len(union) if union else 1.0})
+    return out
+
+
+def _band_summary(rows: list[dict]) -> dict:
+    """Counts and medians of :func:`band_scores` rows: ``n_missed`` (a true band, nothing
+    named), ``n_spurious`` (no true band, a band named: e.g. free runs of a tunnel-only
+    effect, where the recalibrated sim's compromise between setups leaves a residual),
+    edge errors (two per located band) and the Jaccard overlap of rows with a true band."""
+    with_true = [r for r in rows if r["true_hz"]]
+    edges = [e for r in with_true if r["edge_errors_hz"] for e in r["edge_errors_hz"]]
+    jac = [r["jaccard"] for r in with_true]
+    return {"n_with_true_band": len(with_true), "n_without_true_band": len(rows) - len(with_true),
+            "n_missed": sum(r["missed"] for r in with_true),
+            "n_spurious": sum(bool(r["diagnosed_hz"]) for r in rows if not r["true_hz"]),
+            "edge_abs_error_hz_median": float(np.median(edges)) if edges else None,
+            "edge_abs_error_hz_p90": float(np.percentile(edges, 90)) if edges else None,
+            "jaccard_median": float(np.median(jac)) if jac else None}
 
 
 def aggregate(results: list[dict]) -> dict:
     """Attribution accuracy, confusion matrix (true effect -> predicted effects, per
-    effect), false-attribution rate on no-effect datasets, resonance localization error,
-    held-out gap closure.
+    effect), false-attribution rate on no-effect datasets, localization error of band
+    edges (``band_localization``: the named bands of ``report.where`` against the hidden
+    effects' true bands, :func:`band_scores`, overall and per effect; plus the rate of
+    no-effect datasets with a named speed band, the baseline's own structural misfit) and
+    of the resonance mode, held-out gap closure.
 
     Confusion: each dataset adds to the row of every hidden effect (``none`` when there is
     none) one count per diagnosed effect that is this hidden effect or is not hidden at
@@ -149,12 +277,19 @@ def aggregate(results: list[dict]) -> dict:
             for p in [p for p in ps if p == t or p not in ts] or ["none"]:
                 conf[t][p] += 1
     loc = [r["resonance_f0_error_hz"] for r in results if r["resonance_f0_error_hz"] is not None]
+    brows = [b for r in results for b in r.get("bands") or []]
+    band_loc = {"threshold_rel": BAND_THRESHOLD_REL, **_band_summary(brows),
+                "per_effect": {e: _band_summary([b for b in brows if b["effect"] == e])
+                               for e in EFFECT_NAMES if any(b["effect"] == e for b in brows)}}
+    nb = [r["no_effect_speed_bands"] for r in none if r.get("no_effect_speed_bands") is not None]
+    band_loc["no_effect_speed_band_rate"] = float(np.mean(nb)) if nb else None
     cl = [r["closed_fraction"] for r in results if r["true_effects"]]
     return {"n": n, "accuracy": acc, "false_attribution_rate_no_effect": false_attr,
             "n_no_effect": len(none), "confusion": conf,
             "selection_accuracy": sel_acc, "n_selection": len(with_sel),
             "n_unexplained_with_right_selection": int(unexpl_right),
             "resonance_f0_abs_error_hz_median": float(np.median(loc)) if loc else None,
+            "band_localization": band_loc,
             "heldout_closed_fraction_median": float(np.median(cl)) if cl else None,
             "datasets": results}
 
@@ -216,8 +351,12 @@ def benchmark_cli(args: argparse.Namespace) -> int:
                         preset=getattr(args, "preset", None) or BENCH_PRESET,
                         n_boot_test=getattr(args, "n_boot_test", None) or DEFAULT_N_BOOT_TEST)
     sel = agg["selection_accuracy"]
+    bl = agg["band_localization"]
+    edge = bl["edge_abs_error_hz_median"]
     print(f"benchmark n={agg['n']}: accuracy {agg['accuracy']:.2f}, false attribution on "
           f"no-effect {agg['false_attribution_rate_no_effect']}; selection accuracy "
           f"{'n/a' if sel is None else f'{sel:.2f}'} "
-          f"({agg['n_unexplained_with_right_selection']} unexplained with the right selection)")
+          f"({agg['n_unexplained_with_right_selection']} unexplained with the right selection); "
+          f"band edges: median error {'n/a' if edge is None else f'{edge:g} Hz'} over "
+          f"{bl['n_with_true_band']} true bands, {bl['n_missed']} missed")
     return 0
