@@ -304,14 +304,16 @@ def test_benchmark_three_datasets(tmp_path, fast_stochastic):
     assert agg["false_attribution_rate_no_effect"] == 0.0
     # band truth from the lab: compliance scales the whole sweep; the wall acts on
     # tunnel runs only, so free runs have no true band
-    comp = by[("transmission_compliance",)]["bands"]
+    comp = [b for b in by[("transmission_compliance",)]["bands"] if b["kind"] == "effect"]
     assert [b["observable"] for b in comp] == ["sweep_amplitude"]
     assert comp[0]["true_hz"] == [10.0, 60.0, 110.0, 160.0, 210.0, 250.0]
-    wall = {b["setup"]: b for b in by[("wall_contact",)]["bands"]}
+    wall = {b["setup"]: b for b in by[("wall_contact",)]["bands"] if b["kind"] == "effect"}
     assert set(wall) == {"free", "tunnel"} and wall["free"]["true_hz"] == []
     assert wall["tunnel"]["true_hz"]
-    assert by[()]["bands"] == [] and by[()]["no_effect_speed_bands"] is not None
-    assert agg["band_localization"]["n_with_true_band"] >= 2
+    assert by[()]["no_effect_speed_bands"] is not None
+    assert [b["kind"] for b in by[()]["bands"]] == ["residual", "residual"]  # free, tunnel
+    assert agg["band_localization"]["effect"]["n_with_true_band"] >= 2
+    assert agg["band_localization"]["effect"]["per_effect"]["wall_contact"]["n_with_true_band"] == 1
 
 
 def test_band_scores_edges_overlap_misses_and_spurious_bands():
@@ -326,7 +328,7 @@ def test_band_scores_edges_overlap_misses_and_spurious_bands():
         {"setup": "free", "amplitude": 1.0, "bands_hz": []}]},
         "transmission": {"sweep_amplitude": {"bands_hz": [[70.0, 110.0]]}}}}
     rows = band_scores(rep, [
-        {"effect": "wall_contact", "observable": "speed_vs_frequency", "setup": "tunnel",
+        {"kind": "effect", "effect": "wall_contact", "observable": "speed_vs_frequency", "setup": "tunnel",
          "grid_hz": grid, "true_hz": [50.0, 70.0, 90.0, 110.0]},
         {"effect": "claw_slip", "observable": "speed_vs_frequency", "setup": "free",
          "grid_hz": grid, "true_hz": [70.0, 90.0]},
@@ -341,6 +343,22 @@ def test_band_scores_edges_overlap_misses_and_spurious_bands():
     s = _band_summary(rows)
     assert (s["n_with_true_band"], s["n_without_true_band"], s["n_missed"], s["n_spurious"]) == (2, 1, 1, 1)
     assert s["edge_abs_error_hz_median"] == 20.0 and s["jaccard_median"] == pytest.approx(0.2)
+
+
+def test_residual_bands_are_where_the_sim_misses_the_expected_speed():
+    """The where step's truth: frequencies where the sim's prediction (report.where) is
+    >= 6 % off the lab's expected speed; half-amplitude rows and frequencies without an
+    expected speed are left out."""
+    from threep_analysis.gap.benchmark import residual_bands
+
+    res = [{"setup": "free", "amplitude": 1.0, "frequency_hz": f, "pred": 100.0}
+           for f in (10.0, 30.0, 50.0, 70.0)]
+    res.append({"setup": "free", "amplitude": 0.5, "frequency_hz": 30.0, "pred": 10.0})
+    truth = {"ensemble_speed_mm_s": {"free": {"10": {"mean": 105.0}, "30": {"mean": 93.0},
+                                              "50": {"mean": 110.0}}}}
+    rows = residual_bands({"where": {"speed_vs_frequency": {"residuals": res}}}, truth)
+    assert len(rows) == 1 and rows[0]["kind"] == "residual" and rows[0]["setup"] == "free"
+    assert rows[0]["grid_hz"] == [10.0, 30.0, 50.0] and rows[0]["true_hz"] == [30.0, 50.0]
 
 
 def test_aggregate_separates_selection_from_verdict():

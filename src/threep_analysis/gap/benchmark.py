@@ -117,7 +117,8 @@ def run_one(index: int, seed: int, work_dir: PathLike, n_boot_test: int = DEFAUL
         if ev.get("frequency_hz") is not None:
             loc_err = abs(ev["frequency_hz"] - float(truth["parameters"]["vertical_mode_hz"]))
     t_band = time.perf_counter()
-    bands = band_scores(rep, true_bands(int(seed) * 1000 + index + 1, preset, effects, cause))
+    bands = band_scores(rep, residual_bands(rep, truth)
+                        + true_bands(int(seed) * 1000 + index + 1, preset, effects, cause))
     no_effect_bands = None if cause else _named_speed_bands(rep)
     t_band = time.perf_counter() - t_band
     return {"index": index, "dataset": name, "cause": cause, "true_effects": true_set,
@@ -139,9 +140,15 @@ def true_bands(dataset_seed: int, preset: str, effects: dict[str, float], cause:
     ``dataset_seed``) with every drawn effect on differs from the same with that effect
     off by >= ``threshold_rel``; observable ``speed_vs_frequency``. For a transmission
     effect: the sweep frequencies where the noise-free output amplitude changes as much;
-    observable ``sweep_amplitude``. Rows: ``effect, observable, setup, grid_hz, true_hz``
-    (``true_hz`` may be empty: an effect too weak there, or not acting there at all, e.g.
-    ``wall_contact`` in free runs, ``body_resonance`` without claw slip)."""
+    observable ``sweep_amplitude``. Rows: ``kind = "effect", effect, observable, setup,
+    grid_hz, true_hz`` (``true_hz`` may be empty: an effect too weak there, or not acting
+    there at all, e.g. ``wall_contact`` in free runs, ``body_resonance`` without claw slip).
+
+    Where the effect acts is not always where the recalibrated sim fails: an effect whose
+    speed signature a parameter of the sim can mimic (``velocity_drag`` in a gait without
+    slip, through the thrust and resistance scales) leaves no structural residual in
+    speed, and is found through its own observable instead; :func:`residual_bands` scores
+    the band rule itself."""
     from threep_analysis.lab import generate as lab
     from threep_analysis.lab.params import resolve_effects
     from threep_analysis.lab.transmission import output_amplitude_mm
@@ -163,7 +170,8 @@ def true_bands(dataset_seed: int, preset: str, effects: dict[str, float], cause:
             off = speeds({**effects, e: 0.0})
             for setup in sorted(on):
                 grid = sorted(on[setup])
-                rows.append({"effect": e, "observable": "speed_vs_frequency", "setup": setup,
+                rows.append({"kind": "effect", "effect": e, "observable": "speed_vs_frequency",
+                             "setup": setup,
                              "grid_hz": grid, "true_hz": band(
                                  grid, np.array([on[setup][f][0] for f in grid]),
                                  np.array([off[setup][f][0] for f in grid]))})
@@ -175,8 +183,36 @@ def true_bands(dataset_seed: int, preset: str, effects: dict[str, float], cause:
         on_a = np.array([output_amplitude_mm(f, 1.0, p, full) for f in grid])
         for e in trans:
             off_a = np.array([output_amplitude_mm(f, 1.0, p, {**full, e: 0.0}) for f in grid])
-            rows.append({"effect": e, "observable": "sweep_amplitude", "setup": None,
+            rows.append({"kind": "effect", "effect": e, "observable": "sweep_amplitude",
+                         "setup": None,
                          "grid_hz": grid, "true_hz": band(grid, on_a, off_a)})
+    return rows
+
+
+def residual_bands(rep: dict, truth: dict, threshold_rel: float = BAND_THRESHOLD_REL) -> list[dict]:
+    """Where the diagnosis's own recalibrated sim is truly wrong (truth side only): per
+    full-amplitude setup, the frequencies where the lab's expected speed (the truth's
+    ``ensemble_speed_mm_s``) differs from the sim's prediction in ``report.where`` by
+    >= ``threshold_rel`` of the prediction -- the band rule's |z| > 1.96 with the declared
+    tolerance and no sampling noise. Scores the ``where`` step itself, for every dataset
+    (no-effect datasets too: the lab's always-on mechanisms the sim lacks). Rows as
+    :func:`true_bands` with ``kind = "residual"``, ``effect = None``."""
+    ens = truth.get("ensemble_speed_mm_s") or {}
+    res = ((rep.get("where") or {}).get("speed_vs_frequency") or {}).get("residuals", [])
+    rows = []
+    for setup in sorted(ens):
+        grid, true = [], []
+        for x in sorted((x for x in res if x["setup"] == setup and float(x["amplitude"]) == 1.0),
+                        key=lambda x: x["frequency_hz"]):
+            e = ens[setup].get(f"{float(x['frequency_hz']):g}")
+            if e is None:
+                continue
+            grid.append(float(x["frequency_hz"]))
+            if abs(e["mean"] - x["pred"]) >= threshold_rel * abs(x["pred"]):
+                true.append(float(x["frequency_hz"]))
+        if grid:
+            rows.append({"kind": "residual", "effect": None, "observable": "speed_vs_frequency",
+                         "setup": setup, "grid_hz": grid, "true_hz": true})
     return rows
 
 
@@ -212,7 +248,7 @@ def band_scores(rep: dict, bands: list[dict]) -> list[dict]:
         t, d = set(b["true_hz"]), set(diag)
         union = t | d
         edges = ([abs(min(t) - min(d)), abs(max(t) - max(d))] if t and d else None)
-        out.append({**{k: b[k] for k in ("effect", "observable", "setup", "true_hz")},
+        out.append({**{k: b.get(k) for k in ("kind", "effect", "observable", "setup", "true_hz")},
                     "diagnosed_hz": diag, "edge_errors_hz": edges,
                     "missed": bool(t) and not d,
                     "jaccard": len(t & d) / len(union) if union else 1.0})
@@ -238,10 +274,11 @@ def _band_summary(rows: list[dict]) -> dict:
 def aggregate(results: list[dict]) -> dict:
     """Attribution accuracy, confusion matrix (true effect -> predicted effects, per
     effect), false-attribution rate on no-effect datasets, localization error of band
-    edges (``band_localization``: the named bands of ``report.where`` against the hidden
-    effects' true bands, :func:`band_scores`, overall and per effect; plus the rate of
-    no-effect datasets with a named speed band, the baseline's own structural misfit) and
-    of the resonance mode, held-out gap closure.
+    edges (``band_localization``: the named bands of ``report.where``, :func:`band_scores`,
+    against where the recalibrated sim truly fails, ``residual`` (:func:`residual_bands`),
+    and against where the hidden effects act, ``effect`` (:func:`true_bands`, also per
+    effect); plus the rate of no-effect datasets with a named full-amplitude speed band)
+    and of the resonance mode, held-out gap closure.
 
     Confusion: each dataset adds to the row of every hidden effect (``none`` when there is
     none) one count per diagnosed effect that is this hidden effect or is not hidden at
@@ -278,9 +315,12 @@ def aggregate(results: list[dict]) -> dict:
                 conf[t][p] += 1
     loc = [r["resonance_f0_error_hz"] for r in results if r["resonance_f0_error_hz"] is not None]
     brows = [b for r in results for b in r.get("bands") or []]
-    band_loc = {"threshold_rel": BAND_THRESHOLD_REL, **_band_summary(brows),
-                "per_effect": {e: _band_summary([b for b in brows if b["effect"] == e])
-                               for e in EFFECT_NAMES if any(b["effect"] == e for b in brows)}}
+    eff_rows = [b for b in brows if b.get("kind", "effect") == "effect"]
+    band_loc = {"threshold_rel": BAND_THRESHOLD_REL,
+                "residual": _band_summary([b for b in brows if b.get("kind") == "residual"]),
+                "effect": {**_band_summary(eff_rows), "per_effect": {
+                    e: _band_summary([b for b in eff_rows if b["effect"] == e])
+                    for e in EFFECT_NAMES if any(b["effect"] == e for b in eff_rows)}}}
     nb = [r["no_effect_speed_bands"] for r in none if r.get("no_effect_speed_bands") is not None]
     band_loc["no_effect_speed_band_rate"] = float(np.mean(nb)) if nb else None
     cl = [r["closed_fraction"] for r in results if r["true_effects"]]
@@ -351,12 +391,13 @@ def benchmark_cli(args: argparse.Namespace) -> int:
                         preset=getattr(args, "preset", None) or BENCH_PRESET,
                         n_boot_test=getattr(args, "n_boot_test", None) or DEFAULT_N_BOOT_TEST)
     sel = agg["selection_accuracy"]
-    bl = agg["band_localization"]
+    bl = agg["band_localization"]["residual"]
     edge = bl["edge_abs_error_hz_median"]
     print(f"benchmark n={agg['n']}: accuracy {agg['accuracy']:.2f}, false attribution on "
           f"no-effect {agg['false_attribution_rate_no_effect']}; selection accuracy "
           f"{'n/a' if sel is None else f'{sel:.2f}'} "
           f"({agg['n_unexplained_with_right_selection']} unexplained with the right selection); "
-          f"band edges: median error {'n/a' if edge is None else f'{edge:g} Hz'} over "
-          f"{bl['n_with_true_band']} true bands, {bl['n_missed']} missed")
+          f"band edges of the sim's residual: median error "
+          f"{'n/a' if edge is None else f'{edge:g} Hz'} over {bl['n_with_true_band']} true "
+          f"bands, {bl['n_missed']} missed, {bl['n_spurious']} spurious")
     return 0
