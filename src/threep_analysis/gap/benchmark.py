@@ -38,11 +38,11 @@ STRENGTH_RANGE: tuple[float, float] = (0.6, 1.5)
 """Strengths of the hidden effects (uniform)."""
 EFFECT_NAMES: tuple[str, ...] = tuple(sorted(LIBRARY))
 BAND_THRESHOLD_REL: float = 2 * TOLERANCE_REL
-"""A hidden effect's true band: the design frequencies where switching that effect off
-(everything else as drawn) changes the lab's expected value by at least this fraction --
-full-amplitude speed per setup for a locomotion effect, the sweep's output amplitude for a
-transmission effect. Twice the diagnosis's declared tolerance: about the smallest change
-its |z| > 1.96 band rule can name when the noise is small."""
+"""Relative size that puts a design frequency in a true band: of the sim's misfit to the
+lab's expected speed (:func:`residual_bands`), or of the change that switching a hidden
+effect off makes to the expected speed or sweep amplitude (:func:`true_bands`). Twice the
+diagnosis's declared tolerance: about the smallest misfit its |z| > 1.96 band rule can
+name when the sampling noise is small."""
 BAND_ENSEMBLE_REL_SE: float = 0.01
 """Target relative s.e. of the truth-only expected-speed ensembles behind the true bands."""
 BAND_ENSEMBLE_STEPS_FACTOR: float = 4.0
@@ -235,12 +235,14 @@ def _named_speed_bands(rep: dict) -> bool:
 
 
 def band_scores(rep: dict, bands: list[dict]) -> list[dict]:
-    """Score the diagnosis's named bands (``report.where``) against :func:`true_bands`.
+    """Score the diagnosis's named bands (``report.where``) against true-band rows of
+    :func:`residual_bands` or :func:`true_bands`.
 
     Per row: the diagnosed frequencies (design frequencies inside a named band of the same
-    observable and setup), ``edge_errors_hz`` = |lowest true - lowest diagnosed| and
-    |highest true - highest diagnosed| (None unless both are non-empty), ``missed`` (a true
-    band but nothing named), and the Jaccard overlap of the two frequency sets."""
+    observable and setup, full amplitude), ``edge_errors_hz`` = |lowest true - lowest
+    diagnosed| and |highest true - highest diagnosed| (None unless both are non-empty),
+    ``missed`` (a true band but nothing named), and the Jaccard overlap of the two
+    frequency sets (1 when both are empty)."""
     out = []
     for b in bands:
         named = _diagnosed_bands(rep, b["observable"], b["setup"])
