@@ -84,21 +84,6 @@ def _sim_speed(effects, theta, ts=None):
     return lambda d: m.predict_conditions(d, GEO)
 
 
-def test_claw_creep_costs_its_speed_times_the_measured_stick_fraction():
-    """claw_slip's creep parameter (mm/s of backward creep while a claw is in the stick
-    state) lowers each condition's speed by creep x the measured stick fraction, and
-    nothing without claw states."""
-    ts = sim.TransmissionState(0.6)
-    cond = pd.DataFrame({"setup": "free", "amplitude": 1.0, "frequency_hz": [10.0, 30.0, 100.0],
-                         "claw_p_slip": [0.0, 0.2, 0.3], "claw_p_stick": [0.6, 0.2, 0.05]})
-    theta = [4.3, -0.4, 0.2, 1.0, 0.0]
-    v0 = _sim_speed(("claw_slip",), [*theta, 0.0], ts)(cond)
-    v1 = _sim_speed(("claw_slip",), [*theta, 10.0], ts)(cond)
-    assert np.allclose(v0 - v1, 10.0 * cond["claw_p_stick"].to_numpy())
-    bare = cond.drop(columns="claw_p_stick")
-    assert np.allclose(_sim_speed(("claw_slip",), [*theta, 10.0], ts)(bare), v0)
-
-
 def test_wall_contact_fit_and_selection_beats_sim():
     ts = sim.TransmissionState(0.6)
     obs = _loco_obs(_sim_speed(("wall_contact",), [4.3, -0.4, 0.05, 0.02], ts), noise=1.0)
@@ -245,7 +230,7 @@ def test_claw_slip_with_measured_probability_recovers_beta():
 
     def speed(d):
         return truth.predict_conditions(d.assign(claw_p_slip=p_of_f(d)), GEO,
-                                        np.array([4.6, -0.6, 0.3, 1.0, 0.0, 0.0]))
+                                        np.array([4.6, -0.6, 0.3, 1.0, 0.0]))
 
     obs = _loco_obs(speed, trials=2, noise=0.5, seed=4)
     obs = Observations("s", GEO, obs.loco.assign(claw_p_slip=p_of_f(obs.loco)))
@@ -280,7 +265,7 @@ def test_input_errors_of_the_slip_probability_enter_the_statistic():
     ts = sim.TransmissionState(0.6)
     p_of_f = lambda d: 0.95 * (1 - np.exp(-d["frequency_hz"].to_numpy() / 60.0))  # noqa: E731
     truth = LocomotionModel(("claw_slip",), ts)
-    th = np.array([4.6, -0.6, 0.1, 1.0, 0.0, 0.0])
+    th = np.array([4.6, -0.6, 0.1, 1.0, 0.0])
     obs = _loco_obs(lambda d: truth.predict_conditions(d.assign(claw_p_slip=p_of_f(d)), GEO, th),
                     trials=3, noise=2.0, seed=5)
     rng = np.random.default_rng(6)

@@ -111,34 +111,25 @@ class AmplitudeRolloff(Effect):
 
 
 class ClawSlip(Effect):
-    """Stochastic backward slip (the paper's eqs. 17-19): a stroke slips with probability
-    s p (p measured per condition) and then thrusts with beta F+; lost motion before a
-    claw catches (mm per stroke); and creep of the anchored claws below the 35 mm/s state
-    threshold (mm/s while in the stick state, times the measured stick fraction: a speed
-    loss the threshold-based p cannot see, large at low frequency where the whole stroke is
-    slow)."""
-
     name = "claw_slip"
     subsystem = "locomotion"
-    names = ("beta", "slip_scale", "engagement_loss_mm", "creep_mm_s")
-    lower = (0.0, 0.3, 0.0, 0.0)
-    upper = (1.0, 3.0, 0.5, 35.0)
+    names = ("beta", "slip_scale", "engagement_loss_mm")
+    lower = (0.0, 0.3, 0.0)
+    upper = (1.0, 3.0, 0.5)
 
-    null = (1.0, 1.0, 0.0, 0.0)
+    null = (1.0, 1.0, 0.0)
 
     def starts(self, obs):
-        return [np.array(s) for s in ((0.1, 1.0, 0.0, 0.0), (0.3, 1.0, 0.05, 5.0),
-                                      (0.6, 1.0, 0.0, 0.0), (0.2, 0.6, 0.1, 5.0),
-                                      (0.2, 1.6, 0.1, 0.0))]
+        return [np.array(s) for s in ((0.1, 1.0, 0.0), (0.3, 1.0, 0.05), (0.6, 1.0, 0.0),
+                                      (0.2, 0.6, 0.1), (0.2, 1.6, 0.1))]
 
     def apply(self, x, ts, ls):
         ls.slip = (float(x[0]), float(x[1]))
         ls.engagement_loss_mm = float(x[2])
-        ls.creep_mm_s = float(x[3])
 
     def physical(self, x):
         return {"beta": float(x[0]), "slip_probability_scale": float(x[1]),
-                "engagement_loss_mm": float(x[2]), "creep_speed_mm_s": float(x[3])}
+                "engagement_loss_mm": float(x[2])}
 
 
 MIN_LOAD_FRACTION: float = 0.05

@@ -310,10 +310,8 @@ def load_observations(results_dir: PathLike, raw_dir: PathLike, name: str | None
         den = (c["p_stick"] + c["p_backward"]).astype(float)
         ps = (c["p_backward"].astype(float) / den.where(den > 0)).clip(0.0, 1.0)
         loco["claw_p_slip"] = loco["trial"].map(ps).astype(float)
-        loco["claw_p_stick"] = loco["trial"].map(c["p_stick"].astype(float)).astype(float)
     else:
         loco["claw_p_slip"] = np.nan
-        loco["claw_p_stick"] = np.nan
     loco["vertical_excess_mm"] = vertical_excess_mm(loco)
     wf = _waveforms(res / "locomotion" / "kinematics.parquet", loco) if waveform else None
     stop = None

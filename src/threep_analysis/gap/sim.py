@@ -57,9 +57,6 @@ class LocoInputs:
     the paper's Fig. 9(b) fit (``model.params.ClawSlipModel``)."""
     vertical_excess_mm: np.ndarray | None = None
     """Measured vertical-sd excess over its trend per condition (mm); NaN/None: 0."""
-    p_stick: np.ndarray | None = None
-    """Measured stick fraction of the claw frames per condition (claw states, 35 mm/s
-    threshold); NaN/None: no creep loss (``LocoState.creep_mm_s``)."""
 
 
 @dataclass
@@ -99,7 +96,6 @@ class LocoState:
     slip: tuple[float, float, float] | None = None
     drag_per_s: float = 0.0
     engagement_loss_mm: float = 0.0
-    creep_mm_s: float = 0.0
     factors: list = field(default_factory=list)
     speed_losses: list = field(default_factory=list)
 
@@ -176,9 +172,6 @@ def loco_speed(geo: Geometry, ts: TransmissionState, ls: LocoState, x: LocoInput
         v = v * fac(x)
     for loss in ls.speed_losses:  # fractional losses that depend on the speed itself
         v = v * (1.0 - loss(x, v))
-    if ls.creep_mm_s > 0 and x.p_stick is not None:  # claw_slip: anchors creeping backward
-        ps = np.asarray(x.p_stick, float)
-        v = np.maximum(v - ls.creep_mm_s * np.where(np.isfinite(ps), ps, 0.0), 0.0)
     return v
 
 
@@ -246,7 +239,7 @@ def loco_inputs(df: pd.DataFrame) -> LocoInputs:
 
     return LocoInputs(df["setup"].to_numpy(str), df["amplitude"].to_numpy(float),
                       df["frequency_hz"].to_numpy(float), col("claw_amplitude_mm"),
-                      col("claw_p_slip"), col("vertical_excess_mm"), col("claw_p_stick"))
+                      col("claw_p_slip"), col("vertical_excess_mm"))
 
 
 def condition_means(loco: pd.DataFrame, value: str = "speed_mm_s") -> pd.DataFrame:
@@ -255,7 +248,7 @@ def condition_means(loco: pd.DataFrame, value: str = "speed_mm_s") -> pd.DataFra
     vertical-sd excess (mm) when the table has them (inputs of the sim and its effects)."""
     key = ["setup", "amplitude", "frequency_hz"]
     spec = {"mean": (value, "mean"), "sd": (value, "std"), "n": (value, "count")}
-    for extra in ("claw_amplitude_mm", "claw_p_slip", "vertical_excess_mm", "claw_p_stick"):
+    for extra in ("claw_amplitude_mm", "claw_p_slip", "vertical_excess_mm"):
         if extra in loco.columns and extra != value:
             spec[extra] = (extra, "median")
     return loco.groupby(key, sort=True).agg(**spec).reset_index()

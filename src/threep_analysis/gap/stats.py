@@ -21,8 +21,8 @@ DEFAULT_N_BOOT_TEST: int = 19
 REFIT_NFEV: int = 2
 """Gauss-Newton iterations of a replicate refit (warm start at the fitted parameters)."""
 REFIT_NFEV_STOCHASTIC: int = 10
-"""The same for a stochastic (claw-slip) model: its six parameters trade off (thrust scale,
-resistance ratio, slip thrust, slip-probability scale, engagement loss, creep) and a truncated
+"""The same for a stochastic (claw-slip) model: its five parameters trade off (thrust scale,
+resistance ratio, slip thrust, slip-probability scale, engagement loss) and a truncated
 refit stays near the fitted values, understating how far the parameters fitted on the
 full-amplitude training runs move between replicates, and with them the held-out
 predictions (measured on development datasets: the largest of 19 replicate T rose from
