@@ -454,7 +454,8 @@ class LocomotionModel:
         vh = self.predict_conditions(cond.assign(claw_p_slip=hi), geo)
         vl = self.predict_conditions(cond.assign(claw_p_slip=lo), geo)
         dvdp = np.divide(vh - vl, hi - lo, out=np.zeros(len(cond)), where=ok & (hi > lo))
-        q = np.where(ok, np.clip(p, 0.0, 1.0) * (1.0 - np.clip(p, 0.0, 1.0)), 0.0)
+        pc = np.clip(p, 0.0, 1.0)
+        q = np.where(ok, pc * (1.0 - pc), 0.0)
         return np.abs(dvdp) * c * np.sqrt(q / cond["n"].to_numpy(float))
 
     def _whitener(self, cond: pd.DataFrame, tol: float | None = None,

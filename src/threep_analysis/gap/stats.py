@@ -72,22 +72,21 @@ def loco_test(model: LocomotionModel, split: Split, n_boot: int = DEFAULT_N_BOOT
             allc, obs_t.geometry, mc=(1, MC_REFERENCE_FACTOR * sim.N_CYCLES_STOCHASTIC))
     w, v = np.linalg.eigh(kd)
     root = v * np.sqrt(np.clip(w, 0.0, None))
-    pmap = dict(zip(map(tuple, allc[key].to_numpy()), p_all, strict=True))
     # per-trial speed error from the sampling error of the slip-probability input (claw
     # slip models; zeros otherwise), as the observed statistic allows for it
     isd = model.input_sd(allc.assign(n=1.0), obs_t.geometry)
-    isd_map = dict(zip(map(tuple, allc[key].to_numpy()), isd, strict=True))
+    # each trial's condition (row of allc), fixed over the replicates
+    row = {x: i for i, x in enumerate(map(tuple, allc[key].to_numpy()))}
+    idx = [np.array([row[x] for x in map(tuple, o.loco[key].to_numpy())], dtype=int)
+           for o in (obs_t, obs_h)]
     t_rep, t_rep_strict = [], []
     for _ in range(n_boot):
-        disc = dict(zip(map(tuple, allc[key].to_numpy()), root @ rng.normal(0.0, 1.0, len(allc)),
-                        strict=True))
+        disc = root @ rng.normal(0.0, 1.0, len(allc))
         reps = []
-        for o in (obs_t, obs_h):
-            k = list(map(tuple, o.loco[key].to_numpy()))
-            mu = np.array([pmap[x] for x in k])
-            d = np.array([disc[x] for x in k])
-            y = mu + d + rng.normal(0.0, 1.0, len(k)) * np.sqrt(s0**2 + (r * mu) ** 2)
-            y = y + rng.normal(0.0, 1.0, len(k)) * np.array([isd_map[x] for x in k])
+        for o, ix in zip((obs_t, obs_h), idx, strict=True):
+            mu = p_all[ix]
+            y = mu + disc[ix] + rng.normal(0.0, 1.0, ix.size) * np.sqrt(s0**2 + (r * mu) ** 2)
+            y = y + rng.normal(0.0, 1.0, ix.size) * isd[ix]
             reps.append(replace(o, loco=o.loco.assign(speed_mm_s=y)))
         m2 = LocomotionModel(model.effects, model.ts, model.tolerance_rel, model.fixed_base)
         m2.fit(reps[0], start=model.theta_, max_nfev=refit_nfev, noise=model.noise_)
