@@ -98,14 +98,38 @@ def test_body_lost_in_most_frames_is_excluded(case, tmp_path):
     n = len(d)
     lost = np.zeros(n, bool)
     lost[50 : 50 + int(0.3 * n)] = True  # two long dropouts: 62 % of the frames
-    lost[n - int(0.32 * n) :] = True
+    lost[n - 20 - int(0.32 * n) : n - 20] = True  # (inside the tracked span)
     d.loc[lost, [c for c in d.columns if c.startswith("pt1_")]] = np.nan
     H.write_dltdv(p, d)
     out = run(raw, tmp_path)
     reasons = out.excluded()
     assert list(reasons) == [T]
-    m = re.fullmatch(r"tracking lost in (\d+)% of frames", reasons[T])
+    m = re.fullmatch(r"tracking lost in (\d+)% of the frames between the first and the last "
+                     r"tracked one", reasons[T])
     assert m and 62 <= int(m.group(1)) <= 65, reasons[T]
+
+
+def test_untracked_frames_around_the_tracked_span_are_not_lost(case, tmp_path):
+    """A DLTdv export has a row per video frame; a user who digitises only part of the
+    video leaves NaN rows before and after it. The trial keeps its speed and is used."""
+    raw = case(LOCO)
+    base = run(raw, tmp_path / "base")
+    p = H.trial_file(raw, T)
+    d = H.read_table(p)
+    pad = pd.DataFrame(np.nan, index=range(3 * len(d)), columns=d.columns)
+    H.write_dltdv(p, pd.concat([pad.iloc[:len(d)], d, pad], ignore_index=True))
+    for sib in ("xyzpts", "xyzres"):  # keep the DLTdv siblings frame-aligned
+        q = p.with_name(p.name.replace("xypts", sib))
+        if q != p and q.exists():
+            e = H.read_table(q)
+            padq = pd.DataFrame(np.nan, index=range(3 * len(e)), columns=e.columns)
+            H.write_dltdv(q, pd.concat([padq.iloc[:len(e)], e, padq], ignore_index=True))
+    out = run(raw, tmp_path / "padded")
+    assert T not in out.excluded()
+    rows = [pd.read_csv(o.results / "locomotion" / "trials.csv").set_index("trial").loc[T]
+            for o in (base, out)]
+    assert bool(rows[1]["used"])
+    assert rows[1]["mean_speed_mm_s"] == pytest.approx(rows[0]["mean_speed_mm_s"], rel=1e-6)
 
 
 def test_every_locomotion_trial_unusable(case, tmp_path):

@@ -383,8 +383,11 @@ def analyze_trial(
 
     ``time_s`` (n,) frame times (uniform sampling assumed; dt = median step),
     ``body_xyz_mm`` (n, 3) with NaN where untracked; claws likewise (optional).
-    Unusable trials (tracking lost in more than ``max_lost_frac`` of frames, or fewer than
-    ``min_cycles`` drive cycles tracked) get ``used = False`` and a reason; their frames
+    Unusable trials (tracking lost in more than ``max_lost_frac`` of the frames between the
+    first and the last tracked one, or fewer than ``min_cycles`` drive cycles tracked) get
+    ``used = False`` and a reason. Untracked frames before the first and after the last
+    tracked frame are not lost tracking: a DLTdv export has a row for every video frame,
+    digitised or not. Their frames
     are still computed where possible. Body and claw velocities along the heading come from
     the Kalman/RTS smoother (noise estimated per series); claw states use
     ``threshold_mm_s`` (unknown where the velocity sd exceeds half the threshold).
@@ -394,14 +397,15 @@ def analyze_trial(
     n = t.size
     dt = median_exact(np.diff(t)) if n > 1 else float("nan")
     valid, n_valid, first, last = _finite_rows(body[:, :2])  # compiled
-    lost = 1.0 - n_valid / n if n else 1.0
+    lost = 1.0 - n_valid / (last - first + 1) if n_valid else 1.0  # within the tracked span
     if n_valid:
         n_cycles = float((t[last] - t[first]) * frequency_hz)
     else:
         n_cycles = 0.0
     reasons = []
     if lost > max_lost_frac:
-        reasons.append(f"tracking lost in {100 * lost:.0f}% of frames")
+        reasons.append(f"tracking lost in {100 * lost:.0f}% of the frames between the first "
+                       "and the last tracked one")
     if n_cycles < min_cycles:
         reasons.append(f"too few cycles tracked ({n_cycles:.1f} < {min_cycles:g})")
     frames: dict[str, object] = {
@@ -440,8 +444,9 @@ def analyze_trial(
             frames[f"{name}_state"] = state_labels(np.full(n, UNKNOWN))
             continue
         cxy = np.asarray(claw, dtype=float)[:, :2]
-        claw_obs, n_obs, _, _ = _finite_rows(cxy)  # compiled
-        if n_obs / n < 1.0 - max_lost_frac:
+        claw_obs, n_obs, c0, c1 = _finite_rows(cxy)  # compiled
+        if (not n_obs or n_obs / (c1 - c0 + 1) < 1.0 - max_lost_frac  # within its span
+                or (t[c1] - t[c0]) * frequency_hz < min_cycles):
             frames[f"{name}_vel_mm_s"] = nan
             frames[f"{name}_state"] = state_labels(np.full(n, UNKNOWN))
             claw_fr[name] = {"used": False, "reason": f"{name} tracking lost"}
