@@ -10,7 +10,7 @@ import pytest
 
 from threep_analysis.io.errors import DataError
 from threep_analysis.model.kinematics import output_amplitude_ratio
-from threep_analysis.model.overlay import fit_overlay, write_overlay
+from threep_analysis.model.overlay import curve_grid_hz, fit_overlay, write_overlay
 from threep_analysis.model.sweep import sweep
 
 CLAW = {"p_forward": 0.559, "p_stick": {"a": 0.388, "b_per_hz": 0.015, "c": 0.024}}
@@ -58,6 +58,19 @@ def test_overlay_recovers_parameters_and_predicts(tmp_path):
     assert {"residual_mm_s", "std_residual", "model_speed_mm_s"} <= set(pred.columns)
     params = json.loads(paths["params"].read_text())
     assert params["free"] == ["force_scale_hz", "gamma", "beta"]
+    curves = pd.read_csv(paths["curves"])  # the dashed lines span the measured range
+    assert curves["frequency_hz"].min() == tab["frequency_hz"].min()
+    assert curves["frequency_hz"].max() == tab["frequency_hz"].max()
+
+
+def test_curve_grid_follows_the_measured_frequencies():
+    np.testing.assert_array_equal(curve_grid_hz(np.arange(10, 251, 10)),
+                                  np.arange(10.0, 250.0 + 1e-9, 2.5))  # the paper's grid
+    g = curve_grid_hz([400.0, 5.0, 60.0, np.nan])  # a 5-400 Hz dataset, unsorted
+    assert g[0] == 5.0 and g[-1] == 400.0 and np.all(np.diff(g) > 0)
+    assert np.max(np.diff(g)) <= 2.5 + 1e-9
+    assert len(curve_grid_hz(np.linspace(1, 5000, 30))) == 400  # capped
+    np.testing.assert_array_equal(curve_grid_hz([50.0, 50.0]), [50.0])
 
 
 def test_overlay_misfit_is_visible():

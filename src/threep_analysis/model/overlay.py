@@ -75,6 +75,27 @@ class OverlayResult:
     curves: pd.DataFrame = field(default_factory=pd.DataFrame)
 
 
+CURVE_STEP_HZ: float = 2.5
+"""Frequency step (Hz) of the overlay's dashed-line curves (at most 400 points)."""
+
+
+def curve_grid_hz(frequencies_hz: Sequence[float] | pd.Series) -> np.ndarray:
+    """Curve frequencies (Hz) from the lowest to the highest measured frequency in steps
+    of :data:`CURVE_STEP_HZ` (coarser when that would exceed 400 points), ending exactly
+    at the highest (the paper's 10-250 Hz gives 10, 12.5, ..., 250)."""
+    f = np.asarray(frequencies_hz, float)
+    f = f[np.isfinite(f) & (f > 0)]
+    if f.size == 0:
+        return np.zeros(0)
+    lo, hi = float(f.min()), float(f.max())
+    n = max(int(np.ceil((hi - lo) / CURVE_STEP_HZ - 1e-9)), 1)
+    n = min(n, 399)
+    step = (hi - lo) / n if hi > lo else 0.0
+    grid = lo + step * np.arange(n + 1)
+    grid[-1] = hi
+    return np.unique(grid)
+
+
 def _validate(speed_table: pd.DataFrame, source: str) -> pd.DataFrame:
     missing = [c for c in REQUIRED_COLUMNS if c not in speed_table.columns]
     if missing:
@@ -162,8 +183,9 @@ def fit_overlay(
     ``effective_length_ratio`` L). ``free`` lists the fitted parameters among
     ``force_scale_hz, gamma, beta``; the rest stay at ``initial``. The fit uses one
     slip-draw sequence (``seed``) and ``n_cycles_fit`` cycles; the reported model speeds
-    average ``seeds_eval`` sequences of ``n_cycles_eval`` cycles. Raises ``DataError``
-    for a malformed table or too few fit rows.
+    average ``seeds_eval`` sequences of ``n_cycles_eval`` cycles. The dashed-line curves
+    span the table's frequency range (:func:`curve_grid_hz`) unless ``curve_freqs_hz`` is
+    given. Raises ``DataError`` for a malformed table or too few fit rows.
     """
     df = _validate(speed_table, source)
     free = tuple(free)
@@ -253,7 +275,7 @@ def fit_overlay(
 
     # --- dashed-line curves on a fine grid ----------------------------------------------
     conds = df[["setup", "amplitude", "model_amplitude_mm"]].drop_duplicates().reset_index(drop=True)
-    fgrid = (np.arange(10.0, 250.0 + 1e-9, 2.5) if curve_freqs_hz is None
+    fgrid = (curve_grid_hz(df["frequency_hz"]) if curve_freqs_hz is None
              else np.asarray(curve_freqs_hz, float))
     curve_rows = []
     for _, c in conds.iterrows():
