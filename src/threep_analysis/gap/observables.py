@@ -282,6 +282,7 @@ def load_observations(results_dir: PathLike, raw_dir: PathLike, name: str | None
     bp = res / "transmission" / "bench.csv"
     if bp.is_file():
         b = _read_csv(bp, ("trial", "time_s", "input_mm", "output_mm"))
+        b = b.astype({c: float for c in ("time_s", "input_mm", "output_mm")})  # header-only
         b = b[np.isfinite(b["input_mm"]) & np.isfinite(b["output_mm"])].copy()
         b["trial"] = b["trial"].astype(str)
         if np.isfinite(geo.bench_frequency_hz) and geo.bench_frequency_hz > 0:
@@ -291,6 +292,8 @@ def load_observations(results_dir: PathLike, raw_dir: PathLike, name: str | None
             r = b.groupby("trial")["time_s"].rank(pct=True)
             b["cycle"] = np.minimum((r * 10).astype(int), 9)
         bench = b[["trial", "cycle", "time_s", "input_mm", "output_mm"]].reset_index(drop=True)
+        if bench.empty:
+            bench = None
     sweep = None
     sp = res / "transmission" / "sweep.csv"
     if sp.is_file():

@@ -102,6 +102,13 @@ def _principal_projection(xy: np.ndarray) -> np.ndarray:
 # transmission
 
 
+BENCH_COLUMNS: tuple[str, ...] = ("trial", "time_s", "input_mm", "output_mm", "fitted_mm")
+"""Columns of ``transmission/bench.csv``."""
+SWEEP_COLUMNS: tuple[str, ...] = ("trial", "role", "frequency_hz", "amplitude", "amplitude_mm",
+                                  "n_cycles")
+"""Columns of ``transmission/sweep.csv``."""
+
+
 def run_transmission(
     dataset_dir: PathLike,
     tracks_bench_parquet: PathLike | None,
@@ -113,7 +120,9 @@ def run_transmission(
     """Bench fit of eq. 3 and sweep flatness. Writes ``out_dir/bench.csv`` (per sample:
     trial, time_s, input_mm, output_mm, fitted_mm), ``out_dir/sweep.csv`` (per trial and
     output role: trial, role, frequency_hz, amplitude, amplitude_mm, n_cycles) and
-    ``out_dir/transmission.json``. Either tracks file may be None (stage part skipped)."""
+    ``out_dir/transmission.json``. Either tracks file may be None (stage part skipped);
+    both tables are always written, with the header only when there is nothing to put in
+    them (no tracks of that kind, or no usable trial), so the stage's outputs are fixed."""
     out = Path(out_dir)
     ds = load_dataset(dataset_dir, validate=False)
     link = _robot(ds, "link_length_mm")
@@ -122,6 +131,8 @@ def run_transmission(
     excl: list[dict] = []
     notes: list[str] = []
     info = ds.trials.set_index("trial")
+    bench_table = pd.DataFrame(columns=list(BENCH_COLUMNS))
+    sweep = pd.DataFrame(columns=list(SWEEP_COLUMNS))
     if tracks_bench_parquet is not None:
         df = _read_tracks(tracks_bench_parquet)
         li_all, lo_all, g_all, t_all, f_all = [], [], [], [], []
@@ -203,18 +214,8 @@ def run_transmission(
             okk = np.isfinite(li) & np.isfinite(lo)
             offs = np.array([fit.offsets_mm_.get(x, 0.0) for x in gg])
             fitted[okk] = fit.predict(si * li[okk]) + offs[okk]
-            write_csv(
-                out / "bench.csv",
-                pd.DataFrame(
-                    {
-                        "trial": gg,
-                        "time_s": tt,
-                        "input_mm": si * li,
-                        "output_mm": so * lo,
-                        "fitted_mm": fitted,
-                    }
-                ),
-            )
+            bench_table = pd.DataFrame({"trial": gg, "time_s": tt, "input_mm": si * li,
+                                        "output_mm": so * lo, "fitted_mm": fitted})
     if tracks_sweep_parquet is not None:
         df = _read_tracks(tracks_sweep_parquet)
         rows = []
@@ -254,10 +255,7 @@ def run_transmission(
                         "n_cycles": int(good.size),
                     }
                 )
-        sweep = pd.DataFrame(
-            rows, columns=["trial", "role", "frequency_hz", "amplitude", "amplitude_mm", "n_cycles"]
-        )
-        write_csv(out / "sweep.csv", sweep)
+        sweep = pd.DataFrame(rows, columns=list(SWEEP_COLUMNS))
         full = sweep[np.isclose(sweep["amplitude"].astype(float), 1.0)]
         if full.empty and not sweep.empty:
             full = sweep[sweep["amplitude"] == sweep["amplitude"].max()]
@@ -302,6 +300,8 @@ def run_transmission(
             )
         else:
             notes.append(f"only {len(per_trial)} usable sweep trials: flatness not estimated")
+    write_csv(out / "bench.csv", bench_table)
+    write_csv(out / "sweep.csv", sweep)
     write_stage_json(out / "transmission.json", "transmission", q, excl, notes)
     return q
 
@@ -747,6 +747,9 @@ def run_claws(
     sel = fr_t[fr_t["setup"] == "free"] if (fr_t["setup"] == "free").any() else fr_t
     if sel is not fr_t:
         notes.append("claw fit uses free-run trials only")
+    elif len(fr_t):
+        notes.append("no free-run trials: the claw fit uses the "
+                     f"{', '.join(sorted(set(fr_t['setup'])))} trials")
     byf = (
         sel.groupby("frequency_hz", sort=True)
         .agg(
