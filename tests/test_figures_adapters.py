@@ -54,6 +54,11 @@ def test_example_trials_pick_nearest_distinct_used_trials():
                            "used": [True, True, True, False, True]})
     out = A.example_trials(trials, (30, 50, 110, 200))
     assert list(out["trial"]) == ["a", "b", "c"]  # d is not used, e is a tunnel run
+    # a dataset without full-drive runs shows its largest drive amplitude
+    half = trials.assign(amplitude=[0.5, 0.5, 0.3, 0.5, 0.5])
+    assert list(A.example_trials(half, (30, 50, 110, 200))["trial"]) == ["a", "b"]
+    with pytest.raises(DataError, match="no used trials"):
+        A.example_trials(trials.assign(used=False))
 
 
 def test_fractions_and_phase_adapters():

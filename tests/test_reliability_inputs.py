@@ -415,9 +415,11 @@ def test_dataset_without_transmission(case, tmp_path):
     keys = set(out.summary["quantities"])
     assert keys and not any(k.startswith("transmission.") for k in keys)
     assert "friction.mu_plus" in keys and "claws.p_forward" in keys
-    # the workflow plans no transmission, overlay or viewer job (they need the amplitude)
+    # the workflow plans no transmission or overlay job (the overlay needs the effective
+    # length); the viewer draws the recordings without the model's velocity
     jobs = _dry_run_jobs(raw, tmp_path)
-    assert not {"transmission", "model_overlay", "viewer"} & set(jobs), jobs
+    assert not {"transmission", "model_overlay"} & set(jobs), jobs
+    assert jobs["viewer"] == 1, jobs
     assert jobs["tracks"] == 2 and jobs["friction"] == 1 and jobs["stopping"] == 1
     assert jobs["locomotion"] == 1
 
@@ -431,7 +433,7 @@ def test_dataset_with_only_locomotion(case, tmp_path):
     measure = {"tracks", "transmission", "friction", "stopping", "locomotion", "claws",
                "summary", "model_overlay", "viewer"}
     assert {k: v for k, v in jobs.items() if k in measure} == {
-        "tracks": 1, "locomotion": 1, "claws": 1, "summary": 1}, jobs
+        "tracks": 1, "locomotion": 1, "claws": 1, "summary": 1, "viewer": 1}, jobs
     assert jobs.get("figures") == 1, jobs
 
 

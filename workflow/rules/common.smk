@@ -2,7 +2,6 @@
 import sys
 from pathlib import Path
 
-import pandas as pd
 from snakemake.utils import min_version, validate
 
 min_version("9.0")
@@ -41,32 +40,77 @@ VIEWER_TRIALS = _vt if isinstance(_vt, str) else ",".join(_vt)
 
 
 def _load_trials():
-    """Read and schema-check trials.csv row by row; full checks run in the ingest jobs."""
+    """Read trials.csv with the validator's own reader (cells stripped, BOM and blank lines
+    handled) and schema-check it row by row; full checks run in the ingest jobs. Any
+    problem is reported as `threep validate` reports it (file, spreadsheet row, column)."""
     path = RAW / "trials.csv"
     if not path.is_file():
         return None  # reported by all_outputs(), so --lint and --help still work
-    from threep_analysis.io.validate import format_report, validate_dataset
+    import re
 
+    from threep_analysis.io.validate import format_report, read_trials_raw, validate_dataset
+
+    df, issues = read_trials_raw(path)
     try:
-        df = pd.read_csv(path, dtype=str, keep_default_na=False)
+        if df is None:
+            raise ValueError("; ".join(f"{i.location}: {i.message}" for i in issues))
         validate(df, schema="../schemas/trials.schema.yaml")
     except Exception as exc:  # unreadable or off-schema: show the full validation report
         problems = validate_dataset(RAW)
-        raise WorkflowError(format_report(problems, RAW) if problems else str(exc)) from None
+        if problems:
+            raise WorkflowError(format_report(problems, RAW)) from None
+        text = str(exc)
+        m = re.search(r"row (\d+) of data frame", text)
+        where = f"row {int(m.group(1)) + 2}" if m else "file"  # header = row 1
+        col = re.search(r"On instance\['([^']+)'\]", text)
+        where += f", column {col.group(1)}" if col else ""
+        why = re.search(r"ValidationError: (.*)", text)
+        raise WorkflowError(f"{path}, {where}: {why.group(1) if why else text}") from None
     return df
 
 
 TRIALS = _load_trials()
-EXPERIMENTS = [] if TRIALS is None else sorted(set(TRIALS["experiment"]))
+
+
+def _plan():
+    from threep_analysis.io.plan import plan_products
+
+    plan = plan_products(TRIALS)
+    for what, why in plan.reasons.items():
+        print(f"dataset '{DATASET}': not building {what}: {why}", file=sys.stderr)
+    return plan
+
+
+PLAN = None if TRIALS is None else _plan()
+EXPERIMENTS = [] if TRIALS is None else PLAN.experiments
 TRACKED = [e for e in ("locomotion", "stopping", "transmission_bench", "transmission_sweep")
            if e in EXPERIMENTS]
 
 
+def _camera_calibrations():
+    """Calibration files the dataset names: dataset.yaml's cameras and trials.csv's
+    optional per-trial `calibration` column (outside calibration/ too)."""
+    import yaml
+
+    files = set()
+    try:
+        meta = yaml.safe_load((RAW / "dataset.yaml").read_text(encoding="utf-8")) or {}
+        cal = ((meta.get("instruments") or {}).get("cameras") or {}).get("calibration")
+    except Exception:  # unreadable: the ingest jobs report it
+        cal = None
+    if isinstance(cal, str) and cal.strip():
+        files.add(RAW / cal.strip())
+    if TRIALS is not None and "calibration" in TRIALS.columns:
+        files |= {RAW / c for c in TRIALS["calibration"] if c}
+    return {f for f in files if f.is_file()}
+
+
 def meta_files():
     """Dataset-level files every stage depends on."""
-    files = [RAW / "dataset.yaml", RAW / "trials.csv"]
-    files += sorted((RAW / "calibration").glob("*")) if (RAW / "calibration").is_dir() else []
-    return [str(f) for f in files]
+    files = {RAW / "dataset.yaml", RAW / "trials.csv"} | _camera_calibrations()
+    if (RAW / "calibration").is_dir():
+        files |= set((RAW / "calibration").glob("*"))
+    return sorted(str(f) for f in files)
 
 
 def trial_files(experiment):
@@ -113,22 +157,8 @@ def stage_jsons():
     return [str(p) for p in parts]
 
 
-def _figures():
-    """Figures whose inputs the dataset has (a figure is never drawn from nothing)."""
-    exp = set(EXPERIMENTS)
-    names = ["fig4", "fig10"]
-    if "transmission_bench" in exp:
-        names.append("fig6")
-    if "transmission_sweep" in exp:
-        names.append("fig13")
-    if "locomotion" in exp:
-        names += ["fig7", "fig8", "fig9"]
-    if {"claw_drag", "claw_self_pull", "stopping"} <= exp:
-        names.append("friction")
-    return sorted(names, key=lambda n: (len(n), n))
-
-
-FIGURES = _figures()
+# figures whose inputs the dataset has (a figure is never drawn from nothing; io.plan)
+FIGURES = ["fig4", "fig10"] if PLAN is None else PLAN.figures
 FIGURE_CATEGORY = {"fig4": "Transmission", "fig6": "Transmission", "fig13": "Transmission",
                    "fig7": "Locomotion", "fig8": "Locomotion", "fig9": "Claws",
                    "fig10": "Models", "friction": "Friction"}
@@ -154,10 +184,18 @@ def figure_tables():
 
 def overlay_curves():
     """The model overlay curves for Fig. 8a when the dataset allows an overlay fit."""
-    exp = set(EXPERIMENTS)
-    if "locomotion" in exp and {"transmission_bench", "transmission_sweep"} & exp:
-        return str(RES / "model" / "overlay" / "curves.csv")
-    return []
+    return str(RES / "model" / "overlay" / "curves.csv") if PLAN and PLAN.overlay else []
+
+
+def overlay_params():
+    """The overlay's fitted parameters (the viewer's model velocity), when planned."""
+    return str(RES / "model" / "overlay" / "params.json") if PLAN and PLAN.overlay else []
+
+
+def transmission_json():
+    """The transmission stage JSON (the viewer's claw amplitude), when there is one."""
+    has = bool({"transmission_bench", "transmission_sweep"} & set(EXPERIMENTS))
+    return str(RES / "transmission" / "transmission.json") if has else []
 
 
 def gap_inputs():
@@ -182,11 +220,10 @@ def all_outputs(wildcards):
     targets = [RES / "summary.json", RES / "model" / "fig10" / "fig10d_curves.csv"]
     targets += [RES / "figures" / f"{name}.png" for name in FIGURES]
     targets.append(RES / "report" / "headline.html")
-    has_transmission = bool({"transmission_bench", "transmission_sweep"} & set(EXPERIMENTS))
-    if "locomotion" in EXPERIMENTS and has_transmission:
-        # the overlay and the viewer's reference velocity need the measured claw amplitude
+    if PLAN.overlay:
         targets.append(RES / "model" / "overlay" / "params.json")
-        targets.append(RES / "viewer" / "index.json")
     if "locomotion" in EXPERIMENTS:
+        # the viewer draws the model velocity and the reference stroke when they exist
+        targets.append(RES / "viewer" / "index.json")
         targets.append(RES / "gap" / "report.json")
     return [str(t) for t in targets]

@@ -7,8 +7,8 @@ rule viewer:
         tracks=RES / "tracks" / "locomotion.parquet",
         kin=RES / "locomotion" / "kinematics.parquet",
         trials=RES / "locomotion" / "trials.csv",
-        transmission=RES / "transmission" / "transmission.json",
-        overlay=RES / "model" / "overlay" / "params.json",
+        transmission=transmission_json(),
+        overlay=overlay_params(),
     output:
         RES / "viewer" / "index.json",
     params:

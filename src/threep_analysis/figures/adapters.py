@@ -92,9 +92,14 @@ def example_trials(
     amplitude: float = 1.0,
 ) -> pd.DataFrame:
     """One used trial per target frequency (nearest frequency, then lowest trial id) of
-    ``setup`` (None: any) at drive ``amplitude``: columns ``trial, frequency_hz``."""
+    ``setup`` (None: any) at drive ``amplitude`` (the largest amplitude recorded when no
+    used trial has it): columns ``trial, frequency_hz``."""
     require_columns(trials, ["trial", "setup", "amplitude", "frequency_hz", "used"], "trials.csv")
-    t = trials[trials["used"].astype(bool) & np.isclose(trials["amplitude"].astype(float), amplitude)]
+    used = trials[trials["used"].astype(bool)]
+    amp = used["amplitude"].astype(float)
+    if not np.isclose(amp, amplitude).any() and amp.notna().any():
+        amplitude = float(amp.max())
+    t = used[np.isclose(amp, amplitude)]
     if setup is not None and (t["setup"] == setup).any():
         t = t[t["setup"] == setup]
     if t.empty:
