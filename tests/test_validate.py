@@ -387,6 +387,20 @@ def test_trials_row_numbers_are_spreadsheet_rows(good):
     assert "did you mean 'stopping'" in p.message
 
 
+def test_spreadsheet_habits_in_trials_csv(good):
+    """Empty ',,,,,,' rows after the last trial and spaces around cells are accepted; a
+    digit separator (which Python's float takes) is not a number."""
+    p = good / "trials.csv"
+    lines = p.read_text().splitlines()
+    spaced = [", ".join(c.strip() for c in line.split(",")) + "  " for line in lines]
+    p.write_text("\n".join(spaced + [",,,,,,", ",,,,,,"]) + "\n")
+    assert validate_dataset(good) == []
+    p.write_text("\n".join(lines) + "\n")
+    _set(good, "stop_tunnel_1", "rate_hz", "5_00")
+    p = next(p for p in validate_dataset(good) if "5_00" in p.message)
+    assert p.location == "row 4, column rate_hz" and "not a number" in p.message
+
+
 def test_yaml_syntax_error_names_line(good):
     _yaml_syntax(good)
     p = next(p for p in validate_dataset(good) if "YAML" in p.message)

@@ -13,13 +13,13 @@ properties:
     enum: [tunnel, free, bench, stage]
   frequency_hz:
     type: string
-    pattern: "^$|^[0-9]*\\.?[0-9]+([eE][-+]?[0-9]+)?$"
+    pattern: "^$|^[-+]?([0-9]+\\.?[0-9]*|\\.[0-9]+)([eE][-+]?[0-9]+)?$"
   amplitude:
     type: string
-    pattern: "^$|^[0-9]*\\.?[0-9]+([eE][-+]?[0-9]+)?$"
+    pattern: "^$|^[-+]?([0-9]+\\.?[0-9]*|\\.[0-9]+)([eE][-+]?[0-9]+)?$"
   rate_hz:
     type: string
-    pattern: "^[0-9]*\\.?[0-9]+([eE][-+]?[0-9]+)?$"
+    pattern: "^[-+]?([0-9]+\\.?[0-9]*|\\.[0-9]+)([eE][-+]?[0-9]+)?$"
   file:
     type: string
     minLength: 1

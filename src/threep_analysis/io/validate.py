@@ -205,6 +205,8 @@ def _suggest(value: str, options: tuple[str, ...] | list[str]) -> str:
 
 
 def _parse_float(cell: str) -> float | None:
+    if "_" in cell:  # Python's float() takes digit separators; a CSV number has none
+        return None
     try:
         return float(cell)
     except ValueError:
@@ -274,7 +276,8 @@ def _get(meta: Any, *keys: str) -> Any:
 # --- trials.csv --------------------------------------------------------------------------
 
 def read_trials_raw(path: Path) -> tuple[pd.DataFrame | None, list[Issue]]:
-    """trials.csv as strings (stripped), or ``(None, issues)`` if it cannot be parsed."""
+    """trials.csv as strings (stripped; all-empty rows after the last trial dropped), or
+    ``(None, issues)`` if it cannot be parsed."""
     try:
         df = pd.read_csv(path, dtype=str, keep_default_na=False, na_filter=False,
                          encoding="utf-8-sig", skip_blank_lines=True)
@@ -290,6 +293,10 @@ def read_trials_raw(path: Path) -> tuple[pd.DataFrame | None, list[Issue]]:
     df.columns = [str(c).strip() for c in df.columns]
     for c in df.columns:
         df[c] = df[c].astype(str).str.strip()
+    filled = np.flatnonzero((df != "").any(axis=1).to_numpy())
+    n = int(filled[-1]) + 1 if filled.size else 0
+    if n < len(df):  # empty rows (",,,,,,") after the last trial: a spreadsheet's export
+        df = df.iloc[:n].copy()
     return df, []
 
 
