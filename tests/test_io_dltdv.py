@@ -95,6 +95,18 @@ def test_empty_and_nan_cells_read_as_nan(tmp_path):
     assert np.isnan(a[1]).all() and np.isnan(a[2, :2]).all() and a[2, 2] == 3.5
 
 
+def test_trailing_comma_on_every_line_is_ignored(tmp_path):
+    """A spreadsheet or MATLAB export that ends every line with a comma: an empty last
+    column. It is ignored; an empty column name elsewhere is reported by number."""
+    p = tmp_path / "txyzpts.csv"
+    p.write_text("pt1_X,pt1_Y,pt1_Z,\n1,2,3,\n4,5,6,\n")
+    np.testing.assert_array_equal(read_xyzpts(p)["pt1"], [[1, 2, 3], [4, 5, 6]])
+    q = tmp_path / "uxyzpts.csv"
+    q.write_text("pt1_X,,pt1_Y,pt1_Z\n1,,2,3\n")
+    with pytest.raises(DataError, match="row 1, column 2: empty column name"):
+        read_xyzpts(q)
+
+
 def test_non_numeric_cell_names_row_and_column(tmp_path):
     p = tmp_path / "hxyzpts.csv"
     p.write_text("pt1_X,pt1_Y,pt1_Z\n1,2,3\n1,2,3\n1,oops,3\n")

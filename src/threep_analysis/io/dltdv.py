@@ -49,6 +49,11 @@ def _parse_header(cols: list[str], kind: str) -> tuple[dict, list[Issue]]:
         seen.setdefault(c, j)
     points: dict[str, dict] = {}
     for j, c in enumerate(cols):
+        if c == "":
+            if j == len(cols) - 1:  # a trailing comma on every line (spreadsheet export)
+                continue
+            issues.append(Issue(f"row 1, column {j + 1}", "empty column name"))
+            continue
         if kind == "xyz":
             if _RE_XY.match(c):
                 issues.append(Issue(f"row 1, column {c}",
