@@ -527,6 +527,9 @@ def _gap_in_own_observable(name: str, ev: dict) -> bool:
     return z is not None and float(z) >= STRONG_EVIDENCE_Z
 
 
+MIN_FREQUENCIES_FOR_A_VERDICT: int = 4
+"""Below this many locomotion drive frequencies the report notes that the locomotion
+verdict rests on too few frequencies (the sim has two parameters, effects up to three)."""
 UNSUPPORTED_GAIN_SD: float = 2.0
 """Forward selection of an effect without independent support (its observable is
 inconclusive, or explained by an already selected effect) needs a held-out T gain above
@@ -573,6 +576,14 @@ def diagnose(results_dir: PathLike, raw_dir: PathLike, out_dir: PathLike, *,
         raise DataError(f"{results_dir}/locomotion/trials.csv: too few trials for a train/held-out split")
     report: dict = {"dataset": obs.name, "split": split.rule, "tolerance_rel": tolerance_rel,
                     "alpha": ALPHA, "notes": list(obs.notes), "subsystems": {}}
+    n_f = int(obs.loco["frequency_hz"].nunique())
+    n_held = int(len(sim.condition_means(split.heldout.loco)))
+    if n_f < MIN_FREQUENCIES_FOR_A_VERDICT:
+        report["notes"].append(
+            f"locomotion at {n_f} frequenc{'y' if n_f == 1 else 'ies'} only ({n_held} held-out "
+            f"condition{'' if n_held == 1 else 's'}): the sim's parameters and any effect are "
+            "fitted on too few frequencies to locate a gap in frequency; treat the "
+            "locomotion verdict as weak")
     # ---- transmission
     has_tr = (obs.bench is not None and not obs.bench.empty) or (obs.sweep is not None and not obs.sweep.empty)
     tm_final = None
