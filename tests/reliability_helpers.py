@@ -142,6 +142,9 @@ def run_stages(raw: Path, results: Path, n_boot: int = 200,
         if e in exps:
             plan.append((f"ingest:{e}", ["ingest", "--dataset", str(raw), "--experiment", e,
                                          "--out", str(tk / f"{e}.parquet")]))
+    if set(FORCE) & exps:  # checked force traces, at the start like the tracks
+        plan.append(("ingest:forces", ["ingest-forces", "--dataset", str(raw), "--out",
+                                       str(tk / "forces.parquet")]))
     parts = []
     if {"transmission_bench", "transmission_sweep"} & exps:
         b = str(tk / "transmission_bench.parquet") if "transmission_bench" in exps else ""
@@ -158,6 +161,7 @@ def run_stages(raw: Path, results: Path, n_boot: int = 200,
     if set(FORCE) & exps:
         st = str(results / "friction" / "stopping.csv") if "stopping" in exps else ""
         plan.append(("friction", ["friction", "--dataset", str(raw), "--stopping", st,
+                                  "--forces", str(tk / "forces.parquet"),
                                   "--out", str(results / "friction"), *boot]))
         parts.append(results / "friction" / "friction.json")
     if "locomotion" in exps:

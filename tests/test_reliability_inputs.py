@@ -345,10 +345,11 @@ def test_force_time_not_increasing(case, tmp_path, mutate, what):
     d["time_s"] = mutate(d["time_s"].to_numpy())
     H.write_force_table(p, d)
     out = run(raw, tmp_path)
-    assert_bad_input(out, "friction", "force/drag_r1.csv, row 11, column time_s",
+    # the force-ingest job stops before friction (which waits for the stopping fits) runs
+    assert_bad_input(out, "ingest:forces", "force/drag_r1.csv, row 11, column time_s",
                      f"time not strictly increasing ({what}")
-    # nothing of the failing stage (the stopping fits, a separate stage, may be there)
-    assert not {"friction.json", "peaks.csv"} & {p.name for p in (out.results / "friction").glob("*")}
+    assert not (out.results / "tracks" / "forces.parquet").exists()
+    assert "friction" not in out.codes
 
 
 # --- transmission -------------------------------------------------------------------------

@@ -72,9 +72,11 @@ def test_changing_one_force_file_reruns_only_friction(quick_run, tmp_path: Path)
                         "--dry-run", truth_dir=root / "truth")
     jobs = _planned_jobs(res.stdout)
     jobs.pop("all", None)
-    # the friction figure is drawn with the other figures in one job, so it reruns too; the
-    # stopping fits (and the gap diagnosis, which reads them) do not depend on force files
-    assert jobs == {"friction": 1, "summary": 1, "headline": 1, "figures": 1}, res.stdout
+    # the force traces are re-checked (forces), the friction figure is drawn with the other
+    # figures in one job, so it reruns too; the stopping fits (and the gap diagnosis, which
+    # reads them) do not depend on force files
+    assert jobs == {"forces": 1, "friction": 1, "summary": 1, "headline": 1, "figures": 1}, \
+        res.stdout
 
 
 def test_viewer_recordings_one_per_frequency_and_setup(quick_run, tmp_path: Path) -> None:

@@ -39,6 +39,39 @@ def ingest(dataset_dir: Path, experiment: str, out_path: Path) -> None:
         df.to_parquet(tmp, index=False)
 
 
+FORCE_EXPERIMENTS: tuple[str, ...] = ("claw_drag", "claw_self_pull")
+
+
+def ingest_forces(dataset_dir: Path, out_path: Path) -> None:
+    """Validate the dataset's force traces and write them as one tidy table.
+
+    Like :func:`ingest` for the tracked experiments: dataset.yaml, trials.csv and every
+    force file are checked first (a problem stops the job before it writes anything), so a
+    bad force file stops the run at the start instead of in the friction stage, which
+    waits for the stopping fits. Output ``tracks/forces.parquet``: ``trial, experiment,
+    time_s, force_mN, stage_mm`` (NaN where a trace has no stage column)."""
+    import numpy as np
+    import pandas as pd
+
+    from threep_analysis.atomic import atomic_path
+    from threep_analysis.io.dataset import load_dataset
+    from threep_analysis.io.forces import load_force
+
+    ds = load_dataset(dataset_dir, validate=True, experiments=list(FORCE_EXPERIMENTS))
+    rows = ds.trials[ds.trials["experiment"].isin(FORCE_EXPERIMENTS)]
+    parts = []
+    for tid, exp in zip(rows["trial"], rows["experiment"], strict=True):
+        f = load_force(ds, tid)
+        parts.append(pd.DataFrame({
+            "trial": tid, "experiment": exp, "time_s": f["time_s"].to_numpy(float),
+            "force_mN": f["force_mN"].to_numpy(float),
+            "stage_mm": f["stage_mm"].to_numpy(float) if "stage_mm" in f else np.nan}))
+    cols = ["trial", "experiment", "time_s", "force_mN", "stage_mm"]
+    df = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=cols)
+    with atomic_path(out_path) as tmp:
+        df[cols].to_parquet(tmp, index=False)
+
+
 def _quantities(paths: Sequence[Path | str]) -> dict:
     """Merged ``quantities`` of stage JSON files (or summary.json); missing files skipped."""
     import json
@@ -242,6 +275,11 @@ def _parser() -> argparse.ArgumentParser:
         sp.add_argument("--n-boot", type=int, default=2000)
         sp.add_argument("--seed", type=int, default=0)
 
+    s = sub.add_parser("ingest-forces")
+    s.add_argument("--dataset", required=True, type=Path)
+    s.add_argument("--out", required=True, type=Path)
+    s.set_defaults(func=lambda a: ingest_forces(a.dataset, a.out))
+
     s = sub.add_parser("transmission")
     s.add_argument("--dataset", required=True, type=Path)
     s.add_argument("--bench", default="")
@@ -262,10 +300,13 @@ def _parser() -> argparse.ArgumentParser:
     s = sub.add_parser("friction")
     s.add_argument("--dataset", required=True, type=Path)
     s.add_argument("--stopping", default="")
+    s.add_argument("--forces", default="", help="tracks/forces.parquet of ingest-forces "
+                   "(default: read and check the raw force files)")
     s.add_argument("--out", required=True, type=Path)
     boot(s)
     s.set_defaults(func=lambda a: _stages().run_friction(
-        a.dataset, _opt(a.stopping), a.out, n_boot=a.n_boot, seed=a.seed))
+        a.dataset, _opt(a.stopping), a.out, n_boot=a.n_boot, seed=a.seed,
+        forces_parquet=_opt(a.forces)))
 
     s = sub.add_parser("locomotion")
     s.add_argument("--dataset", required=True, type=Path)

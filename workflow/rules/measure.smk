@@ -53,7 +53,7 @@ rule friction:
     """Drag and self-pull peak forces, mu+ and the force ratio mu+/mu-."""
     input:
         stopping=stopping_fits(),
-        forces=trial_files("claw_drag") + trial_files("claw_self_pull"),
+        forces=RES / "tracks" / "forces.parquet",
         meta=meta_files(),
     output:
         peaks=RES / "friction" / "peaks.csv",
@@ -69,7 +69,8 @@ rule friction:
         RES / "logs" / "friction.log",
     shell:
         "{params.stage} friction --dataset {params.dataset:q} --stopping '{input.stopping}' "
-        "--out {params.outdir:q} {params.boot} 2> {log:q} || (cat {log:q} >&2; exit 1)"
+        "--forces {input.forces:q} --out {params.outdir:q} {params.boot} 2> {log:q} "
+        "|| (cat {log:q} >&2; exit 1)"
 
 
 rule locomotion:

@@ -315,25 +315,55 @@ STOPPING_COLUMNS = ["trial", "decel_mm_s2", "se_decel_mm_s2", "mu_minus", "v0_mm
 """Columns of ``friction/stopping.csv`` (one constant-deceleration fit per trial)."""
 
 
+def _force_reader(ds, forces_parquet: PathLike | None):
+    """``read(trial) -> DataFrame`` of ``time_s, force_mN[, stage_mm]``: from the checked
+    forces table when given, else from the raw file (checked on reading)."""
+    from threep_analysis.io.forces import load_force
+
+    if forces_parquet is None:
+        return lambda tid: load_force(ds, tid)
+    p = Path(forces_parquet)
+    try:
+        df = pd.read_parquet(p)
+    except Exception as exc:  # noqa: BLE001 - any unreadable file is bad input
+        raise DataError(f"{p}: cannot read forces table ({exc})") from None
+    miss = [c for c in ("trial", "time_s", "force_mN") if c not in df.columns]
+    if miss:
+        raise DataError(f"{p}: missing column(s) {', '.join(miss)}")
+    traces = {str(t): g.drop(columns=["trial", "experiment"], errors="ignore")
+              .dropna(axis=1, how="all").reset_index(drop=True)
+              for t, g in df.groupby("trial", sort=True)}
+
+    def read(tid: str) -> pd.DataFrame:
+        if tid not in traces:
+            raise DataError(f"{p}: no force trace of trial {tid!r} (re-run ingest-forces)")
+        return traces[tid]
+
+    return read
+
+
 def run_friction(
     dataset_dir: PathLike,
     stopping_csv: PathLike | None,
     out_dir: PathLike,
     n_boot: int = 2000,
     seed: int = 0,
+    forces_parquet: PathLike | None = None,
 ) -> dict:
     """Drag peaks, self-pull per-cycle peaks, mu+ and the force asymmetry ratio mu+/mu-.
 
-    Force traces are read (and checked) with :func:`threep_analysis.io.forces.load_force`.
+    Force traces come from ``forces_parquet`` (``tracks/forces.parquet`` of
+    :func:`threep_analysis.pipeline.ingest_forces`, already checked), or, without it, are
+    read and checked with :func:`threep_analysis.io.forces.load_force`.
     ``stopping_csv``: the stopping fits ``friction/stopping.csv`` written by
     :func:`run_stopping` (mu- for the ratio), or None (no ratio). Writes
     ``out_dir/peaks.csv`` (trial, experiment, time_s, force_mN) and
     ``out_dir/friction.json``; the workflow runs the two stages separately so that a force
     file does not re-run what depends on the stopping fits only."""
-    from threep_analysis.io.forces import load_force
-
     out = Path(out_dir)
-    ds = load_dataset(dataset_dir, validate=True, experiments=["claw_drag", "claw_self_pull"])
+    ds = load_dataset(dataset_dir, validate=forces_parquet is None,
+                      experiments=["claw_drag", "claw_self_pull"])
+    read = _force_reader(ds, forces_parquet)
     mass = _robot(ds, "mass_mg")
     w = weight_mN(mass)
     rating = ((ds.meta.get("instruments") or {}).get("force_sensor") or {}).get("rating_mN")
@@ -347,7 +377,7 @@ def run_friction(
     drag_ids = trials.loc[trials["experiment"] == "claw_drag", "trial"].tolist()
     drag_vals = []
     for tid in drag_ids:
-        f = load_force(ds, tid)
+        f = read(tid)
         sat = _saturation(f["force_mN"].to_numpy(float), rating)
         if sat:
             excl.append(excluded(tid, "friction", f"drag trace: {sat}"))
@@ -382,7 +412,7 @@ def run_friction(
             raise DataError(
                 f"trials.csv, trial {tid}, column frequency_hz: self-pull needs the drive frequency"
             )
-        f = load_force(ds, tid)
+        f = read(tid)
         sat = _saturation(f["force_mN"].to_numpy(float), rating)
         if sat:
             excl.append(excluded(tid, "friction", f"self-pull: {sat}"))
