@@ -413,6 +413,21 @@ def test_wall_evidence_supports_contradicts_or_is_inconclusive():
     ev = _evidence(with_wall(0.03, 40.0), "wall_contact", None, {})
     assert ev["ci95"][0] < 0.995 < ev["ci95"][1]
     assert ev["supports"] is None
+    free = with_wall(0.0, 1.0)
+    free = Observations("free only", GEO, free.loco[free.loco["setup"] == "free"])
+    ev = _evidence(free, "wall_contact", None, {})
+    assert ev["supports"] is None and "no tunnel runs" in ev["detail"]
+
+
+def test_notes_on_a_small_design_and_on_effects_that_raise_the_held_out_error():
+    from threep_analysis.gap.diagnose import design_notes, gap_notes
+
+    assert "1 frequency only" in design_notes(1, 1)[0]
+    assert "only 2 held-out locomotion conditions" in design_notes(7, 2)[0]
+    assert design_notes(25, 75) == []
+    note = gap_notes(["claw_slip"], 19.6, 32.8)
+    assert len(note) == 1 and "19.6 -> 32.8" in note[0] and "claw_slip" in note[0]
+    assert gap_notes(["claw_slip"], 37.0, 16.4) == [] and gap_notes([], 10.0, 20.0) == []
 
 
 def _vertical_peak_obs(height_mm: float) -> Observations:

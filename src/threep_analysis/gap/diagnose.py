@@ -83,9 +83,11 @@ def _evidence(obs: Observations, name: str, base: LocomotionModel | None, fitted
     lo = obs.loco
     if name == "wall_contact":
         full = lo[np.isclose(lo["amplitude"], lo["amplitude"].max())]
-        if not {"tunnel", "free"} <= set(full["setup"]):
+        missing = sorted({"tunnel", "free"} - set(full["setup"]))
+        if missing:
             return {"observable": "tunnel-vs-free speed", "supports": None,
-                    "detail": "dataset has no free runs to compare with"}
+                    "detail": f"dataset has no {' or '.join(missing)} runs at its largest "
+                              "drive amplitude to compare with"}
         c = sim.condition_means(full)
         pv = c.pivot_table(index="frequency_hz", columns="setup", values="mean").dropna()
         ratio = (pv["tunnel"] / pv["free"]).to_numpy()
@@ -518,6 +520,33 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
             "share_of_statistic_closed": shares, "_models": (base, cur)}
 
 
+def design_notes(n_frequencies: int, n_heldout: int) -> list[str]:
+    """Notes on a locomotion design too small for a firm verdict: fewer than
+    :data:`MIN_FREQUENCIES_FOR_A_VERDICT` drive frequencies, or fewer than
+    :data:`MIN_HELDOUT_CONDITIONS` held-out conditions."""
+    s_h = "" if n_heldout == 1 else "s"
+    if n_frequencies < MIN_FREQUENCIES_FOR_A_VERDICT:
+        return [f"locomotion at {n_frequencies} frequenc{'y' if n_frequencies == 1 else 'ies'} "
+                f"only ({n_heldout} held-out condition{s_h}): the sim's parameters and any "
+                "effect are fitted on too few frequencies to locate a gap in frequency; "
+                "treat the locomotion verdict as weak"]
+    if n_heldout < MIN_HELDOUT_CONDITIONS:
+        return [f"only {n_heldout} held-out locomotion condition{s_h}: the held-out test and "
+                "the gap metric rest on very few numbers; treat the locomotion verdict as weak"]
+    return []
+
+
+def gap_notes(effects: list[str], rmse_before_mm_s: float, rmse_after_mm_s: float) -> list[str]:
+    """A note when the named locomotion effects raise the held-out speed RMSE (mm/s): they
+    were added on their own observables, and the gap's closed fraction is negative."""
+    if not effects or not rmse_after_mm_s > rmse_before_mm_s:
+        return []
+    return [f"the named locomotion effects ({', '.join(effects)}) raise the held-out speed "
+            f"RMSE ({rmse_before_mm_s:.1f} -> {rmse_after_mm_s:.1f} mm/s): they rest on their "
+            "own observables (selection_steps), not on the held-out speeds, whose "
+            "closed_fraction is negative"]
+
+
 def _gap_in_own_observable(name: str, ev: dict) -> bool:
     """True when the effect's independent observable is itself a strong discrepancy of the
     sim that nothing else in it produces (see :data:`STRONG_EVIDENCE_Z`)."""
@@ -527,6 +556,8 @@ def _gap_in_own_observable(name: str, ev: dict) -> bool:
     return z is not None and float(z) >= STRONG_EVIDENCE_Z
 
 
+MIN_HELDOUT_CONDITIONS: int = 5
+"""Below this many held-out locomotion conditions the report notes a weak verdict."""
 MIN_FREQUENCIES_FOR_A_VERDICT: int = 4
 """Below this many locomotion drive frequencies the report notes that the locomotion
 verdict rests on too few frequencies (the sim has two parameters, effects up to three)."""
@@ -576,14 +607,8 @@ def diagnose(results_dir: PathLike, raw_dir: PathLike, out_dir: PathLike, *,
         raise DataError(f"{results_dir}/locomotion/trials.csv: too few trials for a train/held-out split")
     report: dict = {"dataset": obs.name, "split": split.rule, "tolerance_rel": tolerance_rel,
                     "alpha": ALPHA, "notes": list(obs.notes), "subsystems": {}}
-    n_f = int(obs.loco["frequency_hz"].nunique())
-    n_held = int(len(sim.condition_means(split.heldout.loco)))
-    if n_f < MIN_FREQUENCIES_FOR_A_VERDICT:
-        report["notes"].append(
-            f"locomotion at {n_f} frequenc{'y' if n_f == 1 else 'ies'} only ({n_held} held-out "
-            f"condition{'' if n_held == 1 else 's'}): the sim's parameters and any effect are "
-            "fitted on too few frequencies to locate a gap in frequency; treat the "
-            "locomotion verdict as weak")
+    report["notes"] += design_notes(int(obs.loco["frequency_hz"].nunique()),
+                                    int(len(sim.condition_means(split.heldout.loco))))
     # ---- transmission
     has_tr = (obs.bench is not None and not obs.bench.empty) or (obs.sweep is not None and not obs.sweep.empty)
     tm_final = None
@@ -658,6 +683,7 @@ def diagnose(results_dir: PathLike, raw_dir: PathLike, out_dir: PathLike, *,
                          "per_subsystem": {k: v["status"] for k, v in subs.items()},
                          "claims": _claims(report)}
     report["gap"] = {k: v for k, v in gap_l.items()}
+    report["notes"] += gap_notes(sel_l["effects"], gap_l["before"], gap_l["after"])
     out = Path(out_dir)
     # the numbers behind the before/after overlay: one row per held-out condition
     heldout = (cond_h[["setup", "amplitude", "frequency_hz", "n", "mean", "sd"]]
