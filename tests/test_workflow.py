@@ -58,6 +58,31 @@ def test_second_run_does_nothing(quick_run) -> None:
     assert "Nothing to be done" in res.stdout + res.stderr
 
 
+def test_stating_a_default_on_the_command_line_reruns_nothing(quick_run) -> None:
+    """`--config claw_threshold_mm_s=35` arrives as a string (or int): it is the default
+    35.0, so nothing re-runs; the same for integer keys given as strings."""
+    r = quick_run
+    res = run_snakemake(r["work"], "quick", r["raw"], r["root"] / "results", "all", "-n",
+                        truth_dir=r["root"] / "truth")
+    assert "Nothing to be done" in res.stdout + res.stderr  # baseline: the run is complete
+    for extra in ("claw_threshold_mm_s=35", "bootstrap={n_resamples: '2000', seed: 0}"):
+        res = run_snakemake(r["work"], "quick", r["raw"], r["root"] / "results", "all", "-n",
+                            truth_dir=r["root"] / "truth", config=(extra,))
+        assert "Nothing to be done" in res.stdout + res.stderr, (extra, res.stdout[-1500:])
+
+
+def test_bad_config_values_are_refused_before_any_job(tmp_path: Path) -> None:
+    for extra, needle in (("claw_threshold_mm_s=nan", "must be a finite number"),
+                          ("claw_threshold_mm_s=inf", "must be a finite number"),
+                          ("claw_threshold_mm_s=-1", "Error validating config"),
+                          ("dataset=-x", "Error validating config"),
+                          ("dataset=..", "Error validating config"),
+                          ("viewer={trials: []}", "Error validating config")):
+        res = run_snakemake(tmp_path / "work", "demo", tmp_path / "raw", tmp_path / "res",
+                            "all", "-n", check=False, config=(extra,))
+        assert res.returncode != 0 and needle in res.stdout + res.stderr, (extra, res.stderr)
+
+
 def test_changing_one_force_file_reruns_only_friction(quick_run, tmp_path: Path) -> None:
     # work on a copy (mtimes preserved) so the shared run stays untouched
     root = tmp_path / "copy"

@@ -16,14 +16,16 @@ SNAKEMAKE = Path(sys.executable).with_name("snakemake")
 
 def run_snakemake(workdir: Path, dataset: str, raw_dir: Path, results_dir: Path,
                   *args: str, check: bool = True,
-                  truth_dir: Path | None = None) -> subprocess.CompletedProcess:
+                  truth_dir: Path | None = None,
+                  config: tuple[str, ...] = ()) -> subprocess.CompletedProcess:
     """Run the project's workflow on ``raw_dir/dataset`` with outputs in ``results_dir``
-    (and the virtual-lab truth, for the report's headline table only, in ``truth_dir``)."""
+    (and the virtual-lab truth, for the report's headline table only, in ``truth_dir``);
+    ``config``: more ``key=value`` items for ``--config``."""
     workdir.mkdir(parents=True, exist_ok=True)
     cmd = [str(SNAKEMAKE), "--snakefile", str(REPO / "Snakefile"), "--directory", str(workdir),
            "--cores", "2", *args, "--config", f"dataset={dataset}", f"raw_dir={raw_dir}",
            f"results_dir={results_dir}",
-           *([f"truth_dir={truth_dir}"] if truth_dir is not None else [])]
+           *([f"truth_dir={truth_dir}"] if truth_dir is not None else []), *config]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if check and res.returncode != 0:
         raise AssertionError(f"snakemake failed ({res.returncode}):\n{res.stdout}\n{res.stderr}")

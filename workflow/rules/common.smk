@@ -10,20 +10,32 @@ min_version("9.0")
 configfile: str(Path(workflow.basedir) / "config" / "config.yaml")
 
 
+_INTEGER_KEYS = ("n_resamples", "seed", "n")  # integer-typed in the config schema
+
+
 def _coerce_cli_numbers(cfg):
-    """`--config key=value` delivers strings; turn numeric-looking ones into numbers."""
+    """`--config key=value` delivers strings (or YAML-parsed ints): turn them into the
+    schema's number types: integers for the integer keys, floats otherwise (so 35 and 35.0
+    are the same threshold and do not re-run jobs); non-finite numbers are refused."""
+    import math
+
     for key, val in list(cfg.items()):
         if isinstance(val, dict):
             _coerce_cli_numbers(val)
-        elif isinstance(val, str) and key not in ("dataset", "raw_dir", "results_dir",
-                                                  "truth_dir", "dir", "trials"):
+            continue
+        if key in ("dataset", "raw_dir", "results_dir", "truth_dir", "dir", "trials"):
+            continue
+        if isinstance(val, str):
             try:
-                cfg[key] = int(val)
+                val = float(val)
             except ValueError:
-                try:
-                    cfg[key] = float(val)
-                except ValueError:
-                    pass
+                continue  # left for the schema to report
+        if isinstance(val, bool) or not isinstance(val, int | float):
+            continue
+        if not math.isfinite(val):
+            raise WorkflowError(f"config {key}: must be a finite number, got {val}")
+        cfg[key] = int(val) if key in _INTEGER_KEYS and float(val).is_integer() else \
+            (val if key in _INTEGER_KEYS else float(val))
 
 
 _coerce_cli_numbers(config)

@@ -4,8 +4,9 @@ type: object
 properties:
   dataset:
     type: string
-    pattern: "^[A-Za-z0-9_.-]+$"
-    description: folder name under raw_dir
+    pattern: "^[A-Za-z0-9_][A-Za-z0-9_.-]*$"
+    not: {pattern: "^[.]+$"}
+    description: folder name under raw_dir (letters, digits, '_', '-', '.'; not starting with '-' or '.')
   raw_dir:
     type: string
   results_dir:
@@ -17,6 +18,7 @@ properties:
   claw_threshold_mm_s:
     type: number
     exclusiveMinimum: 0
+    maximum: 10000
     description: claw ground-speed threshold separating stick from slip (paper 35 mm/s)
   locomotion:
     type: object
@@ -47,7 +49,8 @@ properties:
           - type: string
             enum: [default, all]
           - type: array
-            items: {type: string}
+            items: {type: string, minLength: 1}
+            minItems: 1
     required: [trials]
   gap_benchmark:
     type: object
