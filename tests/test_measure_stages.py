@@ -134,3 +134,25 @@ def test_summary_helpers(tmp_path):
     write_stage_json(tmp_path / "c.json", "c", {"x": e})
     with pytest.raises(DataError, match="already given"):
         write_summary([tmp_path / "a.json", tmp_path / "c.json"], tmp_path / "s2.json")
+
+
+def test_the_claw_threshold_is_recorded_and_read_back(quick, tmp_path):
+    """The locomotion stage records the threshold its claw states use; the figures, the
+    gap diagnosis and `threep view` read it from there (so a config change reaches them)."""
+    from threep_analysis.gap.observables import load_observations
+    from threep_analysis.measure.summary import claw_threshold_mm_s
+
+    raw, res, _, _ = quick
+    assert json.loads((res / "locomotion" / "locomotion.json").read_text())["parameters"] == {
+        "claw_threshold_mm_s": 35.0}
+    other = tmp_path / "res50"
+    stages.run_locomotion(raw, res / "tracks" / "locomotion.parquet", other / "locomotion",
+                          50.0, n_boot=100)
+    assert claw_threshold_mm_s(other) == 50.0
+    for name in ("tracks", "claws"):  # the rest of the results folder, unchanged
+        (other / name).symlink_to(res / name)
+    assert load_observations(other, raw, waveform=False).claw_threshold_mm_s == 50.0
+    assert claw_threshold_mm_s(tmp_path / "nowhere") == 35.0  # not recorded: the paper's
+    (tmp_path / "bad" / "locomotion").mkdir(parents=True)
+    (tmp_path / "bad" / "locomotion" / "locomotion.json").write_text("{not json")
+    assert claw_threshold_mm_s(tmp_path / "bad") == 35.0

@@ -404,6 +404,12 @@ def test_write_recordings_batch(tmp_path):
     assert rows["/world/body"] == 60 and rows["/series/body_velocity/model"] == 60
     props = _table(paths[0], "/__properties/trial", static=True).to_pylist()[0]
     assert props["dataset"] in ("demo", ["demo"])
+    # a new selection removes the recordings it no longer lists (never a stale one)
+    again = write_recordings(d / "tracks" / "locomotion.parquet",
+                             d / "locomotion" / "kinematics.parquet",
+                             d / "locomotion" / "trials.csv", d / "viewer", ["t_tun_50_a"])
+    assert sorted(p.name for p in (d / "viewer").glob("*.rrd")) == [again[0].name]
+    assert list(json.loads((d / "viewer" / "index.json").read_text())["trials"]) == ["t_tun_50_a"]
 
 
 # ----------------------------------------------------------------------------- open

@@ -97,14 +97,17 @@ def _cmd_view(args: argparse.Namespace) -> int:
         missing = [str(t) for t in tables if not t.exists()]
         if missing:
             print(f"threep view: {', '.join(missing)} not found; run "
-                  f"`snakemake --cores all all --config dataset={args.dataset}` first",
-                  file=sys.stderr)
+                  f"`snakemake --cores all all --config dataset={args.dataset}` first"
+                  + ("" if args.dataset != "demo" else
+                     " (or pass --dataset NAME for another dataset)"), file=sys.stderr)
             return EXIT_BAD_INPUT
+        from threep_analysis.measure.summary import claw_threshold_mm_s
         from threep_analysis.pipeline import viewer_options
         from threep_analysis.viewer.batch import write_trial
 
         out = Path(args.save) if args.save else rrd
-        write_trial(*tables, args.trial, out, dataset=args.dataset,
+        thr = args.threshold if args.threshold is not None else claw_threshold_mm_s(res)
+        write_trial(*tables, args.trial, out, dataset=args.dataset, threshold_mm_s=thr,
                     **viewer_options(res / "summary.json", res / "model" / "overlay" / "params.json"))
         print(f"wrote {out}")
         if args.save:
@@ -195,6 +198,9 @@ def build_parser() -> argparse.ArgumentParser:
     vw.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1")
     vw.add_argument("--port", type=int, default=9090)
     vw.add_argument("--save", metavar="FILE", help="write the recording to FILE, don't open")
+    vw.add_argument("--threshold", type=float, metavar="MM_S",
+                    help="claw-state threshold drawn in the recording (default: the one the "
+                    "claw states were classified with, from locomotion/locomotion.json)")
     vw.set_defaults(func=_cmd_view)
     return p
 

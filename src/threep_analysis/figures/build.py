@@ -35,6 +35,7 @@ from threep_analysis.figures.friction import friction_figure
 from threep_analysis.figures.locomotion import fig7, fig8
 from threep_analysis.figures.models import fig10
 from threep_analysis.figures.transmission import fig4, fig6, fig13
+from threep_analysis.measure.summary import claw_threshold_mm_s
 
 FIGURES: tuple[str, ...] = ("fig4", "fig6", "fig7", "fig8", "fig9", "fig10", "fig13", "friction")
 
@@ -44,7 +45,7 @@ REQUIRED_TEXT: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "fig7": (("Position (mm)", "Velocity (mm/s)", "Time"), ("Raw derivative", "Kalman")),
     "fig8": (("Drive frequency (Hz)", "Mean speed (mm/s)"), ("Full amplitude",)),
     "fig9": (("Claw velocity (mm/s)", "Drive frequency (Hz)", "Fraction"),
-             ("35 mm/s threshold", "Stick", "Forward slip", "Backward slip", "Fits")),
+             ("mm/s threshold", "Stick", "Forward slip", "Backward slip", "Fits")),
     "fig10": (("v/(Aω)", "t/T", "Mean speed (mm/s)"), ("No-slip reference", "Body", "γ = 0")),
     "fig13": (("Output amplitude (mm)", "Drive frequency (Hz)"), ("Measured", "Sweep mean")),
     "friction": (("Force (mN)", "Position (mm)"), ("Detected peaks", "Mean peak", "Fit")),
@@ -120,7 +121,10 @@ def build_figures(
         if ratio is None:
             skipped["fig6"] = "no transmission.effective_length_ratio"
         else:
-            res["fig6"] = fig6(A.bench_for_fig6(pd.read_csv(r / "transmission/bench.csv"), float(ratio)), out / "fig6", float(ratio))
+            link_mm, alpha0 = _link_geometry(dataset_dir)  # the dataset's robot, as the fit
+            bench = A.bench_for_fig6(pd.read_csv(r / "transmission/bench.csv"), float(ratio),
+                                     length_mm=link_mm, alpha0_deg=alpha0)
+            res["fig6"] = fig6(bench, out / "fig6", float(ratio))
     if "fig13" in want and need("fig13", r / "transmission/sweep.csv"):
         res["fig13"] = fig13(A.amplitude_for_fig13(pd.read_csv(r / "transmission/sweep.csv")), out / "fig13")
     kin_p, trials_p = r / "locomotion/kinematics.parquet", r / "locomotion/trials.csv"
@@ -139,7 +143,8 @@ def build_figures(
             skipped["fig9"] = "no claws.* fit in the summary"
         else:
             res["fig9"] = fig9(A.claw_phase_table(kin, trials), A.fractions_for_fig9(pd.read_csv(r / "claws/fractions.csv")),
-                               {"quantities": q}, out / "fig9")
+                               {"quantities": q}, out / "fig9",
+                               threshold_mm_s=claw_threshold_mm_s(r))  # the one the states used
     if "fig10" in want:
         d = Path(fig10_dir) if fig10_dir is not None else None
         if d is None or not need("fig10", d / "fig10b_traces.csv", d / "fig10c_traces.csv", d / "fig10d_curves.csv"):
@@ -154,6 +159,15 @@ def build_figures(
         else:
             res["friction"] = res_f
     return res, skipped
+
+
+def _link_geometry(dataset_dir: str | Path) -> tuple[float, float]:
+    """Design link length (mm) and rest angle alpha0 (deg) from the dataset's dataset.yaml
+    (the constants the transmission stage fitted eq. 3 with)."""
+    from threep_analysis.io.dataset import load_dataset
+
+    robot = load_dataset(dataset_dir, validate=False).meta["robot"]
+    return float(robot["link_length_mm"]), float(robot["alpha0_deg"])
 
 
 def _friction(dataset_dir: Path, r: Path, out: Path, q: Mapping[str, Any]) -> FigureResult | str:

@@ -45,7 +45,6 @@ deviations of a chi-square difference). The locomotion T is that sum; the transm
 is a mean per observable, so its chi-square is used (before 2026-12-14 the 4 was applied
 to the transmission mean, which is O(1): an effect that took T from 2.4 to 0.02 was
 rejected as too small)."""
-CLAW_THRESHOLD_MM_S: float = 35.0
 MIN_SETUP_CONTRAST: float = 0.005
 """wall_contact evidence needs tunnel runs >= 0.5 % slower than free runs (CI)."""
 MIN_STOCHASTIC_REL_SD: float = 0.005
@@ -269,7 +268,7 @@ def _sim_claw_backward(model: LocomotionModel, obs: Observations, freqs: np.ndar
         v = tr["speed_mm_s"].to_numpy()
         aw = A * 2 * np.pi * f
         c1, c2 = v - aw * np.sin(th), v + aw * np.sin(th)
-        out[float(f)] = float(np.mean(np.concatenate([c1, c2]) < -CLAW_THRESHOLD_MM_S))
+        out[float(f)] = float(np.mean(np.concatenate([c1, c2]) < -obs.claw_threshold_mm_s))
     return out
 
 
@@ -324,7 +323,7 @@ def _where(obs: Observations, lm: LocomotionModel, tm: TransmissionModel | None)
         zc = (c["mean"].to_numpy(float) - pr) / se_c
         out["claw_backward_fraction"] = {
             "observable": "claws/fractions.csv p_backward vs the sim's backward-slip fraction "
-                          f"({CLAW_THRESHOLD_MM_S:g} mm/s threshold)",
+                          f"({obs.claw_threshold_mm_s:g} mm/s threshold, as the claw states)",
             "bands_hz": gst.significant_bands(c["frequency_hz"], zc),
             "residuals": [{"frequency_hz": float(a), "measured": float(b), "sim": float(d)}
                           for a, b, d in zip(c["frequency_hz"], c["mean"], pr, strict=True)]}

@@ -17,6 +17,7 @@ import pandas as pd
 
 from threep_analysis.io.errors import DataError
 from threep_analysis.measure.stroke import claw_amplitudes
+from threep_analysis.measure.summary import claw_threshold_mm_s
 
 PathLike = str | os.PathLike
 
@@ -68,6 +69,8 @@ class Observations:
     waveform: pd.DataFrame | None = None
     stopping: pd.DataFrame | None = None
     notes: list[str] = field(default_factory=list)
+    claw_threshold_mm_s: float = 35.0
+    """Threshold (mm/s) the measured claw states were classified with (locomotion.json)."""
 
     def subset(self, loco_trials: set[str] | None = None, bench_cycles: set[tuple[str, int]] | None = None,
                sweep_trials: set[str] | None = None) -> Observations:
@@ -323,4 +326,5 @@ def load_observations(results_dir: PathLike, raw_dir: PathLike, name: str | None
         st = _read_csv(stp, ("trial", "v0_mm_s", "decel_mm_s2", "se_decel_mm_s2"))
         st = st[np.isfinite(st["decel_mm_s2"]) & np.isfinite(st["v0_mm_s"])]
         stop = st[["trial", "v0_mm_s", "decel_mm_s2", "se_decel_mm_s2"]].reset_index(drop=True)
-    return Observations(name or res.name, geo, loco, claws, bench, sweep, wf, stop, notes)
+    return Observations(name or res.name, geo, loco, claws, bench, sweep, wf, stop, notes,
+                        claw_threshold_mm_s=claw_threshold_mm_s(res))

@@ -210,6 +210,10 @@ def run_transmission(
                 se_ls=fit.se_ratio_ls_,
                 rmse_mm=fit.rmse_mm_,
             )
+            if fit.ratio_ > 1.0:  # a flexure only shortens the effective link
+                notes.append(f"effective length ratio {fit.ratio_:.3g} > 1: the fitted link is "
+                             "longer than the design link; check robot.link_length_mm and "
+                             "alpha0_deg in dataset.yaml against the robot that was recorded")
             fitted = np.full(li.size, np.nan)
             okk = np.isfinite(li) & np.isfinite(lo)
             offs = np.array([fit.offsets_mm_.get(x, 0.0) for x in gg])
@@ -703,7 +707,8 @@ def run_locomotion(
             sl["n"],
             intercept_mm=sl["intercept"],
         )
-    write_stage_json(out / "locomotion.json", "locomotion", q, excl, notes)
+    write_stage_json(out / "locomotion.json", "locomotion", q, excl, notes,
+                     parameters={"claw_threshold_mm_s": float(threshold_mm_s)})
     return q
 
 

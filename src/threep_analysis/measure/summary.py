@@ -85,17 +85,36 @@ def write_stage_json(
     quantities: dict[str, dict],
     excluded_trials: Iterable[dict] = (),
     notes: Sequence[str] = (),
+    parameters: dict | None = None,
 ) -> None:
-    """Atomically write a stage's ``{"stage", "quantities", "excluded_trials", "notes"}``."""
-    write_json(
-        path,
-        {
-            "stage": stage,
-            "quantities": quantities,
-            "excluded_trials": list(excluded_trials),
-            "notes": list(notes),
-        },
-    )
+    """Atomically write a stage's ``{"stage", "quantities", "excluded_trials", "notes"}``
+    (and ``"parameters"``, the settings its results depend on, when given)."""
+    doc = {
+        "stage": stage,
+        "quantities": quantities,
+        "excluded_trials": list(excluded_trials),
+        "notes": list(notes),
+    }
+    if parameters:
+        doc["parameters"] = dict(parameters)
+    write_json(path, doc)
+
+
+PAPER_CLAW_THRESHOLD_MM_S: float = 35.0
+"""The paper's claw-state threshold (mm/s); used when a results folder does not record one."""
+
+
+def claw_threshold_mm_s(results_dir: str | os.PathLike) -> float:
+    """The claw-state threshold (mm/s) the locomotion stage classified the claws with, as
+    recorded in ``<results_dir>/locomotion/locomotion.json``; the paper's 35 mm/s when the
+    file or the record is missing (results written before it was recorded)."""
+    p = Path(results_dir) / "locomotion" / "locomotion.json"
+    try:
+        v = json.loads(p.read_text(encoding="utf-8")).get("parameters", {}).get(
+            "claw_threshold_mm_s")
+    except (OSError, json.JSONDecodeError, AttributeError):
+        v = None
+    return float(v) if isinstance(v, int | float) and v > 0 else PAPER_CLAW_THRESHOLD_MM_S
 
 
 def write_summary(parts: Sequence[str | os.PathLike], out_path: str | os.PathLike) -> dict:

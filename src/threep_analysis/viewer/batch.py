@@ -67,7 +67,9 @@ def select_trials(
     known = set(ids)
     unknown = [t for t in wanted if t not in known]
     if unknown:
-        raise DataError(f"{source}: unknown trial id(s) {', '.join(unknown)}")
+        raise DataError(f"{source}: unknown trial id(s) {', '.join(unknown)} (the viewer "
+                        "shows locomotion trials; this table lists the dataset's locomotion "
+                        "trials)")
     return wanted
 
 
@@ -121,6 +123,7 @@ def write_recordings(
     if not chosen:
         if write_index:
             write_json(out / "index.json", {"dataset": ds, "trials": {}})
+            _prune(out, set())
         return []
     filt = [("trial", "in", chosen)]
     try:
@@ -185,7 +188,16 @@ def write_recordings(
         }
     if write_index:
         write_json(out / "index.json", {"dataset": ds, "trials": index})
+        _prune(out, {p.name for p in paths})
     return paths
+
+
+def _prune(out: Path, keep: set[str]) -> None:
+    """Remove recordings in ``out`` that the index no longer lists (trials deselected in
+    ``viewer.trials``), so the folder and ``threep view`` never show a stale one."""
+    for f in out.glob("*.rrd"):
+        if f.name not in keep:
+            f.unlink()
 
 
 def write_trial(
