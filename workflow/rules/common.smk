@@ -118,10 +118,10 @@ def _camera_calibrations():
 
 
 def meta_files():
-    """Dataset-level files every stage depends on."""
+    """Dataset-level files every stage depends on: dataset.yaml, trials.csv and the
+    calibration files they name (not everything in calibration/: a .DS_Store or a
+    spreadsheet there must not re-run the whole workflow)."""
     files = {RAW / "dataset.yaml", RAW / "trials.csv"} | _camera_calibrations()
-    if (RAW / "calibration").is_dir():
-        files |= set((RAW / "calibration").glob("*"))
     return sorted(str(f) for f in files)
 
 
