@@ -145,6 +145,12 @@ def test_write_headline_files_and_cli(tmp_path: Path) -> None:
     back = pd.read_csv(csv)
     assert list(back["quantity"]) == [r.quantity for r in PAPER]
     assert back.loc[back["quantity"] == "drag peak force", "truth"].item() == 25.5
+    # a quantity not estimated says why: its stage did not run, or see that stage's notes
+    why = back.set_index("quantity")["vs_paper"]
+    assert why["maximum speed"] == "not estimated: see the locomotion notes"
+    assert why["\u00b5\u2212 (resistive friction coefficient)"] == \
+        "not estimated: no stopping tests in this dataset"
+    assert "not estimated: no stopping tests in this dataset" in page
     # deterministic: a second write gives identical bytes
     first = (page, csv.read_bytes())
     write_headline(tmp_path / "summary.json", html, csv, [tmp_path / "loco.json"],

@@ -378,6 +378,35 @@ def _read_json(path: Path, what: str) -> dict:
     return obj
 
 
+STAGE_OF_KEY: dict[str, str] = {"friction.mu_minus": "stopping",
+                                 "friction.resistive_force_mN": "stopping"}
+"""Stage that estimates a key, where it is not the key's prefix."""
+STAGE_NEEDS: dict[str, str] = {
+    "transmission": "transmission bench or sweep tests", "friction": "drag or self-pull tests",
+    "stopping": "stopping tests", "locomotion": "locomotion trials",
+    "claws": "locomotion trials"}
+"""What a stage needs in trials.csv, for the reason of a quantity not estimated."""
+
+
+def explain_missing(table: pd.DataFrame, stages: dict[str, list[str]]) -> pd.DataFrame:
+    """Give every ``not estimated`` row its reason in ``vs_paper``: the dataset has no
+    trials of that kind (its stage did not run: ``stages`` {stage: notes} lacks it), or the
+    stage ran and its notes say why (listed under Notes)."""
+    t = table.copy()
+    for i, key in t["key"].items():
+        if t.at[i, "estimate_text"] != "not estimated":
+            continue
+        stage = STAGE_OF_KEY.get(key, key.split(".")[0])
+        if stage not in stages:
+            why = f"no {STAGE_NEEDS.get(stage, stage)} in this dataset"
+        elif stages[stage]:
+            why = f"see the {stage} notes"
+        else:
+            why = f"the {stage} stage did not estimate it"
+        t.at[i, "vs_paper"] = f"not estimated: {why}"
+    return t
+
+
 def write_headline(summary_path: str | Path, html_path: str | Path, csv_path: str | Path,
                    stage_paths: Sequence[str | Path] = (), truth_path: str | Path | None = None,
                    dataset: str | None = None) -> pd.DataFrame:
@@ -397,10 +426,14 @@ def write_headline(summary_path: str | Path, html_path: str | Path, csv_path: st
         src = truth_path if truth is not None and "truth" in str(exc) else summary_path
         raise DataError(f"{src}: {exc}") from None
     notes = list(summary.get("notes") or [])
+    stages: dict[str, list[str]] = {}
     for p in stage_paths:
         part = _read_json(Path(p), "stage output")
         stage = part.get("stage", Path(p).stem)
+        stages[stage] = list(part.get("notes") or [])
         notes += [f"{stage}: {n}" for n in part.get("notes") or [] if f"{stage}: {n}" not in notes]
+    if stage_paths:  # which stages ran is known only from their files
+        table = explain_missing(table, stages)
     excluded = summary.get("excluded_trials") or []
     if not isinstance(excluded, list):
         raise DataError(f"{summary_path}: 'excluded_trials' must be a list")
