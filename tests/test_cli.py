@@ -65,3 +65,11 @@ def test_model_sweep_writes_csv(tmp_path: Path) -> None:
     assert list(df["frequency_hz"]) == [10.0, 30.0, 50.0]
     # no slip at low frequency: mean speed = 4 A f with A = 0.89 mm
     assert abs(df["mean_speed_mm_s"].iloc[0] - 4 * 0.89 * 10) < 1e-6
+
+
+def test_gap_diagnose_finds_a_named_dataset_under_raw_dir(tmp_path: Path, capsys) -> None:
+    assert main(["gap", "diagnose", "mine", "--results", str(tmp_path / "res"),
+                 "--raw-dir", str(tmp_path / "raw")]) == 2
+    err = capsys.readouterr().err
+    assert f"{tmp_path / 'raw' / 'mine'}: raw dataset folder not found" in err
+    assert "Traceback" not in err

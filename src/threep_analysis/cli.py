@@ -176,6 +176,8 @@ def build_parser() -> argparse.ArgumentParser:
     d = gsub.add_parser("diagnose", help="diagnose the model-vs-experiment gap of a dataset")
     d.add_argument("dataset", help="dataset name under results/ (or a dataset folder)")
     d.add_argument("--results", default="results")
+    d.add_argument("--raw-dir", default="data/raw",
+                   help="folder of the raw datasets when DATASET is a name (default data/raw)")
     d.add_argument("--out", help="output folder (default results/<dataset>/gap)")
     d.set_defaults(func=_cmd_gap_diagnose)
     b = gsub.add_parser("benchmark", help="blind benchmark of the diagnosis on virtual-lab data")

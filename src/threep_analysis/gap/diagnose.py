@@ -729,16 +729,21 @@ def _clean(obj):
 
 
 def diagnose_cli(args: argparse.Namespace) -> int:
-    """CLI entry: ``args.dataset`` (a name under ``args.results``, or a raw dataset folder),
-    ``args.results``, ``args.out`` (default results/<dataset>/gap). Exit code 0, or 2 on
-    bad input (message names file and problem)."""
+    """CLI entry: ``args.dataset`` (a name under ``args.results`` whose raw folder is
+    ``args.raw_dir``/name, or a raw dataset folder), ``args.results``, ``args.out`` (default
+    results/<dataset>/gap). Exit code 0, or 2 on bad input (message names file and
+    problem)."""
     import sys
 
     ds = Path(args.dataset)
     if (ds / "dataset.yaml").is_file():
         raw, name = ds, ds.name
     else:
-        raw, name = Path("data/raw") / args.dataset, args.dataset
+        raw, name = Path(getattr(args, "raw_dir", None) or "data/raw") / args.dataset, args.dataset
+        if not raw.is_dir():
+            print(f"[gap diagnose] bad input:\n{raw}: raw dataset folder not found (give the "
+                  "folder itself, or --raw-dir)", file=sys.stderr)
+            return 2
     res = Path(args.results) / name
     out = Path(args.out) if getattr(args, "out", None) else res / "gap"
     try:
