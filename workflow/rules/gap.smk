@@ -20,12 +20,15 @@ rule gap_diagnose:
         dataset=RAW,
         results=Path(config["results_dir"]),
         outdir=lambda wc, output: Path(output.json).parent,
+    # numba runs the sim's batch kernel on this many threads; declared, so Snakemake does
+    # not run other jobs on the same cores (oversubscribed, the job took 55 s instead of 45)
+    threads: 2
     conda:
         ENV
     log:
         RES / "logs" / "gap_diagnose.log",
     shell:
-        "{params.py} -m threep_analysis.cli gap diagnose {params.dataset:q} "
+        "NUMBA_NUM_THREADS={threads} {params.py} -m threep_analysis.cli gap diagnose {params.dataset:q} "
         "--results {params.results:q} --out {params.outdir:q} > {log:q} 2>&1 "
         "|| (cat {log:q} >&2; exit 1)"
 
