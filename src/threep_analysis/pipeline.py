@@ -39,9 +39,6 @@ def ingest(dataset_dir: Path, experiment: str, out_path: Path) -> None:
         df.to_parquet(tmp, index=False)
 
 
-FORCE_EXPERIMENTS: tuple[str, ...] = ("claw_drag", "claw_self_pull")
-
-
 def ingest_forces(dataset_dir: Path, out_path: Path) -> None:
     """Validate the dataset's force traces and write them as one tidy table.
 
@@ -56,9 +53,10 @@ def ingest_forces(dataset_dir: Path, out_path: Path) -> None:
     from threep_analysis.atomic import atomic_path
     from threep_analysis.io.dataset import load_dataset
     from threep_analysis.io.forces import load_force
+    from threep_analysis.io.validate import FORCE
 
-    ds = load_dataset(dataset_dir, validate=True, experiments=list(FORCE_EXPERIMENTS))
-    rows = ds.trials[ds.trials["experiment"].isin(FORCE_EXPERIMENTS)]
+    ds = load_dataset(dataset_dir, validate=True, experiments=sorted(FORCE))
+    rows = ds.trials[ds.trials["experiment"].isin(FORCE)]
     parts = []
     for tid, exp in zip(rows["trial"], rows["experiment"], strict=True):
         f = load_force(ds, tid)

@@ -102,14 +102,12 @@ TRACKED = [e for e in ("locomotion", "stopping", "transmission_bench", "transmis
 def _camera_calibrations():
     """Calibration files the dataset names: dataset.yaml's cameras and trials.csv's
     optional per-trial `calibration` column (outside calibration/ too)."""
-    import yaml
+    from threep_analysis.io.validate import load_yaml
 
     files = set()
-    try:
-        meta = yaml.safe_load((RAW / "dataset.yaml").read_text(encoding="utf-8")) or {}
-        cal = ((meta.get("instruments") or {}).get("cameras") or {}).get("calibration")
-    except Exception:  # unreadable: the ingest jobs report it
-        cal = None
+    meta, _ = load_yaml(RAW / "dataset.yaml")  # the project's safe loader; problems: ingest
+    cams = ((meta.get("instruments") or {}).get("cameras") or {}) if isinstance(meta, dict) else {}
+    cal = cams.get("calibration") if isinstance(cams, dict) else None
     if isinstance(cal, str) and cal.strip():
         files.add(RAW / cal.strip())
     if TRIALS is not None and "calibration" in TRIALS.columns:

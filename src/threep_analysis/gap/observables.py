@@ -17,7 +17,7 @@ import pandas as pd
 
 from threep_analysis.io.errors import DataError
 from threep_analysis.measure.stroke import claw_amplitudes
-from threep_analysis.measure.summary import claw_threshold_mm_s
+from threep_analysis.measure.summary import PAPER_CLAW_THRESHOLD_MM_S, claw_threshold_mm_s
 
 PathLike = str | os.PathLike
 
@@ -69,7 +69,7 @@ class Observations:
     waveform: pd.DataFrame | None = None
     stopping: pd.DataFrame | None = None
     notes: list[str] = field(default_factory=list)
-    claw_threshold_mm_s: float = 35.0
+    claw_threshold_mm_s: float = PAPER_CLAW_THRESHOLD_MM_S
     """Threshold (mm/s) the measured claw states were classified with (locomotion.json)."""
 
     def subset(self, loco_trials: set[str] | None = None, bench_cycles: set[tuple[str, int]] | None = None,

@@ -18,6 +18,8 @@ import pandas as pd
 from threep_analysis.atomic import atomic_path, write_csv
 from threep_analysis.io.dataset import Dataset, load_dataset
 from threep_analysis.io.errors import DataError
+from threep_analysis.io.plan import MIN_CLAW_FIT_FREQUENCIES
+from threep_analysis.io.validate import FORCE
 from threep_analysis.measure import claws as claws_mod
 from threep_analysis.measure import friction as fr
 from threep_analysis.measure import locomotion as loco
@@ -365,8 +367,7 @@ def run_friction(
     ``out_dir/friction.json``; the workflow runs the two stages separately so that a force
     file does not re-run what depends on the stopping fits only."""
     out = Path(out_dir)
-    ds = load_dataset(dataset_dir, validate=forces_parquet is None,
-                      experiments=["claw_drag", "claw_self_pull"])
+    ds = load_dataset(dataset_dir, validate=forces_parquet is None, experiments=sorted(FORCE))
     read = _force_reader(ds, forces_parquet)
     mass = _robot(ds, "mass_mg")
     w = weight_mN(mass)
@@ -797,7 +798,7 @@ def run_claws(
     )
     write_csv(out / "fractions_by_frequency.csv", byf)
     q: dict[str, dict] = {}
-    if sel["frequency_hz"].nunique() >= 3:
+    if sel["frequency_hz"].nunique() >= MIN_CLAW_FIT_FREQUENCIES:  # the workflow plans on it
         fit = claws_mod.ClawStateFit(n_boot=n_boot, seed=seed).fit(
             sel["frequency_hz"], sel["p_forward"], sel["p_stick"], sel["p_backward"]
         )
@@ -824,6 +825,6 @@ def run_claws(
             n,
         )
     else:
-        notes.append("claw fit needs trials at >= 3 frequencies")
+        notes.append(f"claw fit needs trials at >= {MIN_CLAW_FIT_FREQUENCIES} frequencies")
     write_stage_json(out / "claws.json", "claws", q, excl, notes)
     return q
