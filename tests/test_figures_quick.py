@@ -58,9 +58,13 @@ def test_quick_data_checks_pass(quick, name):
 
 
 def test_quick_speed_curve_rises_with_dip(quick):
-    # the quick grid (5 frequencies) cannot show the plateau; it does show the rise and the 50 Hz dip
+    # the quick grid (5 frequencies) cannot show the plateau; it does show the rise and the 50 Hz dip.
+    # Its neighbours are 30 and 80 Hz and each condition has 2 trials: the quick preset's
+    # expected depth below that line is 0.14-0.17 (truth, seeds 0 and 1), so the check asks
+    # for 0.10 here, not the 0.15 it asks of the paper grid's 40/60 Hz neighbours
     csv = Path(quick["res"]) / "figures" / "fig8.csv"
-    assert C.check_speed_curve(csv, expect_plateau=None, expect_dip_hz=50.0, setup="free") == []
+    assert C.check_speed_curve(csv, expect_plateau=None, expect_dip_hz=50.0, setup="free",
+                               min_dip_rel=0.10) == []
 
 
 @pytest.mark.xfail(reason="quick lab data: forward-slip fraction rises 0.39 -> 0.78 with frequency, the "

@@ -72,6 +72,11 @@ def _cond(truth: dict, setup: str, amp: float) -> dict[float, float]:
             if c["setup"] == setup and c["amplitude"] == amp}
 
 
+def _expected(truth: dict, setup: str) -> dict[float, float]:
+    """Expected full-amplitude speed per frequency (the truth's noise-free ensemble)."""
+    return {float(f): v["mean"] for f, v in truth["ensemble_speed_mm_s"][setup].items()}
+
+
 def _free_fractions(truth: dict) -> dict[float, dict]:
     out: dict[float, list] = {}
     for v in truth["trials"].values():
@@ -120,10 +125,12 @@ def test_speed_frequency_shape_and_50hz_dip(base):
         slope_high = (v[250] - v[170]) / 80
         assert slope_mid < 0.35 * slope_low, (setup, v)  # plateau
         assert slope_high > slope_mid + 0.3 and v[250] > 1.05 * v[170], (setup, v)  # rises again
-        # narrow dip at the 50 Hz body mode: below the 30-80 Hz interpolation (the paper
-        # preset checks it against the 40/60 Hz neighbours, tests/test_lab_slow.py)
-        interp = v[30] + (v[80] - v[30]) * 20 / 50
-        assert v[50] < (0.9 if setup == "free" else 0.97) * interp, (setup, amp, v)
+        # narrow dip at the 50 Hz body mode: the expected speed (truth ensemble, which
+        # averages out the two trials' scatter) below the 30-80 Hz interpolation (the
+        # paper preset checks it against the 40/60 Hz neighbours, tests/test_lab_slow.py)
+        e = _expected(truth, setup)
+        interp = e[30] + (e[80] - e[30]) * 20 / 50
+        assert e[50] < 0.9 * interp, (setup, amp, e)
     half = _cond(truth, "tunnel", 0.5)
     assert half[30] < half[80] < half[250]
     assert 50.0 in truth["quantities"]["locomotion.dip_frequencies_hz"]
@@ -459,7 +466,8 @@ def test_effect_changes_what_it_should_and_nothing_else(base, root, effect, stre
         assert q1["transmission.amplitude_flatness"] < -0.05
         assert q0["transmission.amplitude_flatness"] == pytest.approx(0.0, abs=1e-6)
         assert q1["transmission.effective_length_ratio"] == q0["transmission.effective_length_ratio"]
-        assert v1["loc_free_a100_f250_r1"] < v0["loc_free_a100_f250_r1"]
+        # expected speeds (paired: the ensemble runs share their random streams)
+        assert _expected(t1, "free")[250] < 0.95 * _expected(t0, "free")[250]
         assert not (changed & (stop | {k for k in force if "drag" in k}))
     elif effect == "wall_contact":
         assert changed and all(k.startswith("tracking/loc_tunnel") for k in changed)
@@ -467,7 +475,8 @@ def test_effect_changes_what_it_should_and_nothing_else(base, root, effect, stre
         assert np.mean([v1[k] for k in tun]) > np.mean([v0[k] for k in tun])
     elif effect == "velocity_drag":
         assert not (changed & bench)
-        assert v1["loc_free_a100_f250_r1"] < 0.95 * v0["loc_free_a100_f250_r1"]
+        assert _expected(t1, "free")[250] < 0.95 * _expected(t0, "free")[250]
+        assert np.mean([v1[k] for k in v0 if "_f250_" in k]) < np.mean([v0[k] for k in v0 if "_f250_" in k])
         assert q1["friction.mu_minus"] > q0["friction.mu_minus"]
         assert q1["friction.drag_peak_force_mN"] == pytest.approx(
             q0["friction.drag_peak_force_mN"], rel=0.05)

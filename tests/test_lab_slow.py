@@ -73,6 +73,27 @@ def test_paper_speed_shape(paper):
     assert truth["quantities"]["locomotion.vertical_sd_slope_mm_per_hz"] > 0
 
 
+def test_paper_half_amplitude_has_the_same_shape_and_is_slower(paper):
+    """Half amplitude (paper: "a speed decrease ... with a similar trend"): slower than
+    full amplitude at every frequency, with its own plateau over the same 100-170 Hz band
+    and a second rise (LAB_VERSION 6: the catch loss depends on the frequency, not on
+    the pin speed; LAB_VERSION 5 failed the plateau: +0.90 mm/s/Hz)."""
+    _, truth, _ = paper
+    ft, vt = _speeds(truth, "tunnel", 1.0)
+    fh, vh = _speeds(truth, "tunnel", 0.5)
+    assert np.array_equal(ft, fh)
+    assert np.all(vh < vt), [(f, h, t) for f, h, t in zip(fh, vh, vt, strict=True) if h >= t]
+    keep = fh != 50
+
+    def slope(lo, hi):
+        m = (fh >= lo) & (fh <= hi) & keep
+        return np.polyfit(fh[m], vh[m], 1)[0]
+
+    s_lo, s_mid, s_hi = slope(10, 100), slope(100, 170), slope(170, 250)
+    assert s_mid < 0.25 * s_lo, (s_lo, s_mid, s_hi)
+    assert s_hi > s_mid + 0.5, (s_lo, s_mid, s_hi)
+
+
 def test_paper_forces_match_the_paper(paper):
     _, truth, _ = paper
     q, sd = truth["quantities"], truth["quantity_sd"]

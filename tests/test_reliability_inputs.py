@@ -138,10 +138,13 @@ def test_every_locomotion_trial_unusable(case, tmp_path):
     for _, row in trials.iterrows():  # 2 cycles each: none is usable
         p = raw / row["file"]
         n = int(2 * float(row["rate_hz"]) / float(row["frequency_hz"])) + 1
-        H.write_dltdv(p, H.read_table(p).iloc[:n])
+        # the middle two cycles: at the start a slow robot's rear claw may not be in view yet
+        table = H.read_table(p)
+        i0 = (len(table) - n) // 2
+        H.write_dltdv(p, table.iloc[i0:i0 + n])
         res = p.with_name(p.name.replace("xyzpts", "xyzres"))
         if res != p and res.exists():
-            H.write_dltdv(res, H.read_table(res).iloc[:n])
+            H.write_dltdv(res, H.read_table(res).iloc[i0:i0 + n])
     out = run(raw, tmp_path)
     assert out.codes["summary"] == 0
     reasons = out.excluded()

@@ -7,16 +7,19 @@ contact states:
 
 * ``FREE`` - sliding forward (away from the body), Coulomb friction ``mu_claw_forward N``;
 * ``SEARCH`` - sliding backward, ploughing with a rate-dependent kinetic force, until it
-  has travelled the (random) distance to the next asperity;
+  has travelled the (random) distance to the next asperity, where it catches unless it is
+  too fast (skips) or its tip path, lifted by the foot mode, is steeper than the fibre
+  (fibre hooking: the catch loss that depends on the frequency, not the amplitude);
 * ``ENGAGED`` - the pin is caught on an asperity: a stiff pin spring holds it; the hold
   breaks when the pin force exceeds the asperity's strength, which scales with the claw's
   normal load and grows logarithmically with loading rate.
 
 The pins move ``foot_lever_gain`` times the transmission output (folded feet). A
-folded-foot vertical mode driven by the pin acceleration shifts the two pairs' normal
-loads antisymmetrically; near the mode it unloads the propelling pin (thrust loss, the
-plateau). Backward-sliding pins plough with a kinetic force plus u^2 fibre impacts
-(anisotropic: larger backward than forward), which carry the fast glide. With
+folded-foot vertical mode driven by the pin acceleration moves the pin tips vertically
+(fewer catches from ~80 Hz up: the plateau) and shifts the two pairs' normal loads
+antisymmetrically (near the mode it unloads the propelling pin). Backward-sliding pins
+plough with a kinetic force plus u^2 fibre impacts (anisotropic: larger backward than
+forward), which carry the fast glide. With
 ``claw_slip`` = 0 the claws are a clean anisotropic Coulomb contact (deterministic
 strength, kinetic = static).
 
@@ -44,7 +47,7 @@ FREE, SEARCH, ENGAGED = 0, 1, 2
  P_OFFSET, P_MU_S, P_MU_F, P_KP, P_CP, P_H0, P_KAPPA, P_R0, P_KIN, P_UREF, P_KV,
  P_MIN, P_RUBF, P_CV, P_KW, P_ANCH0, P_ANCHV, P_V0, P_SLIP, P_RES, P_INER, P_USKIP,
  P_CIMP, P_FOOT, P_KPL, P_MULAND, P_LSRCH, P_GAIN, P_JCATCH, P_HDET, P_CBACK,
- P_WFOOT, P_ZFOOT, P_CW, P_WAVE, P_NP) = range(46)
+ P_WFOOT, P_ZFOOT, P_CW, P_WAVE, P_FSLOPE, P_FSHAPE, P_NP) = range(48)
 
 _V_REG = 0.5  # mm/s, Coulomb regularisation speed
 _U_HYS = 2.0  # mm/s, hysteresis to leave SEARCH for FREE
@@ -59,7 +62,7 @@ def _fwd(u, nc, n_load, p):
 
 @njit(cache=True)
 def _claw(c, x, u, nc, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx,
-          h_draws, s_draws, r_draws, p, hit):
+          h_draws, s_draws, r_draws, p, hit, lift):
     """Force (mN, + = propulsive) of claw pair ``c`` at ground position ``x``, velocity ``u``."""
     n_load = nc / nc0
     slip = p[P_SLIP]
@@ -116,6 +119,11 @@ def _claw(c, x, u, nc, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx,
         k = idx[c] % h_draws.shape[0]
         hit[c] = -u * min(n_load, 2.0)  # the pin strikes the asperity (caught or skipped)
         pc = 1.0 / (1.0 + (-u * slip / p[P_USKIP]) ** 4)
+        if lift != 0.0 and p[P_FSLOPE] > 0.0:
+            # the foot mode moves the pin tip vertically at ``lift`` while it slides
+            # backward at -u: the pin hooks the fibre only if the fibre is steeper than
+            # its path (fibre slopes log-logistic: median P_FSLOPE, shape P_FSHAPE)
+            pc /= 1.0 + (abs(lift) / (p[P_FSLOPE] * (-u) + 1e-9)) ** p[P_FSHAPE]
         if nc <= p[P_MIN] * nc0 or r_draws[k] > pc:
             sst[c] = x
             slen[c] = s_draws[k] * slip
@@ -355,10 +363,11 @@ def simulate(p, dt, n_steps, rec_stride, h_draws_f, s_draws_f, r_draws_f, h_draw
                 st[c] = ENGAGED if abs(vn - cb[c]) <= tol else (SEARCH if vn < cb[c] else FREE)
             kick = 0.0
         else:
+            lift = p[P_RES] * yfv  # pin-tip vertical speed from the foot mode (mm/s)
             ff = _claw(0, xf, uf, ncf, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx_f,
-                       h_draws_f, s_draws_f, r_draws_f, p, hit)
+                       h_draws_f, s_draws_f, r_draws_f, p, hit, lift)
             fr = _claw(1, xr, ur, ncr, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx_f,
-                       h_draws_r, s_draws_r, r_draws_r, p, hit)
+                       h_draws_r, s_draws_r, r_draws_r, p, hit, -lift)
             # asperity strikes: a 45-degree pin hitting an asperity at speed |u| redirects
             # part of the foot's momentum upward (vertical kick on the body, ~ |u|)
             kick = hit[0] + hit[1]
@@ -458,6 +467,8 @@ def param_vector(p: dict, d: dict, effects: dict, *, frequency_hz: float = 1.0,
     v[P_WFOOT] = 2 * np.pi * p["foot_mode_hz"]
     v[P_ZFOOT] = p["foot_damping_ratio"]
     v[P_JCATCH] = p["catch_kick_ratio"]
+    v[P_FSLOPE] = p["fibre_slope_median"]
+    v[P_FSHAPE] = p["fibre_slope_shape"]
     v[P_HDET] = p["asperity_strength_mN"] * (1.0 + p["rate_strengthening"] * np.log1p(
         p["deterministic_rate_mN_s"] / p["rate_ref_mN_s"]))
     return v

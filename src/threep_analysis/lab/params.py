@@ -44,25 +44,27 @@ DEFAULT_PARAMETERS: dict[str, float] = {
     "mu_claw_forward": 0.33,  # claws sliding forward (away from the body)
     "pin_stiffness_mN_per_mm": 2000.0,
     "pin_damping_ratio": 0.3,
-    "asperity_strength_mN": 10.0,  # median holding strength per claw pair, nominal load, slow rate
+    "asperity_strength_mN": 9.5,  # median holding strength per claw pair, nominal load, slow rate
     "asperity_strength_cv": 0.2,  # lognormal spread (scaled by claw_slip)
     "asperity_spacing_mm": 1.0,  # mean search distance to the next asperity (exponential)
-    "rate_strengthening": 4.35,  # H (1 + k ln(1 + rate / rate_ref)) (Bell-Evans-like)
+    "rate_strengthening": 4.6,  # H (1 + k ln(1 + rate / rate_ref)) (Bell-Evans-like)
     "rate_ref_mN_s": 6000.0,
     "kinetic_ratio": 0.12,  # ploughing force / median holding strength while slipping backward
-    "plough_strengthening": 1.5,
+    "plough_strengthening": 0.75,
     "plough_speed_ref_mm_s": 30.0,  # ploughing strengthens as 1 + k ln(1 + |u| / this)
-    "forward_impact_drag_mN_s2_per_mm2": 6.5e-6,  # pins hitting asperities sliding forward
-    "backward_impact_drag_mN_s2_per_mm2": 3.2e-5,  # pins ploughing fibres backward (~u^2)
-    "catch_skip_speed_mm_s": 470.0,  # catch probability 1 / (1 + (|u| / this)^4) at an asperity
+    "forward_impact_drag_mN_s2_per_mm2": 6.2e-6,  # pins hitting asperities sliding forward
+    "backward_impact_drag_mN_s2_per_mm2": 3.8e-5,  # pins ploughing fibres backward (~u^2)
+    "catch_skip_speed_mm_s": 1350.0,  # catch probability 1 / (1 + (|u| / this)^4) at an asperity
     "pin_vertical_coupling": 0.03,  # vertical force per unit claw force (pin angle)
     "inertial_coupling_mg": 12.0,  # effective moving mass coupling output accel to vertical
     "catch_min_load_ratio": 0.3,  # a pin cannot catch below this fraction of its static load
-    "landing_friction": 6.0,
-    "landing_search_mm": 0.4,  # extra search distance after touchdown at 30 mm/s  # forward speed lost per unit touchdown speed after a bounce
-    "foot_load_coupling_mg": -0.15,  # folded-foot modal mass: claw load -/+ this * w_f^2 y
-    "foot_mode_hz": 140.0,  # vertical mode of the folded cardstock feet
-    "foot_damping_ratio": 0.45,
+    "landing_friction": 9.5,
+    "landing_search_mm": 0.6,  # extra search distance after touchdown at 30 mm/s  # forward speed lost per unit touchdown speed after a bounce
+    "foot_load_coupling_mg": -0.28,  # folded-foot modal mass: claw load -/+ this * w_f^2 y
+    "foot_mode_hz": 165.0,  # vertical mode of the folded cardstock feet
+    "foot_damping_ratio": 0.4,
+    "fibre_slope_median": 0.68,  # pin hooks a fibre only if the fibre is steeper than its path
+    "fibre_slope_shape": 1.8,  # log-logistic spread of fibre slopes (larger = narrower)
     "catch_kick_ratio": 0.006,  # vertical body speed kick per unit claw catch speed
     "deterministic_rate_mN_s": 3e4,  # claw_slip off: pins hold H0 (1 + k ln(1 + this/ref))
     # walls (tunnel)
@@ -109,25 +111,27 @@ RANDOM_RANGES: dict[str, tuple[float, float, str]] = {
     "mu_claw_forward": (0.25, 0.4, "lin"),
     "pin_stiffness_mN_per_mm": (1500.0, 3000.0, "log"),
     "pin_damping_ratio": (0.2, 0.5, "lin"),
-    "asperity_strength_mN": (9.0, 11.0, "lin"),
+    "asperity_strength_mN": (8.5, 10.5, "lin"),
     "asperity_strength_cv": (0.15, 0.35, "lin"),
     "asperity_spacing_mm": (0.7, 1.4, "log"),
     "rate_strengthening": (3.9, 4.8, "lin"),
     "rate_ref_mN_s": (4000.0, 9000.0, "log"),
     "kinetic_ratio": (0.09, 0.15, "lin"),
-    "plough_strengthening": (1.0, 2.0, "lin"),
+    "plough_strengthening": (0.5, 1.0, "lin"),
     "plough_speed_ref_mm_s": (15.0, 60.0, "log"),
-    "forward_impact_drag_mN_s2_per_mm2": (5.2e-6, 8.2e-6, "log"),
-    "backward_impact_drag_mN_s2_per_mm2": (2.5e-5, 4.1e-5, "log"),
-    "catch_skip_speed_mm_s": (350.0, 630.0, "log"),
+    "forward_impact_drag_mN_s2_per_mm2": (5.0e-6, 7.8e-6, "log"),
+    "backward_impact_drag_mN_s2_per_mm2": (3.0e-5, 4.8e-5, "log"),
+    "catch_skip_speed_mm_s": (1000.0, 1800.0, "log"),
     "pin_vertical_coupling": (0.0, 0.06, "lin"),
     "inertial_coupling_mg": (9.0, 15.0, "lin"),
     "catch_min_load_ratio": (0.2, 0.4, "lin"),
-    "landing_friction": (4.0, 8.0, "lin"),
-    "landing_search_mm": (0.25, 0.6, "lin"),
-    "foot_load_coupling_mg": (-0.22, -0.1, "lin"),
-    "foot_mode_hz": (125.0, 155.0, "lin"),
-    "foot_damping_ratio": (0.35, 0.55, "lin"),
+    "landing_friction": (7.0, 12.0, "lin"),
+    "landing_search_mm": (0.45, 0.75, "lin"),
+    "foot_load_coupling_mg": (-0.35, -0.2, "lin"),
+    "foot_mode_hz": (150.0, 180.0, "lin"),
+    "foot_damping_ratio": (0.3, 0.5, "lin"),
+    "fibre_slope_median": (0.55, 0.85, "lin"),
+    "fibre_slope_shape": (1.4, 2.4, "lin"),
     "wall_collision_rate_per_mm": (0.04, 0.15, "log"),
     "wall_collision_speed_loss": (0.15, 0.35, "lin"),
     "wall_rub_force_mN": (0.6, 1.5, "lin"),
@@ -182,7 +186,7 @@ PRESETS: dict[str, dict] = {
         # dip truth: truth-only full-amplitude runs per frequency and setup: pilot_runs
         # runs, then as many as a relative s.e. of rel_se needs, within max_steps steps
         "dip_ensemble_pilot_runs": 6,
-        "dip_ensemble_max_steps": 200000,
+        "dip_ensemble_max_steps": 400000,
         "dip_ensemble_rel_se": 0.03,
         "dip_ensemble_cycles": 12,
         "dip_ensemble_warmup_cycles": 8,
