@@ -101,6 +101,8 @@ def main() -> None:
     print(f"  breakpoints (tunnel, 50 Hz excluded) {tr.two_breakpoints(ft[ft != 50], vt[ft != 50])}; "
           f"dips {dips} (50 Hz depth {pooled.get(50.0, float('nan')):.3f}); half amplitude not slower at "
           f"{[int(x) for x, y in zip(fh, vh, strict=True) if y >= np.interp(x, ft, vt)]} Hz")
+    print("  half / full (tunnel): " + " ".join(
+        f"{y / np.interp(x, ft, vt):.2f}" for x, y in zip(fh, vh, strict=True)))
     print("  claws (free) forward/stick/backward: " + ", ".join(
         f"{f} Hz {c['forward']:.2f}/{c['stick']:.2f}/{c['backward']:.2f}"
         for f, c in claws.items() if f in (10, 30, 70, 110, 170, 250))
