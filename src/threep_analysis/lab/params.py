@@ -17,7 +17,7 @@ EFFECTS: dict[str, float] = {
     "claw_slip": 1.0,  # stochastic claw engagement: asperity strength spread and search distance
     "transmission_compliance": 1.0,  # flexure compliance: L_eff = L (1 - 0.4 s)
     "amplitude_rolloff": 0.0,  # actuator low-pass: corner frequency = rolloff_corner_hz / s
-    "body_resonance": 1.0,  # vertical excitation of the 50 Hz body mode (pin angle + inertia)
+    "body_resonance": 1.0,  # vertical excitation of the 50 Hz body mode (pin angle + inertia) and the foot mode
     "wall_contact": 1.0,  # tunnel wall collisions and rubbing
     "velocity_drag": 0.0,  # resistance growing with speed
 }
@@ -54,17 +54,17 @@ DEFAULT_PARAMETERS: dict[str, float] = {
     "plough_speed_ref_mm_s": 30.0,  # ploughing strengthens as 1 + k ln(1 + |u| / this)
     "forward_impact_drag_mN_s2_per_mm2": 6.2e-6,  # pins hitting asperities sliding forward
     "backward_impact_drag_mN_s2_per_mm2": 3.8e-5,  # pins ploughing fibres backward (~u^2)
-    "catch_skip_speed_mm_s": 1350.0,  # catch probability 1 / (1 + (|u| / this)^4) at an asperity
+    "catch_skip_speed_mm_s": 1350.0,  # fast pins skip: catch probability x 1 / (1 + (|u| / this)^4)
     "pin_vertical_coupling": 0.03,  # vertical force per unit claw force (pin angle)
     "inertial_coupling_mg": 12.0,  # effective moving mass coupling output accel to vertical
     "catch_min_load_ratio": 0.3,  # a pin cannot catch below this fraction of its static load
-    "landing_friction": 9.5,
-    "landing_search_mm": 0.6,  # extra search distance after touchdown at 30 mm/s  # forward speed lost per unit touchdown speed after a bounce
+    "landing_friction": 9.5,  # forward speed lost per unit touchdown speed after a bounce
+    "landing_search_mm": 0.6,  # extra search distance after touchdown at 30 mm/s
     "foot_load_coupling_mg": -0.28,  # folded-foot modal mass: claw load -/+ this * w_f^2 y
     "foot_mode_hz": 165.0,  # vertical mode of the folded cardstock feet
     "foot_damping_ratio": 0.4,
-    "fibre_slope_median": 0.68,  # pin hooks a fibre only if the fibre is steeper than its path
-    "fibre_slope_shape": 1.8,  # log-logistic spread of fibre slopes (larger = narrower)
+    "fibre_slope_median": 0.68,  # hooking: catch probability x 1 / (1 + (|w| / (this |u|))^shape),
+    "fibre_slope_shape": 1.8,  # w = foot-mode pin-tip speed (fibre slopes log-logistic; larger = narrower)
     "catch_kick_ratio": 0.006,  # vertical body speed kick per unit claw catch speed
     "deterministic_rate_mN_s": 3e4,  # claw_slip off: pins hold H0 (1 + k ln(1 + this/ref))
     # walls (tunnel)
