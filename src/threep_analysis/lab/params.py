@@ -79,7 +79,7 @@ DEFAULT_PARAMETERS: dict[str, float] = {
     "heading_correlation_mm": 25.0,
     # instruments
     "wire_stiffness_mN_per_mm": 200.0,  # self-pull: short wire to the fixed sensor
-    "drag_wire_stiffness_mN_per_mm": 1200.0,  # drag: wire + sensor on the stage
+    "drag_wire_stiffness_mN_per_mm": 1000.0,  # drag: wire + sensor on the stage (1200 before LAB 6: sub-peaks)
     "wire_damping_ratio": 0.5,  # wire + sensor mount damping (robot mass on the wire)
     "stage_speed_mm_s": 2.3,
     "force_noise_sd_mN": 0.12,
