@@ -32,6 +32,17 @@ def _speeds(truth, setup, amp):
     return np.array([x[0] for x in c]), np.array([x[1] for x in c])
 
 
+def _segment_slopes(f, v):
+    """Least-squares slopes (mm/s per Hz) over 10-100, 100-170 and 170-250 Hz, 50 Hz excluded."""
+    keep = f != 50
+
+    def slope(lo, hi):
+        m = (f >= lo) & (f <= hi) & keep
+        return np.polyfit(f[m], v[m], 1)[0]
+
+    return slope(10, 100), slope(100, 170), slope(170, 250)
+
+
 def test_paper_preset_is_fast_and_valid(paper):
     ds, truth, elapsed = paper
     assert elapsed < 60.0
@@ -49,13 +60,7 @@ def test_paper_speed_shape(paper):
     _, truth, _ = paper
     for setup, amp in (("tunnel", 1.0), ("free", 1.0)):
         f, v = _speeds(truth, setup, amp)
-        keep = f != 50
-
-        def slope(lo, hi, f=f, v=v, keep=keep):
-            m = (f >= lo) & (f <= hi) & keep
-            return np.polyfit(f[m], v[m], 1)[0]
-
-        s_lo, s_mid, s_hi = slope(10, 100), slope(100, 170), slope(170, 250)
+        s_lo, s_mid, s_hi = _segment_slopes(f, v)
         assert s_mid < 0.25 * s_lo, (setup, s_lo, s_mid, s_hi)
         assert s_hi > s_mid + 0.5, (setup, s_lo, s_mid, s_hi)
         # the 50 Hz dip, narrow: 40 and 60 Hz are not dips
@@ -83,13 +88,7 @@ def test_paper_half_amplitude_has_the_same_shape_and_is_slower(paper):
     fh, vh = _speeds(truth, "tunnel", 0.5)
     assert np.array_equal(ft, fh)
     assert np.all(vh < vt), [(f, h, t) for f, h, t in zip(fh, vh, vt, strict=True) if h >= t]
-    keep = fh != 50
-
-    def slope(lo, hi):
-        m = (fh >= lo) & (fh <= hi) & keep
-        return np.polyfit(fh[m], vh[m], 1)[0]
-
-    s_lo, s_mid, s_hi = slope(10, 100), slope(100, 170), slope(170, 250)
+    s_lo, s_mid, s_hi = _segment_slopes(fh, vh)
     assert s_mid < 0.25 * s_lo, (s_lo, s_mid, s_hi)
     assert s_hi > s_mid + 0.5, (s_lo, s_mid, s_hi)
 
