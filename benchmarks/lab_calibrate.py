@@ -16,7 +16,9 @@ Usage::
 ``{"score", "over", "m"}``; lower is better. The probe's random streams are fixed, so a
 score difference below the probe noise (docs/virtual-lab.md) is not a real difference:
 check a candidate on whole paper-preset generations with other seeds
-(``benchmarks/lab_rows.py``) before adopting it. Used for LAB_VERSION 6.
+(``benchmarks/lab_rows.py``) before adopting it. Used for LAB_VERSION 6 and 7 (for 7 with
+the spreads weighted as much as the means, and the hold's stiffness, strength cv and rate
+reference searched too).
 """
 
 from __future__ import annotations
@@ -41,9 +43,11 @@ SPACE: dict[str, tuple[float, float, bool]] = {  # name: (low, high, log-uniform
     "kinetic_ratio": (0.05, 0.15, False), "plough_strengthening": (0.0, 1.5, False),
     "backward_impact_drag_mN_s2_per_mm2": (2e-5, 5e-5, True),
     "forward_impact_drag_mN_s2_per_mm2": (4e-6, 1e-5, True),
-    "asperity_strength_mN": (8.0, 14.0, False), "rate_strengthening": (3.0, 5.0, False),
+    "asperity_strength_mN": (8.0, 18.0, False), "rate_strengthening": (1.5, 5.0, False),
+    "asperity_strength_cv": (0.08, 0.25, False), "pin_stiffness_mN_per_mm": (150.0, 2000.0, True),
+    "rate_ref_mN_s": (1500.0, 20000.0, True),
     "landing_friction": (4.0, 10.0, False), "landing_search_mm": (0.2, 0.8, False),
-    "asperity_spacing_mm": (0.6, 1.4, True),
+    "asperity_spacing_mm": (0.6, 2.0, True),
 }
 """Constants searched and their ranges."""
 
@@ -80,8 +84,8 @@ def score(m: dict[str, float]) -> float:
     s += sum(max(0.0, 0.8 - m[k]) ** 2 / 0.1 for k in ("rt", "rf")) + max(0.0, 0.5 - m["rh"]) ** 2 / 0.1
     s += ((m["v250"] - 434) / 25) ** 2 + max(0.0, m["rmax"] - 0.85) ** 2 / 0.005
     s += max(0.0, 0.13 - m["d50"]) ** 2 / 0.0004 + 2 * m["nd"]
-    s += ((m["dm"] - 21.1) / 2) ** 2 + 0.5 * ((m["ds"] - 3.4) / 2) ** 2
-    s += ((m["sm"] - 47) / 6) ** 2 + 0.5 * ((m["ss"] - 18) / 10) ** 2
+    s += ((m["dm"] - 21.1) / 2) ** 2 + ((m["ds"] - 3.4) / 1.5) ** 2
+    s += ((m["sm"] - 47) / 6) ** 2 + ((m["ss"] - 18) / 6) ** 2
     s += 0.5 * ((m["pfwd"] - 0.559) / 0.05) ** 2
     return float(s)
 
