@@ -98,7 +98,10 @@ def test_paper_forces_match_the_paper(paper):
     q, sd = truth["quantities"], truth["quantity_sd"]
     assert q["friction.drag_peak_force_mN"] == pytest.approx(21.1, rel=0.15)
     assert q["friction.self_pull_peak_force_mN"] == pytest.approx(47.0, rel=0.15)
-    # known miss (docs/virtual-lab.md): the per-cycle self-pull spread is ~2x the paper's
-    assert 10.0 < sd["friction.self_pull_peak_force_mN"] < 50.0
+    # spreads (paper: 21.1 +- 3.4 and 47 +- 18 mN). LAB_VERSION 6 failed both (6.5 and 41.8
+    # mN); LAB 7's softer hold gives 3.1 and 25.2. The self-pull spread is still wider than
+    # the paper's (known gap, docs/virtual-lab.md), hence the looser bound.
+    assert 0.5 * 3.4 < sd["friction.drag_peak_force_mN"] < 1.5 * 3.4
+    assert 0.5 * 18.0 < sd["friction.self_pull_peak_force_mN"] < 1.75 * 18.0
     assert q["friction.mu_minus"] == pytest.approx(0.33, rel=0.1)
     assert q["friction.mu_plus"] == pytest.approx(9.6, rel=0.15)

@@ -39,7 +39,7 @@ from threep_analysis.lab.transmission import effective_length_mm, input_mm, outp
 __all__ = ["EFFECTS", "PRESETS", "DEFAULT_PARAMETERS", "RANDOM_RANGES", "dataset_parameters",
            "expected_speeds", "generate_dataset"]
 
-LAB_VERSION = "6"
+LAB_VERSION = "7"
 DT_MAX_S = 2e-5
 N_DRAWS = 200_000
 ENSEMBLE_DRAWS = 8192  # asperity draws per claw of an ensemble run (recycled)

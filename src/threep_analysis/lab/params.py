@@ -42,30 +42,30 @@ DEFAULT_PARAMETERS: dict[str, float] = {
     # contacts
     "mu_skid": 0.33,  # chassis skid Coulomb friction
     "mu_claw_forward": 0.33,  # claws sliding forward (away from the body)
-    "pin_stiffness_mN_per_mm": 2000.0,
+    "pin_stiffness_mN_per_mm": 600.0,
     "pin_damping_ratio": 0.3,
-    "asperity_strength_mN": 9.5,  # median holding strength per claw pair, nominal load, slow rate
-    "asperity_strength_cv": 0.2,  # lognormal spread (scaled by claw_slip)
-    "asperity_spacing_mm": 1.0,  # mean search distance to the next asperity (exponential)
-    "rate_strengthening": 4.6,  # H (1 + k ln(1 + rate / rate_ref)) (Bell-Evans-like)
-    "rate_ref_mN_s": 6000.0,
-    "kinetic_ratio": 0.12,  # ploughing force / median holding strength while slipping backward
-    "plough_strengthening": 0.75,
+    "asperity_strength_mN": 12.4,  # median holding strength per claw pair, nominal load, slow rate
+    "asperity_strength_cv": 0.12,  # lognormal spread (scaled by claw_slip)
+    "asperity_spacing_mm": 1.4,  # mean search distance to the next asperity (exponential)
+    "rate_strengthening": 2.8,  # H (1 + k ln(1 + rate / rate_ref)) (Bell-Evans-like)
+    "rate_ref_mN_s": 4800.0,
+    "kinetic_ratio": 0.1,  # ploughing force / median holding strength while slipping backward
+    "plough_strengthening": 0.64,
     "plough_speed_ref_mm_s": 30.0,  # ploughing strengthens as 1 + k ln(1 + |u| / this)
-    "forward_impact_drag_mN_s2_per_mm2": 6.2e-6,  # pins hitting asperities sliding forward
+    "forward_impact_drag_mN_s2_per_mm2": 6.0e-6,  # pins hitting asperities sliding forward
     "backward_impact_drag_mN_s2_per_mm2": 3.8e-5,  # pins ploughing fibres backward (~u^2)
-    "catch_skip_speed_mm_s": 1350.0,  # fast pins skip: catch probability x 1 / (1 + (|u| / this)^4)
+    "catch_skip_speed_mm_s": 2000.0,  # fast pins skip: catch probability x 1 / (1 + (|u| / this)^4)
     "pin_vertical_coupling": 0.03,  # vertical force per unit claw force (pin angle)
     "inertial_coupling_mg": 12.0,  # effective moving mass coupling output accel to vertical
     "catch_min_load_ratio": 0.3,  # a pin cannot catch below this fraction of its static load
-    "landing_friction": 9.5,  # forward speed lost per unit touchdown speed after a bounce
-    "landing_search_mm": 0.6,  # extra search distance after touchdown at 30 mm/s
-    "foot_load_coupling_mg": -0.28,  # folded-foot modal mass: claw load -/+ this * w_f^2 y
-    "foot_mode_hz": 165.0,  # vertical mode of the folded cardstock feet
-    "foot_damping_ratio": 0.4,
-    "fibre_slope_median": 0.68,  # hooking: catch probability x 1 / (1 + (|w| / (this |u|))^shape),
-    "fibre_slope_shape": 1.8,  # w = foot-mode pin-tip speed (fibre slopes log-logistic; larger = narrower)
-    "catch_kick_ratio": 0.006,  # vertical body speed kick per unit claw catch speed
+    "landing_friction": 7.5,  # forward speed lost per unit touchdown speed after a bounce
+    "landing_search_mm": 0.7,  # extra search distance after touchdown at 30 mm/s
+    "foot_load_coupling_mg": -0.23,  # folded-foot modal mass: claw load -/+ this * w_f^2 y
+    "foot_mode_hz": 177.0,  # vertical mode of the folded cardstock feet
+    "foot_damping_ratio": 0.39,
+    "fibre_slope_median": 0.43,  # hooking: catch probability x 1 / (1 + (|w| / (this |u|))^shape),
+    "fibre_slope_shape": 2.1,  # w = foot-mode pin-tip speed (fibre slopes log-logistic; larger = narrower)
+    "catch_kick_ratio": 0.008,  # vertical body speed kick per unit claw catch speed
     "deterministic_rate_mN_s": 3e4,  # claw_slip off: pins hold H0 (1 + k ln(1 + this/ref))
     # walls (tunnel)
     "wall_collision_rate_per_mm": 0.08,
@@ -101,7 +101,7 @@ RANDOM_RANGES: dict[str, tuple[float, float, str]] = {
     "alpha0_deg": (8.0, 12.0, "lin"),
     "input_swing_um": (440.0, 520.0, "lin"),
     "foot_lever_gain": (1.3, 1.65, "lin"),
-    "catch_kick_ratio": (0.0045, 0.0075, "log"),
+    "catch_kick_ratio": (0.006, 0.01, "log"),
     "deterministic_rate_mN_s": (1e4, 1e5, "log"),
     "compliance_length_loss": (0.3, 0.5, "lin"),
     "rolloff_corner_hz": (180.0, 350.0, "lin"),
@@ -109,29 +109,29 @@ RANDOM_RANGES: dict[str, tuple[float, float, str]] = {
     "claw_offset_mm": (6.0, 8.0, "lin"),
     "mu_skid": (0.25, 0.4, "lin"),
     "mu_claw_forward": (0.25, 0.4, "lin"),
-    "pin_stiffness_mN_per_mm": (1500.0, 3000.0, "log"),
+    "pin_stiffness_mN_per_mm": (450.0, 800.0, "log"),
     "pin_damping_ratio": (0.2, 0.5, "lin"),
-    "asperity_strength_mN": (8.5, 10.5, "lin"),
-    "asperity_strength_cv": (0.15, 0.35, "lin"),
-    "asperity_spacing_mm": (0.7, 1.4, "log"),
-    "rate_strengthening": (3.9, 4.8, "lin"),
-    "rate_ref_mN_s": (4000.0, 9000.0, "log"),
-    "kinetic_ratio": (0.09, 0.15, "lin"),
-    "plough_strengthening": (0.5, 1.0, "lin"),
+    "asperity_strength_mN": (11.0, 14.0, "lin"),
+    "asperity_strength_cv": (0.08, 0.16, "lin"),
+    "asperity_spacing_mm": (1.0, 2.0, "log"),
+    "rate_strengthening": (2.4, 3.2, "lin"),
+    "rate_ref_mN_s": (3200.0, 7200.0, "log"),
+    "kinetic_ratio": (0.08, 0.12, "lin"),
+    "plough_strengthening": (0.4, 0.9, "lin"),
     "plough_speed_ref_mm_s": (15.0, 60.0, "log"),
     "forward_impact_drag_mN_s2_per_mm2": (5.0e-6, 7.8e-6, "log"),
     "backward_impact_drag_mN_s2_per_mm2": (3.0e-5, 4.8e-5, "log"),
-    "catch_skip_speed_mm_s": (1000.0, 1800.0, "log"),
+    "catch_skip_speed_mm_s": (1500.0, 2700.0, "log"),
     "pin_vertical_coupling": (0.0, 0.06, "lin"),
     "inertial_coupling_mg": (9.0, 15.0, "lin"),
     "catch_min_load_ratio": (0.2, 0.4, "lin"),
-    "landing_friction": (7.0, 12.0, "lin"),
-    "landing_search_mm": (0.45, 0.75, "lin"),
-    "foot_load_coupling_mg": (-0.35, -0.2, "lin"),
-    "foot_mode_hz": (150.0, 180.0, "lin"),
+    "landing_friction": (6.0, 9.0, "lin"),
+    "landing_search_mm": (0.55, 0.85, "lin"),
+    "foot_load_coupling_mg": (-0.3, -0.16, "lin"),
+    "foot_mode_hz": (160.0, 195.0, "lin"),
     "foot_damping_ratio": (0.3, 0.5, "lin"),
-    "fibre_slope_median": (0.55, 0.85, "lin"),
-    "fibre_slope_shape": (1.4, 2.4, "lin"),
+    "fibre_slope_median": (0.35, 0.52, "lin"),
+    "fibre_slope_shape": (1.6, 2.6, "lin"),
     "wall_collision_rate_per_mm": (0.04, 0.15, "log"),
     "wall_collision_speed_loss": (0.15, 0.35, "lin"),
     "wall_rub_force_mN": (0.6, 1.5, "lin"),
