@@ -10,9 +10,9 @@ contact states:
   has travelled the (random) distance to the next asperity, where it catches unless it is
   too fast (skips) or its tip path, lifted by the foot mode, is steeper than the fibre
   (fibre hooking: the catch loss that depends on the frequency, not the amplitude);
-* ``ENGAGED`` - the pin is caught on an asperity: a stiff pin spring holds it; the hold
-  breaks when the pin force exceeds the asperity's strength, which scales with the claw's
-  normal load and grows logarithmically with loading rate.
+* ``ENGAGED`` - the pin is caught on an asperity: a pin spring (pin, foot and fibre in
+  series) holds it; the hold breaks when the pin force exceeds the asperity's strength,
+  which scales with the claw's normal load and grows logarithmically with loading rate.
 
 The pins move ``foot_lever_gain`` times the transmission output (folded feet). A
 folded-foot vertical mode driven by the pin acceleration moves the pin tips vertically

@@ -42,7 +42,7 @@ DEFAULT_PARAMETERS: dict[str, float] = {
     # contacts
     "mu_skid": 0.33,  # chassis skid Coulomb friction
     "mu_claw_forward": 0.33,  # claws sliding forward (away from the body)
-    "pin_stiffness_mN_per_mm": 600.0,
+    "pin_stiffness_mN_per_mm": 600.0,  # hold compliance: pin + cardstock foot + fibre (2000 before LAB 7)
     "pin_damping_ratio": 0.3,
     "asperity_strength_mN": 12.4,  # median holding strength per claw pair, nominal load, slow rate
     "asperity_strength_cv": 0.12,  # lognormal spread (scaled by claw_slip)
