@@ -20,12 +20,14 @@ import sys
 
 import numpy as np
 
+from threep_analysis.lab.truth import linear_slope
+
 FREQS = (10, 30, 40, 50, 60, 100, 120, 150, 170, 200, 250)
 
 
 def _slope(d: dict[float, float], lo: float, hi: float) -> float:
-    f = np.array([k for k in d if lo <= k <= hi and k != 50])
-    return float(np.polyfit(f, [d[k] for k in f], 1)[0])
+    f = [k for k in d if lo <= k <= hi and k != 50]
+    return linear_slope(f, [d[k] for k in f])
 
 
 def rows(t: dict) -> list[str]:
@@ -36,17 +38,16 @@ def rows(t: dict) -> list[str]:
         cond.setdefault((c["setup"], c["amplitude"]), {})[c["frequency_hz"]] = c["mean_speed_mm_s"]
     tun, fre, hal = cond[("tunnel", 1.0)], cond[("free", 1.0)], cond[("tunnel", 0.5)]
     ens = {s: {float(k): v["mean"] for k, v in e.items()} for s, e in t["ensemble_speed_mm_s"].items()}
-    frac: dict[float, list] = {}
+    free: dict[float, list[dict]] = {}  # free-run trial truths per frequency
     for k, v in t["trials"].items():
         if k.startswith("loc_free"):
-            frac.setdefault(v["frequency_hz"], []).append(v["claw_fractions"])
+            free.setdefault(v["frequency_hz"], []).append(v)
 
     def fmean(f: float, key: str) -> float:
-        return float(np.mean([x[key] for x in frac[f]]))
+        return float(np.mean([v["claw_fractions"][key] for v in free[f]]))
 
     def vsd(f: float) -> float:
-        return float(np.mean([v["vertical_sd_mm"] for k, v in t["trials"].items()
-                              if k.startswith("loc_free") and v["frequency_hz"] == f]))
+        return float(np.mean([v["vertical_sd_mm"] for v in free[f]]))
 
     depth = q["locomotion.dip_rel_depth"]
     top = sorted(depth.items(), key=lambda kv: -kv[1])[:2]
