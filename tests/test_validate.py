@@ -288,7 +288,7 @@ CASES = [
      "trials.csv", "escapes the dataset folder"),
     ("file_symlink_out", _symlink_out, "trials.csv", "resolves outside the dataset folder"),
     ("file_used_twice", lambda r: _set(r, "stop_tunnel_1", "file", LOC3D), "trials.csv",
-     "also used by row"),
+     "also used by trial 'loc_free_f050' (row 3)"),
     ("force_file_for_locomotion", lambda r: _set(r, "loc_free_f050", "file", DRAG),
      "trials.csv", "locomotion needs a DLTdv"),
     ("tracks_for_claw_drag", lambda r: _set(r, "drag_1", "file", LOC3D), "trials.csv",

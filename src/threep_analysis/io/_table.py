@@ -5,8 +5,8 @@ Rows are numbered as a spreadsheet shows them (header = row 1, first data row = 
 The numeric body is read by a compiled byte parser first (:func:`parse_plain_csv`): it
 accepts only the plain layout our writers and DLTdv produce (comma-separated decimal
 numbers, ``NaN`` spellings, ``\\n`` or ``\\r\\n`` line ends) and only numbers it can
-convert exactly (see there), and gives up on anything else. Then the careful pandas
-reader runs instead and produces the values or the row/column-named problems, so
+convert exactly (see there), and gives up on anything else. Then the careful reader
+(:func:`read_numeric_careful`, every cell through :func:`parse_number`) runs instead and produces the values or the row/column-named problems, so
 behaviour and messages do not depend on which path ran; on files both accept, the
 values are bit-identical (tested).
 """
@@ -19,27 +19,112 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 from numba import njit
 
 from threep_analysis.io.errors import DataError
 
 NA_VALUES = ["", "NaN", "nan", "NAN"]
-"""Cells read as NaN: empty, NaN, nan, NAN."""
+"""Cells read as NaN: empty, NaN, nan, NAN (the only spellings of "untracked")."""
+
+NUMBER_RE = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
+"""The one number grammar of every data file and of trials.csv: an optional sign, ASCII
+decimal digits with an optional point, an optional exponent. Other spellings Python's
+``float`` accepts (``1_0``, ``inf``, ``infinity``, non-ASCII digits, ...) are refused."""
+
+MAX_HEADER_BYTES = 65536
+"""A header row longer than this (bytes) is refused before anything is allocated."""
+MAX_COLUMNS = 2048
+"""A header with more cells than this is refused."""
+MAX_FILE_BYTES = 512 * 2**20
+"""A data file larger than this (512 MiB, ~10^7 rows of 9 DLTdv columns) is refused
+before it is read."""
+MAX_ROW_BYTES_PER_CELL = 48
+"""Bytes one cell may need (``-12345.123456789e-10`` plus the comma, generously): a file
+larger than ``(rows allowed) x columns x this`` cannot be a table of this header."""
+MAX_ROWS = 5_000_000
+"""Most data rows a data file may have (DLTdv or force trace)."""
+MAX_QUOTED_CHARS = 40
+"""A cell or column name quoted in a message is cut to this many characters."""
+MAX_REPEATS = 3
+"""Occurrences of one kind of problem listed per file; the rest are counted
+("and N more like this")."""
 
 
 @dataclass(frozen=True)
 class Issue:
-    """One problem found in a file: ``location`` (e.g. ``row 5, column pt1_X``) and text."""
+    """One problem found in a file: ``location`` (e.g. ``row 5, column pt1_X``) and text.
+
+    ``warning``: accepted, but reported (validate report and run log) instead of refused."""
 
     location: str
     message: str
+    warning: bool = False
+
+
+def quoted(text: str) -> str:
+    """``repr`` of ``text`` cut to :data:`MAX_QUOTED_CHARS` (bounded messages)."""
+    if len(text) > MAX_QUOTED_CHARS:
+        return repr(text[:MAX_QUOTED_CHARS]) + f"... ({len(text)} characters)"
+    return repr(text)
+
+
+def short(text: str) -> str:
+    """``text`` cut to :data:`MAX_QUOTED_CHARS` characters (for column names)."""
+    return text if len(text) <= MAX_QUOTED_CHARS else text[:MAX_QUOTED_CHARS] + "..."
+
+
+def parse_number(cell: str) -> tuple[float | None, str | None]:
+    """The one cell parser: ``(value, None)`` or ``(None, reason)``.
+
+    Surrounding spaces and one pair of double quotes are ignored. ``NA_VALUES`` give NaN;
+    anything else must match :data:`NUMBER_RE` and be finite as a double (``1e400`` is
+    refused: it overflows)."""
+    s = cell.strip()
+    if len(s) >= 2 and s[0] == s[-1] == '"':
+        s = s[1:-1].strip()
+    if s in NA_VALUES:
+        return float("nan"), None
+    if not NUMBER_RE.fullmatch(s):
+        if s.lstrip("+-").lower() in ("inf", "infinity"):
+            return None, f"infinite value {quoted(s)} (only finite numbers or NaN allowed)"
+        return None, f"not a number: {quoted(s)}"
+    v = float(s)
+    if not np.isfinite(v):
+        return None, f"number {quoted(s)} is out of range (overflows a double)"
+    return v, None
+
+
+def _kind_key(issue: Issue) -> str:
+    strip = re.compile(r"'[^']*'|\"[^\"]*\"|[-+0-9.e]+")
+    return strip.sub("#", re.sub(r"column \S+", "column", issue.location)) + "|" + \
+        strip.sub("#", issue.message)
+
+
+def cap_issues(issues: list[Issue], n: int = MAX_REPEATS) -> list[Issue]:
+    """The first ``n`` issues of each kind (same text up to numbers and quoted values),
+    then one ``and K more like this`` issue per kind."""
+    count: dict[str, int] = {}
+    out: list[Issue] = []
+    last: dict[str, Issue] = {}
+    for i in issues:
+        k = _kind_key(i)
+        count[k] = count.get(k, 0) + 1
+        if count[k] <= n:
+            out.append(i)
+            last[k] = i
+    for k, c in count.items():
+        if c > n:
+            first = last[k]
+            out.append(Issue("", f"and {c - n} more like this ({first.message[:60]}...)",
+                             first.warning))
+    return out
 
 
 def raise_issues(path: Path, issues: list[Issue]) -> None:
     """Raise one DataError for ``issues`` of ``path`` (``.problems``: one line each)."""
     if not issues:
         issues = [Issue("", "unreadable or malformed file")]
+    issues = cap_issues(issues)
     lines = [f"{path}, {i.location}: {i.message}" if i.location else f"{path}: {i.message}"
              for i in issues]
     raise DataError(lines[0] if len(lines) == 1 else f"{len(lines)} problems in {path}: "
@@ -47,30 +132,77 @@ def raise_issues(path: Path, issues: list[Issue]) -> None:
 
 
 def read_header(path: Path) -> tuple[list[str] | None, list[Issue]]:
-    """The stripped header cells of a CSV, or ``(None, issues)``."""
+    """The stripped header cells of a CSV, or ``(None, issues)``.
+
+    At most :data:`MAX_HEADER_BYTES` are read; a longer first line, NUL bytes, text that
+    is not UTF-8 or more than :data:`MAX_COLUMNS` cells are refused (without quoting the
+    file's bytes)."""
     if not path.is_file():
         return None, [Issue("", "file not found")]
     try:
-        with open(path, encoding="utf-8-sig", newline="") as fh:
-            first = fh.readline()
-    except (OSError, UnicodeDecodeError) as exc:
-        return None, [Issue("", f"cannot read file ({exc})")]
-    first = first.rstrip("\r\n")
-    if first.strip() == "":
+        with open(path, "rb") as fh:
+            head = fh.read(MAX_HEADER_BYTES + 1)
+    except OSError as exc:
+        return None, [Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")]
+    nl = head.find(b"\n")
+    first = head if nl < 0 else head[:nl]
+    if nl < 0 and len(head) > MAX_HEADER_BYTES:
+        return None, [Issue("row 1", f"header row longer than {MAX_HEADER_BYTES} bytes "
+                            "(not a DLTdv or force CSV)")]
+    if b"\x00" in first:
+        return None, [Issue("row 1", "binary content (NUL bytes); expected a text CSV")]
+    try:
+        text = first.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        return None, [Issue("row 1", f"not UTF-8 text (byte {exc.start + 1} of the header)")]
+    text = text.rstrip("\r\n")
+    if text.strip() == "":
         return None, [Issue("row 1", "empty file or empty header row (expected a DLTdv header)")]
-    cols = [c.strip().strip('"') for c in first.split(",")]
+    cols = [c.strip().strip('"') for c in text.split(",")]
+    if len(cols) > MAX_COLUMNS:
+        return None, [Issue("row 1", f"{len(cols)} header cells, more than the limit "
+                            f"{MAX_COLUMNS}")]
     return cols, []
 
 
-def read_numeric(path: Path, cols: list[str]) -> tuple[np.ndarray | None, list[Issue]]:
-    """Read the data rows of a one-header CSV as float; issues for non-numeric cells.
+def _size_issue(path: Path, n_cols: int) -> Issue | None:
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        return Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")
+    need = MAX_HEADER_BYTES + MAX_ROWS * max(n_cols, 1) * MAX_ROW_BYTES_PER_CELL
+    limit = min(MAX_FILE_BYTES, need)
+    if size > limit:
+        return Issue("", f"file is {size} bytes, more than a table of {n_cols} column(s) "
+                     f"may need (limit {limit} bytes); not read")
+    return None
 
-    The compiled parser (:func:`parse_plain_csv`) handles plain files; anything it does
-    not accept goes through the careful pandas reader (:func:`read_numeric_careful`)."""
+
+def read_numeric(path: Path, cols: list[str]) -> tuple[np.ndarray | None, list[Issue]]:
+    """Read the data rows of a one-header CSV as float; issues for bad cells or rows.
+
+    The file's size is checked against the header first (:func:`_size_issue`), and NUL
+    bytes are refused before parsing. The compiled parser (:func:`parse_plain_csv`)
+    handles plain files; anything it does not accept goes through the careful reader
+    (:func:`read_numeric_careful`), which uses :func:`parse_number` for every cell."""
+    big = _size_issue(path, len(cols))
+    if big is not None:
+        return None, [big]
     buf = _read_padded(path)
     if buf is not None:
+        body = buf[: buf.size - _PAD.size]
+        nul = np.flatnonzero(body == 0)
+        if nul.size:
+            row = int(np.count_nonzero(body[: nul[0]] == 10)) + 1
+            return None, [Issue(f"row {row}", "binary content (NUL bytes); expected a text "
+                                "CSV; not parsed")]
         data = parse_plain_csv(buf, len(cols), padded=True)
+        unnamed = [j for j, c in enumerate(cols) if c == ""]
+        if data is not None and unnamed and not np.isnan(data[:, unnamed]).all():
+            data = None  # a value under an empty column name: the careful reader says where
         if data is not None:
+            if data.shape[0] > MAX_ROWS:
+                return None, [Issue("", f"{data.shape[0]} data rows, more than {MAX_ROWS}")]
             return data, []
     return read_numeric_careful(path, cols)
 
@@ -306,47 +438,63 @@ def _parse_plain_kernel(b, n, n_cols, out, pow10):  # pragma: no cover - compile
 def read_numeric_careful(
     path: Path, cols: list[str]
 ) -> tuple[np.ndarray | None, list[Issue]]:
-    """The pandas reader of :func:`read_numeric`: any CSV pandas accepts, one issue per
-    column with non-numeric cells (first such row named), or a ragged-row issue."""
-    issues: list[Issue] = []
+    """The careful reader of :func:`read_numeric`: every cell through
+    :func:`parse_number`, every row's cell count against the header's.
+
+    A row with more cells than the header, or fewer (a truncated row, last or mid-file),
+    is refused with its row number; the only exception is the header's own trailing
+    empty-named columns (a trailing comma on every line, as spreadsheets and DLTdv
+    exports write): rows may have or lack them, and their cells must be empty. Empty
+    lines are skipped. Problems are capped per kind (:func:`cap_issues`)."""
+    n_cols = len(cols)
+    n_named = n_cols
+    while n_named > 0 and cols[n_named - 1] == "":
+        n_named -= 1
     try:
-        df = pd.read_csv(
-            path,
-            header=None,
-            skiprows=1,
-            names=list(range(len(cols))),
-            na_values=NA_VALUES,
-            keep_default_na=False,
-            skip_blank_lines=True,
-            encoding="utf-8-sig",
-            dtype=None,
-            engine="c",
-        )
-    except pd.errors.EmptyDataError:
-        return np.empty((0, len(cols))), []
-    except (pd.errors.ParserError, ValueError) as exc:
-        msg = str(exc)
-        m = re.search(r"line (\d+), saw (\d+)", msg)
-        if m:
-            return None, [Issue(f"row {int(m.group(1))}",
-                                f"{m.group(2)} cells but the header has {len(cols)} columns")]
-        return None, [Issue("", f"cannot parse CSV ({msg.strip()})")]
-    out = np.empty((len(df), len(cols)))
-    for j in range(len(cols)):
-        s = df[j]
-        if pd.api.types.is_numeric_dtype(s) and not pd.api.types.is_bool_dtype(s):
-            out[:, j] = s.to_numpy(dtype=float, na_value=np.nan)
+        raw = path.read_bytes()
+    except OSError as exc:
+        return None, [Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")]
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        row = raw[: exc.start].count(b"\n") + 1
+        return None, [Issue(f"row {row}", "not UTF-8 text; expected a plain CSV")]
+    lines = text.split("\n")
+    issues: list[Issue] = []
+    values: list[list[float]] = []
+    nan = float("nan")
+    for li in range(1, len(lines)):
+        line = lines[li]
+        if line.endswith("\r"):
+            line = line[:-1]
+        if line.strip() == "":
             continue
-        raw = s.astype(object)
-        num = pd.to_numeric(raw, errors="coerce")
-        bad = num.isna().to_numpy() & raw.notna().to_numpy()
-        if bad.any():
-            idx = np.flatnonzero(bad)
-            first = int(idx[0])
-            more = f" ({idx.size} such cells in this column)" if idx.size > 1 else ""
-            issues.append(Issue(f"row {first + 2}, column {cols[j]}",
-                                f"not a number: {str(raw.iloc[first])!r}{more}"))
-        out[:, j] = num.to_numpy(dtype=float, na_value=np.nan)
-    return (None if issues else out), issues
-
-
+        r = li + 1
+        cells = line.split(",")
+        k = len(cells)
+        if k > n_cols or k < n_named:
+            what = "more" if k > n_cols else "fewer"
+            issues.append(Issue(f"row {r}", f"{k} cells but the header has {n_named} columns "
+                                f"({what} cells than the header: a shifted or truncated row?)"))
+            continue
+        row_vals = [nan] * n_cols
+        for j, cell in enumerate(cells):
+            if j >= n_named:
+                if cell.strip() != "":
+                    issues.append(Issue(f"row {r}, column {j + 1}",
+                                        f"value {quoted(cell.strip())} in a column without a "
+                                        "header name"))
+                continue
+            v, why = parse_number(cell)
+            if why:
+                issues.append(Issue(f"row {r}, column {short(cols[j])}", why))
+            else:
+                row_vals[j] = v
+        values.append(row_vals)
+        if len(values) > MAX_ROWS:
+            return None, [Issue("", f"more than {MAX_ROWS} data rows")]
+    if issues:
+        return None, cap_issues(issues)
+    if not values:
+        return np.empty((0, n_cols)), []
+    return np.array(values, dtype=float), []

@@ -10,6 +10,7 @@ programmatically (e.g. by the virtual lab).
 
 from __future__ import annotations
 
+import logging
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,21 +20,25 @@ import pandas as pd
 import yaml
 
 from threep_analysis.atomic import write_csv, write_text
-from threep_analysis.io._table import raise_issues
+from threep_analysis.io._table import parse_number, raise_issues
 from threep_analysis.io.dlt import read_coefs, reconstruct
-from threep_analysis.io.dltdv import read_xypts, read_xyzpts, read_xyzres, sibling
+from threep_analysis.io.dltdv import read_xypts, read_xyzpts, read_xyzres
 from threep_analysis.io.errors import DataError
+from threep_analysis.io.paths import dataset_file, resolve_sibling
 from threep_analysis.io.validate import (
     BENCH,
     OPTIONAL_COLUMNS,
     REQUIRED_COLUMNS,
     check_relpath,
+    errors_of,
     file_kind,
     format_report,
     load_yaml,
     read_trials_raw,
     validate_dataset,
 )
+
+log = logging.getLogger(__name__)
 
 NUMERIC_COLUMNS = ("frequency_hz", "amplitude", "rate_hz")
 
@@ -99,8 +104,9 @@ class Dataset:
 def _typed_trials(raw: pd.DataFrame) -> pd.DataFrame:
     df = pd.DataFrame({"trial": raw["trial"].astype(str)})
     for c in REQUIRED_COLUMNS[1:]:
-        if c in NUMERIC_COLUMNS:
-            df[c] = pd.to_numeric(raw[c].replace("", np.nan), errors="coerce").astype(float)
+        if c in NUMERIC_COLUMNS:  # the validator's parser: no spelling it refuses is read
+            df[c] = np.array([v if v is not None else np.nan
+                              for v in (parse_number(x)[0] for x in raw[c])], dtype=float)
         else:
             df[c] = raw[c].astype(str)
     for c in OPTIONAL_COLUMNS:
@@ -123,17 +129,26 @@ def load_dataset(path: str | os.PathLike, validate: bool = True,
     root = Path(path)
     if validate:
         problems = validate_dataset(root, experiments=experiments)
-        if problems:
-            raise DataError(format_report(problems, root).rstrip("\n"),
-                            [str(p) for p in problems])
-    if not (root / "dataset.yaml").is_file() or not (root / "trials.csv").is_file():
+        errors = errors_of(problems)
+        if errors:
+            raise DataError(format_report(errors, root).rstrip("\n"),
+                            [str(p) for p in errors])
+        for p in problems:  # accepted with a warning: into the run log (stderr)
+            log.warning("%s: %s", root, p)
+    yaml_path, why_y = dataset_file(root, "dataset.yaml")
+    trials_path, why_t = dataset_file(root, "trials.csv")
+    if why_y or why_t:
+        raise DataError(f"{root}: " + "; ".join(
+            f"{n}: {w}" for n, w in (("dataset.yaml", why_y), ("trials.csv", why_t)) if w))
+    if yaml_path is None or trials_path is None or not yaml_path.is_file() or \
+            not trials_path.is_file():
         raise DataError(f"{root}: not a dataset folder (needs dataset.yaml and trials.csv)")
-    meta, issues = load_yaml(root / "dataset.yaml")
+    meta, issues = load_yaml(yaml_path)
     if issues:
         raise_issues(Path("dataset.yaml"), issues)
     if not isinstance(meta, dict):
         raise DataError("dataset.yaml: must be a mapping of keys (format_version, name, ...)")
-    raw, issues = read_trials_raw(root / "trials.csv")
+    raw, issues = read_trials_raw(trials_path)
     if issues or raw is None:
         raise_issues(Path("trials.csv"), issues)
     missing = [c for c in REQUIRED_COLUMNS if c not in raw.columns]
@@ -200,11 +215,23 @@ def load_track(ds: Dataset, trial_id: str) -> pd.DataFrame:
             return _flip(uv, cams.get("image_height_px"), "instruments.cameras.image_height_px")
         return uv
 
+    count = cams.get("count")
+    max_cams = count if isinstance(count, int) and not isinstance(count, bool) and \
+        count >= 1 else None
+    heights = cams.get("image_height_px")
+    heights = heights if isinstance(heights, list) else None
+
+    def sib(k: str) -> Path | None:
+        sp, srel, why = resolve_sibling(ds.root, rel, k)
+        if why:  # never opened, never quoted
+            raise DataError(f"{srel}: sibling {k} file of trial {trial_id}: {why}")
+        return sp
+
     if kind == "xyzpts":
         pts = read_xyzpts(path)
-        sres, sxy = sibling(path, "xyzres"), sibling(path, "xypts")
-        res = read_xyzres(sres) if sres.is_file() else {}
-        xy = read_xypts(sxy) if sxy.is_file() else {}
+        sres, sxy = sib("xyzres"), sib("xypts")
+        res = read_xyzres(sres) if sres is not None else {}
+        xy = read_xypts(sxy, max_cams, heights) if sxy is not None else {}
         for role, name in roles.items():
             a = _pick(pts, name, role, rel)
             n = a.shape[0]
@@ -214,7 +241,11 @@ def load_track(ds: Dataset, trial_id: str) -> pd.DataFrame:
             if name in xy and xy[name].shape[0] == n:
                 add_cams(role, to_bottom_left(xy[name]))
     elif kind == "xypts":
-        pts = read_xypts(path)
+        if exp in BENCH:
+            bh = (instruments.get("bench_camera") or {}).get("image_height_px")
+            pts = read_xypts(path, None, [bh] if isinstance(bh, int | float) else None)
+        else:
+            pts = read_xypts(path, max_cams, heights)
         if exp in BENCH:
             bench = instruments.get("bench_camera") or {}
             scale = bench.get("mm_per_px")

@@ -21,9 +21,66 @@ import numpy as np
 from numba import njit
 
 from threep_analysis.atomic import atomic_path
-from threep_analysis.io._table import Issue, raise_issues
+from threep_analysis.io._table import Issue, cap_issues, parse_number, raise_issues
 
 N_COEFS = 11
+
+
+MAX_COEF_BYTES = 65536
+"""A DLT coefficient file larger than this (bytes) is refused before it is read."""
+MIN_ROW_SINE = 1e-6
+"""A camera whose image-x and image-y coefficient rows (L1-L3, L5-L7) are closer to
+parallel than this sine (or zero) gives one equation, not two: refused as degenerate."""
+MIN_SYSTEM_CONDITION = 1e-6
+"""Smallest allowed ratio of singular values of the (row-normalised) reconstruction
+system at the lab origin, all cameras together; below it the calibration cannot
+reconstruct a point (identical or collinear cameras)."""
+
+
+def coef_issues(coefs: np.ndarray) -> list[Issue]:
+    """Degenerate calibrations, checked once when the file is read: a camera whose
+    coefficients are all zero or whose L1-L3 / L5-L7 rows are (nearly) parallel, and a
+    rig whose reconstruction system at the lab origin is singular."""
+    issues: list[Issue] = []
+    c = np.asarray(coefs, dtype=float)
+    for j in range(c.shape[1]):
+        if not np.any(c[:, j]):
+            issues.append(Issue(f"column {j + 1}", f"camera {j + 1}: all 11 DLT coefficients "
+                                "are zero (an empty or failed calibration)"))
+            continue
+        r1, r2 = c[0:3, j], c[4:7, j]
+        n1, n2 = float(np.linalg.norm(r1)), float(np.linalg.norm(r2))
+        if n1 == 0.0 or n2 == 0.0 or \
+                float(np.linalg.norm(np.cross(r1 / n1, r2 / n2))) < MIN_ROW_SINE:
+            issues.append(Issue(f"column {j + 1}", f"camera {j + 1}: degenerate DLT "
+                                "coefficients (L1-L3 and L5-L7 are zero or parallel, so the "
+                                "camera's image x and y carry the same information); the 3-D "
+                                "reconstruction would be singular: recalibrate"))
+    if issues or c.shape[1] < 2:
+        return issues
+    rows = []
+    for j in range(c.shape[1]):  # the lab origin seen by camera j at (u, v) = (L4, L8)
+        for s, lo in ((c[3, j], 0), (c[7, j], 4)):
+            rows.append([s * c[8, j] - c[lo, j], s * c[9, j] - c[lo + 1, j],
+                         s * c[10, j] - c[lo + 2, j]])
+    a = np.asarray(rows)
+    norms = np.linalg.norm(a, axis=1)
+    a = a[norms > 0] / norms[norms > 0, None]
+    sv = np.linalg.svd(a, compute_uv=False) if a.shape[0] >= 3 else np.zeros(1)
+    if sv.size < 3 or not sv[0] > 0 or sv[-1] / sv[0] < MIN_SYSTEM_CONDITION:
+        issues.append(Issue("", f"the {c.shape[1]} cameras together cannot reconstruct a "
+                            "point (singular DLT system at the lab origin: identical or "
+                            "collinear cameras?); recalibrate"))
+    return issues
+
+
+def _coef_rows(text: str) -> list[list[str]]:
+    """Non-empty lines split into cells, without a trailing empty cell on every line (a
+    trailing comma, as the track reader accepts)."""
+    rows = [ln.rstrip("\r").split(",") for ln in text.split("\n") if ln.strip() != ""]
+    while rows and all(len(r) > 1 and r[-1].strip() == "" for r in rows):
+        rows = [r[:-1] for r in rows]
+    return rows
 
 
 def scan_coefs(path: str | os.PathLike) -> tuple[np.ndarray | None, list[Issue]]:
@@ -32,14 +89,26 @@ def scan_coefs(path: str | os.PathLike) -> tuple[np.ndarray | None, list[Issue]]
     if not p.is_file():
         return None, [Issue("", "DLT coefficient file not found")]
     try:
-        text = p.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        return None, [Issue("", f"cannot read DLT coefficient file ({exc})")]
-    lines = [ln for ln in text.splitlines() if ln.strip() != ""]
-    if not lines:
+        size = p.stat().st_size
+        if size > MAX_COEF_BYTES:
+            return None, [Issue("", f"DLT coefficient file is {size} bytes, more than "
+                                f"{MAX_COEF_BYTES} (expected 11 short rows); not read")]
+        raw = p.read_bytes()
+    except OSError as exc:
+        return None, [Issue("", f"cannot read DLT coefficient file "
+                            f"({exc.strerror or type(exc).__name__})")]
+    if b"\x00" in raw:
+        return None, [Issue("", "binary content (NUL bytes); expected a text CSV")]
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        return None, [Issue("", "DLT coefficient file is not UTF-8 text")]
+    rows = _coef_rows(text)
+    if rows and all(parse_number(x)[1] is not None for x in rows[0]):
+        rows = rows[1:]  # a header row (e.g. cam1,cam2), as the track reader has one
+    if not rows:
         return None, [Issue("", "DLT coefficient file is empty (expected 11 rows, one column "
                             "per camera)")]
-    rows = [ln.split(",") for ln in lines]
     n_cols = len(rows[0])
     issues: list[Issue] = []
     for i, r in enumerate(rows, start=1):
@@ -48,27 +117,31 @@ def scan_coefs(path: str | os.PathLike) -> tuple[np.ndarray | None, list[Issue]]
                                 "camera, as in row 1)"))
     if len(rows) != N_COEFS:
         issues.append(Issue("", f"{len(rows)} rows, expected {N_COEFS} DLT coefficients "
-                            "(11 rows, one column per camera, no header)"))
+                            "(11 rows, one column per camera, optional header row)"))
     if issues:
-        return None, issues
+        return None, cap_issues(issues)
     out = np.empty((N_COEFS, n_cols))
     for i, r in enumerate(rows):
         for j, cell in enumerate(r):
-            try:
-                out[i, j] = float(cell)
-            except ValueError:
-                issues.append(Issue(f"row {i + 1}, column {j + 1}",
-                                    f"not a number: {cell.strip()!r}"))
-    if not issues and not np.all(np.isfinite(out)):
-        i, j = np.argwhere(~np.isfinite(out))[0]
-        issues.append(Issue(f"row {i + 1}, column {j + 1}", "coefficient is not finite"))
+            v, why = parse_number(cell)
+            if why:
+                issues.append(Issue(f"row {i + 1}, column {j + 1}", why))
+            elif not np.isfinite(v):
+                issues.append(Issue(f"row {i + 1}, column {j + 1}", "coefficient is not finite"))
+            else:
+                out[i, j] = v
+    if issues:
+        return None, cap_issues(issues)
+    issues = coef_issues(out)
     return (None if issues else out), issues
 
 
 def read_coefs(path: str | os.PathLike) -> np.ndarray:
     """Read a DLTdv ``*DLTcoefs.csv`` file.
 
-    Format: 11 rows, one comma-separated column per camera, no header.
+    Format: 11 rows, one comma-separated column per camera (an optional header row and a
+    trailing comma on every line are accepted). Degenerate calibrations are refused
+    (:func:`coef_issues`).
     Returns an ``(11, n_cams)`` float array. Raises :class:`DataError` naming the file and
     the (1-based) row/column when the file is missing, empty, ragged, non-numeric or
     not 11 rows.
@@ -221,6 +294,9 @@ def _reconstruct_kernel(c, uv):  # pragma: no cover - compiled
             if not (np.isfinite(uu) and np.isfinite(vv)):
                 continue
             den = x * c[8, j] + y * c[9, j] + z * c[10, j] + 1.0
+            if den == 0.0:  # the point on the camera's focal plane: no reprojection
+                d2 = np.nan
+                break
             du = (x * c[0, j] + y * c[1, j] + z * c[2, j] + c[3, j]) / den - uu
             dv = (x * c[4, j] + y * c[5, j] + z * c[6, j] + c[7, j]) / den - vv
             d2 += du * du + dv * dv

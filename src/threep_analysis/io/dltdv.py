@@ -28,7 +28,25 @@ import numpy as np
 import pandas as pd
 
 from threep_analysis.atomic import atomic_path
-from threep_analysis.io._table import Issue, raise_issues, read_header, read_numeric
+from threep_analysis.io._table import (
+    Issue,
+    cap_issues,
+    raise_issues,
+    read_header,
+    read_numeric,
+    short,
+)
+
+MAX_CAMERAS = 16
+"""Highest camera number a header may name when ``instruments.cameras.count`` is not
+known (with a count, the count is the limit). Camera numbers start at 1."""
+MAX_ABS_MM = 1e5
+"""Largest |coordinate| (mm) a 3-D track may hold (100 m; anything beyond is corrupt)."""
+MAX_ABS_PX = 1e5
+"""Largest |pixel coordinate| or DLT residual (px) when the image size is not known."""
+IMAGE_MARGIN = 1.0
+"""With ``image_height_px`` known, image y may lie this many image heights outside the
+image (``-margin h <= v <= (1 + margin) h``) before it is refused as absurd."""
 
 FLOAT_FORMAT = "%.6f"
 """Format of every number written to a DLTdv file (mm, px)."""
@@ -39,88 +57,171 @@ _RE_RES = re.compile(r"^(?P<name>.+)_dltres$")
 _RE_NUMBERED = re.compile(r"^pt(\d+)$")
 
 
-def _parse_header(cols: list[str], kind: str) -> tuple[dict, list[Issue]]:
-    """Map DLTdv header columns to ``{name: {...}}`` for ``kind`` in xyz, xy, res."""
+def _parse_header(cols: list[str], kind: str,
+                  max_cameras: int | None = None) -> tuple[dict, list[Issue]]:
+    """Map DLTdv header columns to ``{name: {...}}`` for ``kind`` in xyz, xy, res.
+
+    Camera numbers are checked (1 .. ``max_cameras``, default :data:`MAX_CAMERAS`)
+    before anything is allocated for them; two columns giving the same coordinate of the
+    same point (``pt1_X`` and ``pt1_x``, ``pt1_cam1_X`` and ``pt1_cam1_U``) are refused."""
+    cam_limit = MAX_CAMERAS if max_cameras is None else max_cameras
     issues: list[Issue] = []
     seen: dict[str, int] = {}
     for j, c in enumerate(cols):
         if c in seen:
-            issues.append(Issue(f"row 1, column {j + 1}", f"duplicate column name {c!r}"))
+            issues.append(Issue(f"row 1, column {j + 1}",
+                                f"duplicate column name {short(c)!r}"))
         seen.setdefault(c, j)
     points: dict[str, dict] = {}
+
+    def put(name: str, key, j: int, what: str) -> None:
+        slot = points.setdefault(name, {})
+        if key in slot:
+            if cols[slot[key]] != cols[j]:  # identical names: reported as duplicates above
+                issues.append(Issue(f"row 1, columns {slot[key] + 1} and {j + 1}",
+                                    f"ambiguous header: {short(cols[slot[key]])!r} and "
+                                    f"{short(cols[j])!r} both give {what} of point "
+                                    f"{short(name)!r}; keep one"))
+            return
+        slot[key] = j
+
     for j, c in enumerate(cols):
         if c == "":
-            if j == len(cols) - 1:  # a trailing comma on every line (spreadsheet export)
-                continue
+            if all(x == "" for x in cols[j:]):  # trailing comma(s) (spreadsheet export)
+                break
             issues.append(Issue(f"row 1, column {j + 1}", "empty column name"))
             continue
+        sc = short(c)
         if kind == "xyz":
             if _RE_XY.match(c):
-                issues.append(Issue(f"row 1, column {c}",
+                issues.append(Issue(f"row 1, column {sc}",
                                     "2-D camera column in a 3-D xyzpts file (expected "
                                     "<point>_X,<point>_Y,<point>_Z; is this an xypts file?)"))
                 continue
             m = _RE_XYZ.match(c)
             if not m:
-                issues.append(Issue(f"row 1, column {c}", "unknown DLTdv column name (expected "
+                issues.append(Issue(f"row 1, column {sc}", "unknown DLTdv column name (expected "
                                     "<point>_X, <point>_Y, <point>_Z, e.g. pt1_X)"))
                 continue
             ax = "XYZ".index(m.group("axis").upper())
-            points.setdefault(m.group("name"), {})[ax] = j
+            put(m.group("name"), ax, j, f"coordinate {'XYZ'[ax]}")
         elif kind == "xy":
             m = _RE_XY.match(c)
             if not m:
                 hint = ("; this looks like a 3-D xyzpts column" if _RE_XYZ.match(c) else "")
-                issues.append(Issue(f"row 1, column {c}", "unknown DLTdv column name (expected "
+                issues.append(Issue(f"row 1, column {sc}", "unknown DLTdv column name (expected "
                                     f"<point>_cam<j>_X/_Y or _U/_V, e.g. pt1_cam1_X){hint}"))
                 continue
             ax = 0 if m.group("axis").upper() in "XU" else 1
-            cam = int(m.group("cam"))
-            points.setdefault(m.group("name"), {})[(cam, ax)] = j
+            digits = m.group("cam")
+            cam = int(digits) if len(digits) <= 6 else cam_limit + 1
+            if cam < 1:
+                issues.append(Issue(f"row 1, column {sc}", "camera numbers start at 1 (cam1, "
+                                    "cam2, ...); cam0 is not a DLTdv camera"))
+                continue
+            if cam > cam_limit:
+                num = digits if len(digits) <= 12 else digits[:12] + "..."
+                why = (f"but dataset.yaml instruments.cameras.count is {cam_limit}"
+                       if max_cameras is not None else f"is above {cam_limit}, the limit "
+                       "when dataset.yaml gives no instruments.cameras.count")
+                issues.append(Issue(f"row 1, column {sc}", f"camera number {num} {why}"))
+                continue
+            put(m.group("name"), (cam, ax), j, f"image {'xy'[ax]} in camera {cam}")
         else:
             m = _RE_RES.match(c)
             if not m:
-                issues.append(Issue(f"row 1, column {c}",
+                issues.append(Issue(f"row 1, column {sc}",
                                     "unknown DLTdv residual column (expected <point>_dltres)"))
                 continue
-            points.setdefault(m.group("name"), {})[0] = j
+            put(m.group("name"), 0, j, "the residual")
     if kind == "xyz":
         for name, axes in points.items():
             missing = [f"{name}_{'XYZ'[a]}" for a in range(3) if a not in axes]
             if missing:
-                issues.append(Issue("row 1", f"point {name!r} lacks column(s) "
+                issues.append(Issue("row 1", f"point {short(name)!r} lacks column(s) "
                                     + ", ".join(missing)))
     elif kind == "xy":
         n_cams_by_point: dict[str, int] = {}
         for name, keys in points.items():
             cams = sorted({k[0] for k in keys})
-            n = max(cams)
+            n = max(cams)  # at most cam_limit: checked above
             bad = []
             for cam in range(1, n + 1):
                 for ax, axn in ((0, "X"), (1, "Y")):
                     if (cam, ax) not in keys:
-                        bad.append(f"{name}_cam{cam}_{axn}")
+                        bad.append(f"{short(name)}_cam{cam}_{axn}")
             if bad:
-                issues.append(Issue("row 1", f"point {name!r} lacks column(s) " + ", ".join(bad)))
+                issues.append(Issue("row 1", f"point {short(name)!r} lacks column(s) "
+                                    + ", ".join(bad)))
             n_cams_by_point[name] = n
         if len(set(n_cams_by_point.values())) > 1:
-            desc = ", ".join(f"{k}: {v}" for k, v in n_cams_by_point.items())
+            desc = ", ".join(f"{short(k)}: {v}" for k, v in list(n_cams_by_point.items())[:10])
             issues.append(Issue("row 1", f"points have different numbers of cameras ({desc}); "
                                 "every point must have the same cameras"))
     if not points and not issues:
         issues.append(Issue("row 1", "header names no points"))
-    return points, issues
+    return points, cap_issues(issues)
 
 
-def _scan(path: str | os.PathLike, kind: str) -> tuple[dict[str, np.ndarray], list[Issue]]:
+def _range_issues(data: np.ndarray, cols: list[str], points: dict, kind: str,
+                  image_height_px: list | None) -> list[Issue]:
+    """Absurd values: |mm| > MAX_ABS_MM, |px| > MAX_ABS_PX, image y more than
+    IMAGE_MARGIN heights outside a declared image, negative residuals."""
+    issues: list[Issue] = []
+    n_cols = data.shape[1]
+    lo = np.full(n_cols, -np.inf)
+    hi = np.full(n_cols, np.inf)
+    unit = [""] * n_cols
+    why = [""] * n_cols
+    for keys in points.values():
+        for key, j in keys.items():
+            if kind == "xyz":
+                lo[j], hi[j], unit[j], why[j] = (-MAX_ABS_MM, MAX_ABS_MM, "mm",
+                                                 "not a plausible lab coordinate")
+            elif kind == "res":
+                lo[j], hi[j], unit[j], why[j] = 0.0, MAX_ABS_PX, "px", "a DLT residual is >= 0"
+            else:
+                cam, ax = key
+                h = None
+                if ax == 1 and isinstance(image_height_px, list) and \
+                        len(image_height_px) >= cam and \
+                        isinstance(image_height_px[cam - 1], int | float) and \
+                        np.isfinite(image_height_px[cam - 1]) and image_height_px[cam - 1] > 0:
+                    h = float(image_height_px[cam - 1])
+                if h is not None:
+                    lo[j], hi[j], unit[j], why[j] = (
+                        -IMAGE_MARGIN * h, (1 + IMAGE_MARGIN) * h, "px",
+                        f"far outside camera {cam}'s image of height {h:g} px")
+                else:
+                    lo[j], hi[j], unit[j], why[j] = (-MAX_ABS_PX, MAX_ABS_PX, "px",
+                                                     "far outside any image")
+    with np.errstate(invalid="ignore"):
+        bad_cols = np.flatnonzero(((data < lo) | (data > hi)).any(axis=0)) if data.size else []
+    for j in bad_cols:
+        col = data[:, j]
+        idx = np.flatnonzero((col < lo[j]) | (col > hi[j]))
+        i = int(idx[0])
+        issues.append(Issue(f"row {i + 2}, column {short(cols[j])}",
+                            f"value {col[i]:.6g} {unit[j]} is outside [{lo[j]:g}, {hi[j]:g}] "
+                            f"({why[j]}; {idx.size} such cell(s) in this column)"))
+    return cap_issues(issues)
+
+
+def _scan(path: str | os.PathLike, kind: str, max_cameras: int | None = None,
+          image_height_px: list | None = None) -> tuple[dict[str, np.ndarray], list[Issue]]:
     p = Path(path)
     cols, issues = read_header(p)
     if cols is None:
         return {}, issues
-    points, issues = _parse_header(cols, kind)
+    points, issues = _parse_header(cols, kind, max_cameras)
+    if issues:  # the header decides what the body may hold: do not parse the body
+        return {}, issues
     data, num_issues = read_numeric(p, cols)
     issues += num_issues
     if issues or data is None:
+        return {}, issues
+    issues = _range_issues(data, cols, points, kind, image_height_px)
+    if issues:
         return {}, issues
     out: dict[str, np.ndarray] = {}
     for name, keys in points.items():
@@ -140,9 +241,11 @@ def scan_xyzpts(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], list[Is
     return _scan(path, "xyz")
 
 
-def scan_xypts(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], list[Issue]]:
+def scan_xypts(path: str | os.PathLike, max_cameras: int | None = None,
+               image_height_px: list | None = None
+               ) -> tuple[dict[str, np.ndarray], list[Issue]]:
     """Like :func:`read_xypts` but return ``(points, issues)`` instead of raising."""
-    return _scan(path, "xy")
+    return _scan(path, "xy", max_cameras, image_height_px)
 
 
 def scan_xyzres(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], list[Issue]]:
@@ -158,13 +261,16 @@ def read_xyzpts(path: str | os.PathLike) -> dict[str, np.ndarray]:
     return out
 
 
-def read_xypts(path: str | os.PathLike) -> dict[str, np.ndarray]:
+def read_xypts(path: str | os.PathLike, max_cameras: int | None = None,
+               image_height_px: list | None = None) -> dict[str, np.ndarray]:
     """Read a DLTdv ``*xypts.csv``: ``{point name: (n_frames, n_cams, 2) px}``.
 
     ``[..., 0]`` is image x (``_X``/``_U``), ``[..., 1]`` image y (``_Y``/``_V``), in the
-    file's own origin convention (DLTdv: bottom-left).
+    file's own origin convention (DLTdv: bottom-left). ``max_cameras`` (the dataset's
+    camera count; default :data:`MAX_CAMERAS`) bounds the camera numbers of the header;
+    ``image_height_px`` (per camera, if declared) bounds image y (:data:`IMAGE_MARGIN`).
     """
-    out, issues = scan_xypts(path)
+    out, issues = scan_xypts(path, max_cameras, image_height_px)
     if issues:
         raise_issues(Path(path), issues)
     return out

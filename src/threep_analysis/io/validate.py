@@ -15,17 +15,18 @@ import re
 from dataclasses import dataclass, field
 from functools import cache
 from importlib import resources
-from pathlib import Path, PurePosixPath, PureWindowsPath
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 import yaml
 
-from threep_analysis.io._table import Issue
+from threep_analysis.io._table import Issue, parse_number
 from threep_analysis.io.dlt import reconstruct, scan_coefs
-from threep_analysis.io.dltdv import scan_xypts, scan_xyzpts, scan_xyzres, sibling
+from threep_analysis.io.dltdv import scan_xypts, scan_xyzpts, scan_xyzres
 from threep_analysis.io.forces import scan_force
+from threep_analysis.io.paths import dataset_file, resolve_in, resolve_sibling, same_file_key
 
 # --- the contract in code ---------------------------------------------------------------
 
@@ -83,19 +84,33 @@ class Problem:
     file: str
     location: str
     message: str
+    level: str = "error"
+    """``error`` (the dataset is refused) or ``warning`` (accepted; shown in the report
+    and the run log)."""
 
     def __str__(self) -> str:
         head = ", ".join(x for x in (self.file, self.location) if x)
-        return f"{head}: {self.message}" if head else self.message
+        text = f"{head}: {self.message}" if head else self.message
+        return f"warning: {text}" if self.level == "warning" else text
+
+
+def errors_of(problems: list[Problem]) -> list[Problem]:
+    """The problems that refuse the dataset (warnings dropped)."""
+    return [p for p in problems if p.level != "warning"]
 
 
 def format_report(problems: list[Problem], path: str | os.PathLike) -> str:
-    """Human-readable report: a summary line, then one line per problem."""
-    if not problems:
-        return f"{path}: dataset is valid (no problems found)\n"
-    n = len(problems)
-    lines = [f"{path}: {n} problem{'s' if n != 1 else ''} found"]
-    lines += [f"  {p}" for p in problems]
+    """Human-readable report: a summary line, then one line per problem (errors first,
+    then warnings, each prefixed ``warning:``)."""
+    errors = errors_of(problems)
+    warns = [p for p in problems if p.level == "warning"]
+    w = f", {len(warns)} warning{'s' if len(warns) != 1 else ''}" if warns else ""
+    if not errors:
+        lines = [f"{path}: dataset is valid (no problems found{w})"]
+    else:
+        n = len(errors)
+        lines = [f"{path}: {n} problem{'s' if n != 1 else ''} found{w}"]
+    lines += [f"  {p}" for p in errors + warns]
     return "\n".join(lines) + "\n"
 
 
@@ -205,37 +220,16 @@ def _suggest(value: str, options: tuple[str, ...] | list[str]) -> str:
 
 
 def _parse_float(cell: str) -> float | None:
-    if "_" in cell:  # Python's float() takes digit separators; a CSV number has none
-        return None
-    try:
-        return float(cell)
-    except ValueError:
-        return None
+    """A trials.csv number through the data files' one parser (``parse_number``); None
+    for anything else (``1_0``, ``infinity``, non-ASCII digits, ...)."""
+    v, why = parse_number(cell)
+    return None if why else v
 
 
 def check_relpath(root: Path, rel: str) -> tuple[Path | None, str | None]:
-    """Resolve a dataset-relative path; ``(path, None)`` or ``(None, reason)``.
-
-    Rejects empty, absolute (POSIX or Windows), ``..``-escaping and symlinked-out paths.
-    Existence is not checked here.
-    """
-    if rel.strip() == "":
-        return None, "empty path"
-    if "\x00" in rel:
-        return None, f"path {rel!r} contains a NUL character"
-    if PurePosixPath(rel).is_absolute() or PureWindowsPath(rel).is_absolute() or \
-            PureWindowsPath(rel).drive:
-        return None, f"absolute path {rel!r}; paths must be relative to the dataset folder"
-    if "\\" in rel:
-        return None, f"path {rel!r} uses backslashes; use forward slashes"
-    root_res = root.resolve()
-    lexical = Path(os.path.normpath(root_res / rel))
-    if not lexical.is_relative_to(root_res):
-        return None, f"path {rel!r} escapes the dataset folder"
-    resolved = (root_res / rel).resolve()
-    if not resolved.is_relative_to(root_res):
-        return None, f"path {rel!r} resolves outside the dataset folder (symlink to {resolved})"
-    return resolved, None
+    """Resolve a dataset-relative path; ``(path, None)`` or ``(None, reason)``: the one
+    resolver :func:`threep_analysis.io.paths.resolve_in`."""
+    return resolve_in(root, rel)
 
 
 def file_kind(rel: str) -> str:
@@ -300,9 +294,9 @@ def read_trials_raw(path: Path) -> tuple[pd.DataFrame | None, list[Issue]]:
     return df, []
 
 
-def _check_trials(root: Path, probs: list[Problem]) -> list[TrialRow]:
+def _check_trials(root: Path, probs: list[Problem], path: Path) -> list[TrialRow]:
     f = "trials.csv"
-    df, issues = read_trials_raw(root / f)
+    df, issues = read_trials_raw(path)
     probs += [Problem(f, i.location, i.message) for i in issues]
     if df is None:
         return []
@@ -323,7 +317,7 @@ def _check_trials(root: Path, probs: list[Problem]) -> list[TrialRow]:
         probs.append(Problem(f, "", "no trials (the table has a header but no rows)"))
     rows: list[TrialRow] = []
     seen_ids: dict[str, int] = {}
-    seen_files: dict[str, int] = {}
+    seen_files: dict[object, tuple[int, str, str]] = {}
 
     def cell(i: int, c: str) -> str:
         return df.at[i, c] if c in df.columns else ""
@@ -417,11 +411,18 @@ def _check_trials(root: Path, probs: list[Problem]) -> list[TrialRow]:
                     probs.append(Problem(f, loc + "file", f"file {tr.file!r} not found"))
                     tr.usable = False
                 else:
-                    key = p.as_posix()
+                    # the same data under two trials: same path, a symlink inside the
+                    # folder, or a hard link (same device and inode)
+                    key = same_file_key(p) or p.as_posix()
                     if key in seen_files:
-                        probs.append(Problem(f, loc + "file", f"file {tr.file!r} is also used "
-                                             f"by row {seen_files[key]}"))
-                    seen_files.setdefault(key, r)
+                        r0, t0, f0 = seen_files[key]
+                        how = "the same file" if f0 == tr.file else f"the same data as {f0!r} " \
+                            "(a link or copy by link)"
+                        probs.append(Problem(f, loc + "file", f"file {tr.file!r} of trial "
+                                             f"{tr.trial!r} is {how}, also used by trial "
+                                             f"{t0!r} (row {r0}); the same data would be "
+                                             "counted twice"))
+                    seen_files.setdefault(key, (r, tr.trial, tr.file))
                 if exp_ok and tr.usable:
                     kind = file_kind(tr.file)
                     if kind not in FILE_KINDS[tr.experiment]:
@@ -533,7 +534,8 @@ class _Ctx:
             return str(p)
 
     def add(self, file: str, issues: list[Issue]) -> None:
-        self.probs += [Problem(file, i.location, i.message) for i in issues]
+        self.probs += [Problem(file, i.location, i.message,
+                               "warning" if i.warning else "error") for i in issues]
 
     def calibration(self, rel: str) -> np.ndarray | None:
         if rel in self.coefs:
@@ -579,14 +581,30 @@ def _check_scale(ctx: _Ctx, rel: str, tr: TrialRow, xyz: dict[str, np.ndarray]) 
 
 
 def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
-    p = (ctx.root / tr.file).resolve()
+    p, why = resolve_in(ctx.root, tr.file)
+    if why or p is None:
+        return  # reported at trials.csv
     kind = file_kind(tr.file)
     rel = tr.file
     pm = _get(ctx.meta, "points", tr.experiment)
     pm = pm if isinstance(pm, dict) else {}
     roles = {role: name for role, name in pm.items() if role in ROLES[tr.experiment]
              and isinstance(name, str)}
-    pts, issues = (scan_xypts if kind == "xypts" else scan_xyzpts)(p)
+    count = _get(ctx.meta, "instruments", "cameras", "count")
+    cams_meta = _get(ctx.meta, "instruments", "cameras")
+    max_cams = count if isinstance(count, int) and not isinstance(count, bool) and \
+        count >= 1 else None
+    heights = None
+    if isinstance(cams_meta, dict) and tr.experiment not in BENCH:
+        heights = cams_meta.get("image_height_px")
+    if tr.experiment in BENCH:
+        bh = _get(ctx.meta, "instruments", "bench_camera", "image_height_px")
+        heights = [bh] if isinstance(bh, int | float) else None
+        max_cams = None
+    if kind == "xypts":
+        pts, issues = scan_xypts(p, max_cams, heights if isinstance(heights, list) else None)
+    else:
+        pts, issues = scan_xyzpts(p)
     ctx.add(rel, issues)
     if issues:
         return
@@ -613,14 +631,17 @@ def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
     if kind == "xyzpts":
         _check_scale(ctx, rel, tr, present)
         for k in ("xyzres", "xypts"):
-            try:
-                sp = sibling(p, k)
-            except ValueError:
+            sp, srel, swhy = resolve_sibling(ctx.root, rel, k)
+            if swhy:  # refused: never opened, never quoted
+                ctx.probs.append(Problem(srel or rel, "", f"sibling {k} file: {swhy}"))
                 continue
-            if not sp.is_file():
+            if sp is None or srel is None:
                 continue
-            srel = ctx.rel(sp)
-            sib, sissues = (scan_xyzres if k == "xyzres" else scan_xypts)(sp)
+            if k == "xyzres":
+                sib, sissues = scan_xyzres(sp)
+            else:
+                sib, sissues = scan_xypts(sp, max_cams,
+                                          heights if isinstance(heights, list) else None)
             ctx.add(srel, sissues)
             if sib:
                 n_sib = next(iter(sib.values())).shape[0]
@@ -643,7 +664,6 @@ def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
         ctx.probs.append(Problem(rel, "row 1", f"{n_cams} camera; 3-D reconstruction needs "
                                  "at least 2 cameras"))
         return
-    count = _get(ctx.meta, "instruments", "cameras", "count")
     if isinstance(count, int) and n_cams != count:
         ctx.probs.append(Problem(rel, "row 1", f"{n_cams} cameras in the file but dataset.yaml "
                                  f"instruments.cameras.count is {count}"))
@@ -743,10 +763,13 @@ def _check_force(ctx: _Ctx, tr: TrialRow) -> None:
     rating = _get(ctx.meta, "instruments", "force_sensor", "rating_mN")
     rating = rating if isinstance(rating, int | float) else None
     rate = tr.rate_hz if np.isfinite(tr.rate_hz) and tr.rate_hz > 0 else None
-    df, issues = scan_force((ctx.root / tr.file).resolve(), rate_hz=rate, rating_mN=rating,
+    p, why = resolve_in(ctx.root, tr.file)
+    if why or p is None:
+        return  # reported at trials.csv
+    df, issues = scan_force(p, rate_hz=rate, rating_mN=rating,
                             need_stage=tr.experiment == "claw_drag")
     ctx.add(tr.file, issues)
-    if issues or df is None:
+    if df is None:
         return
     t = df["time_s"].to_numpy()
     f = df["force_mN"].to_numpy()
@@ -797,11 +820,15 @@ def validate_dataset(path: str | os.PathLike,
         return [Problem(str(path), "", "not a folder (expected a dataset folder with "
                         "dataset.yaml and trials.csv)")]
     meta: dict | None = None
-    if not (root / "dataset.yaml").is_file():
+    yaml_path, yaml_why = dataset_file(root, "dataset.yaml")
+    trials_path, trials_why = dataset_file(root, "trials.csv")
+    if yaml_why or yaml_path is None:
+        probs.append(Problem("dataset.yaml", "", f"{yaml_why}; not read"))
+    elif not yaml_path.is_file():
         probs.append(Problem("dataset.yaml", "", "missing (every dataset folder needs "
                              "dataset.yaml)"))
     else:
-        data, issues = load_yaml(root / "dataset.yaml")
+        data, issues = load_yaml(yaml_path)
         probs += [Problem("dataset.yaml", i.location, i.message) for i in issues]
         if data is None and not issues:
             probs.append(Problem("dataset.yaml", "", "file is empty (expected the keys "
@@ -821,10 +848,13 @@ def validate_dataset(path: str | os.PathLike,
                 elif not p.is_file():
                     probs.append(Problem("dataset.yaml", "key instruments.cameras.calibration",
                                          f"calibration file {cal!r} not found"))
-    if not (root / "trials.csv").is_file():
+    if trials_why or trials_path is None:
+        probs.append(Problem("trials.csv", "", f"{trials_why}; not read"))
+        return probs
+    if not trials_path.is_file():
         probs.append(Problem("trials.csv", "", "missing (every dataset folder needs trials.csv)"))
         return probs
-    rows = _check_trials(root, probs)
+    rows = _check_trials(root, probs, trials_path)
     if meta is None:
         return probs
     _check_meta_against_trials(root, meta, rows, probs)
