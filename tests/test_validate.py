@@ -227,6 +227,138 @@ def _not_a_folder(r):
     r.write_text("not a folder")
 
 
+# --- files and their contents (issue 20; more in tests/test_io_files.py) ---------------
+
+RES3D = "tracks/loc_free_f050xyzres.csv"
+
+
+def _link_out(rel, target=None):
+    """Replace ``rel`` by a symlink to a copy outside the dataset (or to ``target``)."""
+    def f(r):
+        dst = r / rel
+        if target is None:
+            out = r.parent / ("outside_" + dst.name)
+            shutil.move(dst, out)
+        else:
+            out = target
+            dst.unlink()
+        os.symlink(out, dst)
+    return f
+
+
+def _sibling_xypts_out(r):
+    out = r.parent / "outside_camsxypts.csv"
+    shutil.copy(r / LOC2D, out)
+    os.symlink(out, r / "tracks" / "loc_free_f050xypts.csv")
+
+
+def _folder_out(r):
+    out = r.parent / "outside_force"
+    shutil.move(r / "force", out)
+    os.symlink(out, r / "force")
+
+
+def _sparse(rel, size):
+    def f(r):
+        with open(r / rel, "r+b") as fh:
+            fh.truncate(size)
+    return f
+
+
+def _nul(rel):
+    def f(r):
+        b = (r / rel).read_bytes()
+        head, rest = b.split(b"\n", 1)
+        (r / rel).write_bytes(head + b"\n" + b"\x00" * 64 + rest)
+    return f
+
+
+def _cal_edit(fn):
+    def f(r):
+        c = read_coefs(r / CAL).copy()
+        fn(c)
+        write_coefs(r / CAL, c)
+    return f
+
+
+def _zero_cam2(c):
+    c[:, 1] = 0.0
+
+
+def _same_cams(c):
+    c[:, 1] = c[:, 0]
+
+
+def _row_cells(path, row, keep):
+    """Keep the first ``keep`` cells of data row ``row`` (0-based), or add cells (< 0)."""
+    def f(r):
+        def g(ls):
+            cells = ls[row + 1].split(",")
+            ls[row + 1] = ",".join(cells[:keep] if keep > 0 else cells + ["1.0"] * -keep)
+            return ls
+        _edit_lines(r / path, g)
+    return f
+
+
+def _drop_force(rows):
+    def f(r):
+        df = pd.read_csv(r / DRAG)
+        df.drop(index=rows).to_csv(r / DRAG, index=False, float_format="%.9g")
+    return f
+
+
+def _hard_link(r):
+    os.link(r / LOC3D, r / "tracks" / "samexyzpts.csv")
+    _set(r, "stop_tunnel_1", "file", "tracks/samexyzpts.csv")
+
+
+def _alias_link(r):
+    os.symlink("loc_free_f050xyzpts.csv", r / "tracks" / "aliasxyzpts.csv")
+    _set(r, "stop_tunnel_1", "file", "tracks/aliasxyzpts.csv")
+
+
+FILE_CASES = [
+    ("sibling_xyzres_to_etc_passwd", _link_out(RES3D, "/etc/passwd"), RES3D,
+     "sibling xyzres file: path 'tracks/loc_free_f050xyzres.csv' resolves outside"),
+    ("sibling_xypts_symlink_out", _sibling_xypts_out, "tracks/loc_free_f050xypts.csv",
+     "resolves outside the dataset folder"),
+    ("trials_csv_symlink_out", _link_out("trials.csv"), "trials.csv", "resolves outside"),
+    ("dataset_yaml_symlink_out", _link_out("dataset.yaml"), "dataset.yaml", "resolves outside"),
+    ("calibration_symlink_out", _link_out(CAL), "dataset.yaml", "resolves outside"),
+    ("folder_symlink_out", _folder_out, "trials.csv", "resolves outside"),
+    ("header_camera_1e9", _header_replace(LOC2D, "pt3_cam2_Y", "pt3_cam1000000000_Y"), LOC2D,
+     "camera number 1000000000 but dataset.yaml instruments.cameras.count is 2"),
+    ("header_only_cam0", lambda r: (r / LOC2D).write_text("pt1_cam0_X,pt1_cam0_Y\n1,2\n"),
+     LOC2D, "camera numbers start at 1"),
+    ("sparse_2gb_track", _sparse(LOC3D, 2 * 2**30), LOC3D, "more than a table of 9 column(s)"),
+    ("nul_bytes_in_track", _nul(LOC2D), LOC2D, "binary content (NUL bytes)"),
+    ("calibration_all_zero_camera", _cal_edit(_zero_cam2), CAL,
+     "column 2: camera 2: all 11 DLT coefficients are zero"),
+    ("calibration_identical_cameras", _cal_edit(_same_cams), CAL,
+     "cannot reconstruct a point"),
+    ("header_two_columns_one_coordinate", _header_replace(LOC3D, "pt2_Y", "pt1_y"), LOC3D,
+     "ambiguous header: 'pt1_Y' and 'pt1_y'"),
+    ("row_fewer_cells_mid", _row_cells(LOC3D, 5, 7), LOC3D,
+     "row 7: 7 cells but the header has 9 columns"),
+    ("row_fewer_cells_last", _row_cells(LOC2D, 59, 11), LOC2D,
+     "row 61: 11 cells but the header has 12 columns"),
+    ("row_more_cells", _row_cells(LOC3D, 2, -1), LOC3D, "row 4: 10 cells"),
+    ("cell_inf", _cell(LOC3D, 4, 2, "Inf"), LOC3D, "row 6, column pt1_Z: infinite value"),
+    ("cell_1e400", _cell(LOC3D, 4, 2, "1e400"), LOC3D, "row 6, column pt1_Z: number '1e400'"),
+    ("cell_minus_5e6_px", _cell(LOC2D, 4, 0, "-5000000"), LOC2D,
+     "row 6, column pt1_cam1_X: value -5e+06 px"),
+    ("cell_digit_separator", _cell(LOC3D, 4, 2, "1_0"), LOC3D, "not a number: '1_0'"),
+    ("cell_arabic_digits", _cell(LOC3D, 4, 2, "\u0661\u0662"), LOC3D, "not a number"),
+    ("force_inf", _cell(DRAG, 9, 1, "-inf"), DRAG, "row 11, column force_mN: infinite"),
+    ("force_many_gaps", _drop_force(list(range(20, 480, 20))), DRAG, "23 gap(s)"),
+    ("trials_rate_infinity", lambda r: _set(r, "stop_tunnel_1", "rate_hz", "infinity"),
+     "trials.csv", "row 4, column rate_hz: not a number: 'infinity'"),
+    ("file_hard_linked_copy", _hard_link, "trials.csv",
+     "is the same data as 'tracks/loc_free_f050xyzpts.csv'"),
+    ("file_symlink_alias", _alias_link, "trials.csv", "also used by trial 'loc_free_f050'"),
+]
+
+
 CASES = [
     ("dataset_yaml_missing", lambda r: (r / "dataset.yaml").unlink(), "dataset.yaml", "missing"),
     ("trials_csv_missing", lambda r: (r / "trials.csv").unlink(), "trials.csv", "missing"),
@@ -329,6 +461,7 @@ CASES = [
      "instruments.stage.speed_mm_s"),
     ("tracks_in_metres", _xyz_scale(1e-3), LOC3D, "in mm?"),
     ("calibration_in_metres", _cal_metres, LOC2D, "in mm?"),
+    *FILE_CASES,
 ]
 
 

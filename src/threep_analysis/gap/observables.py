@@ -107,8 +107,12 @@ def read_geometry(raw_dir: PathLike) -> Geometry:
     ``raw_dir/trials.csv`` (NaN when there is no bench trial). Lengths in mm."""
     import yaml
 
+    from threep_analysis.io.paths import dataset_file
+
     raw = Path(raw_dir)
-    p = raw / "dataset.yaml"
+    p, why = dataset_file(raw, "dataset.yaml")
+    if why or p is None:
+        raise DataError(f"{raw}/dataset.yaml: {why}")
     try:
         meta = yaml.safe_load(p.read_text(encoding="utf-8"))
         rob = meta["robot"]
@@ -119,7 +123,9 @@ def read_geometry(raw_dir: PathLike) -> Geometry:
     except (KeyError, TypeError, ValueError, yaml.YAMLError):
         raise DataError(f"{p}, key robot.link_length_mm / alpha0_deg / input_amplitude_um: "
                         "missing or not a number") from None
-    tp = raw / "trials.csv"
+    tp, why = dataset_file(raw, "trials.csv")
+    if why or tp is None:
+        raise DataError(f"{raw}/trials.csv: {why}")
     if tp.is_file():
         t = pd.read_csv(tp)
         if {"experiment", "frequency_hz"} <= set(t.columns):
