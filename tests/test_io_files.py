@@ -458,3 +458,22 @@ def test_symlink_to_another_trials_file_is_refused(good):
     df.to_csv(good / "trials.csv", index=False)
     assert hits(good, "trials.csv", "also used by trial 'loc_free_f050' (row 3)",
                 "row 4, column file"), report(good)
+
+
+def test_an_accepted_dropped_sample_does_not_shift_the_friction_analysis(good):
+    """The friction estimators use time_s itself: dropping one sample (accepted with a
+    warning) leaves the per-cycle peak times where they were."""
+    from threep_analysis.io.forces import read_force
+    from threep_analysis.measure.friction import cycle_peak_set
+
+    pull = good / "force" / "pull_f080.csv"
+    full = read_force(pull, rate_hz=2000.0)
+    ref = cycle_peak_set(full["time_s"].to_numpy(), full["force_mN"].to_numpy(), 80.0)
+    df = pd.read_csv(pull)
+    k = int(np.argmin(df["force_mN"].to_numpy()[100:200])) + 100  # a quiet sample
+    df.drop(index=[k]).to_csv(pull, index=False, float_format="%.9g")
+    cut = read_force(pull, rate_hz=2000.0)  # accepted (warning)
+    got = cycle_peak_set(cut["time_s"].to_numpy(), cut["force_mN"].to_numpy(), 80.0)
+    assert ref.time_s.size > 3
+    np.testing.assert_array_equal(got.time_s, ref.time_s)
+    np.testing.assert_array_equal(got.force_mN, ref.force_mN)

@@ -10,7 +10,6 @@ programmatically (e.g. by the virtual lab).
 
 from __future__ import annotations
 
-import logging
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,7 +22,7 @@ from threep_analysis.atomic import write_csv, write_text
 from threep_analysis.io._table import parse_number, raise_issues
 from threep_analysis.io.dlt import read_coefs, reconstruct
 from threep_analysis.io.dltdv import read_xypts, read_xyzpts, read_xyzres
-from threep_analysis.io.errors import DataError
+from threep_analysis.io.errors import DataError, log_warning
 from threep_analysis.io.paths import dataset_file, resolve_sibling
 from threep_analysis.io.validate import (
     BENCH,
@@ -37,8 +36,6 @@ from threep_analysis.io.validate import (
     read_trials_raw,
     validate_dataset,
 )
-
-log = logging.getLogger(__name__)
 
 NUMERIC_COLUMNS = ("frequency_hz", "amplitude", "rate_hz")
 
@@ -134,7 +131,7 @@ def load_dataset(path: str | os.PathLike, validate: bool = True,
             raise DataError(format_report(errors, root).rstrip("\n"),
                             [str(p) for p in errors])
         for p in problems:  # accepted with a warning: into the run log (stderr)
-            log.warning("%s: %s", root, p)
+            log_warning(str(p))
     yaml_path, why_y = dataset_file(root, "dataset.yaml")
     trials_path, why_t = dataset_file(root, "trials.csv")
     if why_y or why_t:

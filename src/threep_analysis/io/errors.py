@@ -6,6 +6,11 @@ malformed; the CLI turns it into a one-line-per-problem report and exit code 2.
 
 from __future__ import annotations
 
+import logging
+
+_log = logging.getLogger("threep_analysis.io")
+_warned: set[str] = set()
+
 
 class DataError(ValueError):
     """Bad input data; message names file, row/column and problem.
@@ -21,3 +26,12 @@ class DataError(ValueError):
 
     def __str__(self) -> str:
         return self.message
+
+
+def log_warning(text: str) -> None:
+    """Write an accepted-with-a-warning problem to the run log (stderr through
+    ``logging``), once per process for the same text."""
+    text = text.removeprefix("warning: ")
+    if text not in _warned:
+        _warned.add(text)
+        _log.warning("warning: %s", text)

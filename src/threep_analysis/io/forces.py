@@ -6,7 +6,6 @@ Used by the claw-friction experiments (``claw_drag`` with the stage position,
 
 from __future__ import annotations
 
-import logging
 import os
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -23,11 +22,10 @@ from threep_analysis.io._table import (
     read_numeric,
     short,
 )
+from threep_analysis.io.errors import log_warning
 
 if TYPE_CHECKING:
     from threep_analysis.io.dataset import Dataset
-
-log = logging.getLogger(__name__)
 
 FORCE_COLUMNS = ("time_s", "force_mN", "stage_mm")
 RATE_TOLERANCE = 0.01
@@ -191,7 +189,7 @@ def read_force(path: str | os.PathLike, *, rate_hz: float | None = None,
 def _log_warnings(file: str, issues: list[Issue]) -> None:
     for i in issues:
         if i.warning:
-            log.warning("warning: %s, %s: %s", file, i.location, i.message)
+            log_warning(f"{file}, {i.location}: {i.message}")
 
 
 def load_force(ds: Dataset, trial_id: str) -> pd.DataFrame:

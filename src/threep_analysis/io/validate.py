@@ -454,7 +454,7 @@ def _kind_message(tr: TrialRow, kind: str, path: Path | None) -> str:
     if kind == "force" and path is not None:
         try:
             with open(path, encoding="utf-8-sig") as fh:
-                head = fh.readline()
+                head = fh.readline(65536)  # bounded: the header row is all we need
             if "force_mN" in head or "time_s" in head:
                 got = "a force trace"
         except (OSError, UnicodeDecodeError):
