@@ -165,7 +165,7 @@ def test_sibling_names(tmp_path):
 
 
 # --------------------------------------------------------------------------------------
-# compiled fast path (io._table.parse_plain_csv) against the careful pandas reader
+# compiled fast path (io._table.parse_plain_csv) against the careful reader
 
 
 def _bits_equal(a: np.ndarray, b: np.ndarray) -> bool:

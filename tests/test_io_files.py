@@ -413,6 +413,19 @@ def test_few_dropped_samples_are_accepted_with_a_warning(good, tmp_path, capsys,
                for r in caplog.records)
 
 
+def test_threep_validate_exits_0_with_a_warning_and_2_with_an_error(good, capsys):
+    from threep_analysis.cli import main
+
+    _drop_force_rows(good, [50])
+    assert main(["validate", str(good)]) == 0
+    out = capsys.readouterr().out
+    assert "dataset is valid (no problems found, 1 warning)" in out
+    assert "warning: force/drag_1.csv, row 52, column time_s: 1 gap(s)" in out
+    _drop_force_rows(good, list(range(100, 104)))
+    assert main(["validate", str(good)]) == 2
+    assert "1 problem found" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("rows,needle", [
     (list(range(100, 104)), "longest 5 sampling intervals"),  # one long gap
     (list(range(20, 480, 20)), "23 gap(s)"),  # too many dropped samples (> 1 %)
