@@ -490,3 +490,23 @@ def test_an_accepted_dropped_sample_does_not_shift_the_friction_analysis(good):
     assert ref.time_s.size > 3
     np.testing.assert_array_equal(got.time_s, ref.time_s)
     np.testing.assert_array_equal(got.force_mN, ref.force_mN)
+
+
+def test_line_end_and_trailing_comma_variants_read_the_same(tmp_path):
+    """\\n, \\r\\n, lone \\r (classic Mac) and a trailing comma give the same values, in
+    tracks and in force traces."""
+    from threep_analysis.io.forces import read_force
+
+    ref = [[1.5, 2.0, -3.25], [4.0, np.nan, 6.0]]
+    for i, text in enumerate(["pt1_X,pt1_Y,pt1_Z\n1.5,2,-3.25\n4,NaN,6\n",
+                              "pt1_X,pt1_Y,pt1_Z\r\n1.5,2,-3.25\r\n4,,6\r\n",
+                              "pt1_X,pt1_Y,pt1_Z\r1.5,2,-3.25\r4,nan,6\r",
+                              "pt1_X,pt1_Y,pt1_Z,\n1.5,2,-3.25,\n4,NaN,6,\n"]):
+        p = tmp_path / f"v{i}xyzpts.csv"
+        p.write_bytes(text.encode())
+        np.testing.assert_array_equal(read_xyzpts(p)["pt1"], ref)
+    f = tmp_path / "f.csv"
+    f.write_text("time_s,force_mN,\n0,1.5,\n0.001,2.5,\n0.002,3,\n")
+    df = read_force(f, rate_hz=1000.0)
+    assert list(df.columns) == ["time_s", "force_mN"]
+    np.testing.assert_array_equal(df["force_mN"].to_numpy(), [1.5, 2.5, 3.0])

@@ -144,7 +144,8 @@ def read_header(path: Path) -> tuple[list[str] | None, list[Issue]]:
             head = fh.read(MAX_HEADER_BYTES + 1)
     except OSError as exc:
         return None, [Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")]
-    nl = head.find(b"\n")
+    ends = [k for k in (head.find(b"\n"), head.find(b"\r")) if k >= 0]
+    nl = min(ends) if ends else -1  # \n, \r\n or a lone \r (classic Mac) ends the header
     first = head if nl < 0 else head[:nl]
     if nl < 0 and len(head) > MAX_HEADER_BYTES:
         return None, [Issue("row 1", f"header row longer than {MAX_HEADER_BYTES} bytes "
@@ -445,7 +446,7 @@ def read_numeric_careful(
     is refused with its row number; the only exception is the header's own trailing
     empty-named columns (a trailing comma on every line, as spreadsheets and DLTdv
     exports write): rows may have or lack them, and their cells must be empty. Empty
-    lines are skipped. Problems are capped per kind (:func:`cap_issues`)."""
+    lines are skipped; ``\n``, ``\r\n`` and lone ``\r`` line ends are accepted. Problems are capped per kind (:func:`cap_issues`)."""
     n_cols = len(cols)
     n_named = n_cols
     while n_named > 0 and cols[n_named - 1] == "":
@@ -459,14 +460,12 @@ def read_numeric_careful(
     except UnicodeDecodeError as exc:
         row = raw[: exc.start].count(b"\n") + 1
         return None, [Issue(f"row {row}", "not UTF-8 text; expected a plain CSV")]
-    lines = text.split("\n")
+    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
     issues: list[Issue] = []
     values: list[list[float]] = []
     nan = float("nan")
     for li in range(1, len(lines)):
         line = lines[li]
-        if line.endswith("\r"):
-            line = line[:-1]
         if line.strip() == "":
             continue
         r = li + 1
