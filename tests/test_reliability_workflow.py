@@ -101,6 +101,33 @@ def test_workflow_non_utf8_trials_csv(tmp_path, tiny):
     _workflow_fails(tmp_path, tiny, "trials.csv", "decode")
 
 
+def test_workflow_sibling_xyzres_linked_to_etc_passwd(tmp_path, tiny):
+    """A sibling xyzres symlinked to /etc/passwd: the run stops naming the sibling, and no
+    byte of the refused file (``root:``) appears in Snakemake's output."""
+    import os
+
+    res = tiny / "tracks" / "loc_free_f050xyzres.csv"
+    res.unlink()
+    os.symlink("/etc/passwd", res)
+    text = _workflow_fails(tmp_path, tiny, "tracks/loc_free_f050xyzres.csv",
+                           "resolves outside the dataset folder")
+    assert "root:x:" not in text and "x:0:0:" not in text, text[-3000:]
+
+
+def test_workflow_trials_csv_linked_outside(tmp_path, tiny):
+    """trials.csv itself symlinked outside: Snakemake refuses it while parsing the
+    workflow, before any job, without reading it."""
+    import os
+    import shutil
+
+    outside = tmp_path / "elsewhere_trials.csv"
+    shutil.move(tiny / "trials.csv", outside)
+    outside.write_text(outside.read_text() + "SECRET_MARKER,x,x,1,1,1,x\n")
+    os.symlink(outside, tiny / "trials.csv")
+    text = _workflow_fails(tmp_path, tiny, "trials.csv: path 'trials.csv' resolves outside")
+    assert "SECRET_MARKER" not in text
+
+
 # --- safety -------------------------------------------------------------------------------
 
 

@@ -55,7 +55,11 @@ def _load_trials():
     """Read trials.csv with the validator's own reader (cells stripped, BOM and blank lines
     handled) and schema-check it row by row; full checks run in the ingest jobs. Any
     problem is reported as `threep validate` reports it (file, spreadsheet row, column)."""
-    path = RAW / "trials.csv"
+    from threep_analysis.io.paths import dataset_file
+
+    path, why = dataset_file(RAW, "trials.csv")  # the one resolver: no symlink out
+    if why:
+        raise WorkflowError(f"{RAW / 'trials.csv'}: {why}; not read")
     if not path.is_file():
         return None  # reported by all_outputs(), so --lint and --help still work
     import re
@@ -102,10 +106,13 @@ TRACKED = [e for e in ("locomotion", "stopping", "transmission_bench", "transmis
 def _camera_calibrations():
     """Calibration files the dataset names: dataset.yaml's cameras and trials.csv's
     optional per-trial `calibration` column (outside calibration/ too)."""
+    from threep_analysis.io.paths import dataset_file
     from threep_analysis.io.validate import load_yaml
 
     files = set()
-    meta, _ = load_yaml(RAW / "dataset.yaml")  # the project's safe loader; problems: ingest
+    yml, why = dataset_file(RAW, "dataset.yaml")  # the one resolver: a link out is not read
+    # the project's safe loader; problems (and a refused path) are reported by ingest
+    meta = load_yaml(yml)[0] if yml is not None and not why and yml.is_file() else None
     cams = ((meta.get("instruments") or {}).get("cameras") or {}) if isinstance(meta, dict) else {}
     cal = cams.get("calibration") if isinstance(cams, dict) else None
     if isinstance(cal, str) and cal.strip():
