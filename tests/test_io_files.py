@@ -67,7 +67,8 @@ def assert_refused_by_ingest(root, tmp_path, capsys, *needles, experiment="locom
     assert "Traceback" not in err
     for n in needles:
         assert n in err, (n, err)
-    assert not out.exists() and not any(out.parent.glob("*")) if out.parent.exists() else True
+    assert not out.exists()
+    assert not out.parent.exists() or not any(out.parent.iterdir())  # no temporary left
     return err
 
 
