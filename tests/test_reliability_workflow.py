@@ -311,3 +311,113 @@ def test_result_files_are_written_through_atomic():
             if bad:
                 hits.append(f"{f.relative_to(REPO)}:{i}: {line.strip()}")
     assert hits == []
+
+
+# --- write failures: a full disk in a stage verb ------------------------------------------
+
+
+def _full_disk(monkeypatch) -> list[Path]:
+    """Make every writer the package uses (pandas to_parquet/to_csv, Path.write_text/
+    write_bytes, matplotlib savefig) write a few bytes to its target and then fail with
+    ENOSPC, as a full disk does. Returns the list of paths a write was attempted on."""
+    import errno
+
+    import matplotlib.figure
+    import pandas as pd
+
+    tried: list[Path] = []
+
+    def fill_up(target) -> None:
+        tried.append(Path(target))
+        fd = os.open(target, os.O_WRONLY | os.O_CREAT, 0o644)
+        os.write(fd, b"PAR1 partial")  # what reached the disk before it filled up
+        os.close(fd)
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    def failing(original):  # df.to_parquet(target, ...), fig.savefig(target, ...)
+        def write(self, target=None, *args, **kwargs):
+            if not isinstance(target, str | os.PathLike):  # to a buffer or a string
+                return original(self, target, *args, **kwargs)
+            fill_up(target)
+        return write
+
+    def failing_path(self, *args, **kwargs):  # Path.write_text / write_bytes
+        fill_up(self)
+
+    monkeypatch.setattr(pd.DataFrame, "to_parquet", failing(pd.DataFrame.to_parquet))
+    monkeypatch.setattr(pd.DataFrame, "to_csv", failing(pd.DataFrame.to_csv))
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig",
+                        failing(matplotlib.figure.Figure.savefig))
+    monkeypatch.setattr(Path, "write_text", failing_path)
+    monkeypatch.setattr(Path, "write_bytes", failing_path)
+    return tried
+
+
+def _files(root: Path) -> list[str]:
+    return sorted(str(p.relative_to(root)) for p in root.rglob("*") if p.is_file())
+
+
+@pytest.mark.parametrize("stage", ["ingest", "ingest-forces", "stopping", "summary"])
+def test_full_disk_in_a_stage_is_a_clear_error(tmp_path, tiny, monkeypatch, capsys, stage):
+    """ENOSPC while a stage writes its first output: exit 3, the message names that output
+    and says nothing partial was left; no file under a final name, no temporary left."""
+    from threep_analysis import pipeline
+    from threep_analysis.atomic import TEMP_NAME
+
+    res = tmp_path / "results" / "tiny"
+    tracks = res / "tracks" / "stopping.parquet"
+    stop_dir = res / "friction"
+    argv = {
+        "ingest": ["ingest", "--dataset", str(tiny), "--experiment", "stopping",
+                   "--out", str(tracks)],
+        "ingest-forces": ["ingest-forces", "--dataset", str(tiny),
+                          "--out", str(res / "tracks" / "forces.parquet")],
+        "stopping": ["stopping", "--dataset", str(tiny), "--tracks", str(tracks),
+                     "--out", str(res / "out"), "--n-boot", "100"],
+        "summary": ["summary", str(stop_dir / "stopping.json"),
+                    "--out", str(res / "out" / "summary.json")],
+    }[stage]
+    first = {"ingest": tracks, "ingest-forces": res / "tracks" / "forces.parquet",
+             "stopping": res / "out" / "stopping.csv",
+             "summary": res / "out" / "summary.json"}[stage]
+    if stage in ("stopping", "summary"):  # their inputs, written normally
+        assert pipeline.main(["ingest", "--dataset", str(tiny), "--experiment", "stopping",
+                              "--out", str(tracks)]) == 0
+        assert pipeline.main(["stopping", "--dataset", str(tiny), "--tracks", str(tracks),
+                              "--out", str(stop_dir), "--n-boot", "100"]) == 0
+    before = _files(tmp_path)
+    capsys.readouterr()
+    tried = _full_disk(monkeypatch)
+    rc = pipeline.main(argv)
+    monkeypatch.undo()
+    err = capsys.readouterr().err
+    assert rc == pipeline.EXIT_CANNOT_WRITE == 3, err
+    assert len(tried) == 1 and TEMP_NAME.fullmatch(tried[0].name), tried  # via atomic_path
+    assert err == (f"[{stage}] cannot write an output:\n{first}: could not be written: No "
+                   "space left on device (ENOSPC). Nothing partial was left under that name "
+                   "(the temporary file was removed); free space or fix the folder's "
+                   "permissions, then run again\n")
+    assert _files(tmp_path) == before  # nothing new: no output, no temporary
+
+
+def test_atomic_write_failure_keeps_the_old_file_and_removes_the_temporary(tmp_path):
+    """A failing write leaves an older complete file untouched; a folder that cannot be
+    created is reported for the output too."""
+    import errno
+
+    from threep_analysis.atomic import WriteError, atomic_path, write_text
+
+    out = tmp_path / "a.json"
+    write_text(out, "old\n")
+    with pytest.raises(WriteError) as ei, atomic_path(out) as tmp:
+        tmp.write_text("new, half writ")
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    assert ei.value.errno == errno.ENOSPC and ei.value.path == out
+    assert str(ei.value).startswith(f"{out}: could not be written: No space left on device "
+                                    "(ENOSPC). Nothing partial was left")
+    assert out.read_text() == "old\n" and sorted(p.name for p in tmp_path.iterdir()) == ["a.json"]
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(WriteError, match=r"file/sub/b\.csv: could not be written: Not a "
+                       r"directory \(ENOTDIR\)"):
+        write_text(tmp_path / "file" / "sub" / "b.csv", "x")
+

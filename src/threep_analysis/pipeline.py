@@ -3,13 +3,17 @@
 Rules call ``python -m threep_analysis.pipeline STAGE ...`` (a ``shell:`` job costs one
 interpreter start; ``run:`` jobs would re-parse the whole workflow in a subprocess). Each
 verb parses its arguments, calls exactly one package function and turns a
-:class:`~threep_analysis.io.errors.DataError` into a readable report and exit code 2.
+:class:`~threep_analysis.io.errors.DataError` into a readable report and exit code 2, and
+an output that cannot be written (disk full, read-only folder: an ``OSError``, raised by
+:func:`threep_analysis.atomic.atomic_path` as ``WriteError`` naming the output) into a
+report and exit code 3, never a traceback.
 Stages are batched per experiment type so a run has a handful of jobs, not one per trial.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -18,6 +22,7 @@ from threep_analysis.io.errors import DataError
 from threep_analysis.units import UM_TO_MM
 
 EXIT_BAD_INPUT = 2
+EXIT_CANNOT_WRITE = 3  # an output could not be written (or a file could not be accessed)
 
 
 def ingest(dataset_dir: Path, experiment: str, out_path: Path) -> None:
@@ -400,13 +405,24 @@ def _summary():
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run one stage; exit code 2 with a report on bad input."""
+    """Run one stage; exit code 2 with a report on bad input, 3 when an output cannot be
+    written (the report names it; its temporary was removed, nothing partial is left)."""
+    from threep_analysis.atomic import WriteError
+
     args = _parser().parse_args(argv)
     try:
         args.func(args)
     except DataError as exc:
         print(f"[{args.stage}] bad input:\n{exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except WriteError as exc:
+        print(f"[{args.stage}] cannot write an output:\n{exc}", file=sys.stderr)
+        return EXIT_CANNOT_WRITE
+    except OSError as exc:  # outside the atomic writer: a file or folder it could not use
+        where = f"{os.fsdecode(exc.filename)}: " if exc.filename is not None else ""
+        print(f"[{args.stage}] file system error:\n{where}{exc.strerror or exc}; outputs are "
+              "written atomically, so no file under a final name is partial", file=sys.stderr)
+        return EXIT_CANNOT_WRITE
     return 0
 
 
