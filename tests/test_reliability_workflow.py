@@ -421,3 +421,116 @@ def test_atomic_write_failure_keeps_the_old_file_and_removes_the_temporary(tmp_p
                        r"directory \(ENOTDIR\)"):
         write_text(tmp_path / "file" / "sub" / "b.csv", "x")
 
+
+# --- shell quoting ------------------------------------------------------------------------
+
+# placeholders allowed without `:q`, each with its reason (none today: every value, even a
+# wildcard constrained to [a-z_] or an integer thread count, is quoted, so no rule can
+# start to depend on a value being harmless)
+UNQUOTED_OK: dict[str, str] = {}
+
+
+def _shell_commands(path: Path) -> list[tuple[int, str]]:
+    """(line, command template) of every `shell:` directive in a Snakefile/.smk file: the
+    string literals of the block (comments between them allowed), concatenated."""
+    import ast
+
+    lines = path.read_text(encoding="utf-8").splitlines()
+    out = []
+    for i, line in enumerate(lines):
+        m = re.match(r"^(\s*)shell:\s*(.*)$", line)
+        if not m:
+            continue
+        indent, body = len(m.group(1)), [m.group(2)] if m.group(2) else []
+        for nxt in lines[i + 1:]:
+            if nxt.strip() and len(nxt) - len(nxt.lstrip()) <= indent:
+                break
+            if not nxt.strip().startswith("#"):
+                body.append(nxt)
+        out.append((i + 1, ast.literal_eval("(" + "\n".join(body) + "\n)")))
+    return out
+
+
+def shell_quoting_problems(path: Path) -> list[str]:
+    """Placeholders of shell commands that a value could break out of: one without `:q`,
+    or one inside hand-written quotes ('{input.x}', "{params.y:q}"). Quote state is
+    followed through the literal text between placeholders."""
+    import string
+
+    problems = []
+    for lineno, cmd in _shell_commands(path):
+        quote = None
+        for literal, field, spec, _conv in string.Formatter().parse(cmd):
+            for ch in literal:
+                if quote is None and ch in "'\"":
+                    quote = ch
+                elif ch == quote:
+                    quote = None
+            if field is None:
+                continue
+            where = f"{path.name}:{lineno}: {{{field}{':' + spec if spec else ''}}}"
+            if quote is not None:
+                problems.append(f"{where} inside hand-written {quote}-quotes")
+            if not (spec or "").endswith("q") and field not in UNQUOTED_OK:
+                problems.append(f"{where} without :q")
+    return problems
+
+
+def _workflow_files() -> list[Path]:
+    return [REPO / "Snakefile", *sorted((REPO / "workflow" / "rules").glob("*.smk"))]
+
+
+def test_every_shell_placeholder_is_quoted_with_q():
+    """Every value in every shell command of the workflow goes through Snakemake's `:q`
+    (shlex.quote per item; a list becomes one quoted word per item) and none sits inside
+    hand-written quotes, so no path, config value or wildcard can end a word or start a
+    command."""
+    n_commands = sum(len(_shell_commands(f)) for f in _workflow_files())
+    assert n_commands >= 16, n_commands  # every rule with a shell command was found
+    assert [p for f in _workflow_files() for p in shell_quoting_problems(f)] == []
+    for f in _workflow_files():  # shell() calls in Python code would escape this check
+        assert not re.search(r"(?<![\w.])shell\(", f.read_text(encoding="utf-8")), f
+
+
+def test_shell_quoting_check_catches_bad_placeholders(tmp_path):
+    f = tmp_path / "bad.smk"
+    f.write_text('rule a:\n    shell:\n        "x --bench \'{input.bench}\' {params.boot} "\n'
+                 '        # a comment\n        "{output:q} \\"{log:q}\\" {threads}"\n'
+                 'rule b:\n    shell: "y {wildcards.e:q} > {log:q}"\n')
+    assert shell_quoting_problems(f) == [
+        "bad.smk:2: {input.bench} inside hand-written '-quotes",
+        "bad.smk:2: {input.bench} without :q",
+        "bad.smk:2: {params.boot} without :q",
+        'bad.smk:2: {log:q} inside hand-written "-quotes',
+        "bad.smk:2: {threads} without :q",
+    ]
+
+
+NASTY = "r'es \"dq\" $HOME $(touch PWNED) `touch PWNED`; touch PWNED || echo 'x & y"
+
+
+def test_workflow_with_shell_metacharacters_in_paths(tmp_path):
+    """Raw and results folders whose names hold ', ", $, $(...), backticks, ;, ||, & and
+    spaces: every job (ingest, forces, transmission, stopping, friction, locomotion, claws,
+    summary, headline) succeeds, the outputs land in that folder and nothing else runs
+    (no PWNED canary anywhere)."""
+    import json
+
+    raw = make_good_dataset(tmp_path / f"raw {NASTY}" / "tiny")
+    res_root = tmp_path / NASTY
+    work = tmp_path / "work"
+    targets = [str(res_root / "tiny" / "summary.json"),
+               str(res_root / "tiny" / "report" / "headline.html")]
+    r = run_snakemake(work, "tiny", raw.parent, res_root, *targets, check=False,
+                      config=("bootstrap={n_resamples: 100, seed: 0}",))
+    text = r.stdout + r.stderr
+    assert r.returncode == 0, text[-3000:]
+    for rule in ("tracks", "forces", "transmission", "stopping", "friction", "locomotion",
+                 "claws", "summary", "headline"):
+        assert f"(Rule: {rule})" in text, rule  # "Finished jobid: N (Rule: r)"
+    q = json.loads((res_root / "tiny" / "summary.json").read_text())["quantities"]
+    assert {"friction.mu_plus", "friction.mu_minus", "transmission.effective_length_ratio"} <= set(q)
+    assert (res_root / "tiny" / "report" / "headline.html").stat().st_size > 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([f"raw {NASTY}", NASTY, "work"])
+    assert [p for p in tmp_path.rglob("*") if p.name == "PWNED"] == []
+    assert not Path("PWNED").exists() and not (REPO / "PWNED").exists()

@@ -45,7 +45,9 @@ PY = sys.executable
 DATASET = config["dataset"]
 RAW = Path(config["raw_dir"]) / DATASET
 RES = Path(config["results_dir"]) / DATASET
-STAGE = f"{PY} -m threep_analysis.pipeline"
+# shell commands take these as lists, each item quoted with `:q` (the interpreter path
+# may contain spaces); tests/test_reliability_workflow.py checks every placeholder
+STAGE = [PY, "-m", "threep_analysis.pipeline"]
 ENV = "../envs/threep.yaml"
 _vt = config["viewer"]["trials"]
 VIEWER_TRIALS = _vt if isinstance(_vt, str) else ",".join(_vt)
@@ -140,7 +142,7 @@ def trial_files(experiment):
     return sorted(set(out))
 
 
-BOOT = f"--n-boot {config['bootstrap']['n_resamples']} --seed {config['bootstrap']['seed']}"
+BOOT = ["--n-boot", config["bootstrap"]["n_resamples"], "--seed", config["bootstrap"]["seed"]]
 
 
 def tracks_of(experiment):

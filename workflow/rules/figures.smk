@@ -24,13 +24,13 @@ rule figures:
         dataset=RAW,
         res=RES,
         fig10dir=lambda wc, input: Path(input.fig10).parent,
-        overlay=lambda wc, input: f"--overlay-curves {input.overlay}" if input.overlay else "",
-        only=" ".join(FIGURES),
+        overlay=lambda wc, input: ["--overlay-curves", input.overlay] if input.overlay else [],
+        only=FIGURES,
     conda:
         ENV
     log:
         RES / "logs" / "figures.log",
     shell:
-        "{params.stage} figures --dataset {params.dataset:q} --results {params.res:q} "
-        "--fig10-dir {params.fig10dir:q} {params.overlay} --only {params.only} "
+        "{params.stage:q} figures --dataset {params.dataset:q} --results {params.res:q} "
+        "--fig10-dir {params.fig10dir:q} {params.overlay:q} --only {params.only:q} "
         "> {log:q} 2>&1 || (cat {log:q} >&2; exit 1)"

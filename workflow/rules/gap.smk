@@ -28,8 +28,8 @@ rule gap_diagnose:
     log:
         RES / "logs" / "gap_diagnose.log",
     shell:
-        "NUMBA_NUM_THREADS={threads} {params.py} -m threep_analysis.cli gap diagnose {params.dataset:q} "
-        "--results {params.results:q} --out {params.outdir:q} > {log:q} 2>&1 "
+        "NUMBA_NUM_THREADS={threads:q} {params.py:q} -m threep_analysis.cli gap diagnose "
+        "{params.dataset:q} --results {params.results:q} --out {params.outdir:q} > {log:q} 2>&1 "
         "|| (cat {log:q} >&2; exit 1)"
 
 
@@ -58,8 +58,9 @@ rule gap_benchmark_one:
     shell:
         # numba's parallel loops would otherwise take every core inside one job; one thread
         # per job lets Snakemake spread the datasets over cores and cluster nodes
-        "NUMBA_NUM_THREADS={threads} {params.stage} gap-bench-one --index {wildcards.index} --seed {params.seed} "
-        "--work {params.work:q} --out {output:q} > {log:q} 2>&1 || (cat {log:q} >&2; exit 1)"
+        "NUMBA_NUM_THREADS={threads:q} {params.stage:q} gap-bench-one --index "
+        "{wildcards.index:q} --seed {params.seed:q} --work {params.work:q} --out {output:q} "
+        "> {log:q} 2>&1 || (cat {log:q} >&2; exit 1)"
 
 
 rule gap_benchmark:
@@ -77,5 +78,5 @@ rule gap_benchmark:
     log:
         BENCH / "logs" / "aggregate.log",
     shell:
-        "{params.stage} gap-bench-aggregate {input:q} --out {params.outdir:q} > {log:q} 2>&1 "
+        "{params.stage:q} gap-bench-aggregate {input:q} --out {params.outdir:q} > {log:q} 2>&1 "
         "|| (cat {log:q} >&2; exit 1)"

@@ -19,8 +19,8 @@ rule tracks:
     log:
         RES / "logs" / "tracks_{experiment}.log",
     shell:
-        "{params.stage} ingest --dataset {params.dataset:q} --experiment {wildcards.experiment} "
-        "--out {output:q} 2> {log:q} || (cat {log:q} >&2; exit 1)"
+        "{params.stage:q} ingest --dataset {params.dataset:q} --experiment "
+        "{wildcards.experiment:q} --out {output:q} 2> {log:q} || (cat {log:q} >&2; exit 1)"
 
 
 rule forces:
@@ -40,5 +40,5 @@ rule forces:
     log:
         RES / "logs" / "forces.log",
     shell:
-        "{params.stage} ingest-forces --dataset {params.dataset:q} --out {output:q} "
+        "{params.stage:q} ingest-forces --dataset {params.dataset:q} --out {output:q} "
         "2> {log:q} || (cat {log:q} >&2; exit 1)"

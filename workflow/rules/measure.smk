@@ -17,13 +17,16 @@ rule transmission:
         dataset=RAW,
         boot=BOOT,
         outdir=lambda wc, output: Path(output.json).parent,
+        # an experiment the dataset lacks has no tracks: leave its option out
+        bench=lambda wc, input: ["--bench", input.bench] if input.bench else [],
+        sweep=lambda wc, input: ["--sweep", input.sweep] if input.sweep else [],
     conda:
         ENV
     log:
         RES / "logs" / "transmission.log",
     shell:
-        "{params.stage} transmission --dataset {params.dataset:q} --bench '{input.bench}' "
-        "--sweep '{input.sweep}' --out {params.outdir:q} {params.boot} 2> {log:q} "
+        "{params.stage:q} transmission --dataset {params.dataset:q} {params.bench:q} "
+        "{params.sweep:q} --out {params.outdir:q} {params.boot:q} 2> {log:q} "
         "|| (cat {log:q} >&2; exit 1)"
 
 
@@ -45,8 +48,8 @@ rule stopping:
     log:
         RES / "logs" / "stopping.log",
     shell:
-        "{params.stage} stopping --dataset {params.dataset:q} --tracks {input.tracks:q} "
-        "--out {params.outdir:q} {params.boot} 2> {log:q} || (cat {log:q} >&2; exit 1)"
+        "{params.stage:q} stopping --dataset {params.dataset:q} --tracks {input.tracks:q} "
+        "--out {params.outdir:q} {params.boot:q} 2> {log:q} || (cat {log:q} >&2; exit 1)"
 
 
 rule friction:
@@ -63,13 +66,15 @@ rule friction:
         dataset=RAW,
         boot=BOOT,
         outdir=lambda wc, output: Path(output.json).parent,
+        # without stopping tests there are no fits: leave the option out
+        stopping=lambda wc, input: ["--stopping", input.stopping] if input.stopping else [],
     conda:
         ENV
     log:
         RES / "logs" / "friction.log",
     shell:
-        "{params.stage} friction --dataset {params.dataset:q} --stopping '{input.stopping}' "
-        "--forces {input.forces:q} --out {params.outdir:q} {params.boot} 2> {log:q} "
+        "{params.stage:q} friction --dataset {params.dataset:q} {params.stopping:q} "
+        "--forces {input.forces:q} --out {params.outdir:q} {params.boot:q} 2> {log:q} "
         "|| (cat {log:q} >&2; exit 1)"
 
 
@@ -96,9 +101,9 @@ rule locomotion:
     log:
         RES / "logs" / "locomotion.log",
     shell:
-        "{params.stage} locomotion --dataset {params.dataset:q} --tracks {input.tracks:q} "
-        "--out {params.outdir:q} --threshold {params.threshold} "
-        "--dip-min-rel-depth {params.dip_depth} {params.boot} 2> {log:q} "
+        "{params.stage:q} locomotion --dataset {params.dataset:q} --tracks {input.tracks:q} "
+        "--out {params.outdir:q} --threshold {params.threshold:q} "
+        "--dip-min-rel-depth {params.dip_depth:q} {params.boot:q} 2> {log:q} "
         "|| (cat {log:q} >&2; exit 1)"
 
 
@@ -120,8 +125,8 @@ rule claws:
     log:
         RES / "logs" / "claws.log",
     shell:
-        "{params.stage} claws --kinematics {input.kin:q} --trials {input.trials:q} "
-        "--out {params.outdir:q} {params.boot} 2> {log:q} || (cat {log:q} >&2; exit 1)"
+        "{params.stage:q} claws --kinematics {input.kin:q} --trials {input.trials:q} "
+        "--out {params.outdir:q} {params.boot:q} 2> {log:q} || (cat {log:q} >&2; exit 1)"
 
 
 rule summary:
@@ -137,5 +142,5 @@ rule summary:
     log:
         RES / "logs" / "summary.log",
     shell:
-        "{params.stage} summary {input:q} --out {output:q} 2> {log:q} "
+        "{params.stage:q} summary {input:q} --out {output:q} 2> {log:q} "
         "|| (cat {log:q} >&2; exit 1)"

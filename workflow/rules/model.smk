@@ -16,7 +16,7 @@ rule fig10_data:
     log:
         RES / "logs" / "fig10_data.log",
     shell:
-        "{params.stage} fig10-data --out {params.outdir:q} 2> {log:q} "
+        "{params.stage:q} fig10-data --out {params.outdir:q} 2> {log:q} "
         "|| (cat {log:q} >&2; exit 1)"
 
 
@@ -44,6 +44,7 @@ rule model_overlay:
     log:
         RES / "logs" / "model_overlay.log",
     shell:
-        "{params.stage} model-overlay --dataset {params.dataset:q} --conditions "
-        "{input.conditions:q} --quantities {input.claws:q} {input.transmission:q} --tracks {input.tracks:q} --trials {input.trials:q} --out {params.outdir:q} "
-        "--seed {params.seed} 2> {log:q} || (cat {log:q} >&2; exit 1)"
+        "{params.stage:q} model-overlay --dataset {params.dataset:q} --conditions "
+        "{input.conditions:q} --quantities {input.claws:q} {input.transmission:q} "
+        "--tracks {input.tracks:q} --trials {input.trials:q} --out {params.outdir:q} "
+        "--seed {params.seed:q} 2> {log:q} || (cat {log:q} >&2; exit 1)"

@@ -24,15 +24,15 @@ rule headline:
     params:
         py=PY,
         dataset=DATASET,
-        truth=lambda wc, input: f"--truth {input.truth}" if input.truth else "",
+        truth=lambda wc, input: ["--truth", input.truth] if input.truth else [],
     conda:
         ENV
     log:
         RES / "logs" / "headline.log",
     shell:
-        "{params.py} -m threep_analysis.reporting --summary {input.summary:q} "
-        "--stages {input.stages:q} {params.truth} --html {output.html:q} --csv {output.csv:q} "
-        "--dataset {params.dataset} "
+        "{params.py:q} -m threep_analysis.reporting --summary {input.summary:q} "
+        "--stages {input.stages:q} {params.truth:q} --html {output.html:q} --csv {output.csv:q} "
+        "--dataset {params.dataset:q} "
         "> {log:q} 2>&1 || (cat {log:q} >&2; exit 1)"
 
 

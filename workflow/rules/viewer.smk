@@ -23,6 +23,7 @@ rule viewer:
     log:
         RES / "logs" / "viewer.log",
     shell:
-        "{params.stage} viewer --results {params.res:q} --out {params.outdir:q} "
-        "--dataset {params.dataset} --trials {params.trials:q} --threshold {params.threshold} "
+        "{params.stage:q} viewer --results {params.res:q} --out {params.outdir:q} "
+        "--dataset {params.dataset:q} --trials {params.trials:q} "
+        "--threshold {params.threshold:q} "
         "2> {log:q} || (cat {log:q} >&2; exit 1)"
