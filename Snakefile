@@ -2,6 +2,7 @@
 # This file only includes the rule modules; see workflow/rules/*.smk.
 
 include: "workflow/rules/common.smk"
+include: "workflow/rules/runlock.smk"
 include: "workflow/rules/ingest.smk"
 include: "workflow/rules/measure.smk"
 include: "workflow/rules/model.smk"

@@ -26,6 +26,9 @@ import reliability_helpers as H
 from io_helpers import make_good_dataset
 from workflow_helpers import REPO, SNAKEMAKE, run_snakemake
 
+from threep_analysis.atomic import TEMP_NAME
+from threep_analysis.runlock import LOCK_NAME
+
 LOC3D = "tracks/loc_free_f050xyzpts.csv"
 
 
@@ -266,13 +269,16 @@ def test_sigkill_midway_then_rerun_incomplete(quick_run, tmp_path, trigger):
     assert "Finished jobid: 0 (Rule: all)" not in (root / "first.log").read_text()
     for p in _final_files(res):  # whatever holds a final name is complete
         H.parses(p)
+    # besides complete files: only the atomic writer's temporaries and the (dead) run lock
     leftovers = [p.name for p in res.rglob(".*") if p.is_file()]
-    assert all(re.fullmatch(r"\.[\w.-]+\.tmp\.\w+", n) for n in leftovers), leftovers
+    assert all(TEMP_NAME.fullmatch(n) or n == LOCK_NAME for n in leftovers), leftovers
     subprocess.run([*base, "--unlock", *cfg], check=True, capture_output=True)
     r = subprocess.run([*base, "all", "--rerun-incomplete", *cfg], capture_output=True,
                        text=True)
     assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
     assert compare_results(quick_run["results"], res) == []
+    # the restart removed the killed run's temporaries and released its own lock
+    assert [p for p in res.rglob(".*") if p.is_file()] == []
 
 def test_quick_run_has_no_silent_nan(quick_run):
     """On the shared quick workflow run: every summary value/CI is finite (or explained),
@@ -362,8 +368,6 @@ def test_full_disk_in_a_stage_is_a_clear_error(tmp_path, tiny, monkeypatch, caps
     """ENOSPC while a stage writes its first output: exit 3, the message names that output
     and says nothing partial was left; no file under a final name, no temporary left."""
     from threep_analysis import pipeline
-    from threep_analysis.atomic import TEMP_NAME
-
     res = tmp_path / "results" / "tiny"
     tracks = res / "tracks" / "stopping.parquet"
     stop_dir = res / "friction"
@@ -534,3 +538,133 @@ def test_workflow_with_shell_metacharacters_in_paths(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([f"raw {NASTY}", NASTY, "work"])
     assert [p for p in tmp_path.rglob("*") if p.name == "PWNED"] == []
     assert not Path("PWNED").exists() and not (REPO / "PWNED").exists()
+
+
+# --- one run per results folder; temporaries of a killed run -----------------------------
+
+
+def test_run_lock_is_exclusive_released_and_dies_with_its_process(tmp_path):
+    from threep_analysis.runlock import ResultsBusy, acquire
+
+    res = tmp_path / "results" / "d"
+    lock = acquire(res, workdir="/some/workdir", command="snakemake all")
+    with pytest.raises(ResultsBusy) as ei:
+        acquire(res)
+    assert str(ei.value).startswith(
+        f"results folder {res} is in use by another run: pid {os.getpid()} on ")
+    assert "working directory /some/workdir, started " in str(ei.value)
+    assert "command snakemake all. Two runs writing one results folder" in str(ei.value)
+    lock.release()
+    assert not (res / LOCK_NAME).exists()
+    acquire(res).release()
+    # a holder killed with SIGKILL leaves its lock file, but not its lock
+    code = (f"from threep_analysis.runlock import acquire; import time; "
+            f"acquire({str(res)!r}); print('held', flush=True); time.sleep(60)")
+    holder = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline() == "held\n"
+        with pytest.raises(ResultsBusy, match=f"pid {holder.pid} on "):
+            acquire(res)
+    finally:
+        holder.kill()
+        holder.wait()
+    assert (res / LOCK_NAME).exists()
+    acquire(res).release()
+
+
+def _start_run(work: Path, raw: Path, res_root: Path, *targets: str) -> subprocess.Popen:
+    """Start a workflow run in its own process group; output to work/run.log."""
+    work.mkdir(parents=True)
+    cmd = [str(SNAKEMAKE), "--snakefile", str(REPO / "Snakefile"), "--directory", str(work),
+           "--cores", "2", *targets, "--config", f"dataset={raw.name}",
+           f"raw_dir={raw.parent}", f"results_dir={res_root}"]
+    with open(work / "run.log", "w") as log:
+        return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
+                                start_new_session=True)
+
+
+def _wait_for_lock(proc: subprocess.Popen, res: Path) -> None:
+    deadline = time.monotonic() + 120
+    while f"pid={proc.pid}\n" not in ((res / LOCK_NAME).read_text()
+                                      if (res / LOCK_NAME).exists() else ""):
+        assert proc.poll() is None, "the run ended before it took the lock"
+        assert time.monotonic() < deadline, "the run never took the results lock"
+        time.sleep(0.02)
+
+
+def test_second_run_on_the_same_results_folder_stops_at_once(tmp_path, tiny):
+    """Two runs, two --directory, one results folder: while the first runs (held stopped
+    with SIGSTOP so the timing is certain), the second stops before any job with a message
+    naming the folder and the first run, deletes nothing and cleans nothing; the first
+    then completes normally (no MissingOutputException)."""
+    res_root = tmp_path / "results"
+    res = res_root / "tiny"
+    targets = [str(res / "tracks" / f"{e}.parquet") for e in ("locomotion", "stopping")]
+    first = _start_run(tmp_path / "work1", tiny, res_root, *targets)
+    try:
+        _wait_for_lock(first, res)
+        os.killpg(first.pid, signal.SIGSTOP)
+        stray = res / "figures" / ".fig4.abcd1234.tmp.pdf"
+        stray.parent.mkdir(parents=True, exist_ok=True)
+        stray.write_bytes(b"")  # looks like a killed run's temporary: must stay
+        before = H.file_hashes(res, exclude_dirs=())
+        t0 = time.monotonic()
+        second = run_snakemake(tmp_path / "work2", "tiny", tiny.parent, res_root, *targets,
+                               check=False)
+        took_s = time.monotonic() - t0
+        text = second.stdout + second.stderr
+        assert second.returncode == 1, text[-3000:]
+        assert (f"results folder {res} is in use by another run: pid {first.pid} on "
+                in text), text[-3000:]
+        assert f"working directory {tmp_path / 'work1'}, started " in text
+        assert "wait until that run ends, or give this one another folder" in text
+        assert "Traceback" not in text and "localrule tracks" not in text
+        assert H.file_hashes(res, exclude_dirs=()) == before and stray.exists()
+        assert took_s < 60, took_s
+    finally:
+        os.killpg(first.pid, signal.SIGCONT)
+    assert first.wait(timeout=300) == 0, (tmp_path / "work1" / "run.log").read_text()[-3000:]
+    log = (tmp_path / "work1" / "run.log").read_text()
+    assert "MissingOutputException" not in log and "2 of 2 steps (100%) done" in log
+    for t in targets:
+        H.parses(Path(t))
+    assert sorted(p.name for p in res.glob(".*")) == []  # lock file removed at the end
+    again = run_snakemake(tmp_path / "work2", "tiny", tiny.parent, res_root, *targets)
+    assert "Nothing to be done" in again.stdout + again.stderr  # no stale Snakemake lock
+
+
+def test_killed_run_leaves_no_lock_and_its_temporaries_are_cleaned(tmp_path, tiny):
+    """kill -9 of a run holding the results lock: the next run (another --directory) is
+    not blocked and removes exactly the atomic writer's temporaries under
+    results/<dataset>/ -- not look-alike names, not symlinks, nothing outside."""
+    res_root = tmp_path / "results"
+    res = res_root / "tiny"
+    target = str(res / "tracks" / "stopping.parquet")
+    first = _start_run(tmp_path / "work1", tiny, res_root, target)
+    try:
+        _wait_for_lock(first, res)
+    finally:
+        os.killpg(first.pid, signal.SIGKILL)
+        first.wait()
+    assert (res / LOCK_NAME).exists()  # stale file, dead lock
+    temporaries = [res / "figures" / ".fig4.ab_cd123.tmp.pdf",
+                   res / "tracks" / ".stopping.0a1b2c3d.tmp.parquet",
+                   res / "viewer" / ".loc_free_a100_f080_r1.zz99yy88.tmp.rrd"]
+    outside = tmp_path / "keep.csv"
+    outside.write_text("x\n")
+    keep = [res / "figures" / ".fig4.tmp.pdf", res / "figures" / "fig4.abcdefgh.tmp.pdf",
+            res / "notes.tmp.txt", res / "figures" / ".fig4.ABCDEFGH.tmp.pdf",
+            res_root / "other" / ".fig4.abcdefgh.tmp.pdf",
+            tiny / ".trials.abcdefgh.tmp.csv"]
+    for p in temporaries + keep:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_bytes(b"")
+    link = res / "figures" / ".link.abcdefgh.tmp.csv"
+    link.symlink_to(outside)
+    r = run_snakemake(tmp_path / "work2", "tiny", tiny.parent, res_root, target)
+    text = r.stdout + r.stderr
+    for p in temporaries:
+        assert not p.exists() and f"removed {p}: temporary file of an interrupted run" in text
+    assert all(p.exists() for p in keep) and link.is_symlink() and outside.exists()
+    H.parses(Path(target))
+    assert not (res / LOCK_NAME).exists()
