@@ -5,8 +5,10 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -447,7 +449,7 @@ def _listen_addrs(port: int) -> set[str]:
 def test_web_viewer_binds_loopback_only(trial):
     import urllib.request
 
-    from threep_analysis.viewer.open import free_port, start_viewer
+    from threep_analysis.viewer.open import free_port, start_viewer, stop_viewer
 
     out, *_ = trial
     port = free_port()
@@ -458,8 +460,84 @@ def test_web_viewer_binds_loopback_only(trial):
         with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=10) as resp:
             assert resp.status == 200
     finally:
-        proc.terminate()
-        proc.wait(timeout=20)
+        stop_viewer(proc)
+
+
+def _proc_children(pid: int) -> set[int]:
+    """Every descendant of ``pid`` (from /proc/*/stat)."""
+    parent = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            parent[int(d.name)] = int(stat.rsplit(")", 1)[1].split()[1])
+    out, todo = set(), [pid]
+    while todo:
+        p = todo.pop()
+        kids = {c for c, pp in parent.items() if pp == p}
+        out |= kids
+        todo += list(kids)
+    return out
+
+
+def _alive(pid: int) -> bool:
+    """The process exists and is not a zombie."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] not in ("Z", "X")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGHUP", "SIGINT", "SIGKILL"])
+def test_threep_view_web_stops_its_server_on_a_signal(trial, sig):
+    """`threep view --web` stopped by SIGTERM, SIGHUP or SIGINT exits 0 saying so, and its
+    rerun server (web port and gRPC port) is gone with every child process; after SIGKILL
+    (no handler runs) the kernel's parent-death signal stops the server too."""
+    import select
+    from urllib.parse import parse_qs, urlparse
+
+    from threep_analysis.viewer.open import free_port
+
+    out, *_ = trial
+    port = free_port()
+    cmd = [sys.executable, "-m", "threep_analysis.cli", "view", "some_trial", "--rrd", str(out),
+           "--web", "--port", str(port)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "CI": "1"})
+    try:
+        ready, _, _ = select.select([proc.stdout], [], [], 60)
+        assert ready, "threep view printed no URL within 60 s"
+        line = proc.stdout.readline()
+        assert line.startswith("rerun web viewer for t.rrd: http://127.0.0.1:"), line
+        proxy = parse_qs(urlparse(line.split()[5]).query)["url"][0]
+        grpc = int(urlparse(proxy.replace("rerun+http", "http")).port)
+        kids = _proc_children(proc.pid)
+        assert kids and all(_alive(k) for k in kids)
+        assert _listen_addrs(port) == {"0100007F"} and _listen_addrs(grpc) == {"0100007F"}
+        proc.send_signal(getattr(signal, sig))
+        rc = proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    err = proc.stderr.read()
+    if sig == "SIGKILL":
+        assert rc == -signal.SIGKILL
+    else:
+        assert rc == 0, err
+        assert f"stopped the rerun viewer ({sig})" in err and "Traceback" not in err, err
+    deadline = time.monotonic() + (15 if sig == "SIGKILL" else 0)
+    while True:  # after SIGKILL the orphaned server gets its SIGTERM from the kernel
+        left = [k for k in kids if _alive(k)]
+        ports = _listen_addrs(port) | _listen_addrs(grpc)
+        if not (left or ports) or time.monotonic() > deadline:
+            break
+        time.sleep(0.1)
+    assert left == [] and ports == set(), (left, ports)
 
 
 def test_write_trial_to_any_path(tmp_path):
