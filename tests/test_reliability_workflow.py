@@ -8,6 +8,11 @@ Default suite: the bad-input and safety tests (a few small workflow runs on the 
 io_helpers dataset, up to ``summary.json`` only). ``-m slow``: determinism and interruption
 (two more full workflow runs of the quick dataset, ~70 s each on 2 cores; they share the
 session's ``quick_run`` as the uninterrupted reference).
+
+Faults of the workflow as a program (default suite; docs/reliability.md, "Workflow,
+concurrency and faults"): shell metacharacters in folder names and the static `:q` check
+of every shell command, the results-folder run lock (a second run, a killed holder), the
+cleanup of a killed run's temporaries, and a full disk in the stage verbs.
 """
 
 from __future__ import annotations
