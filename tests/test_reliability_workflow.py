@@ -673,3 +673,15 @@ def test_killed_run_leaves_no_lock_and_its_temporaries_are_cleaned(tmp_path, tin
     assert all(p.exists() for p in keep) and link.is_symlink() and outside.exists()
     H.parses(Path(target))
     assert not (res / LOCK_NAME).exists()
+
+
+def test_results_folder_that_cannot_be_made_is_a_clear_error(tmp_path, tiny):
+    """results_dir is a regular file: the run stops before any job, naming the folder."""
+    res_root = tmp_path / "afile"
+    res_root.write_text("x\n")
+    r = run_snakemake(tmp_path / "work", "tiny", tiny.parent, res_root,
+                      str(res_root / "tiny" / "tracks" / "stopping.parquet"), check=False)
+    text = r.stdout + r.stderr
+    assert r.returncode == 1 and "Traceback" not in text and "localrule" not in text
+    assert (f"results folder {res_root / 'tiny'}: Not a directory: {res_root / 'tiny'}; "
+            "results_dir must be a folder you can write to") in text, text[-2000:]

@@ -16,9 +16,13 @@ onstart:
 
     try:
         _RUN_LOCK.append(acquire(RES, workdir=Path.cwd()))
+        removed = clean_temporaries(RES)
     except ResultsBusy as exc:
         raise WorkflowError(str(exc)) from None
-    for p in clean_temporaries(RES):
+    except OSError as exc:  # the folder cannot be made, or a temporary cannot be removed
+        raise WorkflowError(f"results folder {RES}: {exc.strerror or exc}: "
+                            f"{exc.filename}; results_dir must be a folder you can write to") from None
+    for p in removed:
         print(f"removed {p}: temporary file of an interrupted run", file=sys.stderr)
 
 
