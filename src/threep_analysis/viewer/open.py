@@ -88,6 +88,8 @@ def start_viewer(
     Native (``web=False``): ``rerun <file>``; raises ViewerError when there is no display.
     Web: ``rerun --serve-web --bind 127.0.0.1 --web-viewer-port <port> --port <grpc_port> <file>``;
     waits until the HTTP port answers, returns the URL. ``grpc_port=None`` picks a free port.
+    The process leads its own process group: stop it with :func:`stop_viewer` (not
+    ``terminate()``, which would miss anything it started).
     """
     p = _check_file(rrd_path)
     exe = rerun_executable()
