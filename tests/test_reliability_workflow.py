@@ -17,6 +17,7 @@ cleanup of a killed run's temporaries, and a full disk in the stage verbs.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import shutil
@@ -627,7 +628,8 @@ def test_second_run_on_the_same_results_folder_stops_at_once(tmp_path, tiny):
         assert H.file_hashes(res, exclude_dirs=()) == before and stray.exists()
         assert took_s < 60, took_s
     finally:
-        os.killpg(first.pid, signal.SIGCONT)
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(first.pid, signal.SIGCONT)
     assert first.wait(timeout=300) == 0, (tmp_path / "work1" / "run.log").read_text()[-3000:]
     log = (tmp_path / "work1" / "run.log").read_text()
     assert "MissingOutputException" not in log and "2 of 2 steps (100%) done" in log
@@ -649,7 +651,8 @@ def test_killed_run_leaves_no_lock_and_its_temporaries_are_cleaned(tmp_path, tin
     try:
         _wait_for_lock(first, res)
     finally:
-        os.killpg(first.pid, signal.SIGKILL)
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(first.pid, signal.SIGKILL)
         first.wait()
     assert (res / LOCK_NAME).exists()  # stale file, dead lock
     temporaries = [res / "figures" / ".fig4.ab_cd123.tmp.pdf",
