@@ -8,10 +8,16 @@ Default suite: the bad-input and safety tests (a few small workflow runs on the 
 io_helpers dataset, up to ``summary.json`` only). ``-m slow``: determinism and interruption
 (two more full workflow runs of the quick dataset, ~70 s each on 2 cores; they share the
 session's ``quick_run`` as the uninterrupted reference).
+
+Faults of the workflow as a program (default suite; docs/reliability.md, "Workflow,
+concurrency and faults"): shell metacharacters in folder names and the static `:q` check
+of every shell command, the results-folder run lock (a second run, a killed holder), the
+cleanup of a killed run's temporaries, and a full disk in the stage verbs.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import shutil
@@ -25,6 +31,9 @@ import pytest
 import reliability_helpers as H
 from io_helpers import make_good_dataset
 from workflow_helpers import REPO, SNAKEMAKE, run_snakemake
+
+from threep_analysis.atomic import TEMP_NAME
+from threep_analysis.runlock import LOCK_NAME
 
 LOC3D = "tracks/loc_free_f050xyzpts.csv"
 
@@ -293,13 +302,16 @@ def test_sigkill_midway_then_rerun_incomplete(quick_run, tmp_path, trigger):
     assert "Finished jobid: 0 (Rule: all)" not in (root / "first.log").read_text()
     for p in _final_files(res):  # whatever holds a final name is complete
         H.parses(p)
+    # besides complete files: only the atomic writer's temporaries and the (dead) run lock
     leftovers = [p.name for p in res.rglob(".*") if p.is_file()]
-    assert all(re.fullmatch(r"\.[\w.-]+\.tmp\.\w+", n) for n in leftovers), leftovers
+    assert all(TEMP_NAME.fullmatch(n) or n == LOCK_NAME for n in leftovers), leftovers
     subprocess.run([*base, "--unlock", *cfg], check=True, capture_output=True)
     r = subprocess.run([*base, "all", "--rerun-incomplete", *cfg], capture_output=True,
                        text=True)
     assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
     assert compare_results(quick_run["results"], res) == []
+    # the restart removed the killed run's temporaries and released its own lock
+    assert [p for p in res.rglob(".*") if p.is_file()] == []
 
 def test_quick_run_has_no_silent_nan(quick_run):
     """On the shared quick workflow run: every summary value/CI is finite (or explained),
@@ -338,3 +350,368 @@ def test_result_files_are_written_through_atomic():
             if bad:
                 hits.append(f"{f.relative_to(REPO)}:{i}: {line.strip()}")
     assert hits == []
+
+
+# --- write failures: a full disk in a stage verb ------------------------------------------
+
+
+def _full_disk(monkeypatch) -> list[Path]:
+    """Make every writer the package uses (pandas to_parquet/to_csv, Path.write_text/
+    write_bytes, matplotlib savefig) write a few bytes to its target and then fail with
+    ENOSPC, as a full disk does. Returns the list of paths a write was attempted on."""
+    import errno
+
+    import matplotlib.figure
+    import pandas as pd
+
+    tried: list[Path] = []
+
+    def fill_up(target) -> None:
+        tried.append(Path(target))
+        fd = os.open(target, os.O_WRONLY | os.O_CREAT, 0o644)
+        os.write(fd, b"PAR1 partial")  # what reached the disk before it filled up
+        os.close(fd)
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    def failing(original):  # df.to_parquet(target, ...), fig.savefig(target, ...)
+        def write(self, target=None, *args, **kwargs):
+            if not isinstance(target, str | os.PathLike):  # to a buffer or a string
+                return original(self, target, *args, **kwargs)
+            fill_up(target)
+        return write
+
+    def failing_path(self, *args, **kwargs):  # Path.write_text / write_bytes
+        fill_up(self)
+
+    monkeypatch.setattr(pd.DataFrame, "to_parquet", failing(pd.DataFrame.to_parquet))
+    monkeypatch.setattr(pd.DataFrame, "to_csv", failing(pd.DataFrame.to_csv))
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig",
+                        failing(matplotlib.figure.Figure.savefig))
+    monkeypatch.setattr(Path, "write_text", failing_path)
+    monkeypatch.setattr(Path, "write_bytes", failing_path)
+    return tried
+
+
+def _files(root: Path) -> list[str]:
+    return sorted(str(p.relative_to(root)) for p in root.rglob("*") if p.is_file())
+
+
+@pytest.mark.parametrize("stage", ["ingest", "ingest-forces", "stopping", "summary"])
+def test_full_disk_in_a_stage_is_a_clear_error(tmp_path, tiny, monkeypatch, capsys, stage):
+    """ENOSPC while a stage writes its first output: exit 3, the message names that output
+    and says nothing partial was left; no file under a final name, no temporary left."""
+    from threep_analysis import pipeline
+    res = tmp_path / "results" / "tiny"
+    tracks = res / "tracks" / "stopping.parquet"
+    stop_dir = res / "friction"
+    argv = {
+        "ingest": ["ingest", "--dataset", str(tiny), "--experiment", "stopping",
+                   "--out", str(tracks)],
+        "ingest-forces": ["ingest-forces", "--dataset", str(tiny),
+                          "--out", str(res / "tracks" / "forces.parquet")],
+        "stopping": ["stopping", "--dataset", str(tiny), "--tracks", str(tracks),
+                     "--out", str(res / "out"), "--n-boot", "100"],
+        "summary": ["summary", str(stop_dir / "stopping.json"),
+                    "--out", str(res / "out" / "summary.json")],
+    }[stage]
+    first = {"ingest": tracks, "ingest-forces": res / "tracks" / "forces.parquet",
+             "stopping": res / "out" / "stopping.csv",
+             "summary": res / "out" / "summary.json"}[stage]
+    if stage in ("stopping", "summary"):  # their inputs, written normally
+        assert pipeline.main(["ingest", "--dataset", str(tiny), "--experiment", "stopping",
+                              "--out", str(tracks)]) == 0
+        assert pipeline.main(["stopping", "--dataset", str(tiny), "--tracks", str(tracks),
+                              "--out", str(stop_dir), "--n-boot", "100"]) == 0
+    before = _files(tmp_path)
+    capsys.readouterr()
+    tried = _full_disk(monkeypatch)
+    rc = pipeline.main(argv)
+    monkeypatch.undo()
+    err = capsys.readouterr().err
+    assert rc == pipeline.EXIT_CANNOT_WRITE == 3, err
+    assert len(tried) == 1 and TEMP_NAME.fullmatch(tried[0].name), tried  # via atomic_path
+    assert err == (f"[{stage}] cannot write an output:\n{first}: could not be written: No "
+                   "space left on device (ENOSPC). Nothing partial was left under that name "
+                   "(the temporary file was removed); free space or fix the folder's "
+                   "permissions, then run again\n")
+    assert _files(tmp_path) == before  # nothing new: no output, no temporary
+
+
+def test_atomic_write_failure_keeps_the_old_file_and_removes_the_temporary(tmp_path):
+    """A failing write leaves an older complete file untouched; a folder that cannot be
+    created is reported for the output too."""
+    import errno
+
+    from threep_analysis.atomic import WriteError, atomic_path, write_text
+
+    out = tmp_path / "a.json"
+    write_text(out, "old\n")
+    with pytest.raises(WriteError) as ei, atomic_path(out) as tmp:
+        tmp.write_text("new, half writ")
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    assert ei.value.errno == errno.ENOSPC and ei.value.path == out
+    assert str(ei.value).startswith(f"{out}: could not be written: No space left on device "
+                                    "(ENOSPC). Nothing partial was left")
+    assert out.read_text() == "old\n" and sorted(p.name for p in tmp_path.iterdir()) == ["a.json"]
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(WriteError, match=r"file/sub/b\.csv: could not be written: Not a "
+                       r"directory \(ENOTDIR\)"):
+        write_text(tmp_path / "file" / "sub" / "b.csv", "x")
+
+
+# --- shell quoting ------------------------------------------------------------------------
+
+# placeholders allowed without `:q`, each with its reason (none today: every value, even a
+# wildcard constrained to [a-z_] or an integer thread count, is quoted, so no rule can
+# start to depend on a value being harmless)
+UNQUOTED_OK: dict[str, str] = {}
+
+
+def _shell_commands(path: Path) -> list[tuple[int, str]]:
+    """(line, command template) of every `shell:` directive in a Snakefile/.smk file: the
+    string literals of the block (comments between them allowed), concatenated."""
+    import ast
+
+    lines = path.read_text(encoding="utf-8").splitlines()
+    out = []
+    for i, line in enumerate(lines):
+        m = re.match(r"^(\s*)shell:\s*(.*)$", line)
+        if not m:
+            continue
+        indent, body = len(m.group(1)), [m.group(2)] if m.group(2) else []
+        for nxt in lines[i + 1:]:
+            if nxt.strip() and len(nxt) - len(nxt.lstrip()) <= indent:
+                break
+            if not nxt.strip().startswith("#"):
+                body.append(nxt)
+        out.append((i + 1, ast.literal_eval("(" + "\n".join(body) + "\n)")))
+    return out
+
+
+def shell_quoting_problems(path: Path) -> list[str]:
+    """Placeholders of shell commands that a value could break out of: one without `:q`,
+    or one inside hand-written quotes ('{input.x}', "{params.y:q}"). Quote state is
+    followed through the literal text between placeholders."""
+    import string
+
+    problems = []
+    for lineno, cmd in _shell_commands(path):
+        quote = None
+        for literal, field, spec, _conv in string.Formatter().parse(cmd):
+            for ch in literal:
+                if quote is None and ch in "'\"":
+                    quote = ch
+                elif ch == quote:
+                    quote = None
+            if field is None:
+                continue
+            where = f"{path.name}:{lineno}: {{{field}{':' + spec if spec else ''}}}"
+            if quote is not None:
+                problems.append(f"{where} inside hand-written {quote}-quotes")
+            if not (spec or "").endswith("q") and field not in UNQUOTED_OK:
+                problems.append(f"{where} without :q")
+    return problems
+
+
+def _workflow_files() -> list[Path]:
+    return [REPO / "Snakefile", *sorted((REPO / "workflow" / "rules").glob("*.smk"))]
+
+
+def test_every_shell_placeholder_is_quoted_with_q():
+    """Every value in every shell command of the workflow goes through Snakemake's `:q`
+    (shlex.quote per item; a list becomes one quoted word per item) and none sits inside
+    hand-written quotes, so no path, config value or wildcard can end a word or start a
+    command."""
+    n_commands = sum(len(_shell_commands(f)) for f in _workflow_files())
+    assert n_commands >= 16, n_commands  # every rule with a shell command was found
+    assert [p for f in _workflow_files() for p in shell_quoting_problems(f)] == []
+    for f in _workflow_files():  # shell() calls in Python code would escape this check
+        assert not re.search(r"(?<![\w.])shell\(", f.read_text(encoding="utf-8")), f
+
+
+def test_shell_quoting_check_catches_bad_placeholders(tmp_path):
+    f = tmp_path / "bad.smk"
+    f.write_text('rule a:\n    shell:\n        "x --bench \'{input.bench}\' {params.boot} "\n'
+                 '        # a comment\n        "{output:q} \\"{log:q}\\" {threads}"\n'
+                 'rule b:\n    shell: "y {wildcards.e:q} > {log:q}"\n')
+    assert shell_quoting_problems(f) == [
+        "bad.smk:2: {input.bench} inside hand-written '-quotes",
+        "bad.smk:2: {input.bench} without :q",
+        "bad.smk:2: {params.boot} without :q",
+        'bad.smk:2: {log:q} inside hand-written "-quotes',
+        "bad.smk:2: {threads} without :q",
+    ]
+
+
+NASTY = "r'es \"dq\" $HOME $(touch PWNED) `touch PWNED`; touch PWNED || echo 'x & y"
+
+
+def test_workflow_with_shell_metacharacters_in_paths(tmp_path):
+    """Raw and results folders whose names hold ', ", $, $(...), backticks, ;, ||, & and
+    spaces: every job (ingest, forces, transmission, stopping, friction, locomotion, claws,
+    summary, headline) succeeds, the outputs land in that folder and nothing else runs
+    (no PWNED canary anywhere)."""
+    import json
+
+    raw = make_good_dataset(tmp_path / f"raw {NASTY}" / "tiny")
+    res_root = tmp_path / NASTY
+    work = tmp_path / "work"
+    targets = [str(res_root / "tiny" / "summary.json"),
+               str(res_root / "tiny" / "report" / "headline.html")]
+    r = run_snakemake(work, "tiny", raw.parent, res_root, *targets, check=False,
+                      config=("bootstrap={n_resamples: 100, seed: 0}",))
+    text = r.stdout + r.stderr
+    assert r.returncode == 0, text[-3000:]
+    for rule in ("tracks", "forces", "transmission", "stopping", "friction", "locomotion",
+                 "claws", "summary", "headline"):
+        assert f"(Rule: {rule})" in text, rule  # "Finished jobid: N (Rule: r)"
+    q = json.loads((res_root / "tiny" / "summary.json").read_text())["quantities"]
+    assert {"friction.mu_plus", "friction.mu_minus", "transmission.effective_length_ratio"} <= set(q)
+    assert (res_root / "tiny" / "report" / "headline.html").stat().st_size > 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([f"raw {NASTY}", NASTY, "work"])
+    assert [p for p in tmp_path.rglob("*") if p.name == "PWNED"] == []
+    assert not Path("PWNED").exists() and not (REPO / "PWNED").exists()
+
+
+# --- one run per results folder; temporaries of a killed run -----------------------------
+
+
+def test_run_lock_is_exclusive_released_and_dies_with_its_process(tmp_path):
+    from threep_analysis.runlock import ResultsBusy, acquire
+
+    res = tmp_path / "results" / "d"
+    lock = acquire(res, workdir="/some/workdir", command="snakemake all")
+    with pytest.raises(ResultsBusy) as ei:
+        acquire(res)
+    assert str(ei.value).startswith(
+        f"results folder {res} is in use by another run: pid {os.getpid()} on ")
+    assert "working directory /some/workdir, started " in str(ei.value)
+    assert "command snakemake all. Two runs writing one results folder" in str(ei.value)
+    lock.release()
+    assert not (res / LOCK_NAME).exists()
+    acquire(res).release()
+    # a holder killed with SIGKILL leaves its lock file, but not its lock
+    code = (f"from threep_analysis.runlock import acquire; import time; "
+            f"acquire({str(res)!r}); print('held', flush=True); time.sleep(60)")
+    holder = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline() == "held\n"
+        with pytest.raises(ResultsBusy, match=f"pid {holder.pid} on "):
+            acquire(res)
+    finally:
+        holder.kill()
+        holder.wait()
+    assert (res / LOCK_NAME).exists()
+    acquire(res).release()
+
+
+def _start_run(work: Path, raw: Path, res_root: Path, *targets: str) -> subprocess.Popen:
+    """Start a workflow run in its own process group; output to work/run.log."""
+    work.mkdir(parents=True)
+    cmd = [str(SNAKEMAKE), "--snakefile", str(REPO / "Snakefile"), "--directory", str(work),
+           "--cores", "2", *targets, "--config", f"dataset={raw.name}",
+           f"raw_dir={raw.parent}", f"results_dir={res_root}"]
+    with open(work / "run.log", "w") as log:
+        return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
+                                start_new_session=True)
+
+
+def _wait_for_lock(proc: subprocess.Popen, res: Path) -> None:
+    deadline = time.monotonic() + 120
+    while f"pid={proc.pid}\n" not in ((res / LOCK_NAME).read_text()
+                                      if (res / LOCK_NAME).exists() else ""):
+        assert proc.poll() is None, "the run ended before it took the lock"
+        assert time.monotonic() < deadline, "the run never took the results lock"
+        time.sleep(0.02)
+
+
+def test_second_run_on_the_same_results_folder_stops_at_once(tmp_path, tiny):
+    """Two runs, two --directory, one results folder: while the first runs (held stopped
+    with SIGSTOP so the timing is certain), the second stops before any job with a message
+    naming the folder and the first run, deletes nothing and cleans nothing; the first
+    then completes normally (no MissingOutputException)."""
+    res_root = tmp_path / "results"
+    res = res_root / "tiny"
+    targets = [str(res / "tracks" / f"{e}.parquet") for e in ("locomotion", "stopping")]
+    first = _start_run(tmp_path / "work1", tiny, res_root, *targets)
+    try:
+        _wait_for_lock(first, res)
+        os.killpg(first.pid, signal.SIGSTOP)
+        stray = res / "figures" / ".fig4.abcd1234.tmp.pdf"
+        stray.parent.mkdir(parents=True, exist_ok=True)
+        stray.write_bytes(b"")  # looks like a killed run's temporary: must stay
+        before = H.file_hashes(res, exclude_dirs=())
+        t0 = time.monotonic()
+        second = run_snakemake(tmp_path / "work2", "tiny", tiny.parent, res_root, *targets,
+                               check=False)
+        took_s = time.monotonic() - t0
+        text = second.stdout + second.stderr
+        assert second.returncode == 1, text[-3000:]
+        assert (f"results folder {res} is in use by another run: pid {first.pid} on "
+                in text), text[-3000:]
+        assert f"working directory {tmp_path / 'work1'}, started " in text
+        assert "wait until that run ends, or give this one another folder" in text
+        assert "Traceback" not in text and "localrule tracks" not in text
+        assert H.file_hashes(res, exclude_dirs=()) == before and stray.exists()
+        assert took_s < 60, took_s
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(first.pid, signal.SIGCONT)
+    assert first.wait(timeout=300) == 0, (tmp_path / "work1" / "run.log").read_text()[-3000:]
+    log = (tmp_path / "work1" / "run.log").read_text()
+    assert "MissingOutputException" not in log and "2 of 2 steps (100%) done" in log
+    for t in targets:
+        H.parses(Path(t))
+    assert sorted(p.name for p in res.glob(".*")) == []  # lock file removed at the end
+    again = run_snakemake(tmp_path / "work2", "tiny", tiny.parent, res_root, *targets)
+    assert "Nothing to be done" in again.stdout + again.stderr  # no stale Snakemake lock
+
+
+def test_killed_run_leaves_no_lock_and_its_temporaries_are_cleaned(tmp_path, tiny):
+    """kill -9 of a run holding the results lock: the next run (another --directory) is
+    not blocked and removes exactly the atomic writer's temporaries under
+    results/<dataset>/ -- not look-alike names, not symlinks, nothing outside."""
+    res_root = tmp_path / "results"
+    res = res_root / "tiny"
+    target = str(res / "tracks" / "stopping.parquet")
+    first = _start_run(tmp_path / "work1", tiny, res_root, target)
+    try:
+        _wait_for_lock(first, res)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(first.pid, signal.SIGKILL)
+        first.wait()
+    assert (res / LOCK_NAME).exists()  # stale file, dead lock
+    temporaries = [res / "figures" / ".fig4.ab_cd123.tmp.pdf",
+                   res / "tracks" / ".stopping.0a1b2c3d.tmp.parquet",
+                   res / "viewer" / ".loc_free_a100_f080_r1.zz99yy88.tmp.rrd"]
+    outside = tmp_path / "keep.csv"
+    outside.write_text("x\n")
+    keep = [res / "figures" / ".fig4.tmp.pdf", res / "figures" / "fig4.abcdefgh.tmp.pdf",
+            res / "notes.tmp.txt", res / "figures" / ".fig4.ABCDEFGH.tmp.pdf",
+            res_root / "other" / ".fig4.abcdefgh.tmp.pdf",
+            tiny / ".trials.abcdefgh.tmp.csv"]
+    for p in temporaries + keep:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_bytes(b"")
+    link = res / "figures" / ".link.abcdefgh.tmp.csv"
+    link.symlink_to(outside)
+    r = run_snakemake(tmp_path / "work2", "tiny", tiny.parent, res_root, target)
+    text = r.stdout + r.stderr
+    for p in temporaries:
+        assert not p.exists() and f"removed {p}: temporary file of an interrupted run" in text
+    assert all(p.exists() for p in keep) and link.is_symlink() and outside.exists()
+    H.parses(Path(target))
+    assert not (res / LOCK_NAME).exists()
+
+
+def test_results_folder_that_cannot_be_made_is_a_clear_error(tmp_path, tiny):
+    """results_dir is a regular file: the run stops before any job, naming the folder."""
+    res_root = tmp_path / "afile"
+    res_root.write_text("x\n")
+    r = run_snakemake(tmp_path / "work", "tiny", tiny.parent, res_root,
+                      str(res_root / "tiny" / "tracks" / "stopping.parquet"), check=False)
+    text = r.stdout + r.stderr
+    assert r.returncode == 1 and "Traceback" not in text and "localrule" not in text
+    assert (f"results folder {res_root / 'tiny'}: Not a directory: {res_root / 'tiny'}; "
+            "results_dir must be a folder you can write to") in text, text[-2000:]
