@@ -93,7 +93,7 @@ def generate(spec: Spec, root: Path, regenerate: bool = False) -> tuple[Path, Pa
         return raw, truth
     truth.parent.mkdir(parents=True, exist_ok=True)
     cmd = [THREEP, "lab", "generate", "--out", str(raw), "--truth", str(truth),
-           "--seed", str(spec.seed), "--preset", spec.preset]
+           "--seed", str(spec.seed), "--preset", spec.preset, "--force"]
     if spec.randomize:
         cmd.append("--randomize")
     for e in spec.effects:

@@ -1,16 +1,31 @@
-"""The `threep` command: help lists the subcommands; bad input gives a report and exit 2."""
+"""The `threep` command: help, numeric ranges, one error style, --force, progress, paths.
+
+Error style (src/threep_analysis/cli.py): ``threep <command>: error: ...`` on stderr;
+exit 2 for a wrong command line (one line), exit 1 for wrong data; never a traceback.
+"""
 
 from __future__ import annotations
 
+import argparse
+import io
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from threep_analysis import cli
 from threep_analysis.cli import build_parser, main
+from threep_analysis.progress import Progress
 
 THREEP = [sys.executable, "-m", "threep_analysis.cli"]
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _run(argv: list[str], capsys) -> tuple[int, str, str]:
+    rc = main(argv)
+    cap = capsys.readouterr()
+    return rc, cap.out, cap.err
 
 
 def test_help_lists_subcommands() -> None:
@@ -22,36 +37,159 @@ def test_help_lists_subcommands() -> None:
 @pytest.mark.parametrize(
     "argv",
     [["lab", "generate", "--help"], ["model", "sweep", "--help"], ["gap", "diagnose", "--help"],
-     ["view", "--help"], ["validate", "--help"]],
+     ["gap", "benchmark", "--help"], ["view", "--help"], ["validate", "--help"]],
 )
-def test_subcommand_help(argv: list[str]) -> None:
-    with pytest.raises(SystemExit) as exc:
-        build_parser().parse_args(argv)
-    assert exc.value.code == 0
+def test_subcommand_help(argv: list[str], capsys) -> None:
+    assert main(argv) == 0
+    assert capsys.readouterr().out.startswith(f"usage: threep {' '.join(argv[:-1])}")
 
 
-def test_validate_missing_dataset_is_a_report_not_a_traceback(tmp_path: Path) -> None:
-    res = subprocess.run([*THREEP, "validate", str(tmp_path / "nope")], capture_output=True,
-                         text=True)
+# --- numeric options: range, help, one-line usage errors --------------------------------
+
+SWEEP = ["model", "sweep", "--model", "stochastic"]
+GEN = ["lab", "generate", "--out", "D", "--truth", "T.json"]
+
+# (argv, option, the accepted range as the message states it, what is wrong)
+BAD_NUMBERS = [
+    ([*SWEEP, "--gamma", "-1"], "--gamma", "accepted: 0 <= G <= 1", "-1 is out of range"),
+    ([*SWEEP, "--gamma", "3"], "--gamma", "accepted: 0 <= G <= 1", "3 is out of range"),
+    ([*SWEEP, "--gamma", "nan"], "--gamma", "accepted: 0 <= G <= 1", "'nan' is not a finite number"),
+    ([*SWEEP, "--gamma", "one"], "--gamma", "accepted: 0 <= G <= 1", "'one' is not a number"),
+    ([*SWEEP, "--beta", "7"], "--beta", "accepted: 0 <= B <= 1", "7 is out of range"),
+    ([*SWEEP, "--beta=-inf"], "--beta", "accepted: 0 <= B <= 1", "'-inf' is not a finite number"),
+    ([*SWEEP, "--seeds", "0"], "--seeds", "accepted: integer 1 <= N <= 1000", "0 is out of range"),
+    ([*SWEEP, "--seeds", "2.5"], "--seeds", "accepted: integer 1 <= N <= 1000",
+     "'2.5' is not an integer"),
+    ([*SWEEP, "--freqs", "10:2000:10"], "--freqs", "each 0 < f <= 1000 Hz",
+     "'10:2000:10': 1010 Hz is out of range"),
+    ([*SWEEP, "--freqs", "10:1000:0.5"], "--freqs", "at most 1000 frequencies",
+     "'10:1000:0.5' gives 1981 frequencies"),
+    ([*GEN, "--seed", "-3"], "--seed", "accepted: integer 0 <= N <= 4294967295",
+     "-3 is out of range"),
+    ([*GEN, "--seed", "1e3"], "--seed", "accepted: integer 0 <= N <= 4294967295",
+     "'1e3' is not an integer"),
+    ([*GEN, "--effect", "claw_slip=-1"], "--effect", "accepted: 0 <= STRENGTH <= 10",
+     "claw_slip: strength -1 is out of range"),
+    ([*GEN, "--effect", "transmission_compliance=2.5"], "--effect",
+     "accepted: 0 <= STRENGTH <= 2", "transmission_compliance: strength 2.5 is out of range"),
+    ([*GEN, "--effect", "wall_contact=nan"], "--effect", "accepted: 0 <= STRENGTH <= 10",
+     "wall_contact: strength 'nan' is not a finite number"),
+    (["gap", "benchmark", "--n", "0"], "--n", "accepted: integer 1 <= N <= 999", "0 is out of range"),
+    (["gap", "benchmark", "--n", "1000"], "--n", "accepted: integer 1 <= N <= 999",
+     "1000 is out of range"),
+    (["gap", "benchmark", "--seed", "x"], "--seed", "accepted: integer 0 <= N <= 4294967295",
+     "'x' is not an integer"),
+    (["gap", "benchmark", "--n-boot-test", "0"], "--n-boot-test",
+     "accepted: integer 1 <= B <= 9999", "0 is out of range"),
+    (["view", "T", "--port", "80"], "--port", "accepted: integer 1024 <= PORT <= 65535",
+     "80 is out of range"),
+    (["view", "T", "--port", "70000"], "--port", "accepted: integer 1024 <= PORT <= 65535",
+     "70000 is out of range"),
+    (["view", "T", "--threshold", "0"], "--threshold", "accepted: 0 < MM_S <= 10000 mm/s",
+     "0 is out of range"),
+    (["view", "T", "--threshold", "inf"], "--threshold", "accepted: 0 < MM_S <= 10000 mm/s",
+     "'inf' is not a finite number"),
+]
+
+
+@pytest.mark.parametrize("argv,option,accepted,problem", BAD_NUMBERS,
+                         ids=[f"{a[1]}{o}={a[-1]}" for a, o, _, _ in BAD_NUMBERS])
+def test_bad_number_is_one_line_usage_error(argv, option, accepted, problem, tmp_path,
+                                            monkeypatch, capsys) -> None:
+    monkeypatch.chdir(tmp_path)
+    sub = " ".join(w for w in argv[:2] if not w.startswith("-") and w != "T")
+    rc, out, err = _run([*argv, *(["--out", "s.csv"] if argv[:2] == SWEEP[:2] else [])], capsys)
+    assert rc == 2
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert err.startswith(f"threep {sub}: error: argument {option}: {problem}")
+    assert accepted in err
+    assert err.rstrip().endswith(f"(see `threep {sub} --help`)")
+    assert out == "" and list(tmp_path.iterdir()) == []
+
+
+def test_bad_number_through_the_installed_command(tmp_path) -> None:
+    """The issue's case, as a user runs it: no traceback, exit 2, one line."""
+    res = subprocess.run([*THREEP, "model", "sweep", "--model", "deterministic", "--gamma", "-1",
+                          "--out", str(tmp_path / "s.csv")], capture_output=True, text=True)
     assert res.returncode == 2
-    assert "Traceback" not in res.stderr
-    assert "nope" in res.stderr
-
-
-def test_lab_generate_rejects_unknown_effect(tmp_path: Path, capsys) -> None:
-    rc = main(["lab", "generate", "--out", str(tmp_path / "d"), "--truth",
-               str(tmp_path / "t.json"), "--effect", "no_such_effect=1"])
-    assert rc == 2
-    assert "no_such_effect" in capsys.readouterr().err
-    assert not (tmp_path / "d").exists()
-
-
-def test_model_sweep_bad_freqs_is_exit_2(tmp_path: Path, capsys) -> None:
-    rc = main(["model", "sweep", "--model", "deterministic", "--freqs", "10:abc",
-               "--out", str(tmp_path / "s.csv")])
-    assert rc == 2
-    assert "--freqs" in capsys.readouterr().err
+    assert res.stderr == ("threep model sweep: error: argument --gamma: -1 is out of range; "
+                          "accepted: 0 <= G <= 1 (see `threep model sweep --help`)\n")
     assert not (tmp_path / "s.csv").exists()
+
+
+def test_freqs_flag_named_once(capsys) -> None:
+    rc, _, err = _run(["model", "sweep", "--model", "deterministic", "--freqs", "250:10:10",
+                       "--out", "x.csv"], capsys)
+    assert rc == 2
+    assert err.count("--freqs") == 1
+    assert err.startswith("threep model sweep: error: argument --freqs: '250:10:10': expected "
+                          "'start:stop:step' (inclusive stop, step > 0)")
+
+
+def _leaves(parser: argparse.ArgumentParser):
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    if not subs:
+        yield parser
+    for a in subs:
+        for p in a.choices.values():
+            yield from _leaves(p)
+
+
+def test_every_numeric_option_has_a_range_and_a_default_in_its_help() -> None:
+    leaves = list(_leaves(build_parser()))
+    assert {p.prog for p in leaves} == {
+        "threep validate", "threep lab generate", "threep model sweep", "threep gap diagnose",
+        "threep gap benchmark", "threep view"}
+    numeric = 0
+    for p in leaves:
+        for a in p._actions:
+            if not a.option_strings or a.help == argparse.SUPPRESS or "-h" in a.option_strings:
+                continue
+            assert a.help, f"{p.prog} {a.option_strings[0]} has no help"
+            if isinstance(a.default, int | float) and not isinstance(a.default, bool):
+                assert isinstance(a.type, cli.Number), f"{p.prog} {a.option_strings[0]}"
+            if isinstance(a.type, cli.Number | cli.Frequencies):
+                numeric += 1
+                assert a.type.describe() in a.help, f"{p.prog} {a.option_strings[0]}"
+            if not a.required and a.default not in (None, False):
+                assert f"default: {a.default}" in a.help, f"{p.prog} {a.option_strings[0]}"
+            if isinstance(a.type, cli.Number) or a.dest in ("results", "out", "raw_dir"):
+                assert "default: " in a.help or a.required, f"{p.prog} {a.option_strings[0]}"
+    assert numeric == 10  # seed x2, gamma, beta, freqs, seeds, n, n-boot-test, port, threshold
+
+
+def test_ranges_match_their_sources() -> None:
+    import yaml
+
+    from threep_analysis.gap.benchmark import BENCH_PRESET
+    from threep_analysis.gap.stats import DEFAULT_N_BOOT_TEST
+    from threep_analysis.model.overlay import DEFAULT_BOUNDS
+
+    schema = yaml.safe_load((REPO / "workflow/schemas/config.schema.yaml").read_text())
+    thr = schema["properties"]["claw_threshold_mm_s"]
+    assert cli.CLAW_THRESHOLD_RANGE_MM_S == (thr["exclusiveMinimum"], thr["maximum"])
+    # the overlay fit searches inside the physical ranges the CLI accepts
+    assert DEFAULT_BOUNDS["gamma"] == cli.GAMMA_RANGE
+    assert cli.BETA_RANGE[0] <= DEFAULT_BOUNDS["beta"][0] and DEFAULT_BOUNDS["beta"][1] == cli.BETA_RANGE[1]
+    bench = next(p for p in _leaves(build_parser()) if p.prog == "threep gap benchmark")
+    helps = {a.dest: a.help for a in bench._actions}
+    assert f"default: {DEFAULT_N_BOOT_TEST} " in helps["n_boot_test"]
+    assert f"default: {BENCH_PRESET}," in helps["preset"]
+
+
+def test_model_sweep_range_edges_accepted(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "s.csv"
+    rc, stdout, err = _run(["model", "sweep", "--model", "deterministic", "--gamma", "0",
+                            "--freqs", "10,1000", "--out", str(out)], capsys)
+    assert rc == 0 and err == "" and stdout == f"wrote {out} (2 frequencies)\n"
+
+
+def test_model_sweep_says_beta_is_ignored_by_the_deterministic_model(tmp_path, capsys) -> None:
+    rc, _, err = _run(["model", "sweep", "--model", "deterministic", "--beta", "0.5",
+                       "--freqs", "10", "--out", str(tmp_path / "s.csv")], capsys)
+    assert rc == 0
+    assert err == ("threep model sweep: note: --beta is ignored by the deterministic model "
+                   "(only the stochastic model has a slipping thrust)\n")
 
 
 def test_model_sweep_writes_csv(tmp_path: Path) -> None:
@@ -67,9 +205,187 @@ def test_model_sweep_writes_csv(tmp_path: Path) -> None:
     assert abs(df["mean_speed_mm_s"].iloc[0] - 4 * 0.89 * 10) < 1e-6
 
 
+# --- one error style: usage 2, data 1 -----------------------------------------------------
+
+
+def test_unknown_option_is_one_line_usage_error(capsys) -> None:
+    rc, _, err = _run(["view", "T", "--colour", "red"], capsys)
+    assert rc == 2
+    assert err == ("threep view: error: unrecognized arguments: --colour red "
+                   "(see `threep view --help`)\n")
+
+
+def test_validate_missing_dataset_is_bad_data_exit_1(tmp_path: Path) -> None:
+    res = subprocess.run([*THREEP, "validate", str(tmp_path / "nope")], capture_output=True,
+                         text=True)
+    assert res.returncode == 1
+    assert "Traceback" not in res.stderr
+    assert res.stderr.splitlines() == [
+        f"threep validate: error: {tmp_path / 'nope'}: 1 problem found",
+        f"  {tmp_path / 'nope'}: dataset folder not found"]
+
+
+def test_lab_generate_rejects_unknown_effect(tmp_path: Path, capsys) -> None:
+    rc, _, err = _run(["lab", "generate", "--out", str(tmp_path / "d"), "--truth",
+                       str(tmp_path / "t.json"), "--effect", "no_such_effect=1"], capsys)
+    assert rc == 2
+    assert err.startswith("threep lab generate: error: argument --effect: 'no_such_effect' is "
+                          "not an effect of the virtual lab; known: amplitude_rolloff, ")
+    assert not (tmp_path / "d").exists()
+
+
+def test_lab_generate_truth_inside_dataset_is_usage_error(tmp_path: Path, capsys) -> None:
+    d = tmp_path / "d"
+    rc, _, err = _run(["lab", "generate", "--out", str(d), "--truth", str(d / "t.json")], capsys)
+    assert rc == 2
+    assert err == (f"threep lab generate: error: --truth {d / 't.json'} is inside the dataset "
+                   f"folder {d}; write the truth file outside it (the analysis must never see "
+                   "it) (see `threep lab generate --help`)\n")
+    assert not d.exists()
+
+
 def test_gap_diagnose_finds_a_named_dataset_under_raw_dir(tmp_path: Path, capsys) -> None:
-    assert main(["gap", "diagnose", "mine", "--results", str(tmp_path / "res"),
-                 "--raw-dir", str(tmp_path / "raw")]) == 2
-    err = capsys.readouterr().err
-    assert f"{tmp_path / 'raw' / 'mine'}: raw dataset folder not found" in err
-    assert "Traceback" not in err
+    rc, _, err = _run(["gap", "diagnose", "mine", "--results", str(tmp_path / "res"),
+                       "--raw-dir", str(tmp_path / "raw")], capsys)
+    assert rc == 1
+    assert err == (f"threep gap diagnose: error: {tmp_path / 'raw' / 'mine'}: raw dataset folder "
+                   "not found (give the folder itself, or its parent with --raw-dir)\n")
+
+
+def test_view_without_results_names_the_folder_and_the_option(tmp_path: Path, capsys,
+                                                              monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    rc, _, err = _run(["view", "loc_free_a100_f050_r1"], capsys)
+    assert rc == 1
+    assert err.startswith(f"threep view: error: no results of dataset 'demo' in "
+                          f"{tmp_path / 'results' / 'demo'} (missing tracks/locomotion.parquet, "
+                          "locomotion/kinematics.parquet, locomotion/trials.csv). Point to the "
+                          "results folder that holds demo/ with --results DIR (now 'results') "
+                          "and pick the dataset with --dataset NAME")
+    assert err.count("\n") == 1 and not (tmp_path / "results").exists()
+
+
+def test_view_missing_rrd_is_bad_data(tmp_path: Path, capsys) -> None:
+    rc, _, err = _run(["view", "T", "--rrd", str(tmp_path / "x.rrd")], capsys)
+    assert rc == 1
+    assert err == f"threep view: error: {tmp_path / 'x.rrd'}: no such recording (check --rrd)\n"
+
+
+# --- lab generate: --force, progress, paths -----------------------------------------------
+
+
+@pytest.mark.parametrize("existing", ["folder", "truth"])
+def test_lab_generate_refuses_to_overwrite_without_force(existing, tmp_path, capsys,
+                                                         monkeypatch) -> None:
+    import threep_analysis.lab.generate as gen
+
+    calls = []
+    monkeypatch.setattr(gen, "generate_dataset", lambda *a, **k: calls.append((a, k)))
+    out, truth = tmp_path / "raw" / "d", tmp_path / "t.json"
+    if existing == "folder":
+        out.mkdir(parents=True)
+        (out / "trials.csv").write_text("mine\n")
+        what = f"{out} exists and is not empty"
+    else:
+        truth.write_text("{}")
+        what = f"{truth} exists"
+    rc, _, err = _run(["lab", "generate", "--out", str(out), "--truth", str(truth)], capsys)
+    assert rc == 2 and calls == []
+    assert err == (f"threep lab generate: error: {what}: refusing to overwrite; pass --force to "
+                   "replace it, or choose another --out / --truth (see `threep lab generate "
+                   "--help`)\n")
+    assert (out / "trials.csv").read_text() == "mine\n" if existing == "folder" else \
+        truth.read_text() == "{}"
+    rc, stdout, _ = _run(["lab", "generate", "--out", str(out), "--truth", str(truth),
+                          "--force", "--seed", "7"], capsys)
+    assert rc == 0 and len(calls) == 1 and calls[0][1]["seed"] == 7
+    assert stdout == (f"wrote dataset {out} (dataset.yaml, trials.csv and its data files) and "
+                      f"truth {truth}\n")
+
+
+def test_lab_generate_empty_folder_needs_no_force(tmp_path, capsys, monkeypatch) -> None:
+    import threep_analysis.lab.generate as gen
+
+    monkeypatch.setattr(gen, "generate_dataset", lambda *a, **k: None)
+    (tmp_path / "d").mkdir()
+    assert main(["lab", "generate", "--out", str(tmp_path / "d"), "--truth",
+                 str(tmp_path / "t.json")]) == 0
+
+
+def test_lab_generate_reports_progress_and_paths(tmp_path: Path, capsys) -> None:
+    """Real quick-preset generation, stderr not a terminal: plain progress lines, one step
+    per trial plus the expected-speed ensemble, then the paths written on stdout."""
+    import pandas as pd
+
+    out, truth = tmp_path / "raw" / "q", tmp_path / "q.json"
+    rc, stdout, err = _run(["lab", "generate", "--preset", "quick", "--out", str(out),
+                            "--truth", str(truth), "--seed", "3"], capsys)
+    assert rc == 0
+    n = len(pd.read_csv(out / "trials.csv")) + 1
+    lines = err.splitlines()
+    assert lines[0] == f"threep lab generate: 0/{n} steps (0 %), 0 s elapsed"
+    assert lines[-1].startswith(f"threep lab generate: {n}/{n} steps (100 %), ")
+    assert lines[-1].endswith(" s elapsed (sweep_f250)")
+    assert stdout == (f"wrote dataset {out} (dataset.yaml, trials.csv and its data files) and "
+                      f"truth {truth}\n")
+    rc, _, err = _run(["lab", "generate", "--preset", "quick", "--out", str(out),
+                       "--truth", str(truth)], capsys)
+    assert rc == 2 and "refusing to overwrite" in err
+
+
+# --- progress -----------------------------------------------------------------------------
+
+
+def test_progress_plain_lines_are_periodic() -> None:
+    t = [0.0]
+    buf = io.StringIO()
+    p = Progress("threep x", "steps", stream=buf, interval_s=10.0, clock=lambda: t[0])
+    assert p.tty is False
+    p.start(4)
+    for i, dt in enumerate([3.0, 8.0, 1.0, 30.0], start=1):  # at 3, 11, 12, 42 s
+        t[0] += dt
+        p(i, 4, f"u{i}")
+    p.close()
+    assert buf.getvalue().splitlines() == [
+        "threep x: 0/4 steps (0 %), 0 s elapsed",
+        "threep x: 2/4 steps (50 %), 11 s elapsed, about 11 s left (u2)",
+        "threep x: 4/4 steps (100 %), 42 s elapsed (u4)",
+    ]
+
+
+def test_progress_on_a_terminal_draws_a_tqdm_bar() -> None:
+    buf = io.StringIO()
+    with Progress("threep x", "steps", stream=buf, tty=True) as p:
+        p.start(5)
+        for i in range(1, 6):
+            p(i, 5, f"u{i}")
+    text = buf.getvalue()
+    assert "\r" in text and "threep x: 100%" in text and "5/5" in text and "u5" in text
+
+
+def test_gap_benchmark_reports_progress_and_paths(tmp_path, capsys, monkeypatch) -> None:
+    import threep_analysis.gap.benchmark as bm
+
+    def fake_run_one(index, seed, work_dir, n_boot_test, preset, cause, on_stage):
+        for s in bm.RUN_STAGES:
+            on_stage(s)
+        return {"index": index, "dataset": f"b{index:03d}", "cause": {}, "true_effects": [],
+                "status": "no_gap", "predicted_effects": [], "selected": None, "correct": True,
+                "resonance_f0_error_hz": None, "bands": [], "no_effect_speed_bands": None,
+                "closed_fraction": None}
+
+    monkeypatch.setattr(bm, "run_one", fake_run_one)
+    monkeypatch.setattr(bm, "_figure", lambda agg, path: path.write_bytes(b"png"))
+    out = tmp_path / "b"
+    rc, stdout, err = _run(["gap", "benchmark", "--n", "2", "--seed", "5", "--out", str(out)],
+                           capsys)
+    assert rc == 0
+    lines = err.splitlines()
+    assert lines[0] == "threep gap benchmark: 0/6 stages (0 %), 0 s elapsed"
+    assert lines[-1].startswith("threep gap benchmark: 6/6 stages (100 %), ")
+    assert lines[-1].endswith("(b001 diagnosed)")
+    assert stdout.splitlines()[0].startswith("benchmark n=2: accuracy 1.00")
+    assert stdout.splitlines()[1] == (f"wrote {out / 'benchmark.json'}, {out / 'benchmark.png'} "
+                                      f"and the datasets, results and hidden causes under "
+                                      f"{out / 'work'}")
+    assert (out / "benchmark.json").is_file()

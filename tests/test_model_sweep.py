@@ -17,8 +17,11 @@ def test_parse_freqs():
     np.testing.assert_allclose(parse_freqs("120"), [120])
     np.testing.assert_allclose(parse_freqs("0.5:1.5:0.5"), [0.5, 1.0, 1.5])
     for bad in ["abc", "10:5:1", "0:10:5", "10:20:0", "10:20:-5", "1:2:3:4", "", "-5"]:
-        with pytest.raises(ValueError, match="--freqs"):
+        with pytest.raises(ValueError) as exc:
             parse_freqs(bad)
+        # the message starts with the offending text; the CLI adds the option name once
+        assert str(exc.value).startswith(repr(bad))
+        assert "--freqs" not in str(exc.value)
 
 
 def test_sweep_columns_and_determinism():

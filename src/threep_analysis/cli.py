@@ -1,18 +1,208 @@
 """The ``threep`` command line: validate data, run the virtual lab, sweep models, view trials.
 
-Subcommands import their implementation lazily so ``threep --help`` is instant. Bad input
-(a :class:`~threep_analysis.io.errors.DataError`) becomes a readable report on stderr and
-exit code 2 — never a traceback.
+Subcommands import their implementation lazily so ``threep --help`` is instant.
+
+Errors have one form, ``threep <command>: error: <what is wrong and what to do>`` on stderr,
+never a traceback:
+
+- exit :data:`EXIT_USAGE` (2): the command line is wrong (an unknown option, a number out
+  of its range, ``lab generate`` into an existing dataset without ``--force``); one line.
+- exit :data:`EXIT_BAD_DATA` (1): the data or the files named are wrong (a
+  :class:`~threep_analysis.io.errors.DataError`, a dataset that fails validation, missing
+  results, a file that cannot be written); the first line says what, the report follows.
+
+Every numeric option is parsed by a :class:`Number` (or the ``--freqs`` / ``--effect``
+parsers built on it): it refuses non-numbers, NaN/inf and values outside the option's
+physical range, naming the option and the accepted range; the help of every numeric
+option states its range and default. Long work (``lab generate``, ``gap benchmark``)
+reports progress on stderr (:mod:`threep_analysis.progress`) and ends with the paths written.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, NoReturn
 
-EXIT_BAD_INPUT = 2
+EXIT_BAD_DATA = 1
+"""Exit code when the data or the files the command names are wrong."""
+EXIT_USAGE = 2
+"""Exit code when the command line is wrong (argparse's own code for usage errors)."""
+EXIT_INTERRUPTED = 130
+"""Exit code after Ctrl-C (128 + SIGINT)."""
+
+GAMMA_RANGE = (0.0, 1.0)
+"""γ = |F-max| / |F+max| (eq. 15): 0 = no braking, 1 = isotropic claws; the claws of a
+push-pull anchor grip at least as hard forward as backward (docs/model.md)."""
+BETA_RANGE = (0.0, 1.0)
+"""β = F+max,low / F+max,high (eq. 19): a slipping claw pushes at most as hard as a
+gripping one; 1 = slipping changes nothing (docs/model.md)."""
+SWEEP_FREQUENCY_MAX_HZ = 1000.0
+"""Highest frequency of ``model sweep``: four times the paper's highest drive frequency
+(250 Hz, up to which it found the transmission rigid, as the model assumes)."""
+SWEEP_MAX_FREQUENCIES = 1000
+"""Most frequencies one ``model sweep`` solves."""
+SWEEP_MAX_SEEDS = 1000
+"""Most Monte Carlo seeds of one stochastic ``model sweep``."""
+SEED_MAX = 2**32 - 1
+"""Largest random seed accepted (seeds are non-negative integers)."""
+BENCHMARK_MAX_N = 999
+"""Most datasets of one ``gap benchmark``: dataset ``i`` is ``b{i:03d}`` and its lab seed
+``1000 seed + i + 1``, unique only for i < 999."""
+BENCHMARK_MAX_BOOT_TEST = 9999
+"""Most parametric-bootstrap replicates of the benchmark's absolute test."""
+PORT_RANGE = (1024, 65535)
+"""TCP ports ``view --web`` may serve on (unprivileged ports)."""
+CLAW_THRESHOLD_RANGE_MM_S = (0.0, 10000.0)
+"""``view --threshold``: 0 < t <= 10000 mm/s, the range of ``claw_threshold_mm_s`` in
+workflow/schemas/config.schema.yaml (a test keeps the two equal)."""
+DEFAULT_GAMMA = 1.0
+DEFAULT_BETA = 0.3
+DEFAULT_FREQS = "10:250:10"
+
+
+class UsageError(Exception):
+    """The command line is wrong (exit :data:`EXIT_USAGE`); the message says what to change."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line, ``<prog>: error: <message>``, exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
+
+
+# --- numbers with a range ----------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Number:
+    """argparse ``type=`` for a number in a range: ``lo``/``hi`` (None = unbounded),
+    ``lo_open``/``hi_open`` for strict bounds, ``integer`` for whole numbers, ``unit`` and
+    ``symbol`` for the messages (``0 <= G <= 1``). NaN and inf are always refused."""
+
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+    integer: bool = False
+    unit: str = ""
+    symbol: str = "x"
+
+    @property
+    def __name__(self) -> str:  # argparse names the type in some messages
+        return "integer" if self.integer else "number"
+
+    def describe(self) -> str:
+        """The accepted range as text, e.g. ``0 <= G <= 1`` or ``integer N >= 1``."""
+        def fmt(v: float) -> str:
+            return f"{int(v)}" if self.integer else f"{v:g}"
+
+        parts = []
+        if self.lo is not None:
+            parts.append(f"{fmt(self.lo)} {'<' if self.lo_open else '<='} ")
+        parts.append(self.symbol)
+        if self.hi is not None:
+            parts.append(f" {'<' if self.hi_open else '<='} {fmt(self.hi)}")
+        text = "".join(parts)
+        if self.unit:
+            text += f" {self.unit}"
+        return ("integer " if self.integer else "") + text
+
+    def check(self, value: float) -> bool:
+        """True when ``value`` is finite and inside the range."""
+        if not math.isfinite(value):
+            return False
+        if self.lo is not None and (value < self.lo or (self.lo_open and value == self.lo)):
+            return False
+        return not (self.hi is not None and (value > self.hi or (self.hi_open and value == self.hi)))
+
+    def __call__(self, text: str) -> float | int:
+        s = str(text).strip()
+        try:
+            value: float | int = int(s) if self.integer else float(s)
+        except ValueError:
+            kind = "an integer" if self.integer else "a number"
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not {kind}; accepted: {self.describe()}") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not a finite number; accepted: {self.describe()}")
+        if not self.check(value):
+            raise argparse.ArgumentTypeError(
+                f"{text} is out of range; accepted: {self.describe()}")
+        return value
+
+
+def _add_number(parser: argparse.ArgumentParser, flag: str, number: Number, default: Any,
+                text: str, shown: str | None = None, **kw: Any) -> None:
+    """Add a numeric option whose help says what it is, its range and its default
+    (``shown`` describes the default when it is not a number, e.g. "from the results")."""
+    shown = shown if shown is not None else default
+    parser.add_argument(flag, type=number, default=default, metavar=number.symbol,
+                        help=f"{text}; {number.describe()} (default: {shown})", **kw)
+
+
+class Frequencies:
+    """argparse ``type=`` of ``--freqs``: ``START:STOP:STEP`` (inclusive), ``START:STOP``
+    (10 Hz step), ``a,b,c`` or one number; every frequency 0 < f <= :data:`SWEEP_FREQUENCY_MAX_HZ`,
+    at most :data:`SWEEP_MAX_FREQUENCIES` of them."""
+
+    __name__ = "frequency list"
+    number = Number(lo=0.0, lo_open=True, hi=SWEEP_FREQUENCY_MAX_HZ, unit="Hz", symbol="f")
+
+    def describe(self) -> str:
+        return (f"START:STOP:STEP (inclusive STOP >= START, STEP > 0), START:STOP or a,b,c; "
+                f"each {self.number.describe()}, at most {SWEEP_MAX_FREQUENCIES} frequencies")
+
+    def __call__(self, text: str) -> Any:
+        import numpy as np
+
+        from threep_analysis.model.sweep import parse_freqs
+
+        try:
+            freqs = parse_freqs(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+        bad = [f for f in freqs if not self.number.check(float(f))]
+        if bad:
+            raise argparse.ArgumentTypeError(
+                f"{text!r}: {float(bad[0]):g} Hz is out of range; accepted: {self.describe()}")
+        if freqs.size > SWEEP_MAX_FREQUENCIES:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} gives {freqs.size} frequencies; accepted: {self.describe()}")
+        return np.asarray(freqs, dtype=float)
+
+
+class Effect:
+    """argparse ``type=`` of ``--effect NAME=STRENGTH``: a known effect of the virtual lab
+    and a strength in ``[0, EFFECT_STRENGTH_MAX[NAME]]`` (lab/params.py)."""
+
+    __name__ = "effect"
+
+    def __call__(self, text: str) -> tuple[str, float]:
+        from threep_analysis.lab.params import EFFECT_STRENGTH_MAX, EFFECTS
+
+        name, sep, value = str(text).partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=STRENGTH, e.g. claw_slip=0.5")
+        if name not in EFFECTS:
+            raise argparse.ArgumentTypeError(
+                f"{name!r} is not an effect of the virtual lab; known: {', '.join(sorted(EFFECTS))}")
+        number = Number(lo=0.0, hi=EFFECT_STRENGTH_MAX[name], symbol="STRENGTH")
+        try:
+            strength = number(value)
+        except argparse.ArgumentTypeError as exc:
+            raise argparse.ArgumentTypeError(f"{name}: strength {exc}") from None
+        return name, float(strength)
+
+
+# --- subcommands -------------------------------------------------------------------------
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
@@ -25,59 +215,53 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
         write_text(args.report, report + "\n")
     if problems:
-        print(report, file=sys.stderr)
-        return EXIT_BAD_INPUT
-    print(report)
+        print(f"{args.prog}: error: {report}", end="", file=sys.stderr)
+        return EXIT_BAD_DATA
+    print(report, end="")
     return 0
 
 
-def _parse_effects(items: Sequence[str]) -> dict[str, float]:
-    effects: dict[str, float] = {}
-    for item in items:
-        name, sep, value = item.partition("=")
-        if not sep or not name:
-            raise SystemExit(f"threep: --effect wants NAME=STRENGTH, got {item!r}")
-        try:
-            effects[name.strip()] = float(value)
-        except ValueError:
-            raise SystemExit(f"threep: --effect {name}: strength {value!r} is not a number") from None
-    return effects
+def _existing_outputs(out: Path, truth: Path) -> list[str]:
+    found = []
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        found.append(f"{out} exists and is not empty")
+    if truth.exists():
+        found.append(f"{truth} exists")
+    return found
 
 
 def _cmd_lab_generate(args: argparse.Namespace) -> int:
-    from threep_analysis.lab.generate import EFFECTS, generate_dataset
+    from threep_analysis.lab.generate import generate_dataset
+    from threep_analysis.progress import Progress
 
-    effects = _parse_effects(args.effect or [])
-    unknown = sorted(set(effects) - set(EFFECTS))
-    if unknown:
-        print(
-            f"threep lab generate: unknown effect(s) {', '.join(unknown)}; "
-            f"known: {', '.join(sorted(EFFECTS))}",
-            file=sys.stderr,
-        )
-        return EXIT_BAD_INPUT
-    generate_dataset(
-        Path(args.out),
-        Path(args.truth),
-        seed=args.seed,
-        preset=args.preset,
-        effects=effects,
-        randomize=args.randomize,
-    )
-    print(f"wrote {args.out} (truth: {args.truth})")
+    out, truth = Path(args.out), Path(args.truth)
+    if truth.resolve().is_relative_to(out.resolve()):
+        raise UsageError(f"--truth {truth} is inside the dataset folder {out}; write the truth "
+                         "file outside it (the analysis must never see it)")
+    existing = _existing_outputs(out, truth)
+    if existing and not args.force:
+        raise UsageError(f"{'; '.join(existing)}: refusing to overwrite; pass --force to "
+                         "replace it, or choose another --out / --truth")
+    effects = dict(args.effect or [])
+    with Progress(args.prog, "steps") as progress:
+        generate_dataset(out, truth, seed=args.seed, preset=args.preset, effects=effects,
+                         randomize=args.randomize, progress=progress)
+    print(f"wrote dataset {out} (dataset.yaml, trials.csv and its data files) and truth {truth}")
     return 0
 
 
 def _cmd_model_sweep(args: argparse.Namespace) -> int:
     from threep_analysis.atomic import write_csv
-    from threep_analysis.model.sweep import parse_freqs, sweep
+    from threep_analysis.model.sweep import sweep
 
-    try:
-        freqs = parse_freqs(args.freqs)
-    except ValueError as exc:
-        print(f"threep model sweep: --freqs {args.freqs!r}: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    df = sweep(args.model, gamma=args.gamma, beta=args.beta, freqs_hz=freqs, seeds=args.seeds)
+    beta = DEFAULT_BETA if args.beta is None else args.beta
+    if args.model == "deterministic" and args.beta is not None:
+        print(f"{args.prog}: note: --beta is ignored by the deterministic model "
+              "(only the stochastic model has a slipping thrust)", file=sys.stderr)
+    if args.model == "deterministic" and args.seeds != 1:
+        print(f"{args.prog}: note: --seeds is ignored by the deterministic model "
+              "(it has no randomness)", file=sys.stderr)
+    df = sweep(args.model, gamma=args.gamma, beta=beta, freqs_hz=args.freqs, seeds=args.seeds)
     write_csv(args.out, df)
     print(f"wrote {args.out} ({len(df)} frequencies)")
     return 0
@@ -90,17 +274,17 @@ def _cmd_view(args: argparse.Namespace) -> int:
     rrd = Path(args.rrd) if args.rrd else res / "viewer" / f"{args.trial}.rrd"
     if args.save or not rrd.exists():
         if args.rrd:
-            print(f"threep view: no recording {rrd}", file=sys.stderr)
-            return EXIT_BAD_INPUT
+            raise FileNotFoundError(f"{rrd}: no such recording (check --rrd)")
         tables = [res / "tracks" / "locomotion.parquet", res / "locomotion" / "kinematics.parquet",
                   res / "locomotion" / "trials.csv"]
-        missing = [str(t) for t in tables if not t.exists()]
+        missing = [str(t.relative_to(res)) for t in tables if not t.exists()]
         if missing:
-            print(f"threep view: {', '.join(missing)} not found; run "
-                  f"`snakemake --cores all all --config dataset={args.dataset}` first"
-                  + ("" if args.dataset != "demo" else
-                     " (or pass --dataset NAME for another dataset)"), file=sys.stderr)
-            return EXIT_BAD_INPUT
+            raise FileNotFoundError(
+                f"no results of dataset {args.dataset!r} in {res.resolve()} (missing "
+                f"{', '.join(missing)}). Point to the results folder that holds "
+                f"{args.dataset}/ with --results DIR (now {args.results!r}) and pick the "
+                f"dataset with --dataset NAME, or build it from the repository with "
+                f"`snakemake --cores all all --config dataset={args.dataset}`")
         from threep_analysis.measure.summary import claw_threshold_mm_s
         from threep_analysis.pipeline import viewer_options
         from threep_analysis.viewer.batch import write_trial
@@ -115,108 +299,204 @@ def _cmd_view(args: argparse.Namespace) -> int:
     try:
         return open_trial(rrd, web=args.web, port=args.port)
     except ViewerError as exc:
-        print(f"threep view: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        raise _BadData(str(exc)) from None
 
 
 def _cmd_gap_diagnose(args: argparse.Namespace) -> int:
-    from threep_analysis.gap.diagnose import diagnose_cli
+    from threep_analysis.gap.diagnose import diagnose
+    from threep_analysis.io.errors import DataError
 
-    return diagnose_cli(args)
+    ds = Path(args.dataset)
+    if (ds / "dataset.yaml").is_file():
+        raw, name = ds, ds.name
+    else:
+        raw, name = Path(args.raw_dir) / args.dataset, args.dataset
+        if not raw.is_dir():
+            raise DataError(f"{raw}: raw dataset folder not found (give the folder itself, "
+                            "or its parent with --raw-dir)")
+    res = Path(args.results) / name
+    out = Path(args.out) if args.out else res / "gap"
+    rep = diagnose(res, raw, out)
+    v = rep["verdict"]
+    print(f"{name}: {v['status']} {v['effects']} ({rep['timing_s']} s); wrote {out / 'report.json'}")
+    return 0
 
 
 def _cmd_gap_benchmark(args: argparse.Namespace) -> int:
-    from threep_analysis.gap.benchmark import benchmark_cli
+    from threep_analysis.gap.benchmark import BENCH_PRESET, run_benchmark
+    from threep_analysis.gap.stats import DEFAULT_N_BOOT_TEST
+    from threep_analysis.progress import Progress
 
-    return benchmark_cli(args)
+    out = Path(args.out)
+    with Progress(args.prog, "stages") as progress:
+        agg = run_benchmark(args.n, args.seed, out, preset=args.preset or BENCH_PRESET,
+                            n_boot_test=args.n_boot_test or DEFAULT_N_BOOT_TEST,
+                            progress=progress)
+    sel = agg["selection_accuracy"]
+    bl = agg["band_localization"]["residual"]
+    edge = bl["edge_abs_error_hz_median"]
+    print(f"benchmark n={agg['n']}: accuracy {agg['accuracy']:.2f}, false attribution on "
+          f"no-effect {agg['false_attribution_rate_no_effect']}; selection accuracy "
+          f"{'n/a' if sel is None else f'{sel:.2f}'} "
+          f"({agg['n_unexplained_with_right_selection']} unexplained with the right selection); "
+          f"band edges of the sim's residual: median error "
+          f"{'n/a' if edge is None else f'{edge:g} Hz'} over {bl['n_with_true_band']} true "
+          f"bands, {bl['n_missed']} missed, {bl['n_spurious']} spurious")
+    print(f"wrote {out / 'benchmark.json'}, {out / 'benchmark.png'} and the datasets, results "
+          f"and hidden causes under {out / 'work'}")
+    return 0
+
+
+class _BadData(Exception):
+    """A problem with the data or the environment that is not a DataError (exit 1)."""
+
+
+# --- parser ------------------------------------------------------------------------------
+
+
+def _leaf(sub: Any, name: str, func: Callable[[argparse.Namespace], int],
+          **kw: Any) -> argparse.ArgumentParser:
+    p = sub.add_parser(name, **kw)
+    p.set_defaults(func=func, prog=p.prog, leaf_parser=p)
+    return p
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``threep`` (exposed for tests and docs)."""
-    from threep_analysis.lab.params import PRESETS
+    from threep_analysis.lab.params import EFFECT_STRENGTH_MAX, PRESETS
 
     presets = sorted(PRESETS)
-    p = argparse.ArgumentParser(
+    seed = Number(lo=0, hi=SEED_MAX, integer=True, symbol="N")
+    p = _Parser(
         prog="threep",
-        description="Analysis pipeline for the 3P push-pull crawling robot (Zhou & Gravish 2020).",
+        description="Analysis pipeline for the 3P push-pull crawling robot (Zhou & Gravish 2020). "
+                    "Errors: exit 2 for a wrong command line, 1 for wrong data.",
     )
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
-    v = sub.add_parser("validate", help="check a raw dataset against the data contract")
+    v = _leaf(sub, "validate", _cmd_validate, help="check a raw dataset against the data contract")
     v.add_argument("dataset", help="dataset folder, e.g. data/raw/demo")
-    v.add_argument("--report", help="also write the report to this file")
-    v.set_defaults(func=_cmd_validate)
+    v.add_argument("--report", metavar="FILE", help="also write the report to FILE")
 
     lab = sub.add_parser("lab", help="the virtual lab (digital twin) that writes raw datasets")
     labsub = lab.add_subparsers(dest="lab_command", metavar="LAB_COMMAND", required=True)
-    g = labsub.add_parser("generate", help="generate a raw dataset and its truth file")
-    g.add_argument("--out", required=True, help="dataset folder to write (data/raw/NAME)")
-    g.add_argument("--truth", required=True, help="truth JSON, outside the dataset folder")
-    g.add_argument("--seed", type=int, default=0)
-    g.add_argument("--preset", default="paper", choices=presets)
-    g.add_argument("--effect", action="append", metavar="NAME=STRENGTH",
-                   help="switch/scale a physical effect (0 = off); repeatable")
+    g = _leaf(labsub, "generate", _cmd_lab_generate, help="generate a raw dataset and its truth file")
+    g.add_argument("--out", required=True, metavar="DIR",
+                   help="dataset folder to write (data/raw/NAME); must be absent or empty "
+                        "unless --force")
+    g.add_argument("--truth", required=True, metavar="FILE",
+                   help="truth JSON, outside the dataset folder; must not exist unless --force")
+    _add_number(g, "--seed", seed, 0, "random seed of the dataset")
+    g.add_argument("--preset", default="paper", choices=presets,
+                   help="experiment plan (default: paper, the demo's; quick is the test suite's "
+                        "small dataset)")
+    g.add_argument("--effect", action="append", metavar="NAME=STRENGTH", type=Effect(),
+                   help="scale a physical effect, 0 = off, 1 = default; repeatable; STRENGTH in "
+                        "[0, " + ", ".join(f"{k} {v:g}" for k, v in sorted(EFFECT_STRENGTH_MAX.items()))
+                        + "] (default: each effect's default, docs/virtual-lab.md)")
     g.add_argument("--randomize", action="store_true",
                    help="draw every physical constant from its plausible range")
-    g.set_defaults(func=_cmd_lab_generate)
+    g.add_argument("--force", action="store_true",
+                   help="overwrite an existing dataset folder and truth file (the lab also "
+                        "deletes CSV files in its tracking/, stopping/, force/ and "
+                        "transmission/ folders that the new dataset does not name)")
 
     m = sub.add_parser("model", help="two-anchor locomotion models")
     msub = m.add_subparsers(dest="model_command", metavar="MODEL_COMMAND", required=True)
-    s = msub.add_parser("sweep", help="mean speed vs frequency of a model")
-    s.add_argument("--model", required=True, choices=["deterministic", "stochastic"])
-    s.add_argument("--gamma", type=float, default=1.0, help="force asymmetry |F-max|/|F+max|")
-    s.add_argument("--beta", type=float, default=0.3, help="slipping/sticking thrust ratio")
-    s.add_argument("--freqs", default="10:250:10", help="START:STOP:STEP in Hz (inclusive)")
-    s.add_argument("--seeds", type=int, default=1, help="Monte Carlo seeds (stochastic)")
-    s.add_argument("--out", required=True, help="output CSV")
-    s.set_defaults(func=_cmd_model_sweep)
+    s = _leaf(msub, "sweep", _cmd_model_sweep, help="mean speed vs frequency of a model")
+    s.add_argument("--model", required=True, choices=["deterministic", "stochastic"],
+                   help="deterministic (eqs. 4-16) or stochastic claw slip (eqs. 17-19)")
+    _add_number(s, "--gamma", Number(*GAMMA_RANGE, symbol="G"), DEFAULT_GAMMA,
+                "force asymmetry |F-max|/|F+max| (eq. 15; 0 = no braking, 1 = isotropic claws)")
+    _add_number(s, "--beta", Number(*BETA_RANGE, symbol="B"), None,
+                "slipping/sticking thrust ratio F+max,low/F+max,high (eq. 19), stochastic model "
+                "only", shown=f"{DEFAULT_BETA:g}")
+    s.add_argument("--freqs", type=Frequencies(), default=DEFAULT_FREQS, metavar="START:STOP:STEP",
+                   help=f"drive frequencies in Hz: {Frequencies().describe()} "
+                        f"(default: {DEFAULT_FREQS})")
+    _add_number(s, "--seeds", Number(lo=1, hi=SWEEP_MAX_SEEDS, integer=True, symbol="N"), 1,
+                "Monte Carlo seeds (stochastic model)")
+    s.add_argument("--out", required=True, metavar="FILE", help="output CSV")
 
     gp = sub.add_parser("gap", help="sim-to-real gap diagnosis")
     gsub = gp.add_subparsers(dest="gap_command", metavar="GAP_COMMAND", required=True)
-    d = gsub.add_parser("diagnose", help="diagnose the model-vs-experiment gap of a dataset")
-    d.add_argument("dataset", help="dataset name under results/ (or a dataset folder)")
-    d.add_argument("--results", default="results")
-    d.add_argument("--raw-dir", default="data/raw",
-                   help="folder of the raw datasets when DATASET is a name (default data/raw)")
-    d.add_argument("--out", help="output folder (default results/<dataset>/gap)")
-    d.set_defaults(func=_cmd_gap_diagnose)
-    b = gsub.add_parser("benchmark", help="blind benchmark of the diagnosis on virtual-lab data")
-    b.add_argument("--n", type=int, default=40)
-    b.add_argument("--seed", type=int, default=0)
-    b.add_argument("--out", default="results/benchmark")
+    d = _leaf(gsub, "diagnose", _cmd_gap_diagnose,
+              help="diagnose the model-vs-experiment gap of a dataset")
+    d.add_argument("dataset", help="dataset name under --results (or a raw dataset folder)")
+    d.add_argument("--results", default="results", metavar="DIR",
+                   help="folder holding the results of DATASET as DIR/DATASET (default: results)")
+    d.add_argument("--raw-dir", default="data/raw", metavar="DIR",
+                   help="folder of the raw datasets when DATASET is a name (default: data/raw)")
+    d.add_argument("--out", metavar="DIR", help="output folder (default: DIR/DATASET/gap)")
+    b = _leaf(gsub, "benchmark", _cmd_gap_benchmark,
+              help="blind benchmark of the diagnosis on virtual-lab data")
+    _add_number(b, "--n", Number(lo=1, hi=BENCHMARK_MAX_N, integer=True, symbol="N"), 40,
+                "number of generated datasets")
+    _add_number(b, "--seed", seed, 0, "seed of the hidden causes and of the datasets")
+    b.add_argument("--out", default="results/benchmark", metavar="DIR",
+                   help="output folder (default: results/benchmark)")
     b.add_argument("--preset", default=None, choices=presets,
-                   help="lab preset of the generated datasets (default gap_protocol: 3 trials "
+                   help="lab preset of the generated datasets (default: gap_protocol, 3 trials "
                         "per condition, 13 frequencies)")
-    b.add_argument("--n-boot-test", type=int, default=None,
-                   help="parametric-bootstrap replicates of the absolute test (default 19; "
-                        "p resolution 1/(B+1))")
-    b.set_defaults(func=_cmd_gap_benchmark)
+    _add_number(b, "--n-boot-test", Number(lo=1, hi=BENCHMARK_MAX_BOOT_TEST, integer=True,
+                                           symbol="B"), None,
+                "parametric-bootstrap replicates of the absolute test, p resolution 1/(B+1)",
+                shown="19 = gap.stats.DEFAULT_N_BOOT_TEST")
 
-    vw = sub.add_parser("view", help="open a trial's rerun recording")
+    vw = _leaf(sub, "view", _cmd_view, help="open a trial's rerun recording")
     vw.add_argument("trial", help="trial id")
-    vw.add_argument("--dataset", default="demo")
-    vw.add_argument("--results", default="results")
-    vw.add_argument("--rrd", help="open this .rrd instead of results/<dataset>/viewer/<trial>.rrd")
+    vw.add_argument("--dataset", default="demo", metavar="NAME",
+                    help="dataset whose results hold the trial (default: demo)")
+    vw.add_argument("--results", default="results", metavar="DIR",
+                    help="folder holding the results as DIR/NAME (default: results, relative "
+                         "to the current folder)")
+    vw.add_argument("--rrd", metavar="FILE",
+                    help="open this .rrd instead of DIR/NAME/viewer/TRIAL.rrd")
     vw.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1")
-    vw.add_argument("--port", type=int, default=9090)
+    _add_number(vw, "--port", Number(*PORT_RANGE, integer=True, symbol="PORT"), 9090,
+                "TCP port of the web viewer (--web)")
     vw.add_argument("--save", metavar="FILE", help="write the recording to FILE, don't open")
-    vw.add_argument("--threshold", type=float, metavar="MM_S",
-                    help="claw-state threshold drawn in the recording (default: the one the "
-                    "claw states were classified with, from locomotion/locomotion.json)")
-    vw.set_defaults(func=_cmd_view)
+    _add_number(vw, "--threshold", Number(*CLAW_THRESHOLD_RANGE_MM_S, lo_open=True, unit="mm/s",
+                                          symbol="MM_S"), None,
+                "claw-state threshold drawn in the recording",
+                shown="the one the claw states were classified with, from "
+                      "locomotion/locomotion.json")
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``threep``; returns the process exit code."""
+    """Entry point of ``threep``; returns the process exit code (0, 1 bad data, 2 usage)."""
     from threep_analysis.io.errors import DataError
 
-    args = build_parser().parse_args(argv)
+    try:
+        args, extra = build_parser().parse_known_args(argv)
+        if extra:  # reported by the subcommand's parser, so the message names the subcommand
+            args.leaf_parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    except SystemExit as exc:  # --help (0) or a usage error (2), already printed
+        return int(exc.code or 0) if isinstance(exc.code, int | None) else EXIT_USAGE
+    prog = getattr(args, "prog", "threep")
+    args.prog = prog
     try:
         return int(args.func(args) or 0)
-    except DataError as exc:
-        print(f"threep {args.command}: bad input\n{exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    except UsageError as exc:
+        print(f"{prog}: error: {exc} (see `{prog} --help`)", file=sys.stderr)
+        return EXIT_USAGE
+    except (DataError, _BadData) as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_DATA
+    except OSError as exc:
+        print(f"{prog}: error: {_os_message(exc)}", file=sys.stderr)
+        return EXIT_BAD_DATA
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _os_message(exc: OSError) -> str:
+    if isinstance(exc, FileNotFoundError) and exc.filename is None and exc.args:
+        return str(exc.args[0])
+    where = f"{exc.filename}: " if exc.filename else ""
+    return f"{where}{exc.strerror or exc}"
 
 
 if __name__ == "__main__":  # pragma: no cover

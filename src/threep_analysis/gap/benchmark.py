@@ -10,9 +10,9 @@ the diagnosis, for scoring); :func:`aggregate` scores all of them.
 
 from __future__ import annotations
 
-import argparse
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +25,7 @@ from threep_analysis.gap.effects import (
     TRANSMISSION_EFFECTS,
 )
 from threep_analysis.gap.stats import DEFAULT_N_BOOT_TEST
+from threep_analysis.progress import ProgressCallback
 
 PathLike = str | os.PathLike
 
@@ -38,6 +39,8 @@ STRENGTH_RANGE: tuple[float, float] = (0.6, 1.5)
 """Strengths of the hidden effects (uniform)."""
 EFFECT_NAMES: tuple[str, ...] = tuple(sorted(LIBRARY))
 BAND_THRESHOLD_REL: float = 2 * TOLERANCE_REL
+RUN_STAGES: tuple[str, ...] = ("generated", "measured", "diagnosed")
+"""The steps of :func:`run_one` reported to a progress callback."""
 """Relative size that puts a design frequency in a true band: of the sim's misfit to the
 lab's expected speed (:func:`residual_bands`), or of the change that switching a hidden
 effect off makes to the expected speed or sweep amplitude (:func:`true_bands`). Twice the
@@ -79,13 +82,15 @@ def _measure(raw: Path, res: Path) -> None:
 
 
 def run_one(index: int, seed: int, work_dir: PathLike, n_boot_test: int = DEFAULT_N_BOOT_TEST,
-            preset: str = BENCH_PRESET, cause: dict[str, float] | None = None) -> dict:
+            preset: str = BENCH_PRESET, cause: dict[str, float] | None = None,
+            on_stage: Callable[[str], None] | None = None) -> dict:
     """Generate, measure and diagnose dataset ``index``; score it against its hidden cause.
 
     ``cause`` (effect -> strength) overrides the random draw of :func:`draw_cause` (a
     designed check, e.g. the default tests). Layout under ``work_dir``: ``raw/bNNN``
     (dataset), ``hidden/bNNN.json`` (kept apart, read only after the diagnosis),
-    ``results/bNNN`` (measured tables and ``gap/``)."""
+    ``results/bNNN`` (measured tables and ``gap/``). ``on_stage(name)``, if given, is
+    called after each of ``generated``, ``measured`` and ``diagnosed`` (progress only)."""
     from threep_analysis.gap.diagnose import diagnose
     from threep_analysis.lab import generate as lab_generate
 
@@ -99,8 +104,12 @@ def run_one(index: int, seed: int, work_dir: PathLike, n_boot_test: int = DEFAUL
     lab_generate.generate_dataset(raw, hidden, seed=int(seed) * 1000 + index + 1, preset=preset,
                                   effects=effects, randomize=True)
     t_gen = time.perf_counter() - t0
+    if on_stage is not None:
+        on_stage("generated")
     _measure(raw, res)
     t_meas = time.perf_counter() - t0 - t_gen
+    if on_stage is not None:
+        on_stage("measured")
     rep = diagnose(res, raw, res / "gap", n_boot_test=n_boot_test, figures=False)
     t_diag = time.perf_counter() - t0 - t_gen - t_meas
     v = rep["verdict"]
@@ -121,6 +130,8 @@ def run_one(index: int, seed: int, work_dir: PathLike, n_boot_test: int = DEFAUL
                         + true_bands(int(seed) * 1000 + index + 1, preset, effects, cause))
     no_effect_bands = None if cause else _named_speed_bands(rep)
     t_band = time.perf_counter() - t_band
+    if on_stage is not None:
+        on_stage("diagnosed")
     return {"index": index, "dataset": name, "cause": cause, "true_effects": true_set,
             "status": v["status"], "predicted_effects": pred_set,
             "selected": {k: s["selected"] for k, s in rep["subsystems"].items()},
@@ -338,18 +349,31 @@ def aggregate(results: list[dict]) -> dict:
 
 def run_benchmark(n: int, seed: int, out_dir: PathLike, *, preset: str = BENCH_PRESET,
                   n_boot_test: int = DEFAULT_N_BOOT_TEST, causes: list[dict[str, float]] | None = None,
-                  figure: bool = True) -> dict:
+                  figure: bool = True, progress: ProgressCallback | None = None) -> dict:
     """Run :func:`run_one` for indices 0..n-1 serially, aggregate, write
     ``out_dir/benchmark.json`` (and ``out_dir/benchmark.png``).
 
     ``causes`` (one dict per index) replaces the random draws (designed checks);
     ``preset`` and ``n_boot_test`` trade fidelity for time (the default tests use
-    :data:`TINY_PRESET` and few bootstrap replicates)."""
+    :data:`TINY_PRESET` and few bootstrap replicates). ``progress(done, total, label)``,
+    if given, is called before the first and after each dataset
+    (:mod:`threep_analysis.progress`) after each of the :data:`RUN_STAGES` of each dataset;
+    it changes nothing computed."""
     out = Path(out_dir)
     if causes is not None and len(causes) != int(n):
         raise ValueError(f"causes: need {n} entries, got {len(causes)}")
-    res = [run_one(i, seed, out / "work", n_boot_test=n_boot_test, preset=preset,
-                   cause=None if causes is None else causes[i]) for i in range(int(n))]
+    res: list[dict] = []
+    total = len(RUN_STAGES) * int(n)
+    if progress is not None:
+        progress(0, total, "")
+    for i in range(int(n)):
+        def stage(name: str, i: int = i) -> None:
+            if progress is not None:
+                progress(len(RUN_STAGES) * i + RUN_STAGES.index(name) + 1, total,
+                         f"b{i:03d} {name}")
+
+        res.append(run_one(i, seed, out / "work", n_boot_test=n_boot_test, preset=preset,
+                           cause=None if causes is None else causes[i], on_stage=stage))
     agg = aggregate(res)
     agg.update({"preset": preset, "seed": int(seed), "n_boot_test": int(n_boot_test)})
     write_json(out / "benchmark.json", agg)
@@ -384,22 +408,3 @@ def _figure(agg: dict, path: Path) -> None:
                      + f" (n = {agg['n']})", fontsize=8)
         with atomic_path(path) as tmp:
             fig.savefig(tmp, format="png", dpi=150, metadata={"Software": None})
-
-
-def benchmark_cli(args: argparse.Namespace) -> int:
-    """CLI entry: ``args.n``, ``args.seed``, ``args.out`` (and optionally ``args.preset``,
-    ``args.n_boot_test``); prints the headline numbers."""
-    agg = run_benchmark(args.n, args.seed, args.out,
-                        preset=getattr(args, "preset", None) or BENCH_PRESET,
-                        n_boot_test=getattr(args, "n_boot_test", None) or DEFAULT_N_BOOT_TEST)
-    sel = agg["selection_accuracy"]
-    bl = agg["band_localization"]["residual"]
-    edge = bl["edge_abs_error_hz_median"]
-    print(f"benchmark n={agg['n']}: accuracy {agg['accuracy']:.2f}, false attribution on "
-          f"no-effect {agg['false_attribution_rate_no_effect']}; selection accuracy "
-          f"{'n/a' if sel is None else f'{sel:.2f}'} "
-          f"({agg['n_unexplained_with_right_selection']} unexplained with the right selection); "
-          f"band edges of the sim's residual: median error "
-          f"{'n/a' if edge is None else f'{edge:g} Hz'} over {bl['n_with_true_band']} true "
-          f"bands, {bl['n_missed']} missed, {bl['n_spurious']} spurious")
-    return 0

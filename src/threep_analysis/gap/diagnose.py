@@ -6,7 +6,6 @@ figures (residual map, before/after overlays, candidate ranking).
 
 from __future__ import annotations
 
-import argparse
 import os
 import time
 import warnings
@@ -726,32 +725,3 @@ def _clean(obj):
     if isinstance(obj, np.generic):
         return obj.item()
     return obj
-
-
-def diagnose_cli(args: argparse.Namespace) -> int:
-    """CLI entry: ``args.dataset`` (a name under ``args.results`` whose raw folder is
-    ``args.raw_dir``/name, or a raw dataset folder), ``args.results``, ``args.out`` (default
-    results/<dataset>/gap). Exit code 0, or 2 on bad input (message names file and
-    problem)."""
-    import sys
-
-    ds = Path(args.dataset)
-    if (ds / "dataset.yaml").is_file():
-        raw, name = ds, ds.name
-    else:
-        raw, name = Path(getattr(args, "raw_dir", None) or "data/raw") / args.dataset, args.dataset
-        if not raw.is_dir():
-            print(f"[gap diagnose] bad input:\n{raw}: raw dataset folder not found (give the "
-                  "folder itself, or --raw-dir)", file=sys.stderr)
-            return 2
-    res = Path(args.results) / name
-    out = Path(args.out) if getattr(args, "out", None) else res / "gap"
-    try:
-        rep = diagnose(res, raw, out)
-    except DataError as exc:
-        print(f"[gap diagnose] bad input:\n{exc}", file=sys.stderr)
-        return 2
-    v = rep["verdict"]
-    print(f"{name}: {v['status']} {v['effects']} (report: {out / 'report.json'}; "
-          f"{rep['timing_s']} s)")
-    return 0

@@ -35,6 +35,7 @@ from threep_analysis.lab.params import (
     resolve_effects,
 )
 from threep_analysis.lab.transmission import effective_length_mm, input_mm, output_mm
+from threep_analysis.progress import ProgressCallback
 
 __all__ = ["EFFECTS", "PRESETS", "DEFAULT_PARAMETERS", "RANDOM_RANGES", "dataset_parameters",
            "expected_speeds", "generate_dataset"]
@@ -388,7 +389,8 @@ def _inside(child: Path, parent: Path) -> bool:
 
 def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "paper",
                      effects: dict[str, float] | None = None,
-                     randomize: bool = False, cosine_output: bool = False) -> dict:
+                     randomize: bool = False, cosine_output: bool = False,
+                     progress: ProgressCallback | None = None) -> dict:
     """Write a raw dataset to ``out_dir`` and its truth JSON to ``truth_path``.
 
     ``effects`` maps effect name -> strength (0 off, 1 default; missing names keep the
@@ -398,6 +400,8 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
     ``cosine_output`` (verification only) drives the claws of the locomotion trials with
     a pure cosine of the eq.-3 peak-to-peak stroke instead of eq. 3 itself, i.e. the
     two-anchor model's l = A cos wt (docs/virtual-lab.md, "all effects off").
+    ``progress(done, total, label)``, if given, is called after each trial and after the
+    expected-speed ensemble (:mod:`threep_analysis.progress`); it changes nothing written.
     """
     out_dir = Path(out_dir)
     truth_path = Path(truth_path)
@@ -412,6 +416,20 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
     except ValueError as exc:
         raise DataError(f"--effect: {exc}") from None
     p, d = dataset_parameters(seed, randomize)
+    n_steps = (len(plan["loc_conditions"]) * len(plan["loc_frequencies_hz"]) * plan["loc_trials"]
+               + 1 + plan["drag_trials"] + plan["self_pull_trials"]
+               + len(plan["stopping_speeds_mm_s"]) + len(plan["bench_amplitudes"])
+               + len(plan["sweep_frequencies_hz"]))
+    step = 0
+
+    def done(label: str) -> None:
+        nonlocal step
+        step += 1
+        if progress is not None:
+            progress(step, n_steps, label)
+
+    if progress is not None:
+        progress(0, n_steps, "")
     out_dir.mkdir(parents=True, exist_ok=True)
     coefs = ins.rig_coefs(_rng(seed, "rig"))
     write_coefs(out_dir / "calibration" / "rigDLTcoefs.csv", coefs)
@@ -434,6 +452,7 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
                 rows.append(row)
                 trials_truth[trial] = t_tr
                 sp.append(t_tr)
+                done(trial)
             conditions.append({
                 "setup": setup, "amplitude": amp, "frequency_hz": float(f),
                 "mean_speed_mm_s": float(np.mean([x["mean_speed_mm_s"] for x in sp])),
@@ -441,6 +460,7 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
             })
     # expected speeds at full amplitude (truth-only ensemble runs, for the dip truth)
     ensemble = _ensembles(p, d, eff, plan, seed, cosine_output)
+    done("expected-speed ensemble")
     drag_pk, pull_pk, decel = [], [], []
     for r in range(1, plan["drag_trials"] + 1):
         row, pk = _drag(out_dir, f"drag_r{r}", p, d, eff, plan, seed)
@@ -448,29 +468,34 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
         drag_pk.append(pk)
         trials_truth[row["trial"]] = {"peak_force_mN": float(np.mean(pk)) if len(pk) else None,
                                       "n_peaks": len(pk)}
+        done(row["trial"])
     for r in range(1, plan["self_pull_trials"] + 1):
         row, pk = _self_pull(out_dir, f"selfpull_f080_r{r}", p, d, eff, plan, seed)
         rows.append(row)
         pull_pk.append(pk)
         trials_truth[row["trial"]] = {"peak_force_mN": float(np.mean(pk)) if len(pk) else None,
                                       "n_cycles": len(pk)}
+        done(row["trial"])
     for r, v0 in enumerate(plan["stopping_speeds_mm_s"], start=1):
         row, st = _stopping(out_dir, f"stop_v{int(v0):03d}_r{r}", v0, p, d, eff, plan, seed,
                             coefs)
         rows.append(row)
         decel.append(st["deceleration_mm_s2"])
         trials_truth[row["trial"]] = st
+        done(row["trial"])
     for r, a in enumerate(plan["bench_amplitudes"], start=1):
         row, bt = _bench(out_dir, f"bench_a{int(round(a * 100)):03d}_r{r}", "bench",
                          plan["bench_frequency_hz"], a, plan["bench_cycles"], p, eff, seed)
         rows.append(row)
         trials_truth[row["trial"]] = bt
+        done(row["trial"])
     sweep_f, sweep_a = [], []
     for f in plan["sweep_frequencies_hz"]:
         row, bt = _bench(out_dir, f"sweep_f{int(f):03d}", "sweep", float(f), 1.0,
                          plan["sweep_cycles"], p, eff, seed)
         rows.append(row)
         trials_truth[row["trial"]] = bt
+        done(row["trial"])
         sweep_f.append(float(f))
         sweep_a.append(bt["output_amplitude_mm"])
 

@@ -23,6 +23,13 @@ EFFECTS: dict[str, float] = {
 }
 """Default effect strengths (0 = off)."""
 
+EFFECT_STRENGTH_MAX: dict[str, float] = {name: 10.0 for name in EFFECTS} | {
+    "transmission_compliance": 2.0,
+}
+"""Largest accepted strength of each effect (the smallest is 0 = off). Ten times the
+default scale; ``transmission_compliance`` stops at 2 (L_eff = L (1 - 0.4 s) = 0.2 L),
+since at 2.5 the effective link length would vanish."""
+
 DEFAULT_PARAMETERS: dict[str, float] = {
     # body
     "mass_mg": 500.0,
@@ -280,8 +287,10 @@ def resolve_effects(effects: dict[str, float] | None) -> dict[str, float]:
         if name not in EFFECTS:
             raise ValueError(f"unknown effect {name!r}; known: {', '.join(sorted(EFFECTS))}")
         v = float(value)
-        if not np.isfinite(v) or v < 0:
-            raise ValueError(f"effect {name!r}: strength must be a finite number >= 0, got {value}")
+        hi = EFFECT_STRENGTH_MAX[name]
+        if not np.isfinite(v) or v < 0 or v > hi:
+            raise ValueError(f"effect {name!r}: strength must be a number in [0, {hi:g}], "
+                             f"got {value}")
         out[name] = v
     return out
 

@@ -26,8 +26,9 @@ MODELS: tuple[str, str] = ("deterministic", "stochastic")
 
 def parse_freqs(spec: str) -> np.ndarray:
     """Frequencies (Hz) from ``"start:stop:step"`` (inclusive stop), ``"start:stop"``
-    (step 10 Hz), a comma list ``"10,50,250"`` or one number. Raises ``ValueError`` with
-    the offending text for anything else, for non-positive frequencies or steps."""
+    (step 10 Hz), a comma list ``"10,50,250"`` or one number. Raises ``ValueError`` whose
+    message starts with the offending text (the CLI names the option) for anything else,
+    for non-positive frequencies or steps."""
     text = str(spec).strip()
     try:
         if ":" in text:
@@ -45,11 +46,11 @@ def parse_freqs(spec: str) -> np.ndarray:
             freqs = np.array([float(p) for p in text.split(",") if p.strip()], dtype=float)
     except ValueError:
         raise ValueError(
-            f"--freqs {spec!r}: expected 'start:stop:step' (inclusive stop, step > 0), "
+            f"{spec!r}: expected 'start:stop:step' (inclusive stop, step > 0), "
             "'a,b,c' or a number"
         ) from None
     if freqs.size == 0 or not np.all(np.isfinite(freqs)) or np.any(freqs <= 0):
-        raise ValueError(f"--freqs {spec!r}: frequencies must be finite and > 0 Hz")
+        raise ValueError(f"{spec!r}: frequencies must be finite and > 0 Hz")
     return freqs
 
 

@@ -1,0 +1,106 @@
+"""Progress of long command-line work: a tqdm bar on a terminal, plain lines otherwise.
+
+Library loops that take minutes (:func:`threep_analysis.lab.generate.generate_dataset`,
+:func:`threep_analysis.gap.benchmark.run_benchmark`) accept an optional ``progress``
+callback with the signature of :data:`ProgressCallback`: ``progress(done, total, label)``
+after each unit of work. They compute exactly the same with or without it.
+
+:class:`Progress` is the callback the ``threep`` command passes. On a terminal it draws a
+tqdm bar on stderr; when stderr is not a terminal (a log file, a pipe, CI) it writes one
+plain line when work starts, then at most one line every :data:`PLAIN_INTERVAL_S`
+seconds, and one when the last unit is done, e.g.::
+
+    threep lab generate: 40/264 steps (15 %), 12 s elapsed, about 67 s left (loc_free_a100_f200_r1)
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+from typing import Any, TextIO
+
+ProgressCallback = Callable[[int, int, str], None]
+"""``progress(done, total, label)``: ``done`` of ``total`` units finished, the last one
+named ``label``."""
+
+PLAIN_INTERVAL_S: float = 10.0
+"""Seconds between two plain progress lines when stderr is not a terminal."""
+
+
+class Progress:
+    """A :data:`ProgressCallback` that reports on ``stream`` (default stderr).
+
+    ``desc`` starts every line (e.g. ``"threep lab generate"``), ``unit`` names what is
+    counted. ``tty`` overrides the terminal detection; ``clock`` (seconds) is injectable
+    for tests. Use as a context manager or call :meth:`close` at the end.
+    """
+
+    def __init__(self, desc: str, unit: str = "steps", *, stream: TextIO | None = None,
+                 tty: bool | None = None, interval_s: float = PLAIN_INTERVAL_S,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.desc = desc
+        self.unit = unit
+        self.stream = sys.stderr if stream is None else stream
+        if tty is None:
+            isatty = getattr(self.stream, "isatty", None)
+            tty = bool(isatty and isatty())
+        self.tty = tty
+        self.interval_s = float(interval_s)
+        self.clock = clock
+        self._t0 = clock()
+        self._last_line: float | None = None
+        self._bar: Any = None
+        self.done = 0
+        self.total = 0
+
+    def __call__(self, done: int, total: int, label: str = "") -> None:
+        """Record that ``done`` of ``total`` units are finished (the last one ``label``)."""
+        self.done, self.total = int(done), int(total)
+        if self.tty:
+            self._update_bar(label)
+            return
+        now = self.clock()
+        if (self._last_line is None or now - self._last_line >= self.interval_s
+                or self.done >= self.total):
+            self._line(now, label)
+
+    def start(self, total: int) -> None:
+        """Announce ``total`` units before the first one finishes."""
+        self(0, total, "")
+
+    def _update_bar(self, label: str) -> None:
+        from tqdm import tqdm
+
+        if self._bar is None:
+            self._bar = tqdm(total=self.total, desc=self.desc, unit=f" {self.unit}",
+                             file=self.stream, dynamic_ncols=True, leave=True)
+        if self._bar.total != self.total:
+            self._bar.total = self.total
+        self._bar.n = self.done
+        if label:
+            self._bar.set_postfix_str(label, refresh=False)
+        self._bar.refresh()
+
+    def _line(self, now: float, label: str) -> None:
+        elapsed = now - self._t0
+        pct = 100.0 * self.done / self.total if self.total else 100.0
+        text = f"{self.desc}: {self.done}/{self.total} {self.unit} ({pct:.0f} %), {elapsed:.0f} s elapsed"
+        if 0 < self.done < self.total:
+            text += f", about {elapsed / self.done * (self.total - self.done):.0f} s left"
+        if label:
+            text += f" ({label})"
+        print(text, file=self.stream, flush=True)
+        self._last_line = now
+
+    def close(self) -> None:
+        """Close the bar (terminal); nothing to do for plain lines."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+    def __enter__(self) -> Progress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
