@@ -471,3 +471,57 @@ def test_write_trial_to_any_path(tmp_path):
                       dataset="demo", amplitude_mm=0.8)  # fmt: skip
     assert out.is_file() and sorted(p.name for p in out.parent.iterdir()) == ["mine.rrd"]
     assert _rows_per_entity(out)["/world/body"] == 80
+
+
+def _blueprint_views(path: Path) -> dict[str, dict]:
+    """View blueprint id -> {"name", "origin", "legend_visible"} read back from the .rrd."""
+    reader = rrchunk.RrdReader(str(path))
+    (bp,) = reader.blueprints()
+    views: dict[str, dict] = {}
+    for c in reader.stream(store=bp).to_chunks():
+        parts = c.entity_path.strip("/").split("/")
+        if parts[0] != "view":
+            continue
+        rb = c.to_record_batch()
+        v = views.setdefault(parts[1], {})
+        for col, key in (("ViewBlueprint:display_name", "name"),
+                         ("ViewBlueprint:space_origin", "origin"),
+                         ("PlotLegend:visible", "legend_visible")):
+            if col in rb.schema.names:
+                v[key] = rb.column(col).to_pylist()[-1][0]
+    return {v["origin"]: v for v in views.values() if "origin" in v}
+
+
+def test_blueprint_legends_hidden_and_colour_keys_in_titles(trial):
+    """No legend box covers a plot; the colour keys (claw states included) are the titles."""
+    out, *_ = trial
+    views = _blueprint_views(out)
+    plots = [o for o in views if o.startswith("series/")]
+    assert sorted(plots) == ["series/body_height", "series/body_position", "series/body_velocity",
+                             "series/claw_velocity", "series/residual"]
+    assert all(views[o].get("legend_visible") is False for o in plots)
+    assert views["states"]["name"] == ("claw state: blue stick \u00b7 orange forward slip \u00b7 "
+                                       "purple backward slip \u00b7 grey unknown")
+    assert views["series/body_velocity"]["name"] == (
+        "body velocity (mm/s): grey raw \u00b7 sky blue Kalman/RTS \u00b7 "
+        "green A\u03c9|sin \u03c9t| \u00b7 vermilion model")
+    assert views["series/claw_velocity"]["name"] == (
+        "claw velocity rel. ground (mm/s): orange front \u00b7 sky blue rear \u00b7 "
+        "vermilion \u00b135 mm/s threshold")
+    assert views["series/body_position"]["name"] == "body position along path (mm)"
+    # the key's colours are the colours the states are logged with
+    from threep_analysis.viewer.recording import COLOR_NAMES
+
+    for state, label in (("stick", "stick"), ("forward", "forward slip"),
+                         ("backward", "backward slip"), ("unknown", "unknown")):
+        assert f"{COLOR_NAMES[CLAW_STATE_COLORS[state]]} {label}" in views["states"]["name"]
+
+
+def test_blueprint_key_lists_only_logged_series(tmp_path):
+    tracks, kin, meta = make_synthetic_trial(60, seed=5, n_cams=0)
+    out = build_recording(tracks, kin, meta, tmp_path / "t.rrd", amplitude_mm=None,
+                          threshold_mm_s=50.0)
+    views = _blueprint_views(out)
+    assert views["series/body_velocity"]["name"] == (
+        "body velocity (mm/s): grey raw \u00b7 sky blue Kalman/RTS")
+    assert views["series/claw_velocity"]["name"].endswith("vermilion \u00b150 mm/s threshold")

@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 import re
 import uuid
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -75,6 +75,17 @@ SERIES_COLORS: dict[str, tuple[int, int, int]] = {
     "body": BODY_COLOR,
     "s_mm": BODY_COLOR,
     "z_mm": BODY_COLOR,
+}
+#: Plain names of the colours above, for the colour keys written into the view titles.
+COLOR_NAMES: dict[tuple[int, int, int], str] = {
+    (0, 114, 178): "blue",
+    (230, 159, 0): "orange",
+    (204, 121, 167): "purple",
+    (153, 153, 153): "grey",
+    (86, 180, 233): "sky blue",
+    (0, 158, 115): "green",
+    (213, 94, 0): "vermilion",
+    (235, 235, 235): "light grey",
 }
 #: Point radius (mm) at zero residual, per role.
 BASE_RADIUS_MM: dict[str, float] = {"body": 0.5, "claw_front": 0.3, "claw_rear": 0.3}
@@ -317,7 +328,8 @@ def build_recording(
         }
     )
     cam_ids = sorted({c for c, _ in cams})
-    blueprint = make_blueprint(cam_ids)
+    blueprint = make_blueprint(cam_ids, threshold_mm_s=float(threshold_mm_s),
+                               reference=amplitude_mm is not None, model=model_time_s is not None)
 
     with atomic_path(out_path) as tmp:
         rec.save(tmp, default_blueprint=blueprint)
@@ -498,9 +510,44 @@ def _send_series(
         )
 
 
-def make_blueprint(cam_ids: list[int] | tuple[int, ...] = ()) -> rrb.Blueprint:
-    """The default layout: 3-D view (plus one 2-D view per camera) beside stacked time series."""
-    spatial: rrb.Container | rrb.View = rrb.Spatial3DView(origin="world", name="3-D tracks (mm)")
+def colour_key(entries: Sequence[tuple[str, tuple[int, int, int]]]) -> str:
+    """``"blue stick · orange forward slip"``: the colour key of a view, in words."""
+    return " \u00b7 ".join(f"{COLOR_NAMES[rgb]} {label}" for label, rgb in entries)
+
+
+def series_keys(threshold_mm_s: float = 35.0, reference: bool = True,
+                model: bool = True) -> dict[str, str]:
+    """The colour key of each multi-line view and of the claw-state timeline (view origin
+    -> text), from the same colours and names the series are logged with."""
+    vel = [("raw", SERIES_COLORS["raw"]), ("Kalman/RTS", SERIES_COLORS["kalman"])]
+    if reference:
+        vel.append(("A\u03c9|sin \u03c9t|", SERIES_COLORS["reference"]))
+    if model:
+        vel.append(("model", SERIES_COLORS["model"]))
+    return {
+        "series/body_velocity": colour_key(vel),
+        "series/claw_velocity": colour_key([
+            ("front", SERIES_COLORS["claw_front"]), ("rear", SERIES_COLORS["claw_rear"]),
+            (f"\u00b1{threshold_mm_s:g} mm/s threshold", SERIES_COLORS["threshold"])]),
+        "series/residual": colour_key([
+            ("body", SERIES_COLORS["body"]), ("front claw", SERIES_COLORS["claw_front"]),
+            ("rear claw", SERIES_COLORS["claw_rear"])]),
+        "states": colour_key([(CLAW_STATE_LABELS[s].split(" (")[0], CLAW_STATE_COLORS[s])
+                              for s in CLAW_STATES]),
+    }
+
+
+def make_blueprint(cam_ids: list[int] | tuple[int, ...] = (), *, threshold_mm_s: float = 35.0,
+                   reference: bool = True, model: bool = True) -> rrb.Blueprint:
+    """The default layout: 3-D view (plus one 2-D view per camera) beside stacked time series.
+
+    No plot draws a legend box (it would cover the curves, which fill every plot): the
+    colour key of each multi-line plot and of the claw-state timeline is its title, e.g.
+    ``claw state: blue stick · orange forward slip · purple backward slip · grey unknown``
+    (:func:`series_keys`); hovering a line names it. ``reference`` / ``model`` say whether
+    those body-velocity series are in the recording."""
+    spatial: rrb.Container | rrb.View = rrb.Spatial3DView(
+        origin="world", name="3-D tracks (mm), claws coloured by state (key: claw-state timeline)")
     if cam_ids:
         spatial = rrb.Vertical(
             spatial,
@@ -512,14 +559,21 @@ def make_blueprint(cam_ids: list[int] | tuple[int, ...] = ()) -> rrb.Blueprint:
             ),
             row_shares=[2.0, 1.0],
         )
+    key = series_keys(threshold_mm_s, reference, model)
+    no_legend = rrb.PlotLegend(visible=False)
+
+    def plot(origin: str, title: str) -> rrb.TimeSeriesView:
+        name = f"{title}: {key[origin]}" if origin in key else title
+        return rrb.TimeSeriesView(origin=origin, name=name, plot_legend=no_legend)
+
     series = rrb.Vertical(
-        rrb.TimeSeriesView(origin="series/body_position", name="body position along path (mm)"),
-        rrb.TimeSeriesView(origin="series/body_velocity", name="body velocity (mm/s)"),
-        rrb.TimeSeriesView(origin="series/claw_velocity", name="claw velocity rel. ground (mm/s)"),
-        rrb.StateTimelineView(origin="states", name="claw state"),
+        plot("series/body_position", "body position along path (mm)"),
+        plot("series/body_velocity", "body velocity (mm/s)"),
+        plot("series/claw_velocity", "claw velocity rel. ground (mm/s)"),
+        rrb.StateTimelineView(origin="states", name=f"claw state: {key['states']}"),
         rrb.Tabs(
-            rrb.TimeSeriesView(origin="series/body_height", name="body height z (mm)"),
-            rrb.TimeSeriesView(origin="series/residual", name="residual (px)"),
+            plot("series/body_height", "body height z (mm)"),
+            plot("series/residual", "residual (px)"),
         ),
         row_shares=[1.0, 1.2, 1.2, 0.8, 1.0],
     )
