@@ -303,6 +303,39 @@ def test_lab_generate_refuses_to_overwrite_without_force(existing, tmp_path, cap
                       f"truth {truth}\n")
 
 
+@pytest.mark.parametrize("which", ["out", "truth"])
+def test_lab_generate_out_file_or_truth_folder_is_usage_error(which, tmp_path, capsys) -> None:
+    out, truth = tmp_path / "d", tmp_path / "t.json"
+    if which == "out":
+        out.write_text("x")
+        msg = f"--out {out} is a file, not a folder; choose another --out"
+    else:
+        truth.mkdir()
+        msg = f"--truth {truth} is a folder; give a file name, e.g. {truth / 'truth.json'}"
+    rc, _, err = _run(["lab", "generate", "--out", str(out), "--truth", str(truth), "--force"],
+                      capsys)
+    assert rc == 2
+    assert err == f"threep lab generate: error: {msg} (see `threep lab generate --help`)\n"
+
+
+def test_model_sweep_says_seeds_are_ignored_by_the_deterministic_model(tmp_path, capsys) -> None:
+    rc, _, err = _run(["model", "sweep", "--model", "deterministic", "--seeds", "3",
+                       "--freqs", "10", "--out", str(tmp_path / "s.csv")], capsys)
+    assert rc == 0
+    assert err == ("threep model sweep: note: --seeds is ignored by the deterministic model "
+                   "(it has no randomness)\n")
+
+
+def test_unwritable_output_is_bad_data_not_a_traceback(tmp_path, capsys) -> None:
+    (tmp_path / "f").write_text("x")  # a file where a folder is needed
+    rc, out, err = _run(["model", "sweep", "--model", "deterministic", "--freqs", "10",
+                         "--out", str(tmp_path / "f" / "s.csv")], capsys)
+    assert rc == 1 and out == ""
+    assert err == (f"threep model sweep: error: cannot write {tmp_path / 'f' / 's.csv'}: "
+                   f"{tmp_path / 'f'}: File exists\n")
+    assert err.count("\n") == 1
+
+
 def test_lab_generate_empty_folder_needs_no_force(tmp_path, capsys, monkeypatch) -> None:
     import threep_analysis.lab.generate as gen
 

@@ -213,7 +213,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     if args.report:
         from threep_analysis.atomic import write_text
 
-        write_text(args.report, report + "\n")
+        _write(write_text, args.report, report + "\n")
     if problems:
         print(f"{args.prog}: error: {report}", end="", file=sys.stderr)
         return EXIT_BAD_DATA
@@ -221,9 +221,18 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _write(writer: Callable[[Any, Any], Any], path: str, content: Any) -> None:
+    """``writer(path, content)``; an OSError becomes a bad-data error naming ``path``."""
+    try:
+        writer(path, content)
+    except OSError as exc:
+        raise _BadData(f"cannot write {path}: {_os_message(exc)}") from None
+
+
 def _existing_outputs(out: Path, truth: Path) -> list[str]:
+    """What ``lab generate`` would overwrite: a non-empty ``out`` folder, the truth file."""
     found = []
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+    if out.is_dir() and any(out.iterdir()):
         found.append(f"{out} exists and is not empty")
     if truth.exists():
         found.append(f"{truth} exists")
@@ -238,6 +247,10 @@ def _cmd_lab_generate(args: argparse.Namespace) -> int:
     if truth.resolve().is_relative_to(out.resolve()):
         raise UsageError(f"--truth {truth} is inside the dataset folder {out}; write the truth "
                          "file outside it (the analysis must never see it)")
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out} is a file, not a folder; choose another --out")
+    if truth.is_dir():
+        raise UsageError(f"--truth {truth} is a folder; give a file name, e.g. {truth / 'truth.json'}")
     existing = _existing_outputs(out, truth)
     if existing and not args.force:
         raise UsageError(f"{'; '.join(existing)}: refusing to overwrite; pass --force to "
@@ -262,7 +275,7 @@ def _cmd_model_sweep(args: argparse.Namespace) -> int:
         print(f"{args.prog}: note: --seeds is ignored by the deterministic model "
               "(it has no randomness)", file=sys.stderr)
     df = sweep(args.model, gamma=args.gamma, beta=beta, freqs_hz=args.freqs, seeds=args.seeds)
-    write_csv(args.out, df)
+    _write(write_csv, args.out, df)
     print(f"wrote {args.out} ({len(df)} frequencies)")
     return 0
 

@@ -15,6 +15,7 @@ seconds, and one when the last unit is done, e.g.::
 
 from __future__ import annotations
 
+import shutil
 import sys
 import time
 from collections.abc import Callable
@@ -73,8 +74,11 @@ class Progress:
         from tqdm import tqdm
 
         if self._bar is None:
+            # a terminal that reports no size (some ptys) would make tqdm draw nothing
+            cols, rows = shutil.get_terminal_size((80, 24))
             self._bar = tqdm(total=self.total, desc=self.desc, unit=f" {self.unit}",
-                             file=self.stream, dynamic_ncols=True, leave=True)
+                             file=self.stream, ncols=cols if cols > 0 else 80,
+                             nrows=rows if rows > 0 else 24, leave=True)
         if self._bar.total != self.total:
             self._bar.total = self.total
         self._bar.n = self.done
