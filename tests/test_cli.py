@@ -372,7 +372,8 @@ def test_lab_generate_reports_progress_and_paths(tmp_path: Path, capsys) -> None
 def test_progress_plain_lines_are_periodic() -> None:
     t = [0.0]
     buf = io.StringIO()
-    p = Progress("threep x", "steps", stream=buf, interval_s=10.0, clock=lambda: t[0])
+    p = Progress("threep x", "steps", stream=buf, interval_s=10.0, clock=lambda: t[0],
+                 heartbeat=False)
     assert p.tty is False
     p.start(4)
     for i, dt in enumerate([3.0, 8.0, 1.0, 30.0], start=1):  # at 3, 11, 12, 42 s
@@ -384,6 +385,22 @@ def test_progress_plain_lines_are_periodic() -> None:
         "threep x: 2/4 steps (50 %), 11 s elapsed, about 11 s left (u2)",
         "threep x: 4/4 steps (100 %), 42 s elapsed (u4)",
     ]
+
+
+def test_progress_heartbeat_repeats_the_state_while_a_unit_runs() -> None:
+    import time
+
+    buf = io.StringIO()
+    with Progress("threep x", "stages", stream=buf, interval_s=0.2) as p:
+        p.start(2)
+        p(1, 2, "b000 generated")
+        time.sleep(0.9)  # one long unit: heartbeat lines, no update
+        p(2, 2, "b000 diagnosed")
+    lines = buf.getvalue().splitlines()
+    beats = [ln for ln in lines if ln.startswith("threep x: 1/2 stages (50 %)")]
+    assert len(beats) >= 2 and all(ln.endswith("(b000 generated)") for ln in beats)
+    assert lines[-1].startswith("threep x: 2/2 stages (100 %)")
+    assert lines[-1].endswith("(b000 diagnosed)")
 
 
 def test_progress_on_a_terminal_draws_a_tqdm_bar() -> None:

@@ -7,8 +7,9 @@ after each unit of work. They compute exactly the same with or without it.
 
 :class:`Progress` is the callback the ``threep`` command passes. On a terminal it draws a
 tqdm bar on stderr; when stderr is not a terminal (a log file, a pipe, CI) it writes one
-plain line when work starts, then at most one line every :data:`PLAIN_INTERVAL_S`
-seconds, and one when the last unit is done, e.g.::
+plain line when work starts, then one every :data:`PLAIN_INTERVAL_S` seconds (also while
+one long unit runs: a background heartbeat repeats the state), and one when the last
+unit is done, e.g.::
 
     threep lab generate: 40/264 steps (15 %), 12 s elapsed, about 67 s left (loc_free_a100_f200_r1)
 """
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import shutil
 import sys
+import threading
 import time
 from collections.abc import Callable
 from typing import Any, TextIO
@@ -34,12 +36,13 @@ class Progress:
 
     ``desc`` starts every line (e.g. ``"threep lab generate"``), ``unit`` names what is
     counted. ``tty`` overrides the terminal detection; ``clock`` (seconds) is injectable
-    for tests. Use as a context manager or call :meth:`close` at the end.
+    for tests, ``heartbeat=False`` turns off the background line of the plain mode. Use as
+    a context manager or call :meth:`close` at the end.
     """
 
     def __init__(self, desc: str, unit: str = "steps", *, stream: TextIO | None = None,
                  tty: bool | None = None, interval_s: float = PLAIN_INTERVAL_S,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, heartbeat: bool = True) -> None:
         self.desc = desc
         self.unit = unit
         self.stream = sys.stderr if stream is None else stream
@@ -54,17 +57,33 @@ class Progress:
         self._bar: Any = None
         self.done = 0
         self.total = 0
+        self._label = ""
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        if heartbeat and not self.tty:
+            self._thread = threading.Thread(target=self._beat, name="progress", daemon=True)
+            self._thread.start()
+
+    def _beat(self) -> None:
+        while not self._stop.wait(self.interval_s / 4):
+            with self._lock:
+                now = self.clock()
+                if (self.total and self._last_line is not None and self.done < self.total
+                        and now - self._last_line >= self.interval_s):
+                    self._line(now, self._label)
 
     def __call__(self, done: int, total: int, label: str = "") -> None:
         """Record that ``done`` of ``total`` units are finished (the last one ``label``)."""
-        self.done, self.total = int(done), int(total)
-        if self.tty:
-            self._update_bar(label)
-            return
-        now = self.clock()
-        if (self._last_line is None or now - self._last_line >= self.interval_s
-                or self.done >= self.total):
-            self._line(now, label)
+        with self._lock:
+            self.done, self.total, self._label = int(done), int(total), label
+            if self.tty:
+                self._update_bar(label)
+                return
+            now = self.clock()
+            if (self._last_line is None or now - self._last_line >= self.interval_s
+                    or self.done >= self.total):
+                self._line(now, label)
 
     def start(self, total: int) -> None:
         """Announce ``total`` units before the first one finishes."""
@@ -98,7 +117,11 @@ class Progress:
         self._last_line = now
 
     def close(self) -> None:
-        """Close the bar (terminal); nothing to do for plain lines."""
+        """Stop the heartbeat (plain lines) and close the bar (terminal)."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
         if self._bar is not None:
             self._bar.close()
             self._bar = None
