@@ -503,11 +503,13 @@ def test_blueprint_legends_hidden_and_colour_keys_in_titles(trial):
     assert views["states"]["name"] == ("claw state: blue stick \u00b7 orange forward slip \u00b7 "
                                        "purple backward slip \u00b7 grey unknown")
     assert views["series/body_velocity"]["name"] == (
-        "body velocity (mm/s): grey raw \u00b7 sky blue Kalman/RTS \u00b7 "
+        "body velocity (mm/s): grey raw \u00b7 sky blue Kalman \u00b7 "
         "green A\u03c9|sin \u03c9t| \u00b7 vermilion model")
     assert views["series/claw_velocity"]["name"] == (
         "claw velocity rel. ground (mm/s): orange front \u00b7 sky blue rear \u00b7 "
-        "vermilion \u00b135 mm/s threshold")
+        "vermilion \u00b135 mm/s")
+    assert views["series/residual"]["name"] == (
+        "residual (px): light grey body \u00b7 orange front \u00b7 sky blue rear")
     assert views["series/body_position"]["name"] == "body position along path (mm)"
     # the key's colours are the colours the states are logged with
     from threep_analysis.viewer.recording import COLOR_NAMES
@@ -523,5 +525,5 @@ def test_blueprint_key_lists_only_logged_series(tmp_path):
                           threshold_mm_s=50.0)
     views = _blueprint_views(out)
     assert views["series/body_velocity"]["name"] == (
-        "body velocity (mm/s): grey raw \u00b7 sky blue Kalman/RTS")
-    assert views["series/claw_velocity"]["name"].endswith("vermilion \u00b150 mm/s threshold")
+        "body velocity (mm/s): grey raw \u00b7 sky blue Kalman")
+    assert views["series/claw_velocity"]["name"].endswith("vermilion \u00b150 mm/s")

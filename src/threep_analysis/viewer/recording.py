@@ -519,7 +519,7 @@ def series_keys(threshold_mm_s: float = 35.0, reference: bool = True,
                 model: bool = True) -> dict[str, str]:
     """The colour key of each multi-line view and of the claw-state timeline (view origin
     -> text), from the same colours and names the series are logged with."""
-    vel = [("raw", SERIES_COLORS["raw"]), ("Kalman/RTS", SERIES_COLORS["kalman"])]
+    vel = [("raw", SERIES_COLORS["raw"]), ("Kalman", SERIES_COLORS["kalman"])]
     if reference:
         vel.append(("A\u03c9|sin \u03c9t|", SERIES_COLORS["reference"]))
     if model:
@@ -528,10 +528,10 @@ def series_keys(threshold_mm_s: float = 35.0, reference: bool = True,
         "series/body_velocity": colour_key(vel),
         "series/claw_velocity": colour_key([
             ("front", SERIES_COLORS["claw_front"]), ("rear", SERIES_COLORS["claw_rear"]),
-            (f"\u00b1{threshold_mm_s:g} mm/s threshold", SERIES_COLORS["threshold"])]),
+            (f"\u00b1{threshold_mm_s:g} mm/s", SERIES_COLORS["threshold"])]),
         "series/residual": colour_key([
-            ("body", SERIES_COLORS["body"]), ("front claw", SERIES_COLORS["claw_front"]),
-            ("rear claw", SERIES_COLORS["claw_rear"])]),
+            ("body", SERIES_COLORS["body"]), ("front", SERIES_COLORS["claw_front"]),
+            ("rear", SERIES_COLORS["claw_rear"])]),
         "states": colour_key([(CLAW_STATE_LABELS[s].split(" (")[0], CLAW_STATE_COLORS[s])
                               for s in CLAW_STATES]),
     }
@@ -578,7 +578,8 @@ def make_blueprint(cam_ids: list[int] | tuple[int, ...] = (), *, threshold_mm_s:
         row_shares=[1.0, 1.2, 1.2, 0.8, 1.0],
     )
     return rrb.Blueprint(
-        rrb.Horizontal(spatial, series, column_shares=[1.1, 1.0]),
+        # the plots get the wider column, so that their titles (the colour keys) fit
+        rrb.Horizontal(spatial, series, column_shares=[1.0, 1.3]),
         rrb.TimePanel(timeline="time"),
         collapse_panels=False,
     )
