@@ -51,8 +51,9 @@ SWEEP_MAX_SEEDS = 1000
 SEED_MAX = 2**32 - 1
 """Largest random seed accepted (seeds are non-negative integers)."""
 BENCHMARK_MAX_N = 999
-"""Most datasets of one ``gap benchmark``: dataset ``i`` is ``b{i:03d}`` and its lab seed
-``1000 seed + i + 1``, unique only for i < 999."""
+"""Most datasets of one ``gap benchmark``: dataset ``i`` has the lab seed
+``1000 seed + i + 1`` (gap/benchmark.py), so with n <= 999 benchmarks of different seeds
+never share a dataset."""
 BENCHMARK_MAX_BOOT_TEST = 9999
 """Most parametric-bootstrap replicates of the benchmark's absolute test."""
 PORT_RANGE = (1024, 65535)
