@@ -347,14 +347,20 @@ def test_lab_generate_empty_folder_needs_no_force(tmp_path, capsys, monkeypatch)
 
 def test_lab_generate_reports_progress_and_paths(tmp_path: Path, capsys) -> None:
     """Real quick-preset generation, stderr not a terminal: plain progress lines, one step
-    per trial plus the expected-speed ensemble, then the paths written on stdout."""
+    per trial and per full-amplitude condition of the expected-speed ensemble, then the
+    paths written on stdout."""
     import pandas as pd
+
+    from threep_analysis.lab.params import PRESETS
 
     out, truth = tmp_path / "raw" / "q", tmp_path / "q.json"
     rc, stdout, err = _run(["lab", "generate", "--preset", "quick", "--out", str(out),
                             "--truth", str(truth), "--seed", "3"], capsys)
     assert rc == 0
-    n = len(pd.read_csv(out / "trials.csv")) + 1
+    plan = PRESETS["quick"]
+    n_ensemble = sum(a == 1.0 for _, a in plan["loc_conditions"]) * len(plan["loc_frequencies_hz"])
+    n = len(pd.read_csv(out / "trials.csv")) + n_ensemble
+    assert n == 67
     lines = err.splitlines()
     assert lines[0] == f"threep lab generate: 0/{n} steps (0 %), 0 s elapsed"
     assert lines[-1].startswith(f"threep lab generate: {n}/{n} steps (100 %), ")

@@ -10,6 +10,7 @@ that effect acts on, and the same seed/preset/effects/version gives byte-identic
 from __future__ import annotations
 
 import zlib
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -134,11 +135,24 @@ def _ensemble_speed(setup: str, f: float, p, d, eff, plan, seed, cosine_output) 
     return float(a.mean()), float(a.std(ddof=1) / np.sqrt(len(a))), len(a)
 
 
-def _ensembles(p, d, eff, plan, seed, cosine_output) -> dict[str, dict[float, tuple]]:
-    """:func:`_ensemble_speed` of every full-amplitude setup and frequency of ``plan``."""
-    return {setup: {float(f): _ensemble_speed(setup, float(f), p, d, eff, plan, seed, cosine_output)
-                    for f in plan["loc_frequencies_hz"]}
-            for setup, amp in plan["loc_conditions"] if amp == 1.0}
+def _ensemble_conditions(plan: dict) -> list[str]:
+    """The setups of ``plan`` run at full amplitude (one ensemble per frequency each)."""
+    return [setup for setup, amp in plan["loc_conditions"] if amp == 1.0]
+
+
+def _ensembles(p, d, eff, plan, seed, cosine_output,
+               done: Callable[[str], None] | None = None) -> dict[str, dict[float, tuple]]:
+    """:func:`_ensemble_speed` of every full-amplitude setup and frequency of ``plan``;
+    ``done(label)`` after each (progress only)."""
+    out: dict[str, dict[float, tuple]] = {}
+    for setup in _ensemble_conditions(plan):
+        out[setup] = {}
+        for f in plan["loc_frequencies_hz"]:
+            out[setup][float(f)] = _ensemble_speed(setup, float(f), p, d, eff, plan, seed,
+                                                   cosine_output)
+            if done is not None:
+                done(f"expected-speed ensemble {setup} {float(f):g} Hz")
+    return out
 
 
 def dataset_parameters(seed: int, randomize: bool = False) -> tuple[dict, dict]:
@@ -400,8 +414,9 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
     ``cosine_output`` (verification only) drives the claws of the locomotion trials with
     a pure cosine of the eq.-3 peak-to-peak stroke instead of eq. 3 itself, i.e. the
     two-anchor model's l = A cos wt (docs/virtual-lab.md, "all effects off").
-    ``progress(done, total, label)``, if given, is called after each trial and after the
-    expected-speed ensemble (:mod:`threep_analysis.progress`); it changes nothing written.
+    ``progress(done, total, label)``, if given, is called after each trial and after each
+    condition of the expected-speed ensemble (:mod:`threep_analysis.progress`); it changes
+    nothing written.
     """
     out_dir = Path(out_dir)
     truth_path = Path(truth_path)
@@ -417,7 +432,8 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
         raise DataError(f"--effect: {exc}") from None
     p, d = dataset_parameters(seed, randomize)
     n_steps = (len(plan["loc_conditions"]) * len(plan["loc_frequencies_hz"]) * plan["loc_trials"]
-               + 1 + plan["drag_trials"] + plan["self_pull_trials"]
+               + len(_ensemble_conditions(plan)) * len(plan["loc_frequencies_hz"])
+               + plan["drag_trials"] + plan["self_pull_trials"]
                + len(plan["stopping_speeds_mm_s"]) + len(plan["bench_amplitudes"])
                + len(plan["sweep_frequencies_hz"]))
     step = 0
@@ -459,8 +475,7 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
                 "vertical_sd_mm": float(np.mean([x["vertical_sd_mm"] for x in sp])),
             })
     # expected speeds at full amplitude (truth-only ensemble runs, for the dip truth)
-    ensemble = _ensembles(p, d, eff, plan, seed, cosine_output)
-    done("expected-speed ensemble")
+    ensemble = _ensembles(p, d, eff, plan, seed, cosine_output, done)
     drag_pk, pull_pk, decel = [], [], []
     for r in range(1, plan["drag_trials"] + 1):
         row, pk = _drag(out_dir, f"drag_r{r}", p, d, eff, plan, seed)
