@@ -445,3 +445,16 @@ def test_gap_benchmark_reports_progress_and_paths(tmp_path, capsys, monkeypatch)
                                       f"and the datasets, results and hidden causes under "
                                       f"{out / 'work'}")
     assert (out / "benchmark.json").is_file()
+
+
+def test_effect_strength_limits_hold_in_the_lab_api_too() -> None:
+    """The CLI's --effect range is the lab's own (lab.params.EFFECT_STRENGTH_MAX)."""
+    from threep_analysis.lab.params import EFFECT_STRENGTH_MAX, resolve_effects
+
+    assert resolve_effects({"transmission_compliance": 2.0})["transmission_compliance"] == 2.0
+    with pytest.raises(ValueError, match=r"effect 'transmission_compliance': strength must be "
+                                         r"a number in \[0, 2\], got 2\.5"):
+        resolve_effects({"transmission_compliance": 2.5})
+    with pytest.raises(ValueError, match=r"strength must be a number in \[0, 10\], got 11"):
+        resolve_effects({"claw_slip": 11})
+    assert set(EFFECT_STRENGTH_MAX) == set(resolve_effects(None))
