@@ -265,6 +265,21 @@ def test_view_without_results_names_the_folder_and_the_option(tmp_path: Path, ca
     assert err.count("\n") == 1 and not (tmp_path / "results").exists()
 
 
+@pytest.mark.parametrize("argv,what", [
+    (["view", "../../../tmp/x"], "argument trial: '../../../tmp/x'"),
+    (["view", "..", "--save", "o.rrd"], "argument trial: '..'"),
+    (["view", "T", "--dataset", "../etc"], "argument --dataset: '../etc'"),
+    (["view", "T", "--dataset", ""], "argument --dataset: ''"),
+])
+def test_view_names_cannot_leave_the_results_folder(argv, what, tmp_path, monkeypatch,
+                                                    capsys) -> None:
+    monkeypatch.chdir(tmp_path)
+    rc, _, err = _run(argv, capsys)
+    assert rc == 2
+    assert err.startswith(f"threep view: error: {what} is not a plain name")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_view_missing_rrd_is_bad_data(tmp_path: Path, capsys) -> None:
     rc, _, err = _run(["view", "T", "--rrd", str(tmp_path / "x.rrd")], capsys)
     assert rc == 1

@@ -203,6 +203,19 @@ class Effect:
         return name, float(strength)
 
 
+def plain_name(text: str) -> str:
+    """argparse ``type=`` of a dataset name or trial id that becomes part of a path: no
+    path separator, not ``.``/``..``, not empty, no control characters (so that
+    ``results/<dataset>/viewer/<trial>.rrd`` stays inside the results folder)."""
+    s = str(text)
+    if (not s.strip() or s in (".", "..") or "/" in s or "\\" in s
+            or any(ord(ch) < 32 for ch in s)):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a plain name (no '/' or '\\' and no control characters; "
+            "not empty, '.' or '..')")
+    return s
+
+
 # --- subcommands -------------------------------------------------------------------------
 
 
@@ -458,8 +471,8 @@ def build_parser() -> argparse.ArgumentParser:
                 shown="19 = gap.stats.DEFAULT_N_BOOT_TEST")
 
     vw = _leaf(sub, "view", _cmd_view, help="open a trial's rerun recording")
-    vw.add_argument("trial", help="trial id")
-    vw.add_argument("--dataset", default="demo", metavar="NAME",
+    vw.add_argument("trial", type=plain_name, help="trial id, e.g. loc_free_a100_f050_r1")
+    vw.add_argument("--dataset", default="demo", metavar="NAME", type=plain_name,
                     help="dataset whose results hold the trial (default: demo)")
     vw.add_argument("--results", default="results", metavar="DIR",
                     help="folder holding the results as DIR/NAME (default: results, relative "
