@@ -303,3 +303,73 @@ class ClawStateFit:
         pred = self.predict(f_hz)
         obs = np.stack([p_forward, p_stick, p_backward], axis=1).astype(float)
         return float(-np.nanmean((obs - pred) ** 2))
+
+
+# --------------------------------------------------------------------------------------
+# is P_forward constant over frequency? (the fit above assumes it)
+
+CONSTANCY_ALPHA: float = 0.05
+"""Significance level of the lack-of-fit test of a constant P_forward."""
+
+
+def forward_slip_constancy(
+    f_hz: np.ndarray, p_forward: np.ndarray, n_boot: int = 2000, seed: int = 0,
+) -> dict:
+    """Test the assumption of :class:`ClawStateFit` that P_forward does not depend on f.
+
+    Two tests on the per-trial forward-slip fractions at drive frequencies ``f_hz`` (Hz):
+
+    * linear trend: least-squares slope of P_forward vs f (1/Hz) with a 95 % pairs-
+      bootstrap CI over trials (``n_boot`` resamples, ``seed``); a CI excluding 0 is a
+      trend;
+    * lack of fit of the constant (one-way ANOVA over frequencies, replicate trials as
+      the pure error): F = between-frequency mean square / within-frequency mean square
+      on (k - 1, n - k) degrees of freedom. A small p says the frequency means differ by
+      more than trial-to-trial scatter allows, whatever the shape (a rise-and-fall such
+      as 0.37 -> 0.71 -> 0.60 has a slope near 0 but fails this test).
+
+    Returns ``slope_per_hz``, ``slope_ci95``, ``f_stat``, ``df`` ([k - 1, n - k]),
+    ``p_value`` (None without replicates), ``constant_rejected`` (p < ``CONSTANCY_ALPHA``
+    or slope CI excluding 0), and the lowest/highest frequency mean with its frequency.
+    """
+    from scipy import stats as sps
+
+    f = np.asarray(f_hz, dtype=float)
+    p = np.asarray(p_forward, dtype=float)
+    ok = np.isfinite(f) & np.isfinite(p)
+    f, p = f[ok], p[ok]
+    if np.unique(f).size < 2:
+        raise ValueError("P_forward constancy test needs trials at >= 2 distinct frequencies")
+    fc = f - f.mean()
+    slope = float(np.sum(fc * (p - p.mean())) / np.sum(fc * fc))
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, f.size, size=(n_boot, f.size))
+    fb, pb = f[idx], p[idx]
+    fbc = fb - fb.mean(axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        reps = np.sum(fbc * (pb - pb.mean(axis=1, keepdims=True)), axis=1) / np.sum(fbc * fbc, axis=1)
+    ci = _percentile_ci(reps, 0.95)
+    freqs, inv = np.unique(f, return_inverse=True)
+    k, n = freqs.size, f.size
+    cnt = np.bincount(inv).astype(float)
+    means = np.bincount(inv, weights=p) / cnt
+    ss_between = float(np.sum(cnt * (means - p.mean()) ** 2))
+    ss_within = float(np.sum((p - means[inv]) ** 2))
+    f_stat = p_value = None
+    if n > k and ss_within > 0:
+        f_stat = (ss_between / (k - 1)) / (ss_within / (n - k))
+        p_value = float(sps.f.sf(f_stat, k - 1, n - k))
+    trend = bool(np.isfinite(ci[0]) and (ci[0] > 0 or ci[1] < 0))
+    lo, hi = int(np.argmin(means)), int(np.argmax(means))
+    return {
+        "slope_per_hz": slope,
+        "slope_ci95": [float(ci[0]), float(ci[1])],
+        "f_stat": None if f_stat is None else float(f_stat),
+        "df": [int(k - 1), int(n - k)],
+        "p_value": p_value,
+        "alpha": CONSTANCY_ALPHA,
+        "constant_rejected": bool(trend or (p_value is not None and p_value < CONSTANCY_ALPHA)),
+        "min_mean": float(means[lo]), "min_mean_frequency_hz": float(freqs[lo]),
+        "max_mean": float(means[hi]), "max_mean_frequency_hz": float(freqs[hi]),
+        "n_trials": int(n), "n_frequencies": int(k),
+    }

@@ -824,6 +824,17 @@ def run_claws(
             "P_backward = -a exp(-b f) + c = 1 - P_forward - P_stick; " + fit.method_,
             n,
         )
+        c = claws_mod.forward_slip_constancy(sel["frequency_hz"], sel["p_forward"], n_boot=n_boot, seed=seed)
+        q["claws.p_forward_constancy"] = entry(
+            "claws.p_forward_constancy", c["slope_per_hz"], c["slope_ci95"],
+            "test of the constant P_forward the claw fit assumes: value = least-squares slope "
+            "of per-trial P_forward vs f (CI: pairs bootstrap over trials, "
+            f"{n_boot} resamples); f_stat/p_value = lack-of-fit F test of the constant "
+            "(one-way ANOVA over frequencies, replicate trials as pure error); "
+            f"constant_rejected = slope CI excludes 0 or p < {c['alpha']:g}",
+            c["n_trials"], units="1/Hz",
+            **{k: v for k, v in c.items() if k not in ("slope_per_hz", "slope_ci95", "n_trials")},
+        )
     else:
         notes.append(f"claw fit needs trials at >= {MIN_CLAW_FIT_FREQUENCIES} frequencies")
     write_stage_json(out / "claws.json", "claws", q, excl, notes)

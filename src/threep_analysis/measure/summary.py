@@ -31,6 +31,7 @@ SUMMARY_UNITS = {
     "claws.p_forward": "1",
     "claws.p_stick": "1, 1/Hz, 1",
     "claws.p_backward": "1, 1/Hz, 1",
+    "claws.p_forward_constancy": "1/Hz",
 }
 
 
