@@ -88,6 +88,9 @@ class FigureResult:
     problems: list[str]
     data: pd.DataFrame = field(repr=False)
     figure: Figure | None = field(default=None, repr=False, compare=False)
+    texts: list[str] = field(default_factory=list)
+    """Every visible text of the figure except tick labels (titles, labels, legend entries
+    and titles, free text, colour-bar labels): what a caption's symbols are checked against."""
 
     @property
     def labels(self) -> list[str]:
@@ -105,6 +108,7 @@ class FigureResult:
             "axes": [asdict(a) for a in self.axes],
             "size_in": [round(float(v), 4) for v in self.size_in],
             "problems": list(self.problems),
+            "texts": list(self.texts),
         }
 
 
@@ -220,6 +224,15 @@ def text_problems(fig: Figure, min_font_pt: float = MIN_FONT_PT, gap_px: float =
     return problems
 
 
+def figure_texts(fig: Figure) -> list[str]:
+    """Every visible non-empty text of ``fig`` except tick labels, legend titles included,
+    in drawing order (duplicates dropped)."""
+    out = [t.get_text() for desc, t, _o in _texts(fig) if "tick '" not in desc]
+    legends = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None] + list(fig.legends)
+    out += [leg.get_title().get_text() for leg in legends if leg.get_title().get_text().strip()]
+    return list(dict.fromkeys(out))
+
+
 def describe(fig: Figure) -> list[AxesRecord]:
     """Records of all axes of ``fig`` (name = axes label, e.g. the panel tag)."""
     recs = []
@@ -242,11 +255,13 @@ def save_figure(fig: Figure, table: pd.DataFrame, out_stem: str | Path) -> Figur
     """
     stem = Path(out_stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
-    problems = text_problems(fig)
+    from threep_analysis.figures.layout import layout_problems
+
+    problems = text_problems(fig) + layout_problems(fig)
     axes = describe(fig)
     size = tuple(float(v) for v in fig.get_size_inches())
     png, pdf, csv = (stem.with_name(stem.name + s) for s in (".png", ".pdf", ".csv"))
-    res = FigureResult(png, pdf, csv, axes, size, problems, table, fig)  # type: ignore[arg-type]
+    res = FigureResult(png, pdf, csv, axes, size, problems, table, fig, figure_texts(fig))  # type: ignore[arg-type]
     meta = dict(PNG_METADATA_BASE)
     meta[RECORD_KEY] = json.dumps(res.record(), sort_keys=True, ensure_ascii=True)
     with atomic_path(png) as tmp:

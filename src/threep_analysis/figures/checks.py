@@ -170,6 +170,70 @@ def check_figure_files(
     return problems
 
 
+# --------------------------------------------------------------------------- captions
+
+GREEK_RE = re.compile(r"[\u0391-\u03a9\u03b1-\u03c9\u00b5]")
+"""A Greek letter (µ, U+00B5, counts as μ)."""
+UNIT_PREFIX_RE = re.compile(r"[\u00b5\u03bc](?:m|s|N|g|L)\b")
+"""µ as a unit prefix (µm, µs, µN, ...), not a symbol."""
+CAPTION_GREEK_EXEMPT: frozenset[str] = frozenset({"π"})
+"""Greek letters that are constants, not symbols a figure must show."""
+ASSIGN_RE = re.compile(r"(?<![\w.])([A-Za-z](?:_[A-Za-z0-9]+)?)\s*=\s*[-−\d.]")
+"""A one-letter (or subscripted) symbol given a value in a figure, e.g. 'a = 1', 'L_eff = 0.60'."""
+IDENT_RE = re.compile(r"\b[A-Za-z]+_[A-Za-z0-9]+\b")
+"""An identifier-like symbol in a figure, e.g. 'P_forward', 'L_eff'."""
+CAPTION_DESCRIPTION_END: tuple[str, ...] = ("Look for:", "Paper:")
+"""A caption describes the figure up to the first of these markers (the rest compares with
+the paper and may name symbols the figure does not show)."""
+
+
+def _greek(text: str) -> set[str]:
+    text = UNIT_PREFIX_RE.sub("", text)
+    return {("μ" if c == "\u00b5" else c) for c in GREEK_RE.findall(text)} - CAPTION_GREEK_EXEMPT
+
+
+def caption_description(caption: str) -> str:
+    """The part of a caption that describes the figure (before 'Look for:' / 'Paper:')."""
+    cut = [i for i in (caption.find(m) for m in CAPTION_DESCRIPTION_END) if i >= 0]
+    return caption[: min(cut)] if cut else caption
+
+
+def check_caption_symbols(caption: str, figure_texts: Sequence[str], where: str = "figure") -> list[str]:
+    """Caption and figure name the same symbols.
+
+    * every Greek-letter symbol of the caption's description (:func:`caption_description`;
+      µ as a unit prefix and π excepted) appears in some text of the figure;
+    * every symbol the figure shows — Greek letters, identifiers with an underscore
+      (``P_forward``) and one-letter symbols given a value (``a = 1``) — appears in the
+      caption (anywhere), i.e. the caption explains it.
+    """
+    problems: list[str] = []
+    fig_text = " ".join(figure_texts)
+    cap = " ".join(caption.split())
+    missing = sorted(_greek(caption_description(cap)) - _greek(fig_text))
+    if missing:
+        problems.append(f"{where}: caption symbol(s) {', '.join(missing)} not shown in the figure")
+    unexplained = sorted(_greek(fig_text) - _greek(cap))
+    for sym in sorted(set(IDENT_RE.findall(fig_text)) | {m.group(1) for m in ASSIGN_RE.finditer(fig_text)}):
+        if not re.search(rf"(?<![\w]){re.escape(sym)}(?![\w])", cap):
+            unexplained.append(sym)
+    if unexplained:
+        problems.append(f"{where}: figure symbol(s) {', '.join(unexplained)} not explained in the caption")
+    return problems
+
+
+def check_caption_files(png: str | Path, caption_rst: str | Path) -> list[str]:
+    """:func:`check_caption_symbols` of a saved figure (texts from its PNG record) against
+    its caption file."""
+    cap = Path(caption_rst)
+    if not cap.is_file():
+        return [f"{png}: no caption file {cap}"]
+    rec = read_record(png)
+    if rec is None or "texts" not in rec:
+        return [f"{png}: no figure texts in the record (saved by an older save_figure?)"]
+    return check_caption_symbols(cap.read_text(encoding="utf-8"), rec["texts"], str(png))
+
+
 # --------------------------------------------------------------------------- locomotion
 
 
@@ -489,6 +553,8 @@ def check_amplitude_sweep(
     within ``rel_tol`` of ``transmission.output_amplitude_mm``."""
     name = _name(csv)
     df = _table(csv)
+    if "series" in df.columns:  # the model's A line is not a measurement
+        df = df[df["series"] == "measured"]
     problems: list[str] = []
     if df["claw"].nunique() < 2:
         problems.append(f"{name}: expected both claws, found {df['claw'].nunique()}")
@@ -513,7 +579,9 @@ def check_friction(
     csv: TableLike, summary: Mapping[str, Any] | None = None, rel_tol: float = 0.05, window: int = 1
 ) -> list[str]:
     """Friction panel CSV: every marked peak lies on the trace and is its maximum within
-    ±``window`` samples; the stopping fit is non-decreasing, its deceleration segment has
+    ±``window`` samples, or, in a panel with ``window`` rows (start times of the drive
+    periods the self-pull estimator took its maxima from), the maximum of its period with
+    one peak per period; the stopping fit is non-decreasing, its deceleration segment has
     a constant second derivative (cruise and rest allowed before/after) and the data
     follow it; with ``summary``: mean peak
     forces equal ``friction.drag_peak_force_mN`` / ``friction.self_pull_peak_force_mN``
@@ -530,11 +598,25 @@ def check_friction(
             continue
         idx = np.clip(np.searchsorted(t, pk["time_s"].to_numpy(float)), 0, t.size - 1)
         on = np.isclose(t[idx], pk["time_s"].to_numpy(float), atol=1e-9) & np.isclose(y[idx], pk["force_mN"].to_numpy(float), rtol=1e-6, atol=1e-9)
-        win = np.lib.stride_tricks.sliding_window_view(np.pad(y, window, constant_values=-np.inf), 2 * window + 1)
-        local_max = win[idx].max(axis=1) <= y[idx] + 1e-9
-        bad = ~(on & local_max)
-        if bad.any():
-            problems.append(f"{name}: panel {panel}: {int(bad.sum())} of {bad.size} marked peaks are not local maxima of the trace")
+        wins = np.sort(df.loc[(df["panel"] == panel) & (df["series"] == "window"), "time_s"].to_numpy(float))
+        if wins.size:  # per-period maxima: each peak is the maximum of its drive-period window
+            k_pk = np.searchsorted(wins, pk["time_s"].to_numpy(float), side="right") - 1
+            k_tr = np.searchsorted(wins, t, side="right") - 1
+            wmax = pd.Series(y).groupby(k_tr).max()
+            best = np.array([wmax.get(k, np.nan) for k in k_pk])
+            top = (k_pk >= 0) & np.isclose(y[idx], best, rtol=0, atol=1e-9)
+            bad = ~(on & top)
+            one = np.bincount(k_pk[k_pk >= 0], minlength=wins.size)
+            if bad.any():
+                problems.append(f"{name}: panel {panel}: {int(bad.sum())} of {bad.size} marked peaks are not the maximum of their drive period")
+            if np.any(one > 1):
+                problems.append(f"{name}: panel {panel}: {int(np.sum(one > 1))} drive period(s) with more than one marked peak")
+        else:
+            win = np.lib.stride_tricks.sliding_window_view(np.pad(y, window, constant_values=-np.inf), 2 * window + 1)
+            local_max = win[idx].max(axis=1) <= y[idx] + 1e-9
+            bad = ~(on & local_max)
+            if bad.any():
+                problems.append(f"{name}: panel {panel}: {int(bad.sum())} of {bad.size} marked peaks are not local maxima of the trace")
         want = _quantity(summary, key)
         mrow = df[(df["panel"] == panel) & (df["series"] == "mean_peak")]
         shown = float(mrow["force_mN"].iloc[0]) if len(mrow) else float(pk["force_mN"].mean())
