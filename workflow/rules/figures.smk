@@ -8,6 +8,7 @@ rule figures:
         tables=figure_tables(),
         fig10=RES / "model" / "fig10" / "fig10d_curves.csv",
         overlay=overlay_curves(),
+        overlay_params=overlay_params(),  # Fig. 8 names the runs the model was fitted to
         meta=meta_files(),
     output:
         [

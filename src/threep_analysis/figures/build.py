@@ -52,6 +52,17 @@ REQUIRED_TEXT: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
 }
 """Axis-label and legend substrings each figure must carry (for check_figure_files)."""
 
+GAP_REQUIRED_TEXT: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    "residual_map": (("Drive frequency (Hz)", "z (sd units)"), ()),
+    "overlay_heldout": (("Drive frequency (Hz)", "Mean speed (mm/s)"), ("Held-out", "sim (recalibrated)", "sim + effects")),
+    "candidate_ranking": (("√T",), ("baseline sim", "sim + candidate", "selected")),
+}
+"""The same for the gap figures (``gap/<name>.png``, written by ``gap.figures.write_figures``)."""
+
+CAPTIONS_DIR: Path = Path(__file__).resolve().parents[3] / "workflow" / "report"
+"""The figure captions (reStructuredText shown in the reports): ``<name>.rst`` for a paper
+figure, ``gap_<name>.rst`` for a gap figure."""
+
 
 def load_quantities(results_dir: str | Path) -> dict[str, Any]:
     """``quantities`` of ``summary.json``, else merged from the stage JSONs."""
@@ -124,9 +135,10 @@ def build_figures(
             link_mm, alpha0 = _link_geometry(dataset_dir)  # the dataset's robot, as the fit
             bench = A.bench_for_fig6(pd.read_csv(r / "transmission/bench.csv"), float(ratio),
                                      length_mm=link_mm, alpha0_deg=alpha0)
-            res["fig6"] = fig6(bench, out / "fig6", float(ratio))
+            res["fig6"] = fig6(bench, out / "fig6", float(ratio), length_mm=link_mm, alpha0_deg=alpha0)
     if "fig13" in want and need("fig13", r / "transmission/sweep.csv"):
-        res["fig13"] = fig13(A.amplitude_for_fig13(pd.read_csv(r / "transmission/sweep.csv")), out / "fig13")
+        res["fig13"] = fig13(A.amplitude_for_fig13(pd.read_csv(r / "transmission/sweep.csv")), out / "fig13",
+                             model_amplitude_mm=_overlay_value(overlay_curves_csv, "amplitude_mm_full"))
     kin_p, trials_p = r / "locomotion/kinematics.parquet", r / "locomotion/trials.csv"
     if {"fig7", "fig9"} & set(want) and kin_p.exists() and trials_p.exists():
         kin, trials = pd.read_parquet(kin_p), pd.read_csv(trials_p)
@@ -137,14 +149,16 @@ def build_figures(
     if "fig8" in want and need("fig8", r / "locomotion/conditions.csv"):
         model = pd.read_csv(overlay_curves_csv) if overlay_curves_csv is not None and Path(overlay_curves_csv).exists() else None
         res["fig8"] = fig8(A.conditions_for_fig8(pd.read_csv(r / "locomotion/conditions.csv")), model,
-                           _value(q, "locomotion.breakpoints_hz"), out / "fig8")
+                           _value(q, "locomotion.breakpoints_hz"), out / "fig8",
+                           fit_condition=_overlay_fit_condition(overlay_curves_csv) if model is not None else None)
     if "fig9" in want and need("fig9", kin_p, trials_p, r / "claws/fractions.csv"):
         if _value(q, "claws.p_forward") is None:
             skipped["fig9"] = "no claws.* fit in the summary"
         else:
             res["fig9"] = fig9(A.claw_phase_table(kin, trials), A.fractions_for_fig9(pd.read_csv(r / "claws/fractions.csv")),
                                {"quantities": q}, out / "fig9",
-                               threshold_mm_s=claw_threshold_mm_s(r))  # the one the states used
+                               threshold_mm_s=claw_threshold_mm_s(r),  # the one the states used
+                               constancy=q.get("claws.p_forward_constancy"))
     if "fig10" in want:
         d = Path(fig10_dir) if fig10_dir is not None else None
         if d is None or not need("fig10", d / "fig10b_traces.csv", d / "fig10c_traces.csv", d / "fig10d_curves.csv"):
@@ -159,6 +173,27 @@ def build_figures(
         else:
             res["friction"] = res_f
     return res, skipped
+
+
+def _overlay_value(curves_csv: str | Path | None, key: str) -> float | None:
+    """``values[key]`` of the overlay's ``params.json`` beside ``curves_csv`` (None when absent)."""
+    if curves_csv is None or not Path(curves_csv).with_name("params.json").is_file():
+        return None
+    v = json.loads(Path(curves_csv).with_name("params.json").read_text()).get("values", {}).get(key)
+    return None if v is None else float(v)
+
+
+def _overlay_fit_condition(curves_csv: str | Path | None) -> dict[str, Any] | None:
+    """``fit_condition`` ({"setup", "amplitude"}) of the overlay whose ``curves.csv`` is
+    given, from the ``params.json`` beside it (``model.overlay.write_overlay``); None when
+    absent (the curves are then labelled without saying which runs were fitted)."""
+    if curves_csv is None:
+        return None
+    p = Path(curves_csv).with_name("params.json")
+    if not p.is_file():
+        return None
+    fc = json.loads(p.read_text()).get("fit_condition")
+    return dict(fc) if isinstance(fc, Mapping) and "setup" in fc else None
 
 
 def _link_geometry(dataset_dir: str | Path) -> tuple[float, float]:
@@ -196,17 +231,34 @@ def _friction(dataset_dir: Path, r: Path, out: Path, q: Mapping[str, Any]) -> Fi
     sp_peaks = peaks[peaks["trial"].astype(str) == sp_id][["time_s", "force_mN"]]
     if sp_peaks.empty:  # older results without self-pull peak times
         sp_peaks = A.cycle_peaks_for_figure(sp, f_sp)
+    windows = _self_pull_windows(sp, f_sp, sp_peaks)
     return friction_figure(drag, peaks[peaks["trial"].astype(str) == drag_id][["time_s", "force_mN"]],
                            sp, sp_peaks, stopping, out / "friction",
                            mu_minus=None if mu is None else float(mu), self_pull_frequency_hz=f_sp,
-                           mean_peaks_mN=means or None)
+                           mean_peaks_mN=means or None, self_pull_windows_s=windows)
+
+
+def _self_pull_windows(trace: pd.DataFrame, frequency_hz: float, peaks: pd.DataFrame) -> np.ndarray | None:
+    """Start times (s) of the drive-period windows the friction stage took its self-pull
+    peaks from (``measure.friction.cycle_peak_set(windows="drive")`` on the same trace),
+    or None when those windows do not reproduce the stage's peaks (then no window is drawn
+    rather than a wrong one)."""
+    from threep_analysis.measure.friction import cycle_peak_set
+
+    cp = cycle_peak_set(trace["time_s"].to_numpy(float), trace["force_mN"].to_numpy(float), frequency_hz, windows="drive")
+    got = np.sort(peaks["time_s"].to_numpy(float))
+    if cp.time_s.size != got.size or not np.allclose(np.sort(cp.time_s), got, atol=1e-9):
+        return None
+    return cp.start_s
 
 
 def check_figures(
     figures_dir: str | Path, quantities: Mapping[str, Any], names: Sequence[str] = FIGURES,
     expect_plateau: tuple[float, float] | None = (100.0, 170.0), expect_dip_hz: float | None = 50.0,
+    captions_dir: Path | None = CAPTIONS_DIR,
 ) -> dict[str, list[str]]:
-    """File checks (labels, legend, image, text) and data checks of built figures.
+    """File checks (labels, legend, image, text, layout), data checks of built figures and,
+    with ``captions_dir``, the caption-symbol check against ``<captions_dir>/<name>.rst``.
 
     ``expect_plateau``/``expect_dip_hz`` are the paper's speed-curve features (pass None
     for a dataset whose frequency grid cannot show them, e.g. ``quick``).
@@ -219,6 +271,8 @@ def check_figures(
             continue
         labels, legend = REQUIRED_TEXT[name]
         p = C.check_figure_files(d / name, labels, legend)
+        if captions_dir is not None:
+            p += C.check_caption_files(d / f"{name}.png", Path(captions_dir) / f"{name}.rst")
         csv = d / f"{name}.csv"
         if name == "fig4":
             p += C.check_transmission_curves(csv)
@@ -237,6 +291,19 @@ def check_figures(
             p += C.check_amplitude_sweep(csv, summary)
         elif name == "friction":
             p += C.check_friction(csv, summary)
+        out[name] = p
+    return out
+
+
+def check_gap_figures(gap_dir: str | Path, captions_dir: Path | None = CAPTIONS_DIR) -> dict[str, list[str]]:
+    """File checks (PNG/PDF/CSV, labels, legend, text, layout) and caption-symbol checks of
+    the gap figures in ``gap_dir``; a gap figure that is absent is reported."""
+    d = Path(gap_dir)
+    out: dict[str, list[str]] = {}
+    for name, (labels, legend) in GAP_REQUIRED_TEXT.items():
+        p = C.check_figure_files(d / name, labels, legend)
+        if captions_dir is not None and (d / f"{name}.png").is_file():
+            p += C.check_caption_files(d / f"{name}.png", Path(captions_dir) / f"gap_{name}.rst")
         out[name] = p
     return out
 

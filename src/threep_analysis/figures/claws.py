@@ -28,12 +28,12 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from matplotlib.legend_handler import HandlerTuple
 
 from threep_analysis.figures._common import (
     DOUBLE_COLUMN_IN,
     OKABE_ITO,
     FigureResult,
-    legend_data_first,
     new_figure,
     panel_tag,
     require_columns,
@@ -42,6 +42,10 @@ from threep_analysis.figures._common import (
 )
 
 STATES: tuple[str, ...] = ("stick", "forward", "backward")
+FIT_GRID_POINTS: int = 121
+"""Points of each drawn fit curve (between the lowest and highest measured frequency)."""
+FRACTION_AXIS_TOP: float = 1.5
+"""Top of panel (b)'s fraction axis (ticks stop at 1): room for the legend above the data."""
 STATE_COLOR = {"stick": OKABE_ITO["blue"], "forward": OKABE_ITO["green"], "backward": OKABE_ITO["vermillion"]}
 STATE_LABEL = {"stick": "Stick", "forward": "Forward slip", "backward": "Backward slip"}
 
@@ -80,6 +84,20 @@ def claw_fit_curves(fit: Mapping[str, Any], frequency_hz: np.ndarray) -> dict[st
     return {"stick": stick, "forward": forward, "backward": backward}
 
 
+def constancy_text(constancy: Mapping[str, Any] | None) -> str | None:
+    """Legend title stating the test of a constant P_forward (``claws.p_forward_constancy``:
+    lack-of-fit F test over frequencies), or None without a test."""
+    if not constancy:
+        return None
+    c = constancy
+    f_stat, p, df = c.get("f_stat"), c.get("p_value"), c.get("df")
+    if f_stat is None or p is None or not df:
+        return "P_forward constant? not testable (no replicate trials)"
+    verdict = "rejected" if c.get("constant_rejected") else "not rejected"
+    p_txt = f"p = {p:.2g}" if p >= 1e-4 else "p < 0.0001"
+    return f"P_forward constant? F({df[0]}, {df[1]})\n= {f_stat:.3g}, {p_txt}: {verdict}"
+
+
 def _phase_bins(phase: np.ndarray, vel: np.ndarray, n_bins: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mean and sd of ``vel`` in ``n_bins`` phase bins centred on k / n_bins.
 
@@ -108,12 +126,17 @@ def fig9(
     frequencies_hz: Sequence[float] = (30.0, 130.0, 230.0),
     threshold_mm_s: float = 35.0,
     n_bins: int = 40,
+    constancy: Mapping[str, Any] | None = None,
 ) -> FigureResult:
     """Fig. 9: (a) claw velocity (mm/s) over one period at ~30/130/230 Hz with the stick
     threshold ±``threshold_mm_s``; (b) claw-state fractions vs frequency (Hz) with fits.
 
     Panel (a) shows the phase-binned mean ± sd over all samples of the frequency nearest
-    to each requested one.
+    to each requested one, each panel on its own velocity axis (the swing grows ~8x from
+    30 to 230 Hz). Panel (b) draws the fits over the measured frequency range, in the
+    state colours. ``constancy`` is the claws stage's ``claws.p_forward_constancy`` entry
+    (:func:`threep_analysis.measure.claws.forward_slip_constancy`): its lack-of-fit test
+    of the constant P_forward is printed as the title of panel (b)'s legend.
     """
     require_columns(phase_table, ["frequency_hz", "phase", "claw_vel_mm_s"], "fig9 phase table")
     require_columns(fractions, ["frequency_hz", "p_stick", "p_forward", "p_backward"], "fig9 fractions table")
@@ -134,7 +157,7 @@ def fig9(
                                   "phase": np.nan, "claw_vel_mm_s": [-threshold_mm_s, threshold_mm_s]}))
     fr = fractions.sort_values("frequency_hz")
     ff = fr["frequency_hz"].to_numpy(float)
-    fgrid = np.linspace(0.0, max(250.0, float(ff.max())), 126)
+    fgrid = np.linspace(float(ff.min()), float(ff.max()), FIT_GRID_POINTS)  # the fit's support, no extrapolation
     curves = claw_fit_curves(fit, fgrid)
     for st in STATES:
         sdc = f"p_{st}_sd"
@@ -147,17 +170,15 @@ def fig9(
         ["panel", "kind", "state", "frequency_hz", "phase", "claw_vel_mm_s", "claw_vel_sd_mm_s", "fraction", "fraction_sd"]
     ]
     with style():
-        fig = new_figure(DOUBLE_COLUMN_IN, 2.6)
+        fig = new_figure(DOUBLE_COLUMN_IN, 3.0)
         gs = fig.add_gridspec(1, 4, width_ratios=[1, 1, 1, 1.5])
-        axa = [fig.add_subplot(gs[0, 0])]
-        axa += [fig.add_subplot(gs[0, k], sharey=axa[0]) for k in (1, 2)]
+        axa = [fig.add_subplot(gs[0, k]) for k in (0, 1, 2)]  # own y-axes: see the docstring
         axb = fig.add_subplot(gs[0, 3])
-        a_rows = table[table["panel"].str.startswith("a") & (table["kind"] == "data")]
-        sd_a = a_rows["claw_vel_sd_mm_s"].fillna(0)
-        vlo = min(float(np.nanmin(a_rows["claw_vel_mm_s"] - sd_a)), -threshold_mm_s)
-        vhi = max(float(np.nanmax(a_rows["claw_vel_mm_s"] + sd_a)), threshold_mm_s)
         for k, (ax, f) in enumerate(zip(axa, chosen, strict=True)):
             g = table[(table["panel"] == f"a{k + 1}") & (table["kind"] == "data")]
+            sd_g = g["claw_vel_sd_mm_s"].fillna(0)
+            vlo = min(float(np.nanmin(g["claw_vel_mm_s"] - sd_g)), -threshold_mm_s)
+            vhi = max(float(np.nanmax(g["claw_vel_mm_s"] + sd_g)), threshold_mm_s)
             ax.fill_between(g["phase"], g["claw_vel_mm_s"] - g["claw_vel_sd_mm_s"], g["claw_vel_mm_s"] + g["claw_vel_sd_mm_s"],
                             color=OKABE_ITO["sky"], alpha=0.35, lw=0, label="± sd")
             ax.plot(g["phase"], g["claw_vel_mm_s"], color=OKABE_ITO["blue"], label="Claw velocity")
@@ -166,24 +187,30 @@ def fig9(
                            label=f"± {threshold_mm_s:g} mm/s threshold" if j == 0 else None)
             ax.set_xlim(0, 1)
             ax.set_xticks([0.0, 0.5, 1.0], ["0", "0.5", "1"])
-            ax.set_ylim(vlo - 0.05 * (vhi - vlo), vhi + 0.5 * (vhi - vlo))
+            ax.set_ylim(vlo - 0.05 * (vhi - vlo), vhi + (0.75 if k == 0 else 0.1) * (vhi - vlo))  # room for the legend in a1
             ax.set_xlabel("Phase (cycles)")
             panel_tag(ax, f"a{k + 1}", f"{f:g} Hz")
-            if k:
-                ax.tick_params(labelleft=False)
         axa[0].set_ylabel("Claw velocity (mm/s)")
         axa[0].legend(loc="upper left", fontsize=7, handlelength=1.2)
+        fit_lines = []
         for st in STATES:
             d = table[(table["panel"] == "b") & (table["kind"] == "data") & (table["state"] == st)]
             ft = table[(table["panel"] == "b") & (table["kind"] == "fit") & (table["state"] == st)]
             axb.errorbar(d["frequency_hz"], d["fraction"], yerr=d["fraction_sd"], fmt="o", ms=3, elinewidth=0.6,
                          color=STATE_COLOR[st], label=STATE_LABEL[st])
-            axb.plot(ft["frequency_hz"], ft["fraction"], color=STATE_COLOR[st], lw=1.0)
-        axb.plot([], [], color=OKABE_ITO["black"], lw=1.0, label="Fits")
-        axb.set_ylim(0, 1.0)
-        axb.set_xlim(0, float(fgrid.max()))
+            fit_lines.append(axb.plot(ft["frequency_hz"], ft["fraction"], color=STATE_COLOR[st], lw=1.0)[0])
+        tb = table[table["panel"] == "b"]
+        low = float(np.nanmin(tb["fraction"] - tb["fraction_sd"].fillna(0.0)))
+        axb.set_ylim(min(0.0, low - 0.03) if low < 0 else 0.0, FRACTION_AXIS_TOP)  # below 0 shown, not clipped
+        axb.set_yticks(np.linspace(0.0, 1.0, 6))
+        axb.set_xlim(0, float(np.ceil(ff.max() / 50.0) * 50.0))
         axb.set_xlabel("Drive frequency (Hz)")
-        axb.set_ylabel("Fraction of period (1)")
-        legend_data_first(axb, loc="upper right", ncols=2, fontsize=7, columnspacing=1.0, handlelength=1.2)
+        axb.set_ylabel("Time in state (fraction of frames)")
+        handles, labels = axb.get_legend_handles_labels()
+        handles.append(tuple(fit_lines))  # one "Fits" entry drawn in the three state colours
+        labels.append("Fits (P_forward const.)")
+        axb.legend(handles, labels, handler_map={tuple: HandlerTuple(ndivide=None, pad=0.0)},
+                   loc="upper right", fontsize=7, handlelength=1.8,
+                   title=constancy_text(constancy), title_fontsize=7)
         panel_tag(axb, "b", "claw states")
         return save_figure(fig, table, out_stem)

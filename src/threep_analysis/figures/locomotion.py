@@ -146,12 +146,17 @@ def fig8(
     model: pd.DataFrame | None,
     breakpoints: Mapping[str, Sequence[float]] | Sequence[float] | None,
     out_stem: str | Path,
+    fit_condition: Mapping[str, object] | None = None,
 ) -> FigureResult:
     """Fig. 8: condition-mean speed (mm/s) vs drive frequency (Hz).
 
     Panel (a) tunnel (every amplitude), panel (b) free runs; error bars are the sd over
     trials; model speeds are dashed lines in the colour of the matching data series;
-    regime breakpoints are dotted vertical lines.
+    regime breakpoints are dotted vertical lines that stop below the legend.
+    ``fit_condition`` (``{"setup", "amplitude"}``, the overlay's ``params.json``
+    ``fit_condition``) names the runs the model was fitted to: that curve is labelled
+    "fit", every other one "predicted from the <setup> <amplitude> fit"; without it the
+    curves are labelled plainly "Model".
     """
     require_columns(conditions, ["setup", "amplitude", "frequency_hz", "mean_speed_mm_s", "sd_mm_s", "n"], "fig8 condition table")
     if model is not None and len(model):
@@ -196,15 +201,41 @@ def fig8(
                             elinewidth=0.6, label=f"{lab.capitalize()} (mean ± sd)")
                 m = t[(t["series"] == "model") & np.isclose(t["amplitude"].astype(float), float(amp))]
                 if len(m):
-                    ax.plot(m["frequency_hz"], m["speed_mm_s"], ls="--", color=color, lw=1.0, label=f"Model, {lab}")
+                    ax.plot(m["frequency_hz"], m["speed_mm_s"], ls="--", color=color, lw=1.0,
+                            label=model_label(setup, amp, fit_condition))
             b = t[t["series"] == "breakpoint"]["frequency_hz"].to_numpy(float)
-            for i, f in enumerate(b):
-                ax.axvline(f, color=OKABE_ITO["grey"], ls=":", lw=1.0,
-                           label="Breakpoints " + ", ".join(f"{v:.0f}" for v in b) + " Hz" if i == 0 else None)
+            if b.size:  # legend proxy; the lines are drawn below the legend once it is placed
+                ax.plot([], [], color=OKABE_ITO["grey"], ls=":", lw=1.0,
+                        label="Breakpoints " + ", ".join(f"{v:.0f}" for v in b) + " Hz")
             ax.set_xlabel("Drive frequency (Hz)")
-            ax.set_ylim(0, 1.35 * top)
+            ax.set_ylim(0, 1.45 * top)
             ax.set_xlim(left=0)
-            legend_data_first(ax, loc="upper left")
+            legend_data_first(ax, loc="upper left", fontsize=7)
             panel_tag(ax, chr(ord("a") + k), {"tunnel": "tunnel runs", "free": "free runs"}.get(setup, setup))
         axes[0].set_ylabel("Mean speed (mm/s)")
+        fig.canvas.draw()  # place the legends, then stop the breakpoint lines below them
+        for ax, setup in zip(axes, setups, strict=True):
+            t = table[(table["setup"] == setup) & (table["series"] == "breakpoint")]
+            if len(t) == 0:
+                continue
+            leg = ax.get_legend().get_window_extent(fig.canvas.get_renderer())
+            ymax = float(ax.transAxes.inverted().transform((0.0, leg.y0))[1]) - BREAKPOINT_GAP_AXES
+            for f in t["frequency_hz"].to_numpy(float):
+                ax.axvline(f, ymin=0.0, ymax=ymax, color=OKABE_ITO["grey"], ls=":", lw=1.0)
         return save_figure(fig, table, out_stem)
+
+
+BREAKPOINT_GAP_AXES: float = 0.03
+"""Gap (fraction of the axes height) between a breakpoint line's top and the legend."""
+
+
+def model_label(setup: str, amplitude: float, fit_condition: Mapping[str, object] | None) -> str:
+    """Legend label of a model curve: which runs it was fitted to, or that it is predicted
+    from the fit to other runs (``fit_condition``: ``{"setup", "amplitude"}``)."""
+    lab = amplitude_label(amplitude)
+    if not fit_condition:
+        return f"Model, {lab}"
+    fs, fa = str(fit_condition.get("setup")), float(fit_condition.get("amplitude", 1.0))  # type: ignore[arg-type]
+    if fs == setup and np.isclose(fa, float(amplitude)):
+        return f"Model fitted to these runs ({lab})"
+    return f"Model predicted from the\n{fs} {amplitude_label(fa).replace(' ', '-')} fit (not refitted)"

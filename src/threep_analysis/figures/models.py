@@ -126,15 +126,18 @@ def fig10(
             seen[letter] = c + 1
             ax = row_axes[letter][c]
             g = table[(table["panel"] == p) & (table["model"] == m) & (table["frequency_hz"] == float(f))]
-            ax.plot(g["time_over_period"], g["ref_over_aw"], color=OKABE_ITO["blue"], lw=0.9, label="No-slip reference")
-            ax.plot(g["time_over_period"], g["vel_over_aw"], color=OKABE_ITO["vermillion"], lw=1.1, label="Body")
+            # the body (wide, vermillion) first and the reference (thin, dashed, black) on top: where
+            # the body follows the reference exactly (low frequency) both stay visible
+            ax.plot(g["time_over_period"], g["vel_over_aw"], color=OKABE_ITO["vermillion"], lw=1.8, label="Body", zorder=2)
+            ax.plot(g["time_over_period"], g["ref_over_aw"], color=OKABE_ITO["black"], lw=0.8, ls=(0, (3, 1.5)),
+                    label="No-slip reference", zorder=3)
             ax.axhline(0.0, color=OKABE_ITO["black"], lw=0.4)
             lo = float(np.nanmin(g[["vel_over_aw", "ref_over_aw"]].to_numpy()))
             hi = float(np.nanmax(g[["vel_over_aw", "ref_over_aw"]].to_numpy()))
             ax.set_ylim(lo - 0.1 * (hi - lo), hi + 0.5 * (hi - lo))
-            ax.set_xlabel("Time t/T (1)")
+            ax.set_xlabel("Time t/T (periods)")
             if c == 0:
-                ax.set_ylabel("Velocity v/(Aω) (1)")
+                ax.set_ylabel("Velocity v/(Aω) (dimensionless)")
             gam = g["gamma"].iloc[0] if "gamma" in g and len(g) else None
             gtxt = f", γ = {float(gam):g}" if gam is not None and np.isfinite(gam) else ""
             short = {"deterministic": "determ.", "stochastic": "stoch."}.get(m, m)

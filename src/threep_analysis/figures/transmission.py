@@ -17,7 +17,9 @@ CSV beside each figure (tidy, one row per plotted point):
   maximum output at the largest input vs alpha0, ``input_um`` constant).
 * fig6: ``panel, series, time_s, displacement_mm`` with series ``measured``, ``rigid``,
   ``fit`` (panel ``a`` input, ``b`` output).
-* fig13: ``panel, claw, frequency_hz, amplitude_mm, sd_mm``.
+* fig13: ``panel, series, claw, frequency_hz, amplitude_mm, sd_mm, n`` with series
+  ``measured`` (per claw and frequency: mean, sd over ``n`` trials) and, when the model's
+  claw amplitude is given, ``model_A`` (one row per panel, frequency NaN).
 """
 
 from __future__ import annotations
@@ -122,12 +124,13 @@ def fig4(
         return save_figure(fig, table, out_stem)
 
 
-def fig6(bench: pd.DataFrame, out_stem: str | Path, effective_length_ratio: float | None = None) -> FigureResult:
+def fig6(bench: pd.DataFrame, out_stem: str | Path, effective_length_ratio: float | None = None,
+         length_mm: float | None = None, alpha0_deg: float | None = None) -> FigureResult:
     """Fig. 6(b): bench input and output displacement (mm) vs time (s).
 
     Measured output is compared with eq. 3 for the design link length ("rigid-link
-    model") and for the fitted effective length (ratio L_eff/L, shown in the legend when
-    given).
+    model"; ``length_mm`` L and rest angle ``alpha0_deg`` shown in the legend when given)
+    and for the fitted effective length (ratio L_eff/L, shown in the legend when given).
     """
     require_columns(bench, ["time_s", "input_mm", "output_mm", "output_rigid_mm", "output_fit_mm"], "fig6 bench table")
     b = bench.sort_values("time_s")
@@ -153,7 +156,10 @@ def fig6(bench: pd.DataFrame, out_stem: str | Path, effective_length_ratio: floa
         ax1.legend(loc="upper left")
         panel_tag(ax1, "a", "transmission input")
         ax2.plot(t, b["output_mm"], color=OKABE_ITO["black"], lw=1.4, label="Measured output")
-        ax2.plot(t, b["output_rigid_mm"], color=OKABE_ITO["blue"], ls="--", label="Rigid-link model (eq. 3)")
+        geo = ", ".join(x for x in (None if length_mm is None else f"L = {length_mm:g} mm",
+                                    None if alpha0_deg is None else f"α0 = {alpha0_deg:g}°") if x)
+        ax2.plot(t, b["output_rigid_mm"], color=OKABE_ITO["blue"], ls="--",
+                 label=f"Rigid-link model (eq. 3{', ' + geo if geo else ''})")
         ax2.plot(t, b["output_fit_mm"], color=OKABE_ITO["vermillion"], ls="-", lw=0.9, label=fit_label)
         lo, hi = float(np.nanmin(table["displacement_mm"][table["panel"] == "b"])), float(np.nanmax(table["displacement_mm"][table["panel"] == "b"]))
         ax2.set_ylim(lo - 0.05 * (hi - lo), hi + 0.55 * (hi - lo))
@@ -164,10 +170,27 @@ def fig6(bench: pd.DataFrame, out_stem: str | Path, effective_length_ratio: floa
         return save_figure(fig, table, out_stem)
 
 
-def fig13(amplitude: pd.DataFrame, out_stem: str | Path) -> FigureResult:
+def measured_label(n_trials: np.ndarray) -> str:
+    """Legend label of the measured points: 'mean ± sd over n trials' only when a point
+    averages more than one trial (a single trial has no sd, so no error bar)."""
+    n = np.asarray(n_trials, float)
+    n = n[np.isfinite(n)]
+    if n.size == 0:
+        return "Measured"
+    lo, hi = int(n.min()), int(n.max())
+    if hi <= 1:
+        return "Measured (one trial per frequency)"
+    return f"Measured (mean ± sd, {lo if lo == hi else f'{lo}-{hi}'} trials)"
+
+
+def fig13(amplitude: pd.DataFrame, out_stem: str | Path, model_amplitude_mm: float | None = None) -> FigureResult:
     """Fig. 13: output amplitude (mm) vs drive frequency (Hz), one panel per claw.
 
-    Error bars are the given sd; the dashed line is the claw's mean over the sweep.
+    Error bars are the given sd (none for a single trial; the legend says which); the
+    dashed line is the claw's mean over the sweep. ``model_amplitude_mm`` (the overlay's
+    ``amplitude_mm_full``: the claw stroke relative to the body in the locomotion tracks,
+    the model's A) is drawn dotted when given, so the reader sees that it is not the
+    transmission output shown by the points.
     """
     sd_col = "sd_mm" if "sd_mm" in amplitude.columns else "sd"
     require_columns(amplitude, ["frequency_hz", "claw", "amplitude_mm", sd_col], "fig13 amplitude table")
@@ -179,26 +202,38 @@ def fig13(amplitude: pd.DataFrame, out_stem: str | Path) -> FigureResult:
             pd.DataFrame(
                 {
                     "panel": chr(ord("a") + i),
+                    "series": "measured",
                     "claw": c,
                     "frequency_hz": g["frequency_hz"].to_numpy(float),
                     "amplitude_mm": g["amplitude_mm"].to_numpy(float),
                     "sd_mm": g[sd_col].to_numpy(float),
+                    "n": g["n"].to_numpy(float) if "n" in g.columns else np.nan,
                 }
             )
         )
+        if model_amplitude_mm is not None:
+            parts.append(pd.DataFrame({"panel": [chr(ord("a") + i)], "series": "model_A", "claw": c, "frequency_hz": np.nan,
+                                       "amplitude_mm": float(model_amplitude_mm), "sd_mm": np.nan, "n": np.nan}))
     table = pd.concat(parts, ignore_index=True)
+    meas = table[table["series"] == "measured"]
     with style():
         fig = new_figure(SINGLE_COLUMN_IN, 1.2 + 1.5 * len(claws))
         axes = np.atleast_1d(fig.subplots(len(claws), 1, sharex=True, sharey=True))
         top = float(np.nanmax(table["amplitude_mm"] + table["sd_mm"].fillna(0)))
         for i, (ax, c) in enumerate(zip(axes, claws, strict=True)):
-            g = table[table["claw"] == c]
-            ax.errorbar(g["frequency_hz"], g["amplitude_mm"], yerr=g["sd_mm"], fmt="o", color=SEQUENCE[i],
-                        label="Measured (mean ± sd)")
+            g = meas[meas["claw"] == c]
+            lab = measured_label(g["n"].to_numpy(float))
+            if g["sd_mm"].notna().any():
+                ax.errorbar(g["frequency_hz"], g["amplitude_mm"], yerr=g["sd_mm"], fmt="o", color=SEQUENCE[i], label=lab)
+            else:  # no sd to show: plain markers, no error-bar glyph in the legend
+                ax.plot(g["frequency_hz"], g["amplitude_mm"], "o", color=SEQUENCE[i], label=lab)
             ax.axhline(float(g["amplitude_mm"].mean()), color=OKABE_ITO["grey"], ls="--", lw=0.8, label="Sweep mean")
-            ax.set_ylim(0, 1.45 * top)
+            if model_amplitude_mm is not None:
+                ax.axhline(float(model_amplitude_mm), color=OKABE_ITO["black"], ls=":", lw=1.0,
+                           label=f"Model A = {float(model_amplitude_mm):.3g} mm (claw stroke)")
+            ax.set_ylim(0, 1.7 * top)
             ax.set_ylabel("Output amplitude (mm)")
-            legend_data_first(ax, loc="upper right", ncols=2)
+            legend_data_first(ax, loc="upper right", ncols=1, fontsize=7)
             panel_tag(ax, chr(ord("a") + i), c.replace("_", " "))
         axes[-1].set_xlabel("Drive frequency (Hz)")
         return save_figure(fig, table, out_stem)
