@@ -186,7 +186,8 @@ def test_overlay_draws_the_scored_held_out_predictions():
     with style():
         fig = overlay_figure(h)
     axes = fig.axes
-    assert [ax.get_title("left") or ax.get_title() for ax in axes] == ["free, a = 1", "tunnel, a = 0.5", "tunnel, a = 1"]
+    assert [ax.get_title("left") or ax.get_title() for ax in axes] == [
+        "(a) free runs, full amplitude", "(b) tunnel runs, half amplitude", "(c) tunnel runs, full amplitude"]
     for k, ax in enumerate(axes):
         before, after = (ln for ln in ax.get_lines() if ln.get_label() in ("sim (recalibrated)", "sim + effects"))
         np.testing.assert_allclose(before.get_xdata(), f)

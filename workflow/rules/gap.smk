@@ -15,6 +15,8 @@ rule gap_diagnose:
                    category="Gap")
             for name in ("residual_map", "overlay_heldout", "candidate_ranking")
         ],
+        figfiles=[RES / "gap" / f"{name}.{ext}"
+                  for name in ("residual_map", "overlay_heldout", "candidate_ranking") for ext in ("pdf", "csv")],
     params:
         py=PY,
         dataset=RAW,
