@@ -257,7 +257,8 @@ def figure_nans(csv: Path, max_gap_frac: float = 0.1) -> list[str]:
     for prefix, col in spec.items():
         sub = df[df["panel"].astype(str).str.startswith(prefix)]
         if "series" in sub and name == "friction":
-            sub = sub[sub["series"].astype(str) != "mean_peak"] if prefix in ("a", "b") else sub
+            # mean_peak rows carry the mean, window rows a drive-period start: no trace value
+            sub = sub[~sub["series"].astype(str).isin(("mean_peak", "window"))] if prefix in ("a", "b") else sub
         if name == "fig9" and prefix == "a":
             sub = sub[sub["kind"] == "data"]
         nan = sub[col].isna()

@@ -257,7 +257,8 @@ def save_figure(fig: Figure, table: pd.DataFrame, out_stem: str | Path) -> Figur
     stem.parent.mkdir(parents=True, exist_ok=True)
     from threep_analysis.figures.layout import layout_problems
 
-    problems = text_problems(fig) + layout_problems(fig)
+    problems = text_problems(fig)  # draws the figure
+    problems += layout_problems(fig, draw=False)
     axes = describe(fig)
     size = tuple(float(v) for v in fig.get_size_inches())
     png, pdf, csv = (stem.with_name(stem.name + s) for s in (".png", ".pdf", ".csv"))

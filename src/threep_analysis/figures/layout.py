@@ -229,11 +229,14 @@ def squashed_panels(fig: Figure, min_fraction: float = MIN_DATA_SPAN_FRACTION) -
     return problems
 
 
-def layout_problems(fig: Figure) -> list[str]:
-    """Draw ``fig`` and return legend-over-data, clipped-data and squashed-panel problems."""
+def layout_problems(fig: Figure, draw: bool = True) -> list[str]:
+    """Draw ``fig`` (unless ``draw`` is False: it was just drawn) and return
+    legend-over-data, clipped-data and squashed-panel problems."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     if not hasattr(fig.canvas, "get_renderer"):
         FigureCanvasAgg(fig)
-    fig.canvas.draw()
+        draw = True
+    if draw:
+        fig.canvas.draw()
     return legend_overlaps(fig) + clipped_data(fig) + squashed_panels(fig)
