@@ -16,7 +16,12 @@ import pytest
 from threep_analysis.figures import checks as C
 from threep_analysis.figures._common import new_figure, save_figure, style
 from threep_analysis.figures.claws import STATE_COLOR, fig9
-from threep_analysis.figures.layout import clipped_data, layout_problems, legend_overlaps, squashed_panels
+from threep_analysis.figures.layout import (
+    clipped_data,
+    layout_problems,
+    legend_overlaps,
+    squashed_panels,
+)
 from threep_analysis.figures.locomotion import fig8
 from threep_analysis.figures.transmission import fig13
 from threep_analysis.measure.claws import forward_slip_constancy
