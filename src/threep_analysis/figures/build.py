@@ -55,7 +55,7 @@ REQUIRED_TEXT: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
 GAP_REQUIRED_TEXT: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "residual_map": (("Drive frequency (Hz)", "z (sd units)"), ()),
     "overlay_heldout": (("Drive frequency (Hz)", "Mean speed (mm/s)"), ("Held-out", "sim (recalibrated)", "sim + effects")),
-    "candidate_ranking": (("√T",), ("baseline sim", "sim + candidate", "selected")),
+    "candidate_ranking": (("√T",), ("baseline sim", "sim + candidate", "forward selection")),
 }
 """The same for the gap figures (``gap/<name>.png``, written by ``gap.figures.write_figures``)."""
 

@@ -150,7 +150,7 @@ def ranking_figure(table: pd.DataFrame) -> Figure:
     lo = 10 ** np.floor(np.log10(max(np.nanmin(x[x > 0]) if (x > 0).any() else 1.0, 1e-6)))
     ax.barh(y, x - lo, left=lo, color=colour, height=0.7)
     for c, lab in ((OKABE_ITO["grey"], "baseline sim"), (OKABE_ITO["blue"], "sim + candidate"),
-                   (OKABE_ITO["vermillion"], "selected (in the verdict)")):
+                   (OKABE_ITO["vermillion"], "kept by forward selection")):
         ax.barh([np.nan], [np.nan], color=c, label=lab)
     for _sub, g in table.groupby("subsystem", sort=False):
         i0, i1 = int(g.index.min()), int(g.index.max())
