@@ -16,7 +16,7 @@ EXIT_BAD_INPUT = 2
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from threep_analysis.io.validate import format_report, validate_dataset
+    from threep_analysis.io.validate import errors, format_report, validate_dataset
 
     problems = validate_dataset(Path(args.dataset))
     report = format_report(problems, Path(args.dataset))
@@ -24,7 +24,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         from threep_analysis.atomic import write_text
 
         write_text(args.report, report + "\n")
-    if problems:
+    if errors(problems):  # warnings alone: valid, printed on stdout
         print(report, file=sys.stderr)
         return EXIT_BAD_INPUT
     print(report)

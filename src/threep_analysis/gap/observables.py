@@ -105,20 +105,27 @@ def _read_csv(path: Path, required: tuple[str, ...]) -> pd.DataFrame:
 def read_geometry(raw_dir: PathLike) -> Geometry:
     """Design geometry from ``raw_dir/dataset.yaml`` and the bench drive frequency from
     ``raw_dir/trials.csv`` (NaN when there is no bench trial). Lengths in mm."""
-    import yaml
+    import math
+
+    from threep_analysis.io.validate import load_yaml
 
     raw = Path(raw_dir)
     p = raw / "dataset.yaml"
+    if not p.is_file():
+        raise DataError(f"{p}: not found (needed for the transmission geometry)")
+    meta, issues = load_yaml(p)  # the project's bounded safe loader
+    if meta is None and issues:
+        raise DataError(f"{p}, {issues[0].location or 'file'}: {issues[0].message}")
     try:
-        meta = yaml.safe_load(p.read_text(encoding="utf-8"))
         rob = meta["robot"]
         geo = Geometry(float(rob["link_length_mm"]), float(rob["alpha0_deg"]),
                        float(rob["input_amplitude_um"]) * 1e-3)
-    except FileNotFoundError:
-        raise DataError(f"{p}: not found (needed for the transmission geometry)") from None
-    except (KeyError, TypeError, ValueError, yaml.YAMLError):
+        if not all(math.isfinite(v) for v in (geo.link_length_mm, geo.alpha0_deg,
+                                              geo.input_amplitude_mm)):
+            raise ValueError
+    except (KeyError, TypeError, ValueError):
         raise DataError(f"{p}, key robot.link_length_mm / alpha0_deg / input_amplitude_um: "
-                        "missing or not a number") from None
+                        "missing or not a finite number") from None
     tp = raw / "trials.csv"
     if tp.is_file():
         t = pd.read_csv(tp)

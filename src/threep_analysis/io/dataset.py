@@ -11,6 +11,7 @@ programmatically (e.g. by the virtual lab).
 from __future__ import annotations
 
 import os
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -23,11 +24,14 @@ from threep_analysis.io._table import raise_issues
 from threep_analysis.io.dlt import read_coefs, reconstruct
 from threep_analysis.io.dltdv import read_xypts, read_xyzpts, read_xyzres, sibling
 from threep_analysis.io.errors import DataError
+from threep_analysis.io.schema_walk import coerce_integers
 from threep_analysis.io.validate import (
     BENCH,
     OPTIONAL_COLUMNS,
     REQUIRED_COLUMNS,
     check_relpath,
+    dataset_schema,
+    errors,
     file_kind,
     format_report,
     load_yaml,
@@ -123,9 +127,11 @@ def load_dataset(path: str | os.PathLike, validate: bool = True,
     root = Path(path)
     if validate:
         problems = validate_dataset(root, experiments=experiments)
-        if problems:
+        if errors(problems):
             raise DataError(format_report(problems, root).rstrip("\n"),
-                            [str(p) for p in problems])
+                            [str(p) for p in errors(problems)])
+        if problems:  # warnings only: the data are used; say so in the run log
+            print(format_report(problems, root).rstrip("\n"), file=sys.stderr)
     if not (root / "dataset.yaml").is_file() or not (root / "trials.csv").is_file():
         raise DataError(f"{root}: not a dataset folder (needs dataset.yaml and trials.csv)")
     meta, issues = load_yaml(root / "dataset.yaml")
@@ -133,6 +139,7 @@ def load_dataset(path: str | os.PathLike, validate: bool = True,
         raise_issues(Path("dataset.yaml"), issues)
     if not isinstance(meta, dict):
         raise DataError("dataset.yaml: must be a mapping of keys (format_version, name, ...)")
+    coerce_integers(meta, dataset_schema())  # count: 2.0 -> 2, as the validator read it
     raw, issues = read_trials_raw(root / "trials.csv")
     if issues or raw is None:
         raise_issues(Path("trials.csv"), issues)

@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import difflib
 import json
+import ntpath
 import os
 import re
+import stat
 from dataclasses import dataclass, field
-from functools import cache
+from functools import cache, lru_cache
 from importlib import resources
-from pathlib import Path, PurePosixPath, PureWindowsPath
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -26,6 +28,7 @@ from threep_analysis.io._table import Issue
 from threep_analysis.io.dlt import reconstruct, scan_coefs
 from threep_analysis.io.dltdv import scan_xypts, scan_xyzpts, scan_xyzres, sibling
 from threep_analysis.io.forces import scan_force
+from threep_analysis.io.schema_walk import coerce_integers, key_path, non_finite, unknown_keys
 
 # --- the contract in code ---------------------------------------------------------------
 
@@ -76,26 +79,70 @@ STAGE_SPEED_TOLERANCE = 0.5
 """Allowed relative deviation of the stage_mm slope from ``instruments.stage.speed_mm_s``."""
 
 
+ERROR = "error"
+WARNING = "warning"
+"""Problem severities: an error makes the dataset invalid (validate exits 2, the workflow
+stops); a warning is printed in the report and the run log but the data are used."""
+
+REPORT_MAX_ALIKE = 5
+"""format_report shows this many problems of one kind (same file, same message apart
+from quoted values and numbers), then "... and N more like this"."""
+
+
 @dataclass(frozen=True)
 class Problem:
-    """One problem in a dataset: file (relative to the dataset folder), location, message."""
+    """One problem in a dataset: file (relative to the dataset folder), location, message,
+    ``severity`` (:data:`ERROR` or :data:`WARNING`)."""
 
     file: str
     location: str
     message: str
+    severity: str = ERROR
 
     def __str__(self) -> str:
         head = ", ".join(x for x in (self.file, self.location) if x)
-        return f"{head}: {self.message}" if head else self.message
+        msg = f"warning: {self.message}" if self.severity == WARNING else self.message
+        return f"{head}: {msg}" if head else msg
+
+
+def errors(problems: list[Problem]) -> list[Problem]:
+    """The problems that make a dataset invalid (not the warnings)."""
+    return [p for p in problems if p.severity != WARNING]
+
+
+_ALIKE = re.compile(r"'[^']*'|\"[^\"]*\"|[-+]?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?")
+
+
+def _kind_of(p: Problem) -> tuple[str, str, str]:
+    """Problems "like" each other: same file, severity and message once quoted values and
+    numbers are blanked (``file 'a' not found`` ~ ``file 'b' not found``)."""
+    return p.file, p.severity, _ALIKE.sub("#", p.message)
 
 
 def format_report(problems: list[Problem], path: str | os.PathLike) -> str:
-    """Human-readable report: a summary line, then one line per problem."""
-    if not problems:
-        return f"{path}: dataset is valid (no problems found)\n"
-    n = len(problems)
-    lines = [f"{path}: {n} problem{'s' if n != 1 else ''} found"]
-    lines += [f"  {p}" for p in problems]
+    """Human-readable report: a summary line, then the problems grouped by kind (see
+    :func:`_kind_of`), each kind in the order it was first found; of a kind with more than
+    :data:`REPORT_MAX_ALIKE` problems, the first ones and then ``... and N more like this``
+    (so a table with 10^5 identical mistakes gives a short report)."""
+    errs = errors(problems)
+    n_warn = len(problems) - len(errs)
+    warn = f", {n_warn} warning{'s' if n_warn != 1 else ''}" if n_warn else ""
+    if not errs:
+        head = f"{path}: dataset is valid (no problems found{warn})"
+        if not problems:
+            return head + "\n"
+    else:
+        n = len(errs)
+        head = f"{path}: {n} problem{'s' if n != 1 else ''} found{warn}"
+    groups: dict[tuple[str, str, str], list[Problem]] = {}
+    for p in problems:
+        groups.setdefault(_kind_of(p), []).append(p)
+    lines = [head]
+    for members in groups.values():
+        lines += [f"  {p}" for p in members[:REPORT_MAX_ALIKE]]
+        if len(members) > REPORT_MAX_ALIKE:
+            lines.append(f"  ... and {len(members) - REPORT_MAX_ALIKE} more like this in "
+                         f"{members[0].file or 'the dataset'}")
     return "\n".join(lines) + "\n"
 
 
@@ -134,15 +181,91 @@ _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _constru
 _Loader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_RE, list("-+0123456789."))
 
 
+YAML_MAX_BYTES = 1_000_000
+"""Largest dataset YAML read (a dataset.yaml is about 1 kB)."""
+YAML_MAX_DEPTH = 20
+"""Deepest nesting of mappings/lists, aliases expanded (dataset.yaml needs 4)."""
+YAML_MAX_NODES = 100_000
+"""Most values (scalars, mappings, lists) once every alias is expanded: bounds the memory
+an alias bomb (``a2: [*a1, *a1, ...]``, nine levels of nine) could make the loader and the
+schema check use."""
+
+
+class YamlLimitIssue(Issue):
+    """An Issue raised because a YAML file exceeds a size, depth or alias limit."""
+
+
+def _yaml_limit(loader: _Loader, name: str) -> Issue | None:
+    """Walk the parser's events (no objects are built and nothing recurses) and return
+    the first limit the document exceeds, with its line, or None."""
+    stack: list[list] = []  # open collections: [expanded nodes, depth below, anchor]
+    anchors: dict[str, tuple[int, int]] = {}  # anchor -> (expanded nodes, depth)
+    total = 0
+    while loader.check_event():
+        ev = loader.get_event()
+        line = f"line {ev.start_mark.line + 1}" if ev.start_mark else ""
+        if isinstance(ev, yaml.CollectionStartEvent):
+            stack.append([1, 0, ev.anchor])
+            size, depth = 1, 0
+            total += 1
+        elif isinstance(ev, yaml.CollectionEndEvent):
+            n, below, anchor = stack.pop()
+            if anchor:
+                anchors[anchor] = (n, below + 1)
+            if stack:
+                stack[-1][0] += n
+                stack[-1][1] = max(stack[-1][1], below + 1)
+            continue
+        elif isinstance(ev, yaml.ScalarEvent | yaml.AliasEvent):
+            if isinstance(ev, yaml.AliasEvent):
+                size, depth = anchors.get(ev.anchor, (1, 0))
+            else:
+                size, depth = 1, 0
+                if ev.anchor:
+                    anchors[ev.anchor] = (1, 0)
+            total += size
+            if stack:
+                stack[-1][0] += size
+                stack[-1][1] = max(stack[-1][1], depth)
+        else:
+            continue
+        if len(stack) + depth > YAML_MAX_DEPTH:
+            return YamlLimitIssue(line, f"nested more than {YAML_MAX_DEPTH} levels deep "
+                                  f"(the limit for {name}, which needs about 4); flatten it "
+                                  "or check that this is the right file")
+        if total > YAML_MAX_NODES:
+            return YamlLimitIssue(line, f"more than {YAML_MAX_NODES} values once YAML aliases "
+                                  f"(*name) are expanded (the limit for {name}); write the "
+                                  "values out instead of nesting aliases")
+    return None
+
+
 def load_yaml(path: str | os.PathLike) -> tuple[Any, list[Issue]]:
-    """Safe-load a YAML file; return ``(data or None, issues)`` with line numbers."""
+    """Safe-load a YAML file; return ``(data or None, issues)`` with line numbers.
+
+    Bounded: a file over :data:`YAML_MAX_BYTES`, nested deeper than
+    :data:`YAML_MAX_DEPTH` or expanding (through aliases) to more than
+    :data:`YAML_MAX_NODES` values is refused with one :class:`YamlLimitIssue` before any
+    object is built."""
     p = Path(path)
+    name = p.name
     try:
-        text = p.read_text(encoding="utf-8-sig")
+        with open(p, "rb") as fh:
+            raw = fh.read(YAML_MAX_BYTES + 1)
+        if len(raw) > YAML_MAX_BYTES:
+            return None, [YamlLimitIssue("", f"file is larger than {YAML_MAX_BYTES} bytes (the "
+                                         f"limit for {name}, which is about 1 kB); check "
+                                         "that this is the right file")]
+        text = raw.decode("utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         return None, [Issue("", f"cannot read file ({exc})")]
     loader = _Loader(text)
     try:
+        limit = _yaml_limit(loader, name)
+        if limit is not None:
+            return None, [limit]
+        loader.dispose()
+        loader = _Loader(text)
         data = loader.get_single_data()
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
@@ -166,14 +289,28 @@ def dataset_schema() -> dict:
 
 
 def _schema_problems(meta: Any) -> list[Problem]:
+    """Schema errors of dataset.yaml, plus every non-finite number and unknown key (with
+    a did-you-mean hint); integral floats at integer places are made ints first."""
     import jsonschema
 
-    validator = jsonschema.Draft202012Validator(dataset_schema())
-    out = []
+    schema = dataset_schema()
+    coerce_integers(meta, schema)
+    out = [Problem("dataset.yaml", f"key {key}", f"must be a finite number, got {v!r}; "
+                   "write the measured value (see docs/data-format.md for the range)")
+           for key, v in non_finite(meta)]
+    for where, key, allowed, hint in unknown_keys(meta, schema):
+        full = f"{where}.{key}" if where else key
+        out.append(Problem("dataset.yaml", f"key {full}", f"unknown key {key!r} (allowed "
+                           f"{'in ' + where if where else 'at the top level'}: "
+                           f"{', '.join(allowed)}){hint}"))
+    validator = jsonschema.Draft202012Validator(schema)
     errors = sorted(validator.iter_errors(meta), key=lambda e: [str(x) for x in e.absolute_path])
     for e in errors:
-        key = ".".join(str(x) for x in e.absolute_path)
+        key = key_path(tuple(e.absolute_path))
         v = e.validator
+        if v == "additionalProperties" or (isinstance(e.instance, float)
+                                           and not np.isfinite(e.instance)):
+            continue  # reported above, with a hint
         if v == "required":
             m = re.match(r"^'(.+)' is a required property", e.message)
             missing = m.group(1) if m else e.message
@@ -187,19 +324,37 @@ def _schema_problems(meta: Any) -> list[Problem]:
                 msg += " (the pipeline only accepts mm, s, mN, mg; convert the data)"
         elif v == "type":
             msg = f"must be of type {e.validator_value}, got {e.instance!r}"
+            if e.validator_value == "integer" and isinstance(e.instance, float):
+                msg += " (a whole number)"
         elif v == "enum":
             msg = f"must be one of {', '.join(map(repr, e.validator_value))}, got {e.instance!r}"
-        elif v == "propertyNames":
-            msg = f"unknown key {e.instance!r}: {e.message}"
+        elif v in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum"):
+            msg = f"{e.instance!r} is outside the physical range {_range_text(e.schema)}" \
+                  " (docs/data-format.md); check the value and its unit"
         else:
             msg = e.message
         out.append(Problem("dataset.yaml", f"key {key}" if key else "top level", msg))
     return out
 
 
+def _range_text(schema: dict) -> str:
+    lo = schema.get("minimum", schema.get("exclusiveMinimum"))
+    hi = schema.get("maximum", schema.get("exclusiveMaximum"))
+    left = "[" if "minimum" in schema else "("
+    right = "]" if "maximum" in schema else ")"
+    return f"{left}{lo:g}, {hi:g}{right}" if lo is not None and hi is not None else \
+        (f">= {lo:g}" if lo is not None else f"<= {hi:g}")
+
+
 # --- helpers -----------------------------------------------------------------------------
 
 def _suggest(value: str, options: tuple[str, ...] | list[str]) -> str:
+    """``"; did you mean 'x'?"`` for the closest of ``options``, else ``""``."""
+    return _suggest_cached(value, tuple(options))
+
+
+@lru_cache(maxsize=4096)
+def _suggest_cached(value: str, options: tuple[str, ...]) -> str:
     close = difflib.get_close_matches(value, list(options), n=1, cutoff=0.6)
     return f"; did you mean {close[0]!r}?" if close else ""
 
@@ -213,29 +368,58 @@ def _parse_float(cell: str) -> float | None:
         return None
 
 
-def check_relpath(root: Path, rel: str) -> tuple[Path | None, str | None]:
+def check_relpath(root: Path, rel: str, *, root_real: str | None = None,
+                  dir_cache: dict[str, str] | None = None) -> tuple[Path | None, str | None]:
     """Resolve a dataset-relative path; ``(path, None)`` or ``(None, reason)``.
 
     Rejects empty, absolute (POSIX or Windows), ``..``-escaping and symlinked-out paths.
-    Existence is not checked here.
+    Existence is not checked here. ``root_real``: ``os.path.realpath(root)`` when the
+    caller resolves many paths of one dataset (saves resolving the folder each time);
+    ``dir_cache``: a dict the caller keeps for one validation, the resolved folders of the
+    paths seen so far (a big trial table then costs one ``lstat`` per file).
     """
+    p, why = _check_relpath_str(root, rel, root_real, dir_cache)
+    return (Path(p) if p is not None else None), why
+
+
+def _check_relpath_str(root: Path, rel: str, root_real: str | None,
+                       dir_cache: dict[str, str] | None) -> tuple[str | None, str | None]:
     if rel.strip() == "":
         return None, "empty path"
     if "\x00" in rel:
         return None, f"path {rel!r} contains a NUL character"
-    if PurePosixPath(rel).is_absolute() or PureWindowsPath(rel).is_absolute() or \
-            PureWindowsPath(rel).drive:
+    if rel.startswith("/") or ntpath.splitdrive(rel)[0]:  # POSIX, drive or UNC path
         return None, f"absolute path {rel!r}; paths must be relative to the dataset folder"
     if "\\" in rel:
         return None, f"path {rel!r} uses backslashes; use forward slashes"
-    root_res = root.resolve()
-    lexical = Path(os.path.normpath(root_res / rel))
-    if not lexical.is_relative_to(root_res):
+    # string paths (os.path), not pathlib: this runs once per trial and per file, and
+    # pathlib's parsing dominated validation of big trial tables
+    root_res = root_real if root_real is not None else os.path.realpath(root)
+    inside = root_res.rstrip(os.sep) + os.sep
+    joined = os.path.join(root_res, rel)
+    if not (os.path.normpath(joined) + os.sep).startswith(inside):
         return None, f"path {rel!r} escapes the dataset folder"
-    resolved = (root_res / rel).resolve()
-    if not resolved.is_relative_to(root_res):
+    resolved = _realpath(joined, dir_cache)
+    if not (resolved + os.sep).startswith(inside):
         return None, f"path {rel!r} resolves outside the dataset folder (symlink to {resolved})"
     return resolved, None
+
+
+def _realpath(path: str, dir_cache: dict[str, str] | None) -> str:
+    """``os.path.realpath(path)``; with ``dir_cache``, the parent folder is resolved once
+    and only the last component is looked at again (followed fully if it is a symlink)."""
+    head, tail = os.path.split(path)
+    if dir_cache is None or tail in ("", ".", ".."):
+        return os.path.realpath(path)
+    d = dir_cache.get(head)
+    if d is None:
+        d = dir_cache[head] = os.path.realpath(head)
+    candidate = os.path.join(d, tail)
+    try:
+        link = stat.S_ISLNK(os.lstat(candidate).st_mode)
+    except OSError:
+        link = False  # does not exist: realpath would give the same path
+    return os.path.realpath(candidate) if link else candidate
 
 
 def file_kind(rel: str) -> str:
@@ -325,15 +509,32 @@ def _check_trials(root: Path, probs: list[Problem]) -> list[TrialRow]:
     seen_ids: dict[str, int] = {}
     seen_files: dict[str, int] = {}
 
+    columns = {c: df[c].tolist() for c in df.columns}  # plain lists: df.at per cell is slow
+    empty = [""] * len(df)
+
     def cell(i: int, c: str) -> str:
-        return df.at[i, c] if c in df.columns else ""
+        return columns.get(c, empty)[i]
+
+    root_real = os.path.realpath(root)
+    resolved: dict[str, tuple[str | None, str | None, bool]] = {}
+    dir_cache: dict[str, str] = {}
+
+    def resolve(rel: str) -> tuple[Path | None, str | None, bool]:
+        """check_relpath + is_file, once per distinct path of the table."""
+        hit = resolved.get(rel)
+        if hit is None:
+            p, why = _check_relpath_str(root, rel, root_real, dir_cache)
+            hit = resolved[rel] = (p, why, p is not None and os.path.isfile(p))
+        return hit
+
+    has = set(df.columns)
 
     for i in range(len(df)):
         r = i + 2
         tr = TrialRow(r, cell(i, "trial"), cell(i, "experiment"), cell(i, "setup"),
                       np.nan, np.nan, np.nan, cell(i, "file"), cell(i, "calibration"))
         loc = f"row {r}, column "
-        if "trial" in df.columns:
+        if "trial" in has:
             if tr.trial == "":
                 probs.append(Problem(f, loc + "trial", "empty trial id"))
                 tr.usable = False
@@ -345,11 +546,11 @@ def _check_trials(root: Path, probs: list[Problem]) -> list[TrialRow]:
                                      f"(also in row {seen_ids[tr.trial]})"))
             seen_ids.setdefault(tr.trial, r)
         exp_ok = tr.experiment in EXPERIMENTS
-        if "experiment" in df.columns and not exp_ok:
+        if "experiment" in has and not exp_ok:
             probs.append(Problem(f, loc + "experiment",
                                  f"unknown experiment {tr.experiment!r} (expected one of "
                                  f"{', '.join(EXPERIMENTS)}){_suggest(tr.experiment, EXPERIMENTS)}"))
-        if "setup" in df.columns and tr.setup not in SETUPS:
+        if "setup" in has and tr.setup not in SETUPS:
             probs.append(Problem(f, loc + "setup", f"unknown setup {tr.setup!r} (expected one "
                                  f"of {', '.join(SETUPS)}){_suggest(tr.setup, SETUPS)}"))
         elif exp_ok and tr.setup not in ALLOWED_SETUPS[tr.experiment]:
@@ -359,7 +560,7 @@ def _check_trials(root: Path, probs: list[Problem]) -> list[TrialRow]:
         driven = tr.experiment in DRIVEN
         # numbers
         for c in ("frequency_hz", "amplitude", "rate_hz"):
-            if c not in df.columns:
+            if c not in has:
                 continue
             s = cell(i, c)
             if s == "":
@@ -370,7 +571,7 @@ def _check_trials(root: Path, probs: list[Problem]) -> list[TrialRow]:
             else:
                 setattr(tr, c, v)
         fs, amp_s, rate_s = cell(i, "frequency_hz"), cell(i, "amplitude"), cell(i, "rate_hz")
-        if exp_ok and "frequency_hz" in df.columns:
+        if exp_ok and "frequency_hz" in has:
             if driven and fs == "":
                 probs.append(Problem(f, loc + "frequency_hz", f"missing drive frequency "
                                      f"({tr.experiment} is driven; give frequency_hz > 0)"))
@@ -380,7 +581,7 @@ def _check_trials(root: Path, probs: list[Problem]) -> list[TrialRow]:
             elif not driven and fs != "":
                 probs.append(Problem(f, loc + "frequency_hz", f"must be empty for "
                                      f"{tr.experiment} (the robot is not driven), got {fs!r}"))
-        if exp_ok and "amplitude" in df.columns:
+        if exp_ok and "amplitude" in has:
             a = tr.amplitude
             if driven and amp_s == "":
                 probs.append(Problem(f, loc + "amplitude", "missing amplitude (fraction of full "
@@ -392,7 +593,7 @@ def _check_trials(root: Path, probs: list[Problem]) -> list[TrialRow]:
             elif not driven and amp_s != "" and np.isfinite(a) and a != 0.0:
                 probs.append(Problem(f, loc + "amplitude", f"must be empty or 0 for "
                                      f"{tr.experiment} (the robot is not driven), got {amp_s!r}"))
-        if "rate_hz" in df.columns:
+        if "rate_hz" in has:
             if rate_s == "":
                 probs.append(Problem(f, loc + "rate_hz", "missing rate_hz (camera frame rate or "
                                      "force sampling rate, > 0)"))
@@ -404,42 +605,88 @@ def _check_trials(root: Path, probs: list[Problem]) -> list[TrialRow]:
                                  f"{MIN_SAMPLES_PER_CYCLE:g} x frequency_hz ({tr.frequency_hz:g}); "
                                  "a drive cycle cannot be resolved (columns swapped?)"))
         # files
-        if "file" in df.columns:
+        duplicate = False
+        if "file" in has:
             if tr.file == "":
                 probs.append(Problem(f, loc + "file", "empty file path"))
                 tr.usable = False
             else:
-                p, why = check_relpath(root, tr.file)
+                p, why, is_file = resolve(tr.file)
                 if why:
                     probs.append(Problem(f, loc + "file", why))
                     tr.usable = False
-                elif not p.is_file():
+                elif not is_file:
                     probs.append(Problem(f, loc + "file", f"file {tr.file!r} not found"))
                     tr.usable = False
                 else:
-                    key = p.as_posix()
+                    key = p
                     if key in seen_files:
                         probs.append(Problem(f, loc + "file", f"file {tr.file!r} is also used "
                                              f"by row {seen_files[key]}"))
+                        duplicate = True
                     seen_files.setdefault(key, r)
                 if exp_ok and tr.usable:
                     kind = file_kind(tr.file)
                     if kind not in FILE_KINDS[tr.experiment]:
-                        probs.append(Problem(f, loc + "file", _kind_message(tr, kind, p)))
+                        probs.append(Problem(f, loc + "file",
+                                             _kind_message(tr, kind, Path(p) if p else None)))
                         tr.usable = False
+                if duplicate:
+                    tr.usable = False  # its data file is checked with the first row
         else:
             tr.usable = False
         if tr.calibration:
-            p, why = check_relpath(root, tr.calibration)
+            p, why, is_file = resolve(tr.calibration)
             if why:
                 probs.append(Problem(f, loc + "calibration", why))
-            elif not p.is_file():
+            elif not is_file:
                 probs.append(Problem(f, loc + "calibration",
                                      f"calibration file {tr.calibration!r} not found"))
         if not exp_ok:
             tr.usable = False
         rows.append(tr)
+    _check_rates(rows, probs)
     return rows
+
+
+RATE_CONDITION_RATIO = 1.25
+"""A trial whose ``rate_hz`` differs by more than this factor from the most common
+``rate_hz`` of the other trials of its condition gets a warning (see
+:func:`_check_rates`)."""
+
+
+def _check_rates(rows: list[TrialRow], probs: list[Problem]) -> None:
+    """Warn about a trial whose frame/sampling rate is out of line with its condition.
+
+    A condition is (experiment, setup, frequency_hz, amplitude). Speeds scale with
+    ``rate_hz``, so a mistyped rate (one trial at 1000 Hz among 500 Hz ones) doubles that
+    trial's speed. It is a warning, not an error: a lab may film one trial faster on
+    purpose, and then the data are right; the report and the run log name the trial, its
+    rate and the usual one so a mistake is caught. The reference is the most common rate
+    of the condition (on a tie, the first trial's); one pass over the table."""
+    from collections import Counter
+
+    groups: dict[tuple, list[TrialRow]] = {}
+    for tr in rows:
+        if tr.experiment in EXPERIMENTS and np.isfinite(tr.rate_hz) and tr.rate_hz > 0:
+            key = (tr.experiment, tr.setup, tr.frequency_hz if np.isfinite(tr.frequency_hz)
+                   else None, tr.amplitude if np.isfinite(tr.amplitude) else None)
+            groups.setdefault(key, []).append(tr)
+    for (exp, setup, freq, amp), members in groups.items():
+        if len(members) < 2:
+            continue
+        # the most common rate; on a tie the one seen first (Counter keeps insertion order)
+        usual, n_usual = Counter(t.rate_hz for t in members).most_common(1)[0]
+        cond = f"{exp}, {setup}" + (f", {freq:g} Hz" if freq is not None else "") + \
+            (f", amplitude {amp:g}" if amp is not None else "")
+        for t in members:
+            ratio = t.rate_hz / usual
+            if ratio > RATE_CONDITION_RATIO or ratio < 1.0 / RATE_CONDITION_RATIO:
+                probs.append(Problem("trials.csv", f"row {t.row}, column rate_hz",
+                                     f"rate_hz {t.rate_hz:g} is {ratio:.3g} x the {usual:g} Hz "
+                                     f"of {n_usual} other trial(s) of the same condition "
+                                     f"({cond}); speeds scale with rate_hz: check it (used "
+                                     "as given)", WARNING))
 
 
 def _kind_message(tr: TrialRow, kind: str, path: Path | None) -> str:
