@@ -10,36 +10,41 @@ min_version("9.0")
 configfile: str(Path(workflow.basedir) / "config" / "config.yaml")
 
 
-_INTEGER_KEYS = ("n_resamples", "seed", "n")  # integer-typed in the config schema
+def _check_config(cfg):
+    """Check the config before anything is planned, from its schema (one place for every
+    key): strings from `--config key=value` become the schema's numbers (integral floats
+    the integer; non-finite numbers refused), unknown keys are refused with a did-you-mean
+    hint, then Snakemake's validation (types, ranges, defaults)."""
+    import yaml
+
+    from threep_analysis.io.schema_walk import coerce_numbers, unknown_keys
+
+    schema_path = Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml"
+    schema = yaml.safe_load(schema_path.read_text(encoding="utf-8"))
+    problems = coerce_numbers(cfg, schema)
+    for where, key, allowed, hint in unknown_keys(cfg, schema):
+        full = f"{where}.{key}" if where else key
+        level = f"in {where}" if where else "at the top level"
+        problems.append(f"{full}: unknown key {key!r} (allowed {level}: "
+                        f"{', '.join(allowed)}){hint}")
+    if not problems:  # types and ranges, named by key (Snakemake's message is a dump)
+        import jsonschema
+
+        for e in jsonschema.Draft202012Validator(schema).iter_errors(cfg):
+            key = ".".join(str(x) for x in e.absolute_path) or "top level"
+            what = {"integer": "an integer (a whole number)", "number": "a number",
+                    "string": "a text", "object": "a mapping"}
+            if e.validator == "type" and e.validator_value in what:
+                problems.append(f"{key}: must be {what[e.validator_value]}, got {e.instance!r}")
+            else:
+                problems.append(f"{key}: {e.message}")
+    if problems:
+        lines = "\n".join(f"config: {p}" for p in problems)
+        raise WorkflowError(f"{lines}\n(see config/config.yaml for every key)")
+    validate(cfg, schema="../schemas/config.schema.yaml")
 
 
-def _coerce_cli_numbers(cfg):
-    """`--config key=value` delivers strings (or YAML-parsed ints): turn them into the
-    schema's number types: integers for the integer keys, floats otherwise (so 35 and 35.0
-    are the same threshold and do not re-run jobs); non-finite numbers are refused."""
-    import math
-
-    for key, val in list(cfg.items()):
-        if isinstance(val, dict):
-            _coerce_cli_numbers(val)
-            continue
-        if key in ("dataset", "raw_dir", "results_dir", "truth_dir", "dir", "trials"):
-            continue
-        if isinstance(val, str):
-            try:
-                val = float(val)
-            except ValueError:
-                continue  # left for the schema to report
-        if isinstance(val, bool) or not isinstance(val, int | float):
-            continue
-        if not math.isfinite(val):
-            raise WorkflowError(f"config {key}: must be a finite number, got {val}")
-        cfg[key] = int(val) if key in _INTEGER_KEYS and float(val).is_integer() else \
-            (val if key in _INTEGER_KEYS else float(val))
-
-
-_coerce_cli_numbers(config)
-validate(config, schema="../schemas/config.schema.yaml")
+_check_config(config)
 
 PY = sys.executable
 DATASET = config["dataset"]
@@ -51,6 +56,32 @@ _vt = config["viewer"]["trials"]
 VIEWER_TRIALS = _vt if isinstance(_vt, str) else ",".join(_vt)
 
 
+def _check_results_dir():
+    """Outputs never go into raw data: refuse a results folder that is raw_dir itself, that
+    overlaps the dataset folder, or that lies inside any dataset folder under raw_dir (one
+    with a dataset.yaml or trials.csv)."""
+    raw_root = Path(config["raw_dir"]).resolve()
+    res_dir = Path(config["results_dir"]).resolve()
+    res, raw = RES.resolve(), RAW.resolve()
+    bad = res_dir == raw_root or res.is_relative_to(raw) or raw.is_relative_to(res)
+    if not bad and res_dir.is_relative_to(raw_root):
+        for d in (res_dir, *res_dir.parents):
+            if d == raw_root:
+                break
+            if (d / "dataset.yaml").exists() or (d / "trials.csv").exists():
+                bad = True
+                break
+    if bad:
+        raise WorkflowError(
+            f"config results_dir={config['results_dir']!r}: the results of dataset "
+            f"'{DATASET}' would be written to {RES}, into raw data under "
+            f"raw_dir={config['raw_dir']!r}; raw data are read only: choose a results_dir "
+            "outside the dataset folders (default: results)")
+
+
+_check_results_dir()
+
+
 def _load_trials():
     """Read trials.csv with the validator's own reader (cells stripped, BOM and blank lines
     handled) and schema-check it row by row; full checks run in the ingest jobs. Any
@@ -60,7 +91,8 @@ def _load_trials():
         return None  # reported by all_outputs(), so --lint and --help still work
     import re
 
-    from threep_analysis.io.validate import format_report, read_trials_raw, validate_dataset
+    from threep_analysis.io.validate import (errors, format_report, read_trials_raw,
+                                             validate_dataset)
 
     df, issues = read_trials_raw(path)
     try:
@@ -68,7 +100,7 @@ def _load_trials():
             raise ValueError("; ".join(f"{i.location}: {i.message}" for i in issues))
         validate(df, schema="../schemas/trials.schema.yaml")
     except Exception as exc:  # unreadable or off-schema: show the full validation report
-        problems = validate_dataset(RAW)
+        problems = errors(validate_dataset(RAW))
         if problems:
             raise WorkflowError(format_report(problems, RAW)) from None
         text = str(exc)
@@ -82,6 +114,28 @@ def _load_trials():
 
 
 TRIALS = _load_trials()
+
+
+def _check_viewer_trials():
+    """Every trial named in viewer.trials must be a locomotion trial of the table: refused
+    while planning, before any job runs (not after the run, with the old index deleted)."""
+    if TRIALS is None or isinstance(_vt, str):
+        return
+    from threep_analysis.io.validate import _suggest
+
+    loc = [t for t, e in zip(TRIALS["trial"], TRIALS["experiment"]) if e == "locomotion"]
+    known = set(loc)
+    bad = [t for t in _vt if t not in known]
+    if bad:
+        table = RAW / "trials.csv"
+        lines = [f"config viewer.trials: {t!r} is not a locomotion trial of {table}"
+                 f"{_suggest(t, loc)}" for t in bad]
+        text = "\n".join(lines)
+        raise WorkflowError(f"{text}\n({len(loc)} locomotion trials; or use "
+                            "viewer.trials=default / all)")
+
+
+_check_viewer_trials()
 
 
 def _plan():
@@ -102,10 +156,16 @@ TRACKED = [e for e in ("locomotion", "stopping", "transmission_bench", "transmis
 def _camera_calibrations():
     """Calibration files the dataset names: dataset.yaml's cameras and trials.csv's
     optional per-trial `calibration` column (outside calibration/ too)."""
-    from threep_analysis.io.validate import load_yaml
+    from threep_analysis.io.validate import YamlLimitIssue, load_yaml
 
     files = set()
-    meta, _ = load_yaml(RAW / "dataset.yaml")  # the project's safe loader; problems: ingest
+    # the project's bounded safe loader; a file over its size/depth/alias limits stops the
+    # planning here (other problems are reported by the ingest jobs)
+    meta, issues = load_yaml(RAW / "dataset.yaml")
+    for i in issues:
+        if isinstance(i, YamlLimitIssue):
+            where = f", {i.location}" if i.location else ""
+            raise WorkflowError(f"{RAW / 'dataset.yaml'}{where}: {i.message}")
     cams = ((meta.get("instruments") or {}).get("cameras") or {}) if isinstance(meta, dict) else {}
     cal = cams.get("calibration") if isinstance(cams, dict) else None
     if isinstance(cal, str) and cal.strip():

@@ -31,16 +31,20 @@ properties:
         default: 0.05
         description: effect size a narrow-band speed dip needs, as a fraction of the line through its neighbours (0 = significance only)
     required: [dip_min_rel_depth]
+    additionalProperties: false
   bootstrap:
     type: object
     properties:
       n_resamples:
         type: integer
         minimum: 100
+        maximum: 1000000
       seed:
         type: integer
         minimum: 0
+        maximum: 4294967295
     required: [n_resamples, seed]
+    additionalProperties: false
   viewer:
     type: object
     properties:
@@ -52,12 +56,14 @@ properties:
             items: {type: string, minLength: 1}
             minItems: 1
     required: [trials]
+    additionalProperties: false
   gap_benchmark:
     type: object
     properties:
-      n: {type: integer, minimum: 1}
-      seed: {type: integer, minimum: 0}
+      n: {type: integer, minimum: 1, maximum: 10000}
+      seed: {type: integer, minimum: 0, maximum: 4294967295}
       dir: {type: string}
     required: [n, seed, dir]
+    additionalProperties: false
 required: [gap_benchmark, dataset, raw_dir, results_dir, claw_threshold_mm_s, bootstrap, viewer]
 additionalProperties: false
