@@ -101,6 +101,107 @@ def test_workflow_non_utf8_trials_csv(tmp_path, tiny):
     _workflow_fails(tmp_path, tiny, "trials.csv", "decode")
 
 
+# --- metadata and config, refused while the workflow is parsed (before any job) ----------
+
+
+def _planning_fails(tmp_path: Path, raw: Path, *needles: str, config=(),
+                    results: Path | None = None) -> str:
+    """``snakemake -n`` on ``raw`` stops while parsing: exit != 0, every needle in its
+    output, a WorkflowError and no Python traceback, and no job planned or run."""
+    res_root = results or tmp_path / "results"
+    res = run_snakemake(tmp_path / "work", raw.name, raw.parent, res_root, "-n",
+                        str(res_root / raw.name / "summary.json"), check=False, config=config)
+    text = res.stdout + res.stderr
+    assert res.returncode != 0, text[-2000:]
+    assert "Traceback" not in text and "WorkflowError" in text, text[-3000:]
+    assert "Job stats" not in text, text[-3000:]
+    for n in needles:
+        assert n in text, (n, text[-3000:])
+    return text
+
+
+@pytest.mark.parametrize("bad", ["alias_bomb", "deep_nesting"])
+def test_workflow_refuses_unbounded_yaml_while_parsing(tmp_path, tiny, bad):
+    """An alias bomb or 3000 nested '[' in dataset.yaml: one WorkflowError naming the
+    file, the line and the limit while Snakemake parses the workflow (common.smk reads
+    dataset.yaml for the calibration paths); no MemoryError, no RecursionError."""
+    import test_validate as V
+
+    (V._alias_bomb if bad == "alias_bomb" else V._deep_nesting)(tiny)
+    needle = ("dataset.yaml, line 6: more than 100000 values once YAML aliases"
+              if bad == "alias_bomb" else "dataset.yaml, line 42: nested more than 20 levels")
+    text = _planning_fails(tmp_path, tiny, needle)
+    assert "MemoryError" not in text and "RecursionError" not in text
+
+
+@pytest.mark.parametrize("item, needle", [
+    ("dip_min_rel_dept=0.1", "config: dip_min_rel_dept: unknown key 'dip_min_rel_dept' "
+     "(allowed at the top level: bootstrap, claw_threshold_mm_s, dataset, gap_benchmark, "
+     "locomotion, raw_dir, results_dir, truth_dir, viewer); did you mean "
+     "'locomotion.dip_min_rel_depth'?"),
+    ("locomotion={dip_min_rel_depth: 0.1, dip_min_rel_dept: 0.2}",
+     "config: locomotion.dip_min_rel_dept: unknown key 'dip_min_rel_dept' (allowed in "
+     "locomotion: dip_min_rel_depth); did you mean 'dip_min_rel_depth'?"),
+    ("bootstrap={n_resamples: 2000.5, seed: 0}",
+     "config: bootstrap.n_resamples: must be an integer (a whole number), got 2000.5"),
+    ("claw_threshold_mm_s=nan", "config: claw_threshold_mm_s: must be a finite number, got nan"),
+    ("claw_threshold_mm_s=1e400",
+     "config: claw_threshold_mm_s: must be a finite number, got inf"),
+    ("viewer={trials: [loc_fre_f050]}", "config viewer.trials: 'loc_fre_f050' is not a "
+     "locomotion trial of"),
+    ("viewer={trials: [drag_1]}", "config viewer.trials: 'drag_1' is not a locomotion trial"),
+])
+def test_workflow_refuses_bad_config_while_parsing(tmp_path, tiny, item, needle):
+    text = _planning_fails(tmp_path, tiny, needle, config=(item,))
+    if "loc_fre" in item:
+        assert "did you mean 'loc_free_f050'?" in text
+
+
+def test_workflow_integral_float_config_is_the_integer(tmp_path, tiny):
+    """``n_resamples: 2000.0`` is 2000: the dry run plans (and the command says 2000)."""
+    res = run_snakemake(tmp_path / "work", tiny.name, tiny.parent, tmp_path / "results",
+                        "-n", "-p", str(tmp_path / "results" / "tiny" / "summary.json"),
+                        config=("bootstrap={n_resamples: 2000.0, seed: 0}",))
+    out = res.stdout + res.stderr
+    assert "--n-boot 2000 --seed 0" in out and "--n-boot 2000." not in out
+
+
+def test_workflow_viewer_trial_checked_before_any_job(tmp_path, tiny):
+    """An unknown viewer trial stops the run before any job: the previous viewer index is
+    still there, nothing else was built."""
+    index = tmp_path / "results" / "tiny" / "viewer" / "index.json"
+    index.parent.mkdir(parents=True)
+    index.write_text("{}")
+    res = run_snakemake(tmp_path / "work", tiny.name, tiny.parent, tmp_path / "results",
+                        "all", check=False, config=("viewer={trials: [nope]}",))
+    assert res.returncode != 0 and "'nope' is not a locomotion trial" in res.stderr
+    assert index.read_text() == "{}"
+    assert sorted(p.name for p in (tmp_path / "results").rglob("*") if p.is_file()) == \
+        ["index.json"]
+
+
+@pytest.mark.parametrize("where", ["raw_dir", "dataset", "other_dataset"])
+def test_workflow_refuses_results_inside_raw_data(tmp_path, tiny, where):
+    """results_dir = raw_dir (outputs planned under raw/<dataset>/), inside the dataset
+    folder, or inside another dataset folder under raw_dir: refused while parsing."""
+    other = make_good_dataset(tiny.parent / "other")
+    results = {"raw_dir": tiny.parent, "dataset": tiny / "out",
+               "other_dataset": other / "results"}[where]
+    _planning_fails(tmp_path, tiny, f"config results_dir='{results}'", "into raw data under",
+                    "choose a results_dir outside the dataset folders", results=results)
+    assert not (results / "tiny" / "logs").exists()
+
+
+def test_workflow_refuses_non_finite_metadata(tmp_path, tiny):
+    """``robot.mass_mg: .nan`` (which passed the schema and broke the friction stage with a
+    TypeError after tracks were written) stops the ingest jobs with the key named."""
+    H.edit_meta(tiny, lambda m: m["robot"].__setitem__("mass_mg", float("nan")))
+    _workflow_fails(tmp_path, tiny, "[ingest] bad input",
+                    "dataset.yaml, key robot.mass_mg: must be a finite number, got nan")
+    assert not (tmp_path / "results" / "tiny" / "tracks").exists() or not any(
+        (tmp_path / "results" / "tiny" / "tracks").iterdir())
+
+
 # --- safety -------------------------------------------------------------------------------
 
 

@@ -227,6 +227,63 @@ def _not_a_folder(r):
     r.write_text("not a folder")
 
 
+def _yaml_text(old, new):
+    """Replace text in dataset.yaml (for spellings yaml.safe_dump would not write)."""
+    def f(r):
+        p = r / "dataset.yaml"
+        text = p.read_text()
+        assert old in text, old
+        p.write_text(text.replace(old, new, 1))
+    return f
+
+
+def _rename_key(new, *keys):
+    def f(r):
+        m = _meta(r)
+        cur = m
+        for k in keys[:-1]:
+            cur = cur[k]
+        cur[new] = cur.pop(keys[-1])
+        _save_meta(r, m)
+    return f
+
+
+ALIAS_BOMB = "a0: &a0 [x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"a{k}: &a{k} [{', '.join([f'*a{k - 1}'] * 9)}]\n" for k in range(1, 10))
+"""The billion-laughs alias bomb: ``*a9`` expands to 9^10 scalars."""
+
+
+def _alias_bomb(r):
+    text = (r / "dataset.yaml").read_text().replace("name: io-test", "name: *a9")
+    (r / "dataset.yaml").write_text(ALIAS_BOMB + text)
+
+
+def _deep_nesting(r):
+    with (r / "dataset.yaml").open("a") as fh:
+        fh.write("deep: " + "[" * 3000 + "]" * 3000 + "\n")
+
+
+def _too_large(r):
+    with (r / "dataset.yaml").open("a") as fh:
+        fh.write("# " + "x" * 1_100_000 + "\n")
+
+
+def _rate_doubled(r):
+    """A second trial of condition (locomotion, tunnel, 30 Hz, 1) with twice the rate."""
+    src = r / LOC2D
+    shutil.copy(src, src.with_name("loc_tunnel_f030bxypts.csv"))
+    df = _trials(r)
+    row = df[df["trial"] == "loc_tunnel_f030"].copy()
+    row["trial"], row["file"] = "loc_tunnel_f030b", "tracks/loc_tunnel_f030bxypts.csv"
+    row2 = row.copy()
+    row2["trial"], row2["file"] = "loc_tunnel_f030c", "tracks/loc_tunnel_f030cxypts.csv"
+    shutil.copy(src, src.with_name("loc_tunnel_f030cxypts.csv"))
+    row2["rate_hz"] = "1200"
+    _save_trials(r, pd.concat([df, row, row2], ignore_index=True))
+
+
+NAN, INF = float("nan"), float("inf")
+
 CASES = [
     ("dataset_yaml_missing", lambda r: (r / "dataset.yaml").unlink(), "dataset.yaml", "missing"),
     ("trials_csv_missing", lambda r: (r / "trials.csv").unlink(), "trials.csv", "missing"),
@@ -329,6 +386,65 @@ CASES = [
      "instruments.stage.speed_mm_s"),
     ("tracks_in_metres", _xyz_scale(1e-3), LOC3D, "in mm?"),
     ("calibration_in_metres", _cal_metres, LOC2D, "in mm?"),
+    # bounded YAML (size, depth, aliases): refused before any object is built
+    ("yaml_alias_bomb", _alias_bomb, "dataset.yaml",
+     "line 6: more than 100000 values once YAML aliases (*name) are expanded"),
+    ("yaml_deep_nesting", _deep_nesting, "dataset.yaml",
+     "line 42: nested more than 20 levels deep"),
+    ("yaml_too_large", _too_large, "dataset.yaml", "file is larger than 1000000 bytes"),
+    # unknown keys, with a did-you-mean hint
+    ("yaml_unknown_key_stag", _rename_key("stag", "instruments", "stage"), "dataset.yaml",
+     "key instruments.stag: unknown key 'stag' (allowed in instruments: bench_camera, "
+     "cameras, force_sensor, stage); did you mean 'stage'?"),
+    ("yaml_unknown_top_key", _rename_key("nmae", "name"), "dataset.yaml",
+     "key nmae: unknown key 'nmae' (allowed at the top level"),
+    ("yaml_unknown_robot_key", _rename_key("mass_g", "robot", "mass_mg"), "dataset.yaml",
+     "key robot.mass_g: unknown key 'mass_g'"),
+    ("yaml_unknown_point_role", _set_key("pt2", "points", "locomotion", "claw_frnt"),
+     "dataset.yaml", "key points.locomotion.claw_frnt: unknown key 'claw_frnt' (allowed in "
+     "points.locomotion: body, claw_front, claw_rear); did you mean 'claw_front'?"),
+    ("yaml_unknown_camera_key_wrong_level", _set_key(2.3, "instruments", "cameras",
+                                                     "speed_mm_s"), "dataset.yaml",
+     "did you mean 'instruments.stage.speed_mm_s'?"),
+    # non-finite and absurd numbers (every number of the schema has a physical range)
+    ("yaml_mass_nan", _set_key(NAN, "robot", "mass_mg"), "dataset.yaml",
+     "key robot.mass_mg: must be a finite number, got nan"),
+    ("yaml_mass_inf", _set_key(INF, "robot", "mass_mg"), "dataset.yaml",
+     "key robot.mass_mg: must be a finite number, got inf"),
+    ("yaml_mass_1e400", _yaml_text("mass_mg: 500.0", "mass_mg: 1e400"), "dataset.yaml",
+     "key robot.mass_mg: must be a finite number, got inf"),
+    ("yaml_mass_absurd", _set_key(5e7, "robot", "mass_mg"), "dataset.yaml",
+     "key robot.mass_mg: 50000000.0 is outside the physical range (0, 1e+06]"),
+    ("yaml_mass_negative", _set_key(-500.0, "robot", "mass_mg"), "dataset.yaml",
+     "key robot.mass_mg: -500.0 is outside the physical range"),
+    ("yaml_mm_per_px_nan", _set_key(NAN, "instruments", "bench_camera", "mm_per_px"),
+     "dataset.yaml", "key instruments.bench_camera.mm_per_px: must be a finite number"),
+    ("yaml_image_height_nan", _set_key([NAN, NAN], "instruments", "cameras",
+                                       "image_height_px"), "dataset.yaml",
+     "key instruments.cameras.image_height_px[1]: must be a finite number, got nan"),
+    ("yaml_image_height_zero", _set_key([1024, 0], "instruments", "cameras",
+                                        "image_height_px"), "dataset.yaml",
+     "key instruments.cameras.image_height_px[1]: 0 is outside the physical range"),
+    ("yaml_alpha0_nan", _set_key(NAN, "robot", "alpha0_deg"), "dataset.yaml",
+     "key robot.alpha0_deg: must be a finite number"),
+    ("yaml_alpha0_90", _set_key(90.0, "robot", "alpha0_deg"), "dataset.yaml",
+     "key robot.alpha0_deg: 90.0 is outside the physical range (0, 90)"),
+    ("yaml_rating_zero", _set_key(0, "instruments", "force_sensor", "rating_mN"),
+     "dataset.yaml", "key instruments.force_sensor.rating_mN: 0 is outside"),
+    ("yaml_stage_speed_nan", _set_key(NAN, "instruments", "stage", "speed_mm_s"),
+     "dataset.yaml", "key instruments.stage.speed_mm_s: must be a finite number"),
+    # integers written as floats: integral accepted as the integer, others refused
+    ("yaml_count_non_integral", _set_key(2.5, "instruments", "cameras", "count"),
+     "dataset.yaml", "key instruments.cameras.count: must be of type integer, got 2.5 "
+     "(a whole number)"),
+    ("yaml_count_float_is_checked", _set_key(3.0, "instruments", "cameras", "count"), CAL,
+     "2 camera column(s) but dataset.yaml instruments.cameras.count is 3"),
+    ("yaml_count_zero", _set_key(0, "instruments", "cameras", "count"), "dataset.yaml",
+     "key instruments.cameras.count: 0 is outside the physical range [1, 16]"),
+    # frame rate against the other trials of the condition (a warning: data are used)
+    ("rate_doubled_in_condition", _rate_doubled, "trials.csv",
+     "row 9, column rate_hz: warning: rate_hz 1200 is 2 x the 600 Hz of 2 other trial(s) "
+     "of the same condition (locomotion, tunnel, 30 Hz, amplitude 1)"),
 ]
 
 
@@ -479,3 +595,150 @@ def test_odd_yaml_never_raises(good, text):
     (good / "dataset.yaml").write_text(text)
     problems = validate_dataset(good)
     assert problems and all(p.file for p in problems)
+
+
+# ---------------------------------------------------------------- metadata as a class
+
+
+def test_integral_float_is_read_as_the_integer(good):
+    """``count: 2.0`` is the integer 2 for every later check (and for load_dataset)."""
+    from threep_analysis.io.dataset import load_dataset
+
+    _set_key(2.0, "instruments", "cameras", "count")(good)
+    assert "count: 2.0" in (good / "dataset.yaml").read_text()
+    assert validate_dataset(good) == []
+    count = load_dataset(good).meta["instruments"]["cameras"]["count"]
+    assert count == 2 and isinstance(count, int)
+
+
+def _bounded(sub: dict) -> bool:
+    return ({"minimum", "exclusiveMinimum"} & set(sub)
+            and {"maximum", "exclusiveMaximum"} & set(sub)) or "const" in sub
+
+
+def test_every_number_in_the_schemas_has_a_physical_range():
+    """Each number/integer key of dataset.yaml's and the config's schema has a lower and an
+    upper bound (NaN/inf are refused separately, for every key, by schema_walk.non_finite)."""
+    from workflow_helpers import REPO
+
+    from threep_analysis.io.schema_walk import numeric_leaves
+    from threep_analysis.io.validate import dataset_schema
+
+    config_schema = yaml.safe_load((REPO / "workflow/schemas/config.schema.yaml").read_text())
+    for schema in (dataset_schema(), config_schema):
+        leaves = list(numeric_leaves(schema))
+        assert len(leaves) >= 5
+        unbounded = [path for path, sub in leaves if not _bounded(sub)]
+        assert unbounded == []
+
+
+def test_every_mapping_of_the_dataset_schema_is_closed():
+    from threep_analysis.io.validate import dataset_schema
+
+    def walk(s, path):
+        if isinstance(s, dict):
+            if s.get("type") == "object":
+                yield path, s.get("additionalProperties")
+            for k, v in (s.get("properties") or {}).items():
+                yield from walk(v, f"{path}.{k}")
+    open_maps = [p for p, extra in walk(dataset_schema(), "") if extra is not False]
+    assert open_maps == []
+
+
+def test_shipped_metadata_passes_the_strict_schemas():
+    """The virtual lab's dataset.yaml, config/config.yaml and the demo use only keys the
+    schemas list (the schemas were closed; nothing legitimate may be refused)."""
+    import jsonschema
+    from workflow_helpers import REPO
+
+    from threep_analysis.io.schema_walk import non_finite, unknown_keys
+    from threep_analysis.io.validate import dataset_schema, load_yaml
+    from threep_analysis.lab.generate import _dataset_meta
+    from threep_analysis.lab.params import draw_parameters
+
+    drawn = [draw_parameters(None)] + [draw_parameters(np.random.default_rng(s))
+                                       for s in range(20)]  # the lab's whole ranges
+    for params in drawn:
+        meta = _dataset_meta("lab", params)
+        assert list(unknown_keys(meta, dataset_schema())) == [] and not list(non_finite(meta))
+        jsonschema.validate(meta, dataset_schema())
+    config_schema = yaml.safe_load((REPO / "workflow/schemas/config.schema.yaml").read_text())
+    config = yaml.safe_load((REPO / "config/config.yaml").read_text())
+    assert list(unknown_keys(config, config_schema)) == []
+    demo = REPO / "data/raw/demo/dataset.yaml"
+    if demo.is_file():
+        data, issues = load_yaml(demo)
+        assert issues == [] and list(unknown_keys(data, dataset_schema())) == []
+
+
+def test_report_summarises_problems_alike():
+    """Thousands of identical problems: the first REPORT_MAX_ALIKE, then one count line;
+    problems of other kinds are all shown."""
+    from threep_analysis.io.validate import REPORT_MAX_ALIKE
+
+    probs = [Problem("trials.csv", f"row {i + 2}, column file",
+                     f"file 'tracks/t{i}xyzpts.csv' not found") for i in range(3000)]
+    probs.insert(10, Problem("dataset.yaml", "key robot.mass_mg", "must be a finite number"))
+    text = format_report(probs, "ds")
+    lines = text.splitlines()
+    assert lines[0] == "ds: 3001 problems found"
+    assert sum("not found" in ln for ln in lines) == REPORT_MAX_ALIKE
+    assert f"  ... and {3000 - REPORT_MAX_ALIKE} more like this in trials.csv" in lines
+    assert "  dataset.yaml, key robot.mass_mg: must be a finite number" in lines
+    assert len(lines) == 1 + REPORT_MAX_ALIKE + 1 + 1
+
+
+def test_big_trial_table_gives_a_short_report(tmp_path):
+    """2000 rows naming missing files: one problem per row, a report of a few lines."""
+    import sys
+
+    from workflow_helpers import REPO
+
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    from bench_validate import build
+
+    ds = build(tmp_path, 2000, "missing")
+    problems = validate_dataset(ds)
+    assert len(problems) == 2000
+    assert all(p.file == "trials.csv" and "not found" in p.message for p in problems)
+    assert problems[0].location == "row 2, column file"
+    text = format_report(problems, ds)
+    assert len(text.splitlines()) == 7 and "... and 1995 more like this" in text
+
+
+def test_rate_warning_does_not_invalidate(good, capsys):
+    """A frame rate out of line with its condition is a warning: `threep validate` exits 0
+    and prints it; load_dataset uses the data and prints it to the run log (stderr)."""
+    from threep_analysis.cli import main
+    from threep_analysis.io.dataset import load_dataset
+    from threep_analysis.io.validate import WARNING, errors
+
+    _rate_doubled(good)
+    problems = validate_dataset(good)
+    assert [p.severity for p in problems] == [WARNING] and errors(problems) == []
+    assert main(["validate", str(good)]) == 0
+    out = capsys.readouterr().out
+    assert "dataset is valid (no problems found, 1 warning)" in out
+    assert "trials.csv, row 9, column rate_hz: warning: rate_hz 1200" in out
+    ds = load_dataset(good)
+    assert len(ds.trials) == 8
+    assert "warning: rate_hz 1200" in capsys.readouterr().err
+
+
+def test_rate_consistent_conditions_have_no_warning(good):
+    """Different rates in different conditions (the demo: 20 x frequency) are fine."""
+    _rate_doubled(good)
+    _set(good, "loc_tunnel_f030c", "frequency_hz", "60")  # its own condition now
+    assert validate_dataset(good) == []
+
+
+def test_gap_geometry_refuses_non_finite(good):
+    from threep_analysis.gap.observables import read_geometry
+    from threep_analysis.io.errors import DataError
+
+    _set_key(NAN, "robot", "alpha0_deg")(good)
+    with pytest.raises(DataError, match="not a finite number"):
+        read_geometry(good)
+    _alias_bomb(good)
+    with pytest.raises(DataError, match="line 6: more than 100000 values"):
+        read_geometry(good)
