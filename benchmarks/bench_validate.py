@@ -11,8 +11,9 @@ two shapes (``--shape``):
 
 Then times :func:`threep_analysis.io.validate.validate_dataset` and
 :func:`~threep_analysis.io.validate.format_report` (wall clock, best of ``--repeat``),
-and prints the number of problems, the report's size in bytes and lines, and the peak
-RSS of the process. Target (issue 20): linear, <= 5 s for 10^5 rows on the 2-core
+and prints the number of problems, the report's size in bytes and lines, the peak RSS of
+the process and the load average (on the shared machine the process CPU time is the
+steadier number). Target (issue 20): linear, <= 5 s for 10^5 rows on the 2-core
 project machine. Usage:
 ``python benchmarks/bench_validate.py [--rows N] [--shape missing|same] [--repeat R]``.
 """
@@ -20,6 +21,7 @@ project machine. Usage:
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import sys
 import tempfile
@@ -57,17 +59,18 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         ds = build(Path(tmp), args.rows, args.shape)
         print(f"built {args.rows} rows ({args.shape}) in {time.perf_counter() - t0:.2f} s")
-        best_v = best_r = float("inf")
+        best_v = best_r = best_cpu = float("inf")
         for _ in range(args.repeat):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             problems = validate_dataset(ds)
-            t1 = time.perf_counter()
+            t1, c1 = time.perf_counter(), time.process_time()
             report = format_report(problems, ds)
             t2 = time.perf_counter()
             best_v, best_r = min(best_v, t1 - t0), min(best_r, t2 - t1)
+            best_cpu = min(best_cpu, c1 - c0)
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"validate_dataset: {best_v:.2f} s, format_report: {best_r:.3f} s "
-          f"({len(problems)} problems)")
+    print(f"validate_dataset: {best_v:.2f} s wall, {best_cpu:.2f} s CPU; format_report: "
+          f"{best_r:.3f} s ({len(problems)} problems); load average {os.getloadavg()[0]:.2f}")
     print(f"report: {len(report.encode())} bytes, {report.count(chr(10))} lines; "
           f"peak RSS {peak_mb:.0f} MB")
     return 0

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import difflib
 import json
-import ntpath
+import math
 import os
 import re
 import stat
@@ -369,26 +369,26 @@ def _parse_float(cell: str) -> float | None:
 
 
 def check_relpath(root: Path, rel: str, *, root_real: str | None = None,
-                  dir_cache: dict[str, str] | None = None) -> tuple[Path | None, str | None]:
+                  dir_cache: PathCache | None = None) -> tuple[Path | None, str | None]:
     """Resolve a dataset-relative path; ``(path, None)`` or ``(None, reason)``.
 
     Rejects empty, absolute (POSIX or Windows), ``..``-escaping and symlinked-out paths.
     Existence is not checked here. ``root_real``: ``os.path.realpath(root)`` when the
     caller resolves many paths of one dataset (saves resolving the folder each time);
-    ``dir_cache``: a dict the caller keeps for one validation, the resolved folders of the
-    paths seen so far (a big trial table then costs one ``lstat`` per file).
+    ``dir_cache``: a :class:`PathCache` the caller keeps for one validation (a big trial
+    table then costs one ``lstat`` per file).
     """
     p, why = _check_relpath_str(root, rel, root_real, dir_cache)
     return (Path(p) if p is not None else None), why
 
 
 def _check_relpath_str(root: Path, rel: str, root_real: str | None,
-                       dir_cache: dict[str, str] | None) -> tuple[str | None, str | None]:
+                       dir_cache: PathCache | None) -> tuple[str | None, str | None]:
     if rel.strip() == "":
         return None, "empty path"
     if "\x00" in rel:
         return None, f"path {rel!r} contains a NUL character"
-    if rel.startswith("/") or ntpath.splitdrive(rel)[0]:  # POSIX, drive or UNC path
+    if rel.startswith(("/", "\\\\")) or rel[1:2] == ":":  # POSIX, UNC or drive (C:) path
         return None, f"absolute path {rel!r}; paths must be relative to the dataset folder"
     if "\\" in rel:
         return None, f"path {rel!r} uses backslashes; use forward slashes"
@@ -396,8 +396,8 @@ def _check_relpath_str(root: Path, rel: str, root_real: str | None,
     # pathlib's parsing dominated validation of big trial tables
     root_res = root_real if root_real is not None else os.path.realpath(root)
     inside = root_res.rstrip(os.sep) + os.sep
-    joined = os.path.join(root_res, rel)
-    if not (os.path.normpath(joined) + os.sep).startswith(inside):
+    joined = inside + rel
+    if ".." in rel and not (os.path.normpath(joined) + os.sep).startswith(inside):
         return None, f"path {rel!r} escapes the dataset folder"
     resolved = _realpath(joined, dir_cache)
     if not (resolved + os.sep).startswith(inside):
@@ -405,21 +405,34 @@ def _check_relpath_str(root: Path, rel: str, root_real: str | None,
     return resolved, None
 
 
-def _realpath(path: str, dir_cache: dict[str, str] | None) -> str:
-    """``os.path.realpath(path)``; with ``dir_cache``, the parent folder is resolved once
-    and only the last component is looked at again (followed fully if it is a symlink)."""
-    head, tail = os.path.split(path)
-    if dir_cache is None or tail in ("", ".", ".."):
+class PathCache:
+    """Per-validation memory of :func:`check_relpath`: the resolved parent folders and, for
+    each resolved file, whether it is a regular file (from the one ``lstat`` made)."""
+
+    def __init__(self) -> None:
+        self.dirs: dict[str, str] = {}
+        self.is_file: dict[str, bool] = {}
+
+
+def _realpath(path: str, cache: PathCache | None) -> str:
+    """``os.path.realpath(path)``; with a cache, the parent folder is resolved once and
+    only the last component is looked at again (followed fully if it is a symlink)."""
+    head, _, tail = path.rpartition(os.sep)
+    if cache is None or not head or tail in ("", ".", ".."):
         return os.path.realpath(path)
-    d = dir_cache.get(head)
+    d = cache.dirs.get(head)
     if d is None:
-        d = dir_cache[head] = os.path.realpath(head)
-    candidate = os.path.join(d, tail)
+        d = cache.dirs[head] = os.path.realpath(head)
+    candidate = d.rstrip(os.sep) + os.sep + tail
     try:
-        link = stat.S_ISLNK(os.lstat(candidate).st_mode)
-    except OSError:
-        link = False  # does not exist: realpath would give the same path
-    return os.path.realpath(candidate) if link else candidate
+        mode = os.lstat(candidate).st_mode
+    except OSError:  # does not exist: realpath would give the same path
+        cache.is_file[candidate] = False
+        return candidate
+    if stat.S_ISLNK(mode):
+        return os.path.realpath(candidate)
+    cache.is_file[candidate] = stat.S_ISREG(mode)
+    return candidate
 
 
 def file_kind(rel: str) -> str:
@@ -512,27 +525,28 @@ def _check_trials(root: Path, probs: list[Problem]) -> list[TrialRow]:
     columns = {c: df[c].tolist() for c in df.columns}  # plain lists: df.at per cell is slow
     empty = [""] * len(df)
 
-    def cell(i: int, c: str) -> str:
-        return columns.get(c, empty)[i]
-
     root_real = os.path.realpath(root)
     resolved: dict[str, tuple[str | None, str | None, bool]] = {}
-    dir_cache: dict[str, str] = {}
+    dir_cache = PathCache()
 
-    def resolve(rel: str) -> tuple[Path | None, str | None, bool]:
+    def resolve(rel: str) -> tuple[str | None, str | None, bool]:
         """check_relpath + is_file, once per distinct path of the table."""
         hit = resolved.get(rel)
         if hit is None:
             p, why = _check_relpath_str(root, rel, root_real, dir_cache)
-            hit = resolved[rel] = (p, why, p is not None and os.path.isfile(p))
+            known = dir_cache.is_file.get(p) if p is not None else None
+            is_file = known if known is not None else p is not None and os.path.isfile(p)
+            hit = resolved[rel] = (p, why, is_file)
         return hit
 
     has = set(df.columns)
 
-    for i in range(len(df)):
+    names = ("trial", "experiment", "setup", "frequency_hz", "amplitude", "rate_hz", "file",
+             "calibration")
+    for i, cells in enumerate(zip(*(columns.get(c, empty) for c in names), strict=True)):
         r = i + 2
-        tr = TrialRow(r, cell(i, "trial"), cell(i, "experiment"), cell(i, "setup"),
-                      np.nan, np.nan, np.nan, cell(i, "file"), cell(i, "calibration"))
+        trial, experiment, setup, fs, amp_s, rate_s, file, calibration = cells
+        tr = TrialRow(r, trial, experiment, setup, np.nan, np.nan, np.nan, file, calibration)
         loc = f"row {r}, column "
         if "trial" in has:
             if tr.trial == "":
@@ -559,23 +573,19 @@ def _check_trials(root: Path, probs: list[Problem]) -> list[TrialRow]:
                                  f"{', '.join(ALLOWED_SETUPS[tr.experiment])})"))
         driven = tr.experiment in DRIVEN
         # numbers
-        for c in ("frequency_hz", "amplitude", "rate_hz"):
-            if c not in has:
-                continue
-            s = cell(i, c)
-            if s == "":
+        for c, s in (("frequency_hz", fs), ("amplitude", amp_s), ("rate_hz", rate_s)):
+            if s == "" or c not in has:
                 continue
             v = _parse_float(s)
-            if v is None or not np.isfinite(v):
+            if v is None or not math.isfinite(v):
                 probs.append(Problem(f, loc + c, f"not a number: {s!r}"))
             else:
                 setattr(tr, c, v)
-        fs, amp_s, rate_s = cell(i, "frequency_hz"), cell(i, "amplitude"), cell(i, "rate_hz")
         if exp_ok and "frequency_hz" in has:
             if driven and fs == "":
                 probs.append(Problem(f, loc + "frequency_hz", f"missing drive frequency "
                                      f"({tr.experiment} is driven; give frequency_hz > 0)"))
-            elif driven and np.isfinite(tr.frequency_hz) and tr.frequency_hz <= 0:
+            elif driven and math.isfinite(tr.frequency_hz) and tr.frequency_hz <= 0:
                 probs.append(Problem(f, loc + "frequency_hz",
                                      f"frequency_hz must be > 0, got {fs}"))
             elif not driven and fs != "":
@@ -586,18 +596,18 @@ def _check_trials(root: Path, probs: list[Problem]) -> list[TrialRow]:
             if driven and amp_s == "":
                 probs.append(Problem(f, loc + "amplitude", "missing amplitude (fraction of full "
                                      f"drive in [0, 1]; {tr.experiment} is driven)"))
-            elif driven and np.isfinite(a) and not 0.0 <= a <= 1.0:
+            elif driven and math.isfinite(a) and not 0.0 <= a <= 1.0:
                 hint = " (a fraction of full drive, not a percentage)" if 1 < a <= 100 else ""
                 probs.append(Problem(f, loc + "amplitude",
                                      f"amplitude {amp_s} is outside [0, 1]{hint}"))
-            elif not driven and amp_s != "" and np.isfinite(a) and a != 0.0:
+            elif not driven and amp_s != "" and math.isfinite(a) and a != 0.0:
                 probs.append(Problem(f, loc + "amplitude", f"must be empty or 0 for "
                                      f"{tr.experiment} (the robot is not driven), got {amp_s!r}"))
         if "rate_hz" in has:
             if rate_s == "":
                 probs.append(Problem(f, loc + "rate_hz", "missing rate_hz (camera frame rate or "
                                      "force sampling rate, > 0)"))
-            elif np.isfinite(tr.rate_hz) and tr.rate_hz <= 0:
+            elif math.isfinite(tr.rate_hz) and tr.rate_hz <= 0:
                 probs.append(Problem(f, loc + "rate_hz", f"rate_hz must be > 0, got {rate_s}"))
         if driven and tr.frequency_hz > 0 and tr.rate_hz > 0 and \
                 tr.rate_hz < MIN_SAMPLES_PER_CYCLE * tr.frequency_hz:
@@ -668,9 +678,9 @@ def _check_rates(rows: list[TrialRow], probs: list[Problem]) -> None:
 
     groups: dict[tuple, list[TrialRow]] = {}
     for tr in rows:
-        if tr.experiment in EXPERIMENTS and np.isfinite(tr.rate_hz) and tr.rate_hz > 0:
-            key = (tr.experiment, tr.setup, tr.frequency_hz if np.isfinite(tr.frequency_hz)
-                   else None, tr.amplitude if np.isfinite(tr.amplitude) else None)
+        if tr.experiment in EXPERIMENTS and math.isfinite(tr.rate_hz) and tr.rate_hz > 0:
+            key = (tr.experiment, tr.setup, tr.frequency_hz if math.isfinite(tr.frequency_hz)
+                   else None, tr.amplitude if math.isfinite(tr.amplitude) else None)
             groups.setdefault(key, []).append(tr)
     for (exp, setup, freq, amp), members in groups.items():
         if len(members) < 2:
