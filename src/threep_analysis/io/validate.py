@@ -9,11 +9,14 @@ See docs/data-format.md for the contract itself.
 from __future__ import annotations
 
 import difflib
+import gc
 import json
 import math
 import os
 import re
 import stat
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import cache, lru_cache
 from importlib import resources
@@ -135,8 +138,9 @@ def format_report(problems: list[Problem], path: str | os.PathLike) -> str:
         n = len(errs)
         head = f"{path}: {n} problem{'s' if n != 1 else ''} found{warn}"
     groups: dict[tuple[str, str, str], list[Problem]] = {}
-    for p in problems:
-        groups.setdefault(_kind_of(p), []).append(p)
+    with _gc_paused():
+        for p in problems:
+            groups.setdefault(_kind_of(p), []).append(p)
     lines = [head]
     for members in groups.values():
         lines += [f"  {p}" for p in members[:REPORT_MAX_ALIKE]]
@@ -1046,7 +1050,24 @@ def validate_dataset(path: str | os.PathLike,
     kinds), and every data file (DLTdv headers and cells, point map, frame counts vs rate
     and drive frequency, calibration shape and residuals, force traces).
     """
-    root = Path(path)
+    with _gc_paused():  # one Problem/TrialRow per row: the cyclic GC made big tables
+        return _validate(Path(path), path, experiments)  # superlinear; nothing here cycles
+
+
+@contextmanager
+def _gc_paused() -> Iterator[None]:
+    """Pause Python's cyclic garbage collector (reference counting still frees memory)."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
+def _validate(root: Path, path: str | os.PathLike,
+              experiments: list[str] | tuple[str, ...] | None) -> list[Problem]:
     probs: list[Problem] = []
     if not root.exists():
         return [Problem(str(path), "", "dataset folder not found")]
