@@ -40,7 +40,8 @@ def _check_config(cfg):
                 problems.append(f"{key}: {e.message}")
     if problems:
         lines = "\n".join(f"config: {p}" for p in problems)
-        raise WorkflowError(f"{lines}\n(see config/config.yaml for every key)")
+        raise WorkflowError(f"Error validating config (config/config.yaml and --config):\n"
+                            f"{lines}\n(see config/config.yaml for every key)")
     validate(cfg, schema="../schemas/config.schema.yaml")
 
 
