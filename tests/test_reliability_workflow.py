@@ -202,6 +202,20 @@ def test_workflow_refuses_non_finite_metadata(tmp_path, tiny):
         (tmp_path / "results" / "tiny" / "tracks").iterdir())
 
 
+def test_workflow_rate_warning_is_in_the_run_log(tmp_path, tiny):
+    """A frame rate out of line with its condition is used, with the warning in the
+    ingest job's log."""
+    import test_validate as V
+
+    V._rate_doubled(tiny)
+    res_root = tmp_path / "results"
+    target = res_root / "tiny" / "tracks" / "locomotion.parquet"
+    run_snakemake(tmp_path / "work", "tiny", tiny.parent, res_root, str(target))
+    assert target.is_file()
+    log = (res_root / "tiny" / "logs" / "tracks_locomotion.log").read_text()
+    assert "trials.csv, row 8, column rate_hz: warning: rate_hz 1200 is 2 x the 600 Hz" in log
+
+
 # --- safety -------------------------------------------------------------------------------
 
 

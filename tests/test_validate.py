@@ -742,3 +742,29 @@ def test_gap_geometry_refuses_non_finite(good):
     _alias_bomb(good)
     with pytest.raises(DataError, match="line 6: more than 100000 values"):
         read_geometry(good)
+
+
+@pytest.mark.parametrize("col, value", [
+    (None, None), ("experiment", "locomtion"), ("setup", "tunel"), ("trial", "a b"),
+    ("rate_hz", ""), ("rate_hz", "fast"), ("frequency_hz", "1e"), ("file", ""),
+    ("extra", "x"),
+])
+def test_quick_table_check_agrees_with_the_row_schema(good, col, value):
+    """schema_walk.table_matches (the workflow's per-column check of trials.csv) says yes
+    exactly when every row passes the row schema."""
+    import jsonschema
+
+    from threep_analysis.io.schema_walk import table_matches
+    from threep_analysis.io.validate import read_trials_raw
+    from workflow_helpers import REPO
+
+    schema = yaml.safe_load((REPO / "workflow/schemas/trials.schema.yaml").read_text())
+    if col is not None:
+        df = _trials(good)
+        df.loc[2, col] = value
+        _save_trials(good, df.fillna(""))
+    df, _ = read_trials_raw(good / "trials.csv")
+    rows_ok = all(jsonschema.Draft202012Validator(schema).is_valid(
+        {k: v for k, v in row.items()}) for row in df.to_dict("records"))
+    assert table_matches(df, schema) == rows_ok
+    assert rows_ok == (col is None)

@@ -85,8 +85,9 @@ _check_results_dir()
 
 def _load_trials():
     """Read trials.csv with the validator's own reader (cells stripped, BOM and blank lines
-    handled) and schema-check it row by row; full checks run in the ingest jobs. Any
-    problem is reported as `threep validate` reports it (file, spreadsheet row, column)."""
+    handled) and schema-check it (per column; row by row to name a problem); full checks
+    run in the ingest jobs. Any problem is reported as `threep validate` reports it (file,
+    spreadsheet row, column)."""
     path = RAW / "trials.csv"
     if not path.is_file():
         return None  # reported by all_outputs(), so --lint and --help still work
@@ -99,7 +100,14 @@ def _load_trials():
     try:
         if df is None:
             raise ValueError("; ".join(f"{i.location}: {i.message}" for i in issues))
-        validate(df, schema="../schemas/trials.schema.yaml")
+        import yaml
+
+        from threep_analysis.io.schema_walk import table_matches
+
+        schema = Path(workflow.basedir) / "workflow" / "schemas" / "trials.schema.yaml"
+        if not table_matches(df, yaml.safe_load(schema.read_text(encoding="utf-8"))):
+            # row by row only when something is off (Snakemake's is ~150 us per row)
+            validate(df, schema="../schemas/trials.schema.yaml")
     except Exception as exc:  # unreadable or off-schema: show the full validation report
         problems = errors(validate_dataset(RAW))
         if problems:

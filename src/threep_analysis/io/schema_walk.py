@@ -185,3 +185,38 @@ def coerce_numbers(data: Any, schema: dict, path: tuple = ()) -> list[str]:
         else:
             data[k] = float(val) if "number" in types else val
     return problems
+
+
+def table_matches(df: Any, schema: dict) -> bool:
+    """Whether every row of a string table (a pandas DataFrame) satisfies a flat row
+    ``schema`` of string columns (``required``, closed ``additionalProperties``, ``enum``,
+    ``pattern``, ``minLength``), checked per column at once. Only a quick yes: on False
+    the caller runs the row-by-row validation that names the row and column (the
+    workflow's trials.csv check, linear and fast for big tables)."""
+    import re
+
+    props = schema.get("properties") or {}
+    cols = set(df.columns)
+    if set(schema.get("required", ())) - cols:
+        return False
+    if schema.get("additionalProperties") is False and cols - set(props):
+        return False
+    for c in df.columns:
+        sub = props.get(c)
+        if not isinstance(sub, dict):
+            continue
+        if set(sub) - {"type", "enum", "pattern", "minLength", "description"} or \
+                sub.get("type", "string") != "string":
+            return False  # a rule this quick check does not know: validate row by row
+        col = df[c]
+        if not col.map(lambda v: isinstance(v, str)).all():
+            return False
+        if "enum" in sub and not col.isin(sub["enum"]).all():
+            return False
+        if "pattern" in sub:
+            search = re.compile(sub["pattern"]).search  # JSON Schema patterns search
+            if not all(search(v) is not None for v in col):
+                return False
+        if "minLength" in sub and (col.str.len() < sub["minLength"]).any():
+            return False
+    return True
