@@ -392,6 +392,8 @@ CASES = [
     ("yaml_deep_nesting", _deep_nesting, "dataset.yaml",
      "line 42: nested more than 20 levels deep"),
     ("yaml_too_large", _too_large, "dataset.yaml", "file is larger than 1000000 bytes"),
+    ("yaml_recursive_alias", _yaml_text("name: io-test", "name: &r [a, *r]"), "dataset.yaml",
+     "line 2: alias *r refers to a collection that contains it"),
     # unknown keys, with a did-you-mean hint
     ("yaml_unknown_key_stag", _rename_key("stag", "instruments", "stage"), "dataset.yaml",
      "key instruments.stag: unknown key 'stag' (allowed in instruments: bench_camera, "
@@ -753,10 +755,10 @@ def test_quick_table_check_agrees_with_the_row_schema(good, col, value):
     """schema_walk.table_matches (the workflow's per-column check of trials.csv) says yes
     exactly when every row passes the row schema."""
     import jsonschema
+    from workflow_helpers import REPO
 
     from threep_analysis.io.schema_walk import table_matches
     from threep_analysis.io.validate import read_trials_raw
-    from workflow_helpers import REPO
 
     schema = yaml.safe_load((REPO / "workflow/schemas/trials.schema.yaml").read_text())
     if col is not None:

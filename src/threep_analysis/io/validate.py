@@ -222,6 +222,10 @@ def _yaml_limit(loader: _Loader, name: str) -> Issue | None:
             continue
         elif isinstance(ev, yaml.ScalarEvent | yaml.AliasEvent):
             if isinstance(ev, yaml.AliasEvent):
+                if any(open_[2] == ev.anchor for open_ in stack):
+                    return YamlLimitIssue(line, f"alias *{ev.anchor} refers to a collection "
+                                          "that contains it (a recursive structure); write "
+                                          "the values out")
                 size, depth = anchors.get(ev.anchor, (1, 0))
             else:
                 size, depth = 1, 0
