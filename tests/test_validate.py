@@ -770,3 +770,18 @@ def test_quick_table_check_agrees_with_the_row_schema(good, col, value):
         {k: v for k, v in row.items()}) for row in df.to_dict("records"))
     assert table_matches(df, schema) == rows_ok
     assert rows_ok == (col is None)
+
+
+@pytest.mark.parametrize("breaker, needle", [
+    (_alias_bomb, "dataset.yaml, line 6: more than 100000 values once YAML aliases"),
+    (_deep_nesting, "dataset.yaml, line 42: nested more than 20 levels deep"),
+])
+def test_ingest_refuses_unbounded_yaml(good, breaker, needle):
+    """The ingest jobs' loader (load_dataset) stops with the same one-line problem."""
+    from threep_analysis.io.dataset import load_dataset
+    from threep_analysis.io.errors import DataError
+
+    breaker(good)
+    with pytest.raises(DataError) as exc:
+        load_dataset(good)
+    assert needle in str(exc.value) and "1 problem found" in str(exc.value)
