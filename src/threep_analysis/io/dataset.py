@@ -24,11 +24,13 @@ from threep_analysis.io.dlt import read_coefs, reconstruct
 from threep_analysis.io.dltdv import read_xypts, read_xyzpts, read_xyzres
 from threep_analysis.io.errors import DataError, log_warning
 from threep_analysis.io.paths import dataset_file, resolve_sibling
+from threep_analysis.io.schema_walk import coerce_integers
 from threep_analysis.io.validate import (
     BENCH,
     OPTIONAL_COLUMNS,
     REQUIRED_COLUMNS,
     check_relpath,
+    dataset_schema,
     errors_of,
     file_kind,
     format_report,
@@ -145,6 +147,7 @@ def load_dataset(path: str | os.PathLike, validate: bool = True,
         raise_issues(Path("dataset.yaml"), issues)
     if not isinstance(meta, dict):
         raise DataError("dataset.yaml: must be a mapping of keys (format_version, name, ...)")
+    coerce_integers(meta, dataset_schema())  # count: 2.0 -> 2, as the validator read it
     raw, issues = read_trials_raw(trials_path)
     if issues or raw is None:
         raise_issues(Path("trials.csv"), issues)

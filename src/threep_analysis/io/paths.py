@@ -17,8 +17,9 @@ from __future__ import annotations
 
 import os
 import re
+import stat
 from functools import lru_cache
-from pathlib import Path, PurePosixPath, PureWindowsPath
+from pathlib import Path
 
 DATASET_FILES = ("dataset.yaml", "trials.csv")
 """The two files every dataset folder has, resolved like any other dataset path."""
@@ -26,36 +27,70 @@ DATASET_FILES = ("dataset.yaml", "trials.csv")
 _SIBLING_RE = re.compile(r"^(?P<prefix>.*?)(xyzpts|xypts|xyzres)\.csv$", re.IGNORECASE)
 
 
-def resolve_in(root: str | os.PathLike, rel: str) -> tuple[Path | None, str | None]:
+class PathCache:
+    """Memory of :func:`resolve_in` for one validation: the resolved parent folders and,
+    for each resolved file, whether it is a regular file (from the one ``lstat`` made), so
+    a trial table of 10^5 rows costs one ``lstat`` per file."""
+
+    def __init__(self) -> None:
+        self.dirs: dict[str, str] = {}
+        self.is_file: dict[str, bool] = {}
+
+
+def resolve_in(root: str | os.PathLike, rel: str,
+               cache: PathCache | None = None) -> tuple[Path | None, str | None]:
     """Resolve dataset-relative ``rel`` under ``root``: ``(path, None)`` or ``(None, why)``.
 
     The path returned is fully resolved (symlinks followed) and inside ``root``'s resolved
     folder. Existence is not checked here (callers say "not found" in their own words).
+    ``cache``: a :class:`PathCache` kept by a caller that resolves many paths of one
+    dataset (string paths, not pathlib, for the same reason: this runs once per file).
     """
     if rel.strip() == "":
         return None, "empty path"
     if "\x00" in rel:
         return None, "path contains a NUL character"
     shown = rel if len(rel) <= 200 else rel[:200] + "..."
-    if PurePosixPath(rel).is_absolute() or PureWindowsPath(rel).is_absolute() or \
-            PureWindowsPath(rel).drive:
+    if rel.startswith(("/", "\\")) or rel[1:2] == ":":  # POSIX, UNC/rooted, drive (C:)
         return None, f"absolute path {shown!r}; paths must be relative to the dataset folder"
     if "\\" in rel:
         return None, f"path {shown!r} uses backslashes; use forward slashes"
     root_res = _real_root(os.fspath(root))
     prefix = root_res if root_res.endswith(os.sep) else root_res + os.sep
-    joined = os.path.join(root_res, rel)
-    lexical = os.path.normpath(joined)
-    if lexical != root_res and not lexical.startswith(prefix):
-        return None, f"path {shown!r} escapes the dataset folder"
+    joined = prefix + rel
+    if ".." in rel:
+        lexical = os.path.normpath(joined)
+        if lexical != root_res and not lexical.startswith(prefix):
+            return None, f"path {shown!r} escapes the dataset folder"
     try:
-        resolved = os.path.realpath(joined, strict=False)
+        resolved = _realpath(joined, cache)
     except (OSError, RuntimeError):  # symlink loop
         return None, f"path {shown!r} is a symlink loop"
     if resolved != root_res and not resolved.startswith(prefix):
         return None, (f"path {shown!r} resolves outside the dataset folder (a symlink); "
                       "copy the file into the dataset folder")
     return Path(resolved), None
+
+
+def _realpath(path: str, cache: PathCache | None) -> str:
+    """``os.path.realpath(path)``; with a cache the parent folder is resolved once and only
+    the last component is looked at again (followed fully when it is a symlink)."""
+    head, _, tail = path.rpartition(os.sep)
+    if cache is None or not head or tail in ("", ".", ".."):
+        return os.path.realpath(path, strict=False)
+    d = cache.dirs.get(head)
+    if d is None:
+        d = cache.dirs[head] = os.path.realpath(head, strict=False)
+    candidate = d.rstrip(os.sep) + os.sep + tail
+    try:
+        mode = os.lstat(candidate).st_mode
+    except OSError:  # does not exist: realpath would give the same path
+        cache.is_file[candidate] = False
+        return candidate
+    if stat.S_ISLNK(mode):
+        return os.path.realpath(candidate, strict=False)
+    cache.is_file[candidate] = stat.S_ISREG(mode)
+    return candidate
 
 
 @lru_cache(maxsize=64)
