@@ -92,3 +92,24 @@ def test_overlay_bad_input():
         fit_overlay(bad, CLAW, 0.89, **FAST)
     with pytest.raises(DataError, match="setup == 'tunnel'"):
         fit_overlay(tab[tab["setup"] == "free"], CLAW, 0.89, **FAST)
+
+
+def test_overlay_ci_contains_truth_and_flags_a_bound():
+    """The CI of each fitted parameter contains the generating value; with gamma's upper
+    bound set below the truth the fit ends at that bound and says so."""
+    tab = _table()
+    res = fit_overlay(tab, CLAW, 0.89, **FAST)
+    ci = res.params["ci95"]
+    for name, true in TRUE.items():
+        lo, hi = ci[name]
+        assert lo <= true <= hi, (name, lo, hi)
+    for name in ("force_scale_hz",):  # well determined by a 2 %-noise table
+        lo, hi = ci[name]
+        assert hi - lo < 0.5 * (res.params["bounds"][name][1] - res.params["bounds"][name][0])
+    assert res.params["at_bound"] == []
+    a_lo, a_hi = ci["a_plus_mm_s2"]
+    assert a_lo < res.params["values"]["a_plus_mm_s2"] < a_hi
+    capped = fit_overlay(tab, CLAW, 0.89, bounds={"gamma": (0.0, 0.5)}, **FAST)
+    assert capped.params["values"]["gamma"] == pytest.approx(0.5, abs=1e-3)
+    assert capped.params["at_bound"] == ["gamma"]
+    assert capped.params["ci95"]["gamma"][1] == 0.5  # one-sided: clipped at the bound

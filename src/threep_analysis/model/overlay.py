@@ -55,6 +55,54 @@ DEFAULT_INITIAL: dict[str, float] = {"force_scale_hz": PAPER_FORCE_SCALE_HZ, "ga
 DEFAULT_BOUNDS: dict[str, tuple[float, float]] = {
     "force_scale_hz": (40.0, 600.0), "gamma": (0.0, 1.0), "beta": (0.02, 1.0)}
 _GRID_SIZE: dict[str, int] = {"force_scale_hz": 15, "gamma": 6, "beta": 8}
+CI_STEP_REL: float = 0.02
+"""Finite-difference step of the CI's Jacobian, as a fraction of each parameter's bound span."""
+AT_BOUND_REL: float = 1e-3
+"""A fitted parameter within this fraction of its bound span from a bound is "at its bound"."""
+CI_METHOD: str = (
+    "approximate 95 % CI: Gauss-Newton covariance s^2 (J' W J)^-1 of the weighted LS fit "
+    "(J by finite differences on the fixed slip draws, one-sided at a bound; s^2 = weighted "
+    "RSS / (K - p), so lack of fit widens it), estimate +- 1.96 se clipped to the bounds; "
+    "a parameter at its bound is not a free minimum and its interval is one-sided")
+
+
+def _fit_ci(predict: Any, x: np.ndarray, free: Sequence[str], bnds: Mapping[str, tuple[float, float]],
+            w: np.ndarray, y: np.ndarray) -> tuple[dict[str, list[float]], list[str]]:
+    """Approximate 95 % CIs of the fitted parameters (see ``CI_METHOD``) and the names of
+    those at a bound. ``predict`` maps a (P, p) array of parameter sets to (P, K) speeds."""
+    p, k = len(free), len(y)
+    lo = np.array([bnds[n][0] for n in free])
+    hi = np.array([bnds[n][1] for n in free])
+    span = hi - lo
+    at_lo = x - lo <= AT_BOUND_REL * span
+    at_hi = hi - x <= AT_BOUND_REL * span
+    at_bound = [n for j, n in enumerate(free) if at_lo[j] or at_hi[j]]
+    if k <= p:
+        return {n: [float("nan"), float("nan")] for n in free}, at_bound
+    h = CI_STEP_REL * span
+    plus = np.where(at_hi, x, np.minimum(x + h, hi))
+    minus = np.where(at_lo, x, np.maximum(x - h, lo))
+    rows = []
+    for j in range(p):
+        a, b = x.copy(), x.copy()
+        a[j], b[j] = plus[j], minus[j]
+        rows += [a, b]
+    pred = predict(np.vstack([x[None, :], *[r[None, :] for r in rows]]))
+    jac = np.stack([(pred[1 + 2 * j] - pred[2 + 2 * j]) / (plus[j] - minus[j]) for j in range(p)],
+                   axis=1)  # (K, p)
+    s2 = float(np.sum(w * (pred[0] - y) ** 2)) / (k - p)
+    try:
+        cov = s2 * np.linalg.inv(jac.T @ (w[:, None] * jac))
+        se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    except np.linalg.LinAlgError:
+        se = np.full(p, np.nan)
+    ci = {}
+    for j, n in enumerate(free):
+        if not np.isfinite(se[j]):
+            ci[n] = [float("nan"), float("nan")]
+            continue
+        ci[n] = [float(max(x[j] - 1.96 * se[j], lo[j])), float(min(x[j] + 1.96 * se[j], hi[j]))]
+    return ci, at_bound
 
 
 @dataclass
@@ -261,6 +309,11 @@ def fit_overlay(
         x_best = np.zeros(0)
         obj_best = float(objective(np.zeros((1, 0)))[0])
     fc, g, b = (float(v[0]) for v in unpack(x_best))
+    if free:
+        ci, at_bound = _fit_ci(lambda xs: model_fit.speeds(f_fit, amp_fit, *unpack(xs))[0],
+                               np.asarray(x_best, float), free, bnds, w_fit, y_fit)
+    else:
+        ci, at_bound = {}, []
 
     # --- final evaluation with several slip sequences ---------------------------------
     model_eval = _Model(claw, amplitude_mm_full, n_cycles_eval, n_warmup,
@@ -304,6 +357,11 @@ def fit_overlay(
                   "amplitude_mm_full": "mm"},
         "free": list(free),
         "bounds": {k: list(bnds[k]) for k in free},
+        "ci95": {**ci, **({"a_plus_mm_s2": [a_plus_from_force_scale(v, amplitude_mm_full)
+                                            for v in ci["force_scale_hz"]]}
+                          if "force_scale_hz" in ci else {})},
+        "ci_method": CI_METHOD,
+        "at_bound": at_bound,
         "fit_condition": {"setup": fit_setup, "amplitude": float(fit_amplitude)},
         "amplitude_ratio": {f"{a:g}": r for a, r in sorted(ratio_cache.items())},
         "transmission": {"effective_length_ratio": effective_length_ratio,
