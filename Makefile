@@ -6,15 +6,43 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-$(shell cat requirements.lock pyproject.toml | cksum | cut -d' ' -f1)
 DATASET ?= demo
+# Your own data: `make report DATASET=mydata RAW_DIR=/path/to/raw` (the dataset is the
+# folder $(RAW_DIR)/$(DATASET)); results go to $(RESULTS_DIR)/$(DATASET)/.
+RAW_DIR ?= data/raw
+RESULTS_DIR ?= results
+TRUTH_DIR ?= data/truth
+SNAKE_CONFIG = --config 'dataset=$(DATASET)' 'raw_dir=$(RAW_DIR)' 'results_dir=$(RESULTS_DIR)' \
+	'truth_dir=$(TRUTH_DIR)'
+REPORT = $(RESULTS_DIR)/$(DATASET)/report.html
+REPORT_STAMP = $(RESULTS_DIR)/$(DATASET)/report/inputs.sha256
+REPORT_BUILT = $(RESULTS_DIR)/$(DATASET)/report/report_built_from.sha256
 export RERUN_ANALYTICS := off
 export MPLBACKEND := Agg
 export PYTHONHASHSEED := 0
 
-.PHONY: all test test-slow lint setup demo report benchmark validation test-slurm gap-benchmark clean
+.PHONY: all test test-slow lint setup demo report report-html benchmark validation test-slurm gap-benchmark clean
 
-all: setup demo
-	$(BIN)/snakemake --cores all all
-	$(BIN)/snakemake --cores all --report results/$(DATASET)/report.html all
+# Everything `all` builds, the content stamp of the report's inputs, then report.html
+# (rebuilt only when that stamp differs from the one it was built from).
+all: setup $(if $(filter demo,$(DATASET)),demo)
+	$(BIN)/snakemake --cores all $(SNAKE_CONFIG) -- all report_inputs
+	@$(MAKE) --no-print-directory report-html
+
+# The self-contained HTML report: `snakemake --report` with the project's stylesheet,
+# then machine paths rewritten (threep_analysis.reporting.portable); written to a
+# temporary name and moved into place, so an interrupted build leaves the old report.
+report-html:
+	@if [ -f '$(REPORT)' ] && cmp -s '$(REPORT_STAMP)' '$(REPORT_BUILT)'; then \
+		echo "$(REPORT): up to date (its inputs are unchanged)"; \
+	else \
+		$(BIN)/snakemake --cores all $(SNAKE_CONFIG) --report '$(REPORT).partial.html' \
+			--report-stylesheet workflow/report/report.css -- report && \
+		$(BIN)/python -m threep_analysis.reporting.portable '$(REPORT).partial.html' \
+			--dir 'raw_dir=$(RAW_DIR)' --dir 'results_dir=$(RESULTS_DIR)' \
+			--dir 'truth_dir=$(TRUTH_DIR)' && \
+		mv '$(REPORT).partial.html' '$(REPORT)' && cp '$(REPORT_STAMP)' '$(REPORT_BUILT)' && \
+		echo "$(REPORT): written"; \
+	fi
 
 setup: $(STAMP)
 
@@ -41,7 +69,8 @@ test-slow: setup
 	$(BIN)/pytest -q -m slow
 
 # `make all` ends with the self-contained HTML report results/<dataset>/report.html
-# (open it directly, no server needed); `make report` is the same.
+# (open it directly, no server needed); `make report` is the same, for any dataset:
+#   make report DATASET=mydata RAW_DIR=/path/to/raw
 report: all
 
 clean:

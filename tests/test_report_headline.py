@@ -36,6 +36,10 @@ def _summary(**over) -> dict:
     return {"quantities": q, "excluded_trials": []}
 
 
+PSTICK_B = "P_stick b = P_backward b (shared)"
+PSTICK_C = "P_stick c (a e^(\u2212b f) + c)"
+
+
 def _row(t: pd.DataFrame, quantity: str) -> pd.Series:
     return t.loc[t["quantity"] == quantity].iloc[0]
 
@@ -59,9 +63,9 @@ def test_ci_containing_and_excluding_the_paper_value() -> None:
     r = _row(t, "second speed breakpoint")  # list index 1 with its own CI; 170 < 175
     assert r.estimate == 180.0 and r.ci95_low == 175.0 and r.paper_excluded
     assert not _row(t, "first speed breakpoint").paper_excluded
-    r = _row(t, "P_stick c")  # dict component with its own CI; 0.024 < 0.03
+    r = _row(t, PSTICK_C)  # dict component with its own CI; 0.024 < 0.03
     assert r.estimate == 0.02 and r.ci95_low == 0.03 and r.paper_excluded
-    assert not _row(t, "P_stick b").paper_excluded
+    assert not _row(t, PSTICK_B).paper_excluded
 
 
 def test_force_ratio_is_checked_against_40_and_29() -> None:
@@ -107,7 +111,7 @@ def test_truth_column() -> None:
     assert r.truth_text == "undefined" and not r.truth_excluded and r.vs_truth == ""
     r = _row(t, "narrow-band speed dip")
     assert r.truth_text == "50" and r.truth_excluded and r.vs_truth == "DIFFERS"
-    assert _row(t, "P_stick c").vs_truth == "consistent"
+    assert _row(t, PSTICK_C).vs_truth == "consistent"
     assert int(t["truth_excluded"].sum()) == 2
     no_truth = build_headline(_summary())
     assert not no_truth["truth_excluded"].any() and (no_truth["vs_truth"] == "").all()
@@ -172,3 +176,104 @@ def test_bad_input_names_the_file(tmp_path: Path, capsys) -> None:
                "--html", str(tmp_path / "h.html"), "--csv", str(tmp_path / "h.csv")])
     assert rc == 2 and "truth.json: truth file must be a JSON object" in capsys.readouterr().err
     assert not (tmp_path / "h.html").exists()
+
+
+def test_shared_claw_parameters_are_shown_once() -> None:
+    """P_backward = 1 - P_forward - P_stick shares a and b with P_stick: one row each."""
+    rows = [(r.key, r.component) for r in PAPER]
+    assert len(rows) == len(set(rows))
+    assert ("claws.p_backward", "a") not in rows and ("claws.p_backward", "b_per_hz") not in rows
+    assert ("claws.p_backward", "c") in rows
+    page = render_headline_html(build_headline(_summary()), "x")
+    assert "P_stick a = P_backward a (shared)" in page
+    assert "P_stick b = P_backward b (shared)" in page
+
+
+def test_practical_tolerance_beside_the_statistical_test() -> None:
+    """A CI that excludes 0 by a physically nil slope is excluded and marked negligible;
+    one far outside the tolerance is relevant; rows without a tolerance get no verdict."""
+    from threep_analysis.reporting.headline import PRACTICAL_TOLERANCE
+
+    tol = PRACTICAL_TOLERANCE["transmission.amplitude_flatness"].tol
+    nil = _e(0.00026, [0.00013, 0.00038])
+    t = build_headline(_summary(**{"transmission.amplitude_flatness": nil}),
+                       {"quantities": {"transmission.amplitude_flatness": 0.0}})
+    r = _row(t, "output amplitude slope vs frequency")
+    assert r.paper_excluded and r.paper_practical == "negligible" and r.practical_tol == tol
+    assert r.truth_excluded and r.truth_practical == "negligible"
+    page = render_headline_html(t, "lab", "lab.json")
+    assert page.count('class="st nil"') == 2 and "physically negligible" in page
+    big = _e(0.05, [0.04, 0.06])
+    r = _row(build_headline(_summary(**{"transmission.amplitude_flatness": big})),
+             "output amplitude slope vs frequency")
+    assert r.paper_excluded and r.paper_practical == "relevant"
+    r = _row(t, "drag peak force")
+    assert r.paper_excluded and r.paper_practical == "" and math.isnan(r.practical_tol)
+
+
+def test_lab_truth_that_differs_from_the_paper_is_named() -> None:
+    """The estimate agrees with the lab's truth (19.66) but not the paper (21.1): the row
+    says so and gives truth - paper; real data (no truth) has no such column."""
+    s = _summary(**{"friction.drag_peak_force_mN": _e(19.5, [19.0, 20.0])})
+    t = build_headline(s, {"quantities": {"friction.drag_peak_force_mN": 19.66}})
+    r = _row(t, "drag peak force")
+    assert r.paper_excluded and not r.truth_excluded
+    assert r.truth_minus_paper == pytest.approx(19.66 - 21.1)
+    page = render_headline_html(t, "lab", "lab.json")
+    assert "<th>truth &#8722; paper</th>" in page and "-1.44 (-6.8 %)" in page
+    assert "the CI contains the lab truth, which differs from the paper" in page
+    assert "For 1 of the" in page
+    plain = render_headline_html(build_headline(s), "real")
+    assert "truth &#8722; paper" not in plain and "lab truth" not in plain
+
+
+def test_front_page_blocks_gap_verdict_and_overlay_fit(tmp_path: Path, capsys) -> None:
+    """The gap verdict (any status, effects, closure, residual bands) and the overlay fit
+    with CIs and an at-bound flag are written above the table; bounds from params.json."""
+    gap = {"verdict": {"status": "partially_explained", "effects": ["claw_slip"]},
+           "gap": {"before": 40.0, "after": 20.0, "closed_fraction": 0.5, "units": "mm/s",
+                   "metric": "held-out RMSE (mm/s)"},
+           "subsystems": {"locomotion": {"status": "partially_explained", "effects": ["claw_slip"],
+                                         "selected": ["claw_slip"],
+                                         "share_of_statistic_closed": {"claw_slip": 0.7},
+                                         "gap": {"before": 40.0, "after": 20.0,
+                                                 "closed_fraction": 0.5,
+                                                 "closed_fraction_ci95": [0.4, 0.6]}}},
+           "where": {"speed_vs_frequency": {"conditions": [
+               {"setup": "tunnel", "amplitude": 1.0, "bands_hz": [[30.0, 100.0]]}]},
+                     "vertical_oscillation": {"bands_hz": [[50.0, 50.0]]}}}
+    params = {"values": {"force_scale_hz": 160.0, "gamma": 0.7, "beta": 0.2,
+                         "a_plus_mm_s2": 9e5, "amplitude_mm_full": 0.89},
+              "free": ["force_scale_hz", "gamma", "beta"],
+              "bounds": {"force_scale_hz": [40.0, 600.0], "gamma": [0.0, 0.7], "beta": [0.02, 1.0]},
+              "ci95": {"force_scale_hz": [150.0, 170.0], "gamma": [0.5, 0.7], "beta": [0.1, 0.3],
+                       "a_plus_mm_s2": [8e5, 1e6]},
+              "at_bound": ["gamma"], "ci_method": "test CI", "units": {"gamma": "1"},
+              "fit_condition": {"setup": "tunnel", "amplitude": 1.0}, "rmse_fit_mm_s": 5.0}
+    (tmp_path / "summary.json").write_text(json.dumps(_summary()))
+    (tmp_path / "gap.json").write_text(json.dumps(gap))
+    (tmp_path / "params.json").write_text(json.dumps(params))
+    html = tmp_path / "h.html"
+    rc = main(["--summary", str(tmp_path / "summary.json"), "--html", str(html), "--csv",
+               str(tmp_path / "h.csv"), "--gap", str(tmp_path / "gap.json"), "--overlay",
+               str(tmp_path / "params.json")])
+    assert rc == 0
+    page = html.read_text()
+    assert page.index('id="threep-gap"') < page.index('id="threep-overlay"') < \
+        page.index('class="headline"')
+    assert page.count("partially_explained") == 2 and "claw_slip (70 %)" in page
+    assert "closed 50 % (95 % CI 40 %&#8211;60 %)" in page
+    assert "tunnel @ 1: 30&#8211;100 Hz" in page and "bands 50 Hz" in page
+    assert "[150, 170]" in page and "[0.5, 0.7]" in page and "[8e+05, 1e+06]" in page
+    assert page.count("AT ITS UPPER BOUND 0.7") == 1  # from params.json's bounds
+    params["values"]["gamma"] = 0.5
+    params["at_bound"] = []
+    (tmp_path / "params.json").write_text(json.dumps(params))
+    main(["--summary", str(tmp_path / "summary.json"), "--html", str(html), "--csv",
+          str(tmp_path / "h.csv"), "--overlay", str(tmp_path / "params.json")])
+    assert "AT ITS" not in html.read_text() and 'id="threep-gap"' not in html.read_text()
+    (tmp_path / "params.json").write_text("{}")
+    rc = main(["--summary", str(tmp_path / "summary.json"), "--html", str(tmp_path / "n.html"),
+               "--csv", str(tmp_path / "n.csv"), "--overlay", str(tmp_path / "params.json")])
+    assert rc == 2 and not (tmp_path / "n.html").exists()
+    assert "params.json: overlay params: 'values' missing" in capsys.readouterr().err

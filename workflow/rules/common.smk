@@ -202,6 +202,11 @@ def overlay_params():
     return str(RES / "model" / "overlay" / "params.json") if PLAN and PLAN.overlay else []
 
 
+def gap_report():
+    """The gap diagnosis report (the front page's verdict), when the dataset has one."""
+    return str(RES / "gap" / "report.json") if "locomotion" in EXPERIMENTS else []
+
+
 def transmission_json():
     """The transmission stage JSON (the viewer's claw amplitude), when there is one."""
     has = bool({"transmission_bench", "transmission_sweep"} & set(EXPERIMENTS))
@@ -235,5 +240,5 @@ def all_outputs(wildcards):
     if "locomotion" in EXPERIMENTS:
         # the viewer draws the model velocity and the reference stroke when they exist
         targets.append(RES / "viewer" / "index.json")
-        targets.append(RES / "gap" / "report.json")
+        targets.append(gap_report())
     return [str(t) for t in targets]

@@ -3,6 +3,9 @@
 #   snakemake --cores all --report results/<dataset>/report.html report   # self-contained HTML
 
 
+import shlex
+
+
 report: "../report/workflow.rst"
 
 
@@ -16,6 +19,8 @@ rule headline:
         summary=RES / "summary.json",
         stages=stage_jsons(),
         truth=[str(TRUTH_FILE)] if TRUTH_FILE.is_file() else [],
+        gap=gap_report(),
+        overlay=overlay_params(),
     output:
         html=report(RES / "report" / "headline.html", caption="../report/headline.rst",
                     category="Headline"),
@@ -25,13 +30,16 @@ rule headline:
         py=PY,
         dataset=DATASET,
         truth=lambda wc, input: f"--truth {input.truth}" if input.truth else "",
+        gap=lambda wc, input: f"--gap {shlex.quote(input.gap)}" if input.gap else "",
+        overlay=lambda wc, input: f"--overlay {shlex.quote(input.overlay)}" if input.overlay else "",
     conda:
         ENV
     log:
         RES / "logs" / "headline.log",
     shell:
         "{params.py} -m threep_analysis.reporting --summary {input.summary:q} "
-        "--stages {input.stages:q} {params.truth} --html {output.html:q} --csv {output.csv:q} "
+        "--stages {input.stages:q} {params.truth} {params.gap} {params.overlay} "
+        "--html {output.html:q} --csv {output.csv:q} "
         "--dataset {params.dataset} "
         "> {log:q} 2>&1 || (cat {log:q} >&2; exit 1)"
 
@@ -42,3 +50,28 @@ rule report:
         all_outputs,
         rules.headline.output,
     localrule: True
+
+
+# What the HTML report is made of besides the results: its captions and stylesheet, and
+# the rule files whose code it lists (workflow/report/*.rst, report.css, rules/*.smk).
+REPORT_SOURCES = sorted(
+    str(p) for d, pat in (("report", "*.rst"), ("report", "*.css"), ("rules", "*.smk"))
+    for p in (Path(workflow.basedir) / "workflow" / d).glob(pat))
+
+
+rule report_inputs:
+    """Content stamp of everything the HTML report shows; the Makefile rebuilds
+    report.html only when it changed (threep_analysis.reporting.stamp)."""
+    input:
+        rules.report.input,
+        sources=REPORT_SOURCES,
+    output:
+        RES / "report" / "inputs.sha256",
+    log:
+        RES / "logs" / "report_inputs.log",
+    localrule: True
+    run:
+        from threep_analysis.reporting.stamp import write_stamp
+
+        write_stamp(output[0], input, [f"dataset: {DATASET}"])
+        Path(log[0]).write_text(f"{len(input)} inputs stamped -> {output[0]}\n")
