@@ -1,13 +1,16 @@
 """The Snakemake HTML report of a quick run, opened in a real headless Chromium.
 
-Builds the ``report`` target and ``--report report.html`` on a copy of the shared quick
-run, then drives Debian's ``chromium`` over the DevTools protocol (``--remote-debugging-pipe``,
-so no websocket library and no port): the page must render with no console errors or
-JavaScript exceptions and load nothing but ``file:``/``data:`` URLs (self-contained); the
-front page must show the headline table; every figure is opened the way a reader opens it
-(category in the menu, then the eye button of each result) and must be displayed with its
-PNG's natural width. A screenshot of the front page goes to a temporary file, or to
-``docs/img/report.png`` when ``THREEP_UPDATE_SCREENSHOT=1``.
+Builds the report with the user's one command, ``make report DATASET=quick RAW_DIR=...``
+(absolute folders of a copy of the shared quick run), then drives Debian's ``chromium``
+over the DevTools protocol (``--remote-debugging-pipe``, so no websocket library and no
+port) at 1400 x 900: the page must render with no console errors or JavaScript
+exceptions and load nothing but ``file:``/``data:`` URLs (self-contained); the front page
+must show the gap verdict, the model fit and the headline table; nothing may scroll
+sideways, also with a caption opened; printing gives several pages; every figure is opened
+the way a reader opens it (category in the menu, then the eye button of each result) and
+must be displayed with its PNG's natural width; the HTML holds no machine path. A
+screenshot of the front page goes to a temporary file. The README's screenshot is of the
+demo: ``.venv/bin/python tests/test_report.py results/demo/report.html docs/img/report.png``.
 
 Chromium is installed with ``apt-get install -y chromium`` when missing (CI runs as root);
 the test skips only when apt itself is unavailable.
@@ -35,8 +38,8 @@ from threep_analysis.reporting import PAPER
 REPO = Path(__file__).resolve().parents[1]
 SNAKEMAKE = Path(sys.executable).with_name("snakemake")
 CHROMIUM = Path("/usr/bin/chromium")
-SCREENSHOT = REPO / "docs" / "img" / "report.png"
-VIEWPORT = {"width": 1600, "height": 1250, "deviceScaleFactor": 1, "mobile": False}
+VIEWPORT = {"width": 1400, "height": 900, "deviceScaleFactor": 1, "mobile": False}
+MACHINE_PATHS = ("/work/", "/tmp/", "/root/", "/home/")
 
 
 def _ensure_chromium() -> Path:
@@ -183,11 +186,11 @@ def _png_width(path: Path) -> int:
     return struct.unpack(">I", head[16:20])[0]
 
 
-def _snakemake(copy: Path, *args: str) -> subprocess.CompletedProcess:
-    cmd = [str(SNAKEMAKE), "--snakefile", str(REPO / "Snakefile"), "--directory",
-           str(copy / "work"), "--cores", "2", *args, "--config", "dataset=quick",
-           f"raw_dir={copy / 'raw'}", f"results_dir={copy / 'results'}",
-           f"truth_dir={copy / 'truth'}"]
+def _make_report(copy: Path) -> subprocess.CompletedProcess:
+    """The README's own-data command, on the copy's absolute folders."""
+    cmd = ["make", "--no-print-directory", "-C", str(REPO), "report", "DATASET=quick",
+           f"RAW_DIR={copy / 'raw'}", f"RESULTS_DIR={copy / 'results'}",
+           f"TRUTH_DIR={copy / 'truth'}"]
     res = subprocess.run(cmd, capture_output=True, text=True)
     assert res.returncode == 0, f"{' '.join(cmd)}\n{res.stdout}\n{res.stderr}"
     return res
@@ -195,12 +198,12 @@ def _snakemake(copy: Path, *args: str) -> subprocess.CompletedProcess:
 
 @pytest.fixture(scope="module")
 def built_report(quick_run, tmp_path_factory) -> dict[str, Path]:
-    """The report target and report.html of a copy of the quick run (mtimes preserved)."""
+    """report.html of a copy of the quick run (mtimes preserved), built by `make report`."""
     copy = tmp_path_factory.mktemp("report") / "copy"
     shutil.copytree(quick_run["root"], copy, symlinks=True)
-    _snakemake(copy, "report")
+    out = _make_report(copy)
     html = copy / "results" / "quick" / "report.html"
-    _snakemake(copy, "--report", str(html), "report")
+    assert f"{html}: written" in out.stdout, out.stdout
     return {"html": html, "results": copy / "results" / "quick", "root": copy}
 
 
@@ -233,11 +236,30 @@ _READY_JS = """new Promise(resolve => {
 
 _FRONT_JS = """(() => {
     const t = document.querySelector('#threep-headline table.headline');
+    const gap = document.querySelector('#threep-gap'), fit = document.querySelector('#threep-overlay');
     const r = t.getBoundingClientRect();
     return {rows: [...t.querySelectorAll('tbody tr:not(.sec)')].map(tr => tr.cells[0].textContent),
             imgs: [...document.images].map(i => [i.src.slice(0, 40), i.naturalWidth]),
-            top: r.top, left: r.left};
+            top: r.top, left: r.left, gapTop: gap ? gap.getBoundingClientRect().top : -1,
+            gapText: gap ? gap.textContent : '', fitText: fit ? fit.textContent : ''};
 })()"""
+
+# Horizontal overflow: of the page, of the content pane (the app's own scroll area) and of
+# the widest things on it; optionally after opening the caption of one result first.
+_WIDTH_JS = """(async (openPath) => {
+    const sleep = ms => new Promise(r => setTimeout(r, ms));
+    if (openPath) { app.showResultInfo(openPath); await sleep(400); }
+    const pane = document.querySelector('#app > div > div.grow');
+    const right = sel => { const el = document.querySelector(sel);
+                           return el ? el.getBoundingClientRect().right : -1; };
+    const ths = [...document.querySelectorAll('#threep-headline table.headline th')];
+    return {page: document.scrollingElement.scrollWidth, inner: innerWidth,
+            pane: pane.scrollWidth, paneClient: pane.clientWidth,
+            table: right('#threep-headline table.headline'), graph: right('#rulegraph'),
+            lastHeader: ths.length ? ths[ths.length - 1].textContent : '',
+            lastHeaderRight: ths.length ? ths[ths.length - 1].getBoundingClientRect().right : -1,
+            caption: openPath ? (document.querySelector('nav').textContent.includes('Fig.')) : null};
+})"""
 
 # Every result, opened as a reader does: its category in the menu, then the eye button of
 # its row. Images must load (natural width), HTML opens in a frame; other files are
@@ -305,14 +327,24 @@ def test_report_renders_in_chromium(built_report, tmp_path: Path) -> None:
         # front page: the headline table at the top, one row per paper number
         front = browser.js(_FRONT_JS)
         assert front["rows"] == [r.quantity for r in PAPER]
-        assert 0 <= front["top"] < VIEWPORT["height"] / 2 and front["left"] > 0, front
+        assert 0 <= front["gapTop"] < VIEWPORT["height"] / 2 and front["left"] > 0, front
+        assert "Verdict:" in front["gapText"] and "gap closure" in front["gapText"]
+        for sym in ("F+max/m", "\u03b3", "\u03b2", "95 % CI", "bounds"):
+            assert sym in front["fitText"], (sym, front["fitText"])
         assert front["imgs"] and all(w > 0 for _, w in front["imgs"]), front["imgs"]
-        shot = base64.b64decode(browser.send("Page.captureScreenshot", {"format": "png"})["data"])
-        update = os.environ.get("THREEP_UPDATE_SCREENSHOT") == "1"
-        out = SCREENSHOT if update else tmp_path / "report.png"
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_bytes(shot)
-        assert _png_width(out) == VIEWPORT["width"] and len(shot) > 50_000
+        out = tmp_path / "report.png"
+        out.write_bytes(_screenshot(browser))
+        assert _png_width(out) == VIEWPORT["width"] and out.stat().st_size > 50_000
+
+        # nothing scrolls sideways: front page, workflow diagram, and with a caption open
+        fig = next(p for p in browser.js("Object.keys(results)") if p.endswith("fig8.png"))
+        for open_path in (None, fig):
+            w = browser.js(f"({_WIDTH_JS})({json.dumps(open_path)})")
+            assert w["page"] <= w["inner"] and w["pane"] <= w["paneClient"], (open_path, w)
+            assert 0 < w["table"] <= w["inner"] and 0 < w["graph"] <= w["inner"], (open_path, w)
+            assert w["lastHeader"] == "vs truth" and w["lastHeaderRight"] <= w["inner"], w
+            assert w["caption"] in (None, True), w
+        browser.js("app.setView({navbarMode: 'menu'})")
 
         seen = browser.js(_VIEW_ALL_JS, timeout=60)
         res = built_report["results"]
@@ -335,7 +367,50 @@ def test_report_renders_in_chromium(built_report, tmp_path: Path) -> None:
         assert not foreign, f"the report fetched from outside the file: {foreign}"
     finally:
         browser.close()
-    assert time.monotonic() - t0 < 60
+    assert time.monotonic() - t0 < 90
+
+
+def _screenshot(browser: Chromium) -> bytes:
+    """The viewport as PNG, once fonts are loaded and the styles have settled."""
+    browser.js("document.fonts.ready.then(() => new Promise(r => setTimeout(r, 500)))")
+    return base64.b64decode(browser.send("Page.captureScreenshot", {"format": "png"})["data"])
+
+
+def test_report_prints_to_several_pages(built_report, tmp_path: Path) -> None:
+    """Print / save as PDF gives the whole front page on several pages, without the menu."""
+    import re
+
+    browser = Chromium(_ensure_chromium(), tmp_path / "profile")
+    try:
+        _open(browser, built_report["html"])
+        pdf = base64.b64decode(browser.send("Page.printToPDF", {"printBackground": True},
+                                            timeout=60)["data"])
+        pages = len(re.findall(rb"/Type\s*/Page[^s]", pdf))
+        assert pages >= 3, pages
+        browser.send("Emulation.setEmulatedMedia", {"media": "print"})
+        laid = browser.js("""(() => ({
+            height: document.scrollingElement.scrollHeight, inner: innerHeight,
+            tableBottom: document.querySelector('#threep-headline table.headline')
+                .getBoundingClientRect().bottom,
+            nav: getComputedStyle(document.querySelector('nav')).display,
+            width: document.scrollingElement.scrollWidth, innerWidth}))()""")
+        assert laid["height"] > 2 * laid["inner"] and laid["tableBottom"] <= laid["height"], laid
+        assert laid["nav"] == "none" and laid["width"] <= laid["innerWidth"], laid
+    finally:
+        browser.close()
+
+
+def test_report_holds_no_machine_path(built_report) -> None:
+    """Built from absolute /tmp folders, the report names none of them (nor the repository),
+    in job parameters, rule inputs or anywhere outside the embedded files."""
+    import re
+
+    text = re.sub(r"base64,[A-Za-z0-9+/=]+", "base64,", built_report["html"].read_text("utf-8"))
+    for bad in (*MACHINE_PATHS, str(REPO), str(built_report["root"])):
+        i = text.find(bad)
+        assert i < 0, f"{bad!r} in the report: ...{text[max(i - 80, 0):i + 80]}..."
+    assert "stage=python -m threep_analysis.pipeline" in text  # the job parameters, rewritten
+    assert "[raw_dir]/quick/trials.csv" in text  # the rules' inputs, rewritten
 
 
 def test_browser_checks_catch_a_broken_figure_and_a_console_error(built_report,
@@ -361,3 +436,42 @@ def test_browser_checks_catch_a_broken_figure_and_a_console_error(built_report,
         assert any("injected" in p for p in browser.problems()), browser.problems()
     finally:
         browser.close()
+
+
+def test_make_report_rebuilds_only_when_an_input_changed(built_report) -> None:
+    """A second `make report` with nothing changed leaves report.html alone, also after an
+    input is rewritten with the same bytes; changed bytes rebuild it."""
+    html = built_report["html"]
+    before = html.stat().st_mtime_ns
+    out = _make_report(built_report["root"])
+    assert "up to date (its inputs are unchanged)" in out.stdout and html.stat().st_mtime_ns == before
+    csv = built_report["results"] / "report" / "headline.csv"
+    csv.write_bytes(csv.read_bytes())  # newer, same content: the stamp is unchanged
+    out = _make_report(built_report["root"])
+    assert "up to date" in out.stdout and html.stat().st_mtime_ns == before, out.stdout
+    csv.write_bytes(csv.read_bytes() + b"\n")
+    out = _make_report(built_report["root"])
+    assert f"{html}: written" in out.stdout and html.stat().st_mtime_ns > before, out.stdout
+
+
+def _main(argv: list[str]) -> int:
+    """``python tests/test_report.py REPORT.html OUT.png``: the front-page screenshot at
+    the test's viewport (how docs/img/report.png is made, from the demo's report)."""
+    if len(argv) != 2:
+        print(_main.__doc__, file=sys.stderr)
+        return 2
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        browser = Chromium(_ensure_chromium(), Path(tmp) / "profile")
+        try:
+            _open(browser, Path(argv[0]).resolve())
+            Path(argv[1]).write_bytes(_screenshot(browser))
+        finally:
+            browser.close()
+    print(f"wrote {argv[1]}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(_main(sys.argv[1:]))

@@ -8,7 +8,7 @@ rewrites those prefixes in place (atomically) into names that mean the same to a
 
 - the Python interpreter (``sys.executable``, the rules' ``python -m ...``) -> ``python``
 - each ``--dir NAME=PATH`` (the config's ``raw_dir``, ``results_dir``, ``truth_dir``) ->
-  ``<NAME>``
+  ``[NAME]``
 - the working directory and the workflow's folder -> relative paths
 - the home folder -> ``~``
 
@@ -40,15 +40,14 @@ def replacements(dirs: Mapping[str, str | os.PathLike] = {}, cwd: str | os.PathL
     pairs: dict[str, str] = {}
     home = Path.home()
 
-    def add(path: str | os.PathLike, new: str, folder: bool = True) -> None:
+    def add(path: str | os.PathLike, new: str) -> None:
         for p in {str(Path(path).absolute()), os.path.realpath(path)}:
-            if p in ("/", "") or len(p) < 2:
-                continue
-            pairs.setdefault(p + "/" if folder else p, new + "/" if folder else new)
+            if p not in ("/", ""):
+                pairs.setdefault(p.rstrip("/"), new)
 
-    add(sys.executable, "python", folder=False)
+    add(sys.executable, "python")
     for name, path in dirs.items():
-        add(path, f"<{name}>")
+        add(path, f"[{name}]")
     base = Path(cwd) if cwd is not None else Path.cwd()
     add(base, ".")
     if workflow_dir is not None:
@@ -59,20 +58,22 @@ def replacements(dirs: Mapping[str, str | os.PathLike] = {}, cwd: str | os.PathL
 
 
 def make_portable(text: str, pairs: Sequence[tuple[str, str]]) -> tuple[str, int]:
-    """``text`` with every prefix replaced outside embedded data URIs; and the count."""
+    """``text`` with every path of ``pairs`` replaced outside embedded data URIs, as a
+    whole path component (``/a/raw`` in ``/a/raw/x`` or ``/a/raw,`` but not in ``/a/raw2``);
+    and the number of replacements."""
+    if not pairs:
+        return text, 0
+    lookup = dict(pairs)
+    pattern = re.compile("|".join(re.escape(old) for old, _ in pairs) + r"(?![\w.+-])")
     out, n, last = [], 0, 0
-    for m in _DATA_URI.finditer(text):
-        chunk = text[last:m.start()]
-        for old, new in pairs:
-            n += chunk.count(old)
-            chunk = chunk.replace(old, new)
-        out += [chunk, m.group(0)]
-        last = m.end()
-    chunk = text[last:]
-    for old, new in pairs:
-        n += chunk.count(old)
-        chunk = chunk.replace(old, new)
-    out.append(chunk)
+    for m in [*_DATA_URI.finditer(text), None]:
+        end = m.start() if m is not None else len(text)
+        chunk, k = pattern.subn(lambda hit: lookup[hit.group(0)], text[last:end])
+        n += k
+        out.append(chunk)
+        if m is not None:
+            out.append(m.group(0))
+            last = m.end()
     return "".join(out), n
 
 
@@ -82,7 +83,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                  description=__doc__.splitlines()[0])
     ap.add_argument("report", type=Path, help="the report.html written by snakemake --report")
     ap.add_argument("--dir", action="append", default=[], metavar="NAME=PATH",
-                    help="a configured folder shown as <NAME> (repeatable)")
+                    help="a configured folder shown as [NAME] (repeatable)")
     ap.add_argument("--workflow-dir", type=Path, default=Path(__file__).resolve().parents[3],
                     help="the workflow's folder (default: this repository)")
     a = ap.parse_args(argv)
