@@ -17,6 +17,11 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from threep_analysis.io.errors import DataError
+from threep_analysis.model.params import (
+    PAPER_AMPLITUDE_MM,
+    PAPER_FORCE_SCALE_HZ,
+    a_plus_from_force_scale,
+)
 
 #: How each overlay parameter is named on the front page (symbol, meaning).
 OVERLAY_LABELS: dict[str, tuple[str, str]] = {
@@ -25,10 +30,14 @@ OVERLAY_LABELS: dict[str, tuple[str, str]] = {
     "gamma": ("\u03b3", "braking bound |F\u2212max| / |F+max|"),
     "beta": ("\u03b2", "thrust left to a slipping claw, F+max,low / F+max,high"),
 }
-#: Paper values of the overlay parameters (section 4: F+max = A (2 pi 150 Hz)^2, A = 0.89 mm).
-OVERLAY_PAPER: dict[str, str] = {"a_plus_mm_s2": "\u2248 7.9e+05 (A (2\u03c0\u00b7150 Hz)\u00b2)",
-                                 "force_scale_hz": "150", "gamma": "0 to 1 (swept)",
-                                 "beta": "0.3 (Fig. 10c)"}
+#: Paper values of the overlay parameters (section 4: F+max = A (2 pi f_c)^2 with the
+#: paper's A and f_c, from :mod:`threep_analysis.model.params`; gamma is swept, beta = 0.3
+#: in Fig. 10c).
+OVERLAY_PAPER: dict[str, str] = {
+    "a_plus_mm_s2": f"{a_plus_from_force_scale(PAPER_FORCE_SCALE_HZ, PAPER_AMPLITUDE_MM):.2g} "
+                    f"(A = {PAPER_AMPLITUDE_MM:g} mm, f_c = {PAPER_FORCE_SCALE_HZ:g} Hz)",
+    "force_scale_hz": f"{PAPER_FORCE_SCALE_HZ:g}", "gamma": "0 to 1 (swept)",
+    "beta": "0.3 (Fig. 10c)"}
 
 
 def _esc(s: Any) -> str:
