@@ -32,6 +32,7 @@ all: setup $(if $(filter demo,$(DATASET)),demo)
 # then machine paths rewritten (threep_analysis.reporting.portable); written to a
 # temporary name and moved into place, so an interrupted build leaves the old report.
 report-html:
+	@test -f '$(REPORT_STAMP)' || { echo "$(REPORT_STAMP) missing: run \`make all DATASET=$(DATASET)\` (or make report) first" >&2; exit 2; }
 	@if [ -f '$(REPORT)' ] && cmp -s '$(REPORT_STAMP)' '$(REPORT_BUILT)'; then \
 		echo "$(REPORT): up to date (its inputs are unchanged)"; \
 	else \
