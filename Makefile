@@ -22,11 +22,30 @@ export PYTHONHASHSEED := 0
 
 .PHONY: all test test-slow lint setup demo report report-html benchmark validation test-slurm gap-benchmark clean
 
+# No-op fast path: Snakemake's own start-up and DAG check cost ~2.5 s, so `make all` skips
+# it when nothing it reads changed since the last successful `make all` with the same
+# config: no file of the dataset, config/, workflow/, src/ (or the lock) newer than that
+# run's start, and nothing under the dataset's results newer than its end (a result
+# edited or deleted changes its folder). `make all FORCE=1` always asks Snakemake.
+ALL_MARK = .snakemake/make-all.$(shell printf '%s' "$(SNAKE_CONFIG)" | cksum | cut -d' ' -f1)
+INPUTS_NEWER = find -L '$(RAW_DIR)/$(DATASET)' config workflow src Snakefile requirements.lock \
+	pyproject.toml $(wildcard $(TRUTH_DIR)/$(DATASET).json) -name __pycache__ -prune -o \
+	-newer '$(ALL_MARK).start' -print -quit
+RESULTS_NEWER = find '$(RESULTS_DIR)/$(DATASET)' -newer '$(ALL_MARK).end' -print -quit
+
 # Everything `all` builds, the content stamp of the report's inputs, then report.html
 # (rebuilt only when that stamp differs from the one it was built from).
 all: setup $(if $(filter demo,$(DATASET)),demo)
-	$(BIN)/snakemake --cores all $(SNAKE_CONFIG) -- all report_inputs
-	@$(MAKE) --no-print-directory report-html
+	@if [ -z '$(FORCE)' ] && [ -f '$(ALL_MARK).start' ] && [ -f '$(ALL_MARK).end' ] && \
+		[ -f '$(REPORT)' ] && in=$$($(INPUTS_NEWER)) && [ -z "$$in" ] && \
+		out=$$($(RESULTS_NEWER)) && [ -z "$$out" ]; then \
+		echo "$(RESULTS_DIR)/$(DATASET): nothing changed since the last make all (report.html up to date; FORCE=1 to ask Snakemake)"; \
+	else \
+		mkdir -p .snakemake && touch '$(ALL_MARK).start.new' && \
+		$(BIN)/snakemake --cores all $(SNAKE_CONFIG) -- all report_inputs && \
+		$(MAKE) --no-print-directory report-html && \
+		mv '$(ALL_MARK).start.new' '$(ALL_MARK).start' && touch '$(ALL_MARK).end'; \
+	fi
 
 # The self-contained HTML report: `snakemake --report` with the project's stylesheet,
 # then machine paths rewritten (threep_analysis.reporting.portable); written to a

@@ -49,17 +49,18 @@ def main() -> int:
         print(f"not a no-op: results/{a.dataset}/report.html is missing or older than its "
               f"inputs; run `make all DATASET={a.dataset}` first", file=sys.stderr)
         return 2
-    for i in range(a.repeat):
-        t_make, cpu_make, out = _run(["make", "--no-print-directory", "all", f"DATASET={a.dataset}"])
-        if out.returncode != 0 or "up to date (its inputs are unchanged)" not in out.stdout:
-            print(f"run {i + 1}: make all did more than nothing:\n{out.stdout}\n{out.stderr}",
-                  file=sys.stderr)
+    runs = [(f"run {i + 1}: no-op make all", []) for i in range(a.repeat)]
+    runs.append(("make all FORCE=1 (Snakemake checks, no job)", ["FORCE=1"]))
+    for label, extra in runs:
+        wall, cpu, out = _run(["make", "--no-print-directory", "all", f"DATASET={a.dataset}",
+                               *extra])
+        quiet = ("nothing changed since the last make all", "up to date (its inputs are unchanged)")
+        if out.returncode != 0 or not any(q in out.stdout for q in quiet) or \
+                "report.html: written" in out.stdout:
+            print(f"{label}: did more than nothing:\n{out.stdout}\n{out.stderr}", file=sys.stderr)
             return 1
-        t_snake, cpu_snake, _ = _run([str(SNAKEMAKE), "--cores", "all", *config, "--", "all",
-                           "report_inputs"])
-        print(f"run {i + 1}: no-op make all {t_make:.2f} s wall, {cpu_make:.2f} s CPU "
-              f"(Snakemake alone {t_snake:.2f} s wall, {cpu_snake:.2f} s CPU); report.html "
-              f"not rebuilt; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+        print(f"{label}: {wall:.2f} s wall, {cpu:.2f} s CPU; report.html not rebuilt; load "
+              f"average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     return 0
 
 

@@ -410,7 +410,7 @@ def test_report_holds_no_machine_path(built_report) -> None:
         i = text.find(bad)
         assert i < 0, f"{bad!r} in the report: ...{text[max(i - 80, 0):i + 80]}..."
     assert "stage=python -m threep_analysis.pipeline" in text  # the job parameters, rewritten
-    assert "[raw_dir]/quick/trials.csv" in text  # the rules' inputs, rewritten
+    assert "dataset=[raw_dir]/quick" in text  # the dataset folder, rewritten
 
 
 def test_browser_checks_catch_a_broken_figure_and_a_console_error(built_report,
@@ -439,16 +439,19 @@ def test_browser_checks_catch_a_broken_figure_and_a_console_error(built_report,
 
 
 def test_make_report_rebuilds_only_when_an_input_changed(built_report) -> None:
-    """A second `make report` with nothing changed leaves report.html alone, also after an
-    input is rewritten with the same bytes; changed bytes rebuild it."""
+    """A second `make report` with nothing changed skips Snakemake and leaves report.html
+    alone; a result rewritten with the same bytes makes Snakemake check (no rebuild, the
+    content stamp is unchanged); changed bytes rebuild it."""
     html = built_report["html"]
     before = html.stat().st_mtime_ns
     out = _make_report(built_report["root"])
-    assert "up to date (its inputs are unchanged)" in out.stdout and html.stat().st_mtime_ns == before
+    assert "nothing changed since the last make all" in out.stdout, out.stdout
+    assert "Building DAG" not in out.stdout + out.stderr and html.stat().st_mtime_ns == before
     csv = built_report["results"] / "report" / "headline.csv"
-    csv.write_bytes(csv.read_bytes())  # newer, same content: the stamp is unchanged
+    csv.write_bytes(csv.read_bytes())  # newer, same content
     out = _make_report(built_report["root"])
-    assert "up to date" in out.stdout and html.stat().st_mtime_ns == before, out.stdout
+    assert "up to date (its inputs are unchanged)" in out.stdout, out.stdout
+    assert html.stat().st_mtime_ns == before
     csv.write_bytes(csv.read_bytes() + b"\n")
     out = _make_report(built_report["root"])
     assert f"{html}: written" in out.stdout and html.stat().st_mtime_ns > before, out.stdout
