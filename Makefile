@@ -6,15 +6,63 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-$(shell cat requirements.lock pyproject.toml | cksum | cut -d' ' -f1)
 DATASET ?= demo
+# Your own data: `make report DATASET=mydata RAW_DIR=/path/to/raw` (the dataset is the
+# folder $(RAW_DIR)/$(DATASET)); results go to $(RESULTS_DIR)/$(DATASET)/.
+RAW_DIR ?= data/raw
+RESULTS_DIR ?= results
+TRUTH_DIR ?= data/truth
+SNAKE_CONFIG = --config 'dataset=$(DATASET)' 'raw_dir=$(RAW_DIR)' 'results_dir=$(RESULTS_DIR)' \
+	'truth_dir=$(TRUTH_DIR)'
+REPORT = $(RESULTS_DIR)/$(DATASET)/report.html
+REPORT_STAMP = $(RESULTS_DIR)/$(DATASET)/report/inputs.sha256
+REPORT_BUILT = $(RESULTS_DIR)/$(DATASET)/report/report_built_from.sha256
 export RERUN_ANALYTICS := off
 export MPLBACKEND := Agg
 export PYTHONHASHSEED := 0
 
-.PHONY: all test test-slow lint setup demo report benchmark validation test-slurm gap-benchmark clean
+.PHONY: all test test-slow lint setup demo report report-html benchmark validation test-slurm gap-benchmark clean
 
-all: setup demo
-	$(BIN)/snakemake --cores all all
-	$(BIN)/snakemake --cores all --report results/$(DATASET)/report.html all
+# No-op fast path: Snakemake's own start-up and DAG check cost ~2.5 s, so `make all` skips
+# it when nothing it reads changed since the last successful `make all` with the same
+# config: no file of the dataset, config/, workflow/, src/ (or the lock) newer than that
+# run's start, and nothing under the dataset's results newer than its end (a result
+# edited or deleted changes its folder). `make all FORCE=1` always asks Snakemake.
+ALL_MARK = .snakemake/make-all.$(shell printf '%s' "$(SNAKE_CONFIG)" | cksum | cut -d' ' -f1)
+INPUTS_NEWER = find -L '$(RAW_DIR)/$(DATASET)' config workflow src Snakefile requirements.lock \
+	pyproject.toml $(wildcard $(TRUTH_DIR)/$(DATASET).json) -name __pycache__ -prune -o \
+	-newer '$(ALL_MARK).start' -print -quit
+RESULTS_NEWER = find '$(RESULTS_DIR)/$(DATASET)' -newer '$(ALL_MARK).end' -print -quit
+
+# Everything `all` builds, the content stamp of the report's inputs, then report.html
+# (rebuilt only when that stamp differs from the one it was built from).
+all: setup $(if $(filter demo,$(DATASET)),demo)
+	@if [ -z '$(FORCE)' ] && [ -f '$(ALL_MARK).start' ] && [ -f '$(ALL_MARK).end' ] && \
+		[ -f '$(REPORT)' ] && in=$$($(INPUTS_NEWER)) && [ -z "$$in" ] && \
+		out=$$($(RESULTS_NEWER)) && [ -z "$$out" ]; then \
+		echo "$(RESULTS_DIR)/$(DATASET): nothing changed since the last make all (report.html up to date; FORCE=1 to ask Snakemake)"; \
+	else \
+		mkdir -p .snakemake && touch '$(ALL_MARK).start.new' && \
+		$(BIN)/snakemake --cores all $(SNAKE_CONFIG) -- all report_inputs && \
+		$(MAKE) --no-print-directory report-html && \
+		mv '$(ALL_MARK).start.new' '$(ALL_MARK).start' && touch '$(ALL_MARK).end'; \
+	fi
+
+# The self-contained HTML report: `snakemake --report` with the project's stylesheet,
+# then machine paths rewritten (threep_analysis.reporting.portable); written to a
+# temporary name and moved into place, so an interrupted build leaves the old report.
+report-html:
+	@test -f '$(REPORT_STAMP)' || { echo "$(REPORT_STAMP) missing: run \`make all DATASET=$(DATASET)\` (or make report) first" >&2; exit 2; }
+	@if [ -f '$(REPORT)' ] && cmp -s '$(REPORT_STAMP)' '$(REPORT_BUILT)'; then \
+		echo "$(REPORT): up to date (its inputs are unchanged)"; \
+	else \
+		$(BIN)/snakemake --cores all $(SNAKE_CONFIG) --report '$(REPORT).partial.html' \
+			--report-stylesheet workflow/report/report.css -- report && \
+		$(BIN)/python -m threep_analysis.reporting.portable '$(REPORT).partial.html' \
+			--dir 'raw_dir=$(RAW_DIR)' --dir 'results_dir=$(RESULTS_DIR)' \
+			--dir 'truth_dir=$(TRUTH_DIR)' && \
+		mv '$(REPORT).partial.html' '$(REPORT)' && cp '$(REPORT_STAMP)' '$(REPORT_BUILT)' && \
+		echo "$(REPORT): written"; \
+	fi
 
 setup: $(STAMP)
 
@@ -42,7 +90,8 @@ test-slow: setup
 	$(BIN)/pytest -q -m slow
 
 # `make all` ends with the self-contained HTML report results/<dataset>/report.html
-# (open it directly, no server needed); `make report` is the same.
+# (open it directly, no server needed); `make report` is the same, for any dataset:
+#   make report DATASET=mydata RAW_DIR=/path/to/raw
 report: all
 
 clean:
