@@ -1042,6 +1042,13 @@ def _gc_paused() -> Iterator[None]:
             gc.enable()
 
 
+def _draft_todos(meta: dict, trials_path: Path | None, trials_why: str | None) -> list[Problem]:
+    """The ``TODO not filled`` problems of a draft (:func:`threep_analysis.io.draft.todo_problems`)."""
+    from threep_analysis.io.draft import todo_problems
+
+    return todo_problems(meta, None if trials_why else trials_path)
+
+
 def _validate(root: Path, path: str | os.PathLike,
               experiments: list[str] | tuple[str, ...] | None) -> list[Problem]:
     probs: list[Problem] = []
@@ -1067,6 +1074,8 @@ def _validate(root: Path, path: str | os.PathLike,
         elif data is not None and not isinstance(data, dict):
             probs.append(Problem("dataset.yaml", "top level", "must be a mapping of keys "
                                  f"(got {type(data).__name__})"))
+        elif isinstance(data, dict) and (todo := _draft_todos(data, trials_path, trials_why)):
+            return probs + todo  # a draft of `threep init`: its TODOs first, alone
         elif isinstance(data, dict):
             meta = data
             probs += _schema_problems(meta)
