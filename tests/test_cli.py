@@ -30,14 +30,15 @@ def _run(argv: list[str], capsys) -> tuple[int, str, str]:
 
 def test_help_lists_subcommands() -> None:
     out = subprocess.run([*THREEP, "--help"], capture_output=True, text=True, check=True).stdout
-    for cmd in ("validate", "lab", "model", "gap", "view"):
+    for cmd in ("init", "validate", "lab", "model", "gap", "view"):
         assert cmd in out
 
 
 @pytest.mark.parametrize(
     "argv",
     [["lab", "generate", "--help"], ["model", "sweep", "--help"], ["gap", "diagnose", "--help"],
-     ["gap", "benchmark", "--help"], ["view", "--help"], ["validate", "--help"]],
+     ["gap", "benchmark", "--help"], ["view", "--help"], ["validate", "--help"],
+     ["init", "--help"]],
 )
 def test_subcommand_help(argv: list[str], capsys) -> None:
     assert main(argv) == 0
@@ -138,7 +139,7 @@ def _leaves(parser: argparse.ArgumentParser):
 def test_every_numeric_option_has_a_range_and_a_default_in_its_help() -> None:
     leaves = list(_leaves(build_parser()))
     assert {p.prog for p in leaves} == {
-        "threep validate", "threep lab generate", "threep model sweep", "threep gap diagnose",
+        "threep init", "threep validate", "threep lab generate", "threep model sweep", "threep gap diagnose",
         "threep gap benchmark", "threep view"}
     numeric = 0
     for p in leaves:

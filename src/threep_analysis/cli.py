@@ -1,4 +1,5 @@
-"""The ``threep`` command line: validate data, run the virtual lab, sweep models, view trials.
+"""The ``threep`` command line: draft and validate data, run the virtual lab, sweep models,
+view trials.
 
 Subcommands import their implementation lazily so ``threep --help`` is instant.
 
@@ -6,7 +7,8 @@ Errors have one form, ``threep <command>: error: <what is wrong and what to do>`
 never a traceback:
 
 - exit :data:`EXIT_USAGE` (2): the command line is wrong (an unknown option, a number out
-  of its range, ``lab generate`` into an existing dataset without ``--force``); one line.
+  of its range, ``lab generate`` into an existing dataset or ``init`` over an existing
+  dataset.yaml / trials.csv without ``--force``); one line.
 - exit :data:`EXIT_BAD_DATA` (1): the data or the files named are wrong (a
   :class:`~threep_analysis.io.errors.DataError`, a dataset that fails validation, missing
   results, a file that cannot be written); the first line says what, the report follows.
@@ -277,6 +279,29 @@ def _cmd_lab_generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_init(args: argparse.Namespace) -> int:
+    from threep_analysis.io.draft import draft_dataset, existing_outputs, write_draft
+
+    root = Path(args.dir)
+    if not root.exists():
+        raise UsageError(f"{root}: no such folder; give the folder that holds the DLTdv or "
+                         "Argus exports, the calibration and the force traces")
+    if not root.is_dir():
+        raise UsageError(f"{root} is a file, not a folder; give the folder that holds it")
+    existing = existing_outputs(root)
+    if existing and not args.force:
+        raise UsageError(f"{'; '.join(existing)}: refusing to overwrite; pass --force to "
+                         "replace dataset.yaml and trials.csv with a new draft")
+    draft = draft_dataset(root, name=args.name)
+    for note in draft.notes:
+        print(f"{args.prog}: note: {note}", file=sys.stderr)
+    written = write_draft(root, draft)
+    print(f"{draft.summary()}; {draft.n_todo} TODO{'s' if draft.n_todo != 1 else ''} to "
+          f"fill (and guesses to check), then run `threep validate {root}`")
+    print(f"wrote {written[0]} and {written[1]}")
+    return 0
+
+
 def _cmd_model_sweep(args: argparse.Namespace) -> int:
     from threep_analysis.atomic import write_csv
     from threep_analysis.model.sweep import sweep
@@ -404,6 +429,21 @@ def build_parser() -> argparse.ArgumentParser:
     v = _leaf(sub, "validate", _cmd_validate, help="check a raw dataset against the data contract")
     v.add_argument("dataset", help="dataset folder, e.g. data/raw/demo")
     v.add_argument("--report", metavar="FILE", help="also write the report to FILE")
+
+    it = _leaf(sub, "init", _cmd_init,
+               help="draft dataset.yaml and trials.csv for a folder of DLTdv/Argus exports",
+               description="Recognise the DLTdv / Argus track files, DLT calibrations and "
+                           "force traces under DIR and write a draft DIR/dataset.yaml and "
+                           "DIR/trials.csv: what the files cannot tell is marked TODO, what "
+                           "is guessed from file names is marked as a guess. Fill the TODOs, "
+                           "then run `threep validate DIR` (docs/data-format.md, \"Starting "
+                           "a dataset: threep init\").")
+    it.add_argument("dir", metavar="DIR", help="the dataset folder holding the exports")
+    it.add_argument("--name", metavar="NAME", default=None,
+                    help="the dataset's name in dataset.yaml (default: the folder's name)")
+    it.add_argument("--force", action="store_true",
+                    help="overwrite an existing dataset.yaml and trials.csv in DIR (default: "
+                         "refuse)")
 
     lab = sub.add_parser("lab", help="the virtual lab (digital twin) that writes raw datasets")
     labsub = lab.add_subparsers(dest="lab_command", metavar="LAB_COMMAND", required=True)
