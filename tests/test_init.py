@@ -75,11 +75,12 @@ def _same(a: str, b: str) -> bool:
         return False
 
 
-def _fill(root: Path, truth: dict[str, dict[str, str]]) -> None:
-    """Fill every TODO of the draft with the value make_good_dataset used; check every
-    value that is not a TODO against it."""
+def _fill(root: Path, truth: dict[str, dict[str, str]], answers: dict | None = None) -> None:
+    """Fill every TODO of the draft with the value the dataset was written with
+    (``answers``: its dataset.yaml, default make_good_dataset's; ``truth``: its trial rows
+    by file); check every value that is not a TODO against them."""
     meta = yaml.safe_load((root / "dataset.yaml").read_text(encoding="utf-8"))
-    answers = good_meta()
+    answers = answers or good_meta()
     for key in list(_todo_keys(meta)):
         _at(meta, key[:-1])[key[-1]] = _at(answers, key)
     for sec in ("units", "robot", "points"):
@@ -118,6 +119,28 @@ def test_draft_of_the_demo_files_validates_once_its_todos_are_filled(exports, ca
     assert by_trial["pull_f080"]["rate_hz"] == "2000"  # measured from time_s
     assert "measured from time_s" in by_trial["pull_f080"]["notes"]
     _fill(root, truth)
+    probs = validate_dataset(root)
+    assert errors_of(probs) == [], format_report(probs, root)
+
+
+@pytest.mark.slow
+def test_draft_of_a_virtual_lab_dataset_validates_once_filled(tmp_path, capsys):
+    """The demo's own layout (the virtual lab's quick preset: tracking/, stopping/,
+    transmission/, force/, names such as loc_free_a100_f050_r1)."""
+    from workflow_helpers import generate_quick
+
+    root = generate_quick(tmp_path)
+    truth = {r["file"]: r for r in _rows(root / "trials.csv")}
+    answers = yaml.safe_load((root / "dataset.yaml").read_text(encoding="utf-8"))
+    (root / "dataset.yaml").unlink()
+    (root / "trials.csv").unlink()
+    rc, out, err = _init(root, capsys)
+    assert rc == 0, err
+    rows = _rows(root / "trials.csv")
+    loc = [r for r in rows if r["trial"].startswith("loc_")]
+    assert loc and all(r["experiment"] == "locomotion" and r["amplitude"] != "TODO"
+                       for r in loc)
+    _fill(root, truth, answers)
     probs = validate_dataset(root)
     assert errors_of(probs) == [], format_report(probs, root)
 
