@@ -18,8 +18,9 @@ import yaml
 from io_helpers import good_meta, make_good_dataset, rig_coefs
 
 from threep_analysis.cli import main
-from threep_analysis.io.dataset import write_dataset_yaml
+from threep_analysis.io.dataset import load_dataset, write_dataset_yaml
 from threep_analysis.io.draft import TODO_RE, _name_guesses, draft_dataset
+from threep_analysis.io.errors import DataError
 from threep_analysis.io.validate import errors_of, format_report, validate_dataset
 
 
@@ -169,6 +170,8 @@ def test_unfilled_todos_are_reported_as_such(exports, capsys):
     assert all("TODO" in p.message for p in probs)
     rc = main(["validate", str(root)])
     assert rc == 1
+    with pytest.raises(DataError, match="TODO not filled"):  # ingest refuses the draft too
+        load_dataset(root)
     # filled except one cell of trials.csv: that one is reported, alone
     _fill(root, truth)
     rows = _rows(root / "trials.csv")
@@ -288,3 +291,42 @@ def test_draft_is_deterministic(exports):
     root, _ = exports
     a, b = draft_dataset(root), draft_dataset(root)
     assert (a.yaml_text, a.trials_text) == (b.yaml_text, b.trials_text)
+
+
+def test_odd_file_names_still_give_a_readable_draft(tmp_path, capsys):
+    """A calibration folder with '#' and ':' in its name, a file name with a newline, one
+    that is not UTF-8, an unnamed single-camera track: the draft reads back as drafted
+    (checked inside draft_dataset) and says what it skipped."""
+    from threep_analysis.io.dlt import write_coefs
+    from threep_analysis.io.dltdv import write_xypts
+
+    root = tmp_path / "odd"
+    write_coefs(root / "cal #1: µ" / "rigDLTcoefs.csv", rig_coefs(2))
+    uv = np.full((10, 1, 2), 100.0)
+    write_xypts(root / "trial\nAxypts.csv", {"pt1": uv, "pt2": uv + 5})
+    (root / os.fsdecode(b"bad\xffname.csv")).write_text("time_s,force_mN\n0,1\n0.001,2\n")
+    rc, out, err = _init(root, capsys)
+    assert rc == 0, err
+    assert "bad\\xffname.csv: skipped: the name is not UTF-8" in err
+    meta = yaml.safe_load((root / "dataset.yaml").read_text(encoding="utf-8"))
+    assert meta["instruments"]["cameras"]["calibration"] == "cal #1: µ/rigDLTcoefs.csv"
+    (row,) = _rows(root / "trials.csv")
+    assert row["file"] == "trial\nAxypts.csv" and row["trial"] == "trial_A"
+    # one camera: a bench track; both bench experiments use the bench setup
+    assert row["experiment"] == "TODO: transmission_bench or transmission_sweep"
+    assert row["setup"] == "bench"
+    assert set(meta["points"]) == {"transmission_bench", "transmission_sweep"}
+
+
+def test_unreadable_calibration_is_a_note_and_a_todo(exports, capsys):
+    root, _ = exports
+    (root / "calibration" / "rigDLTcoefs.csv").write_text("1,2\n3,4\n")
+    rc, out, err = _init(root, capsys)
+    assert rc == 0, err
+    assert "calibration/rigDLTcoefs.csv: skipped: a DLT coefficient file that cannot be read" in err
+    text = (root / "dataset.yaml").read_text(encoding="utf-8")
+    assert "calibration: TODO" in text and "no readable DLT coefficient file" in text
+    probs = [str(p) for p in validate_dataset(root)]
+    assert "dataset.yaml, key instruments.cameras.calibration: TODO not filled: write the " \
+           "DLT coefficient file (11 rows, one column per camera), relative to this folder " \
+           "(docs/data-format.md, \"dataset.yaml\")" in probs

@@ -63,6 +63,8 @@ PORT_RANGE = (1024, 65535)
 CLAW_THRESHOLD_RANGE_MM_S = (0.0, 10000.0)
 """``view --threshold``: 0 < t <= 10000 mm/s, the range of ``claw_threshold_mm_s`` in
 workflow/schemas/config.schema.yaml (a test keeps the two equal)."""
+INIT_MAX_NOTES = 20
+"""Notes (files skipped, offsets files, ...) ``init`` prints; the rest are counted."""
 DEFAULT_GAMMA = 1.0
 DEFAULT_BETA = 0.3
 DEFAULT_FREQS = "10:250:10"
@@ -293,8 +295,11 @@ def _cmd_init(args: argparse.Namespace) -> int:
         raise UsageError(f"{'; '.join(existing)}: refusing to overwrite; pass --force to "
                          "replace dataset.yaml and trials.csv with a new draft")
     draft = draft_dataset(root, name=args.name)
-    for note in draft.notes:
+    for note in draft.notes[:INIT_MAX_NOTES]:
         print(f"{args.prog}: note: {note}", file=sys.stderr)
+    if len(draft.notes) > INIT_MAX_NOTES:
+        print(f"{args.prog}: note: ... and {len(draft.notes) - INIT_MAX_NOTES} more notes",
+              file=sys.stderr)
     written = write_draft(root, draft)
     print(f"{draft.summary()}; {draft.n_todo} TODO{'s' if draft.n_todo != 1 else ''} to "
           f"fill (and guesses to check), then run `threep validate {root}`")

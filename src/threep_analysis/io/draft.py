@@ -53,7 +53,8 @@ DOC = "docs/data-format.md"
 
 _XYZ_RE = re.compile(r"^(?P<name>.+)_(?P<axis>[XYZxyz])$")
 _XY_RE = re.compile(r"^(?P<name>.+?)_cam_?(?P<cam>[0-9]+)_(?P<axis>[XYUVxyuv])$")
-_KIND_RE = re.compile(r"^(?P<prefix>.*?)(?P<kind>xyzpts|xypts|xyzres)\.csv$", re.IGNORECASE)
+_KIND_RE = re.compile(r"^(?P<prefix>.*?)(?P<kind>xyzpts|xypts|xyzres)\.csv$",
+                      re.IGNORECASE | re.DOTALL)
 _PLAIN_YAML = re.compile(r"^[A-Za-z_][A-Za-z0-9_./-]*$")
 _YAML_WORDS = {"y", "n", "yes", "no", "on", "off", "true", "false", "null", "todo"}
 
@@ -260,6 +261,12 @@ def _walk(root: Path) -> tuple[list[str], list[str]]:
             rel = rel_dir + f
             if f.startswith(".") or rel in DATASET_FILES:
                 continue
+            try:
+                rel.encode("utf-8")
+            except UnicodeEncodeError:  # an undecodable name: it cannot go into trials.csv
+                shown = os.fsencode(rel).decode("utf-8", "backslashreplace")
+                notes.append(f"{shown}: skipped: the name is not UTF-8; rename the file")
+                continue
             if f.lower().endswith(".csv"):
                 out.append(rel)
             elif f.lower().endswith(".tsv"):
@@ -343,7 +350,8 @@ class Draft:
             key = f"{f.flavour} {f.kind}" if f.kind != "force" else "force trace"
             counts[key] = counts.get(key, 0) + 1
         parts = ", ".join(f"{k} {n}" for k, n in sorted(counts.items()))
-        return f"{len(self.trials)} trials from {len(self.found)} files ({parts})"
+        n = len(self.trials)
+        return f"{n} trial{'s' if n != 1 else ''} from {len(self.found)} files ({parts})"
 
 
 def _fmt(v: float) -> str:
@@ -381,14 +389,15 @@ def _trial_row(f: Found) -> Trial:
     elif kind == "force" and f.stage:
         experiment = "claw_drag"
         guessed.append("experiment claw_drag because the trace has stage_mm")
+    order = ("tunnel", "free", "bench", "stage")
+    opts = sorted({s for e in ([experiment] if experiment else cands) for s in ALLOWED_SETUPS[e]},
+                  key=order.index)
     setup = ""
-    if experiment:
-        allowed = ALLOWED_SETUPS[experiment]
-        if len(allowed) == 1:
-            setup = allowed[0]
-        elif "setup" in g and g["setup"][0] in allowed:
-            setup = g["setup"][0]
-            guessed.append(f"setup {setup} from {g['setup'][1]!r}")
+    if len(opts) == 1:
+        setup = opts[0]  # the only setup these experiments allow
+    elif "setup" in g and g["setup"][0] in opts:
+        setup = g["setup"][0]
+        guessed.append(f"setup {setup} from {g['setup'][1]!r}")
     cells: dict[str, str] = {}
     driven = experiment in DRIVEN if experiment else None
     for key in ("frequency_hz", "amplitude"):
@@ -408,13 +417,7 @@ def _trial_row(f: Found) -> Trial:
     else:
         cells["rate_hz"] = TODO
     exp_cell = experiment or f"{TODO}: {' or '.join(cands)}"
-    if setup:
-        setup_cell = setup
-    else:
-        opts = sorted({s for e in ([experiment] if experiment else cands)
-                       for s in ALLOWED_SETUPS[e]}, key=("tunnel", "free", "bench",
-                                                         "stage").index)
-        setup_cell = f"{TODO}: {' or '.join(opts)}"
+    setup_cell = setup or f"{TODO}: {' or '.join(opts)}"
     prefix = _KIND_RE.match(f.rel.rsplit("/", 1)[-1])
     stem = prefix.group("prefix") if prefix else f.rel.rsplit("/", 1)[-1][:-4]
     tid = re.sub(r"[^A-Za-z0-9_-]+", "_", stem).strip("_-") or "trial"
@@ -439,7 +442,8 @@ def _unique_ids(trials: list[Trial]) -> None:
 
 
 def _scalar(v: Any) -> str:
-    """A YAML scalar for ``v``: plain when safe, else JSON-quoted (valid YAML)."""
+    """A YAML scalar for ``v``: plain when safe, else double-quoted by PyYAML's emitter
+    (escapes for anything unprintable, so it reads back as ``v``)."""
     if isinstance(v, dict) and not v:
         return "{}"
     if isinstance(v, bool) or v is None:
@@ -452,7 +456,15 @@ def _scalar(v: Any) -> str:
     if _PLAIN_YAML.match(s) and s.lower() not in _YAML_WORDS and not re.match(
             r"^[0-9._-]", s):
         return s
-    return json.dumps(s, ensure_ascii=False)
+    import yaml
+
+    return yaml.safe_dump(s, default_style='"', allow_unicode=True, width=1 << 30).rstrip("\n")
+
+
+def _printable(text: str) -> str:
+    """``text`` with control characters (a newline in a file name) replaced by ``?``, so a
+    comment stays one comment line."""
+    return re.sub(r"[\x00-\x1f\x7f]", "?", text)
 
 
 class _Yaml:
@@ -462,14 +474,14 @@ class _Yaml:
         self.lines: list[str] = []
 
     def comment(self, text: str, indent: int = 0) -> None:
-        self.lines.append(" " * indent + "# " + text)
+        self.lines.append(" " * indent + "# " + _printable(text))
 
     def key(self, key: str, indent: int, value: Any = None, note: str = "") -> None:
         head = " " * indent + f"{key}:" + ("" if value is None else f" {_scalar(value)}")
         if note and max(len(head) + 2, 34) + len(note) > 100:
             self.comment(note, indent)  # a long comment goes on its own line, above
         elif note:
-            head = head.ljust(max(len(head) + 2, 34)) + "# " + note
+            head = head.ljust(max(len(head) + 2, 34)) + "# " + _printable(note)
         self.lines.append(head)
 
     def text(self) -> str:
@@ -549,7 +561,8 @@ def _yaml(name: str, found: list[Found], trials: list[Trial]) -> tuple[str, dict
             todo += 1
             where = ("one of " + ", ".join(f.rel for f in cals) + "; a trial can name "
                      "another in trials.csv's calibration column") if cals else \
-                "no DLT coefficient file was found: copy it into this folder"
+                "no readable DLT coefficient file was found (see the notes threep init " \
+                "printed): copy it into this folder"
             body.comment(f"calibration: {INSTRUMENT_HELP['cameras.calibration']}; {where}", 4)
             body.key("calibration", 4, TODO)
         cams["image_origin"] = "bottom_left"
@@ -640,6 +653,8 @@ def draft_dataset(root: str | os.PathLike, name: str | None = None) -> Draft:
                 "Argus -xyzpts.csv / -xypts.csv) and no force trace (CSV with header "
                 "time_s,force_mN[,stage_mm])")
         seen = f"{len(rels)} CSV file(s) looked at" if rels else "no CSV file in it"
+        if notes:
+            seen += "; " + "; ".join(notes[:3]) + ("; ..." if len(notes) > 3 else "")
         raise DataError(f"{root}: {what} found ({seen}); point threep init at the folder "
                         f"that holds the exports (see {DOC}, \"Starting a dataset: threep init\")")
     if skipped:
