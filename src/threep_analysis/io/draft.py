@@ -281,9 +281,8 @@ def _walk(root: Path) -> tuple[list[str], list[str]]:
 def _tokens(rel: str) -> list[str]:
     """Lower-case words of a path: folders and file stem split at ``_ - . /`` and spaces,
     with the DLTdv kind suffix removed."""
-    m = _KIND_RE.match(rel.rsplit("/", 1)[-1])
-    stem = rel[: len(rel) - len(rel.rsplit("/", 1)[-1])] + (m.group("prefix") if m else
-                                                             rel.rsplit("/", 1)[-1][:-4])
+    stem = _prefix(rel)
+    stem = stem[:-4] if stem == rel else stem  # not a DLTdv name: drop ".csv"
     return [t for t in re.split(r"[_\-./\s]+", stem.lower()) if t]
 
 
@@ -418,8 +417,8 @@ def _trial_row(f: Found) -> Trial:
         cells["rate_hz"] = TODO
     exp_cell = experiment or f"{TODO}: {' or '.join(cands)}"
     setup_cell = setup or f"{TODO}: {' or '.join(opts)}"
-    prefix = _KIND_RE.match(f.rel.rsplit("/", 1)[-1])
-    stem = prefix.group("prefix") if prefix else f.rel.rsplit("/", 1)[-1][:-4]
+    name = f.rel.rsplit("/", 1)[-1]
+    stem = _prefix(name) if _prefix(name) != name else name[:-4]
     tid = re.sub(r"[^A-Za-z0-9_-]+", "_", stem).strip("_-") or "trial"
     note = ""
     if guessed:
