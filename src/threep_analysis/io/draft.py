@@ -587,28 +587,27 @@ def _yaml(name: str, found: list[Found], trials: list[Trial]) -> tuple[str, dict
     y.key("instruments", 0, None if inst else {}, f"only the sections the trials use ({sect})")
     y.lines += body.lines
     points: dict[str, Any] = {}
-    y.key("points", 0, None, "point map: role -> point name in the track files")
-    head = len(y.lines) - 1
+    body = _Yaml()
     for exp in TRACKED:
         ts = [t for t in trials if exp in t.candidates]
         if not ts:
             continue
-        names = list(dict.fromkeys(p for t in ts for p in t.points))
+        names = ", ".join(_scalar(n) for n in dict.fromkeys(p for t in ts for p in t.points))
         sure = all(t.candidates == (exp,) for t in ts)
-        y.key(exp, 2, None, "point names in its files: " + ", ".join(names)
-              + ("" if sure else f"; delete this section if no trial is {exp}"))
+        body.key(exp, 2, None, f"point names in its files: {names}"
+                 + ("" if sure else f"; delete this section if no trial is {exp}"))
         points[exp] = {}
+        found_names = {p for t in ts for p in t.points}
         for role in ROLES[exp]:
-            if role in names:
+            if role in found_names:
                 points[exp][role] = role
-                y.key(role, 4, role, f"{ROLE_HELP[role]}: matched by name (guessed; check)")
+                body.key(role, 4, role, f"{ROLE_HELP[role]}: matched by name (guessed; check)")
             else:
                 points[exp][role] = TODO
                 todo += 1
-                y.key(role, 4, TODO, f"{ROLE_HELP[role]}: one of "
-                      + ", ".join(_scalar(n) for n in names))
-    if not points:
-        y.lines[head] = y.lines[head].replace("points:", "points: {}", 1)
+                body.key(role, 4, TODO, f"{ROLE_HELP[role]}: one of {names}")
+    y.key("points", 0, None if points else {}, "point map: role -> point name in the track files")
+    y.lines += body.lines
     meta["points"] = points
     return y.text(), meta, todo
 
