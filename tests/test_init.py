@@ -86,9 +86,10 @@ def _fill(root: Path, truth: dict[str, dict[str, str]], answers: dict | None = N
         _at(meta, key[:-1])[key[-1]] = _at(answers, key)
     for sec in ("units", "robot", "points"):
         assert meta[sec] == {k: v for k, v in answers[sec].items() if k in meta[sec]}
-    cams = meta["instruments"]["cameras"]
-    assert cams == {k: answers["instruments"]["cameras"][k]
-                    for k in ("count", "calibration", "image_origin")}
+    if "cameras" in meta["instruments"]:
+        cams = meta["instruments"]["cameras"]
+        assert cams == {k: answers["instruments"]["cameras"][k]
+                        for k in ("count", "calibration", "image_origin")}
     write_dataset_yaml(root / "dataset.yaml", meta)
     rows = _rows(root / "trials.csv")
     assert sorted(r["file"] for r in rows) == sorted(truth)
@@ -330,3 +331,18 @@ def test_unreadable_calibration_is_a_note_and_a_todo(exports, capsys):
     assert "dataset.yaml, key instruments.cameras.calibration: TODO not filled: write the " \
            "DLT coefficient file (11 rows, one column per camera), relative to this folder " \
            "(docs/data-format.md, \"dataset.yaml\")" in probs
+
+
+def test_force_traces_only_give_an_empty_point_map(exports, capsys, tmp_path):
+    root, truth = exports
+    only = tmp_path / "forces"
+    (only / "force").mkdir(parents=True)
+    for name in ("drag_1.csv", "pull_f080.csv"):
+        (only / "force" / name).write_bytes((root / "force" / name).read_bytes())
+    assert _init(only, capsys)[0] == 0
+    meta = yaml.safe_load((only / "dataset.yaml").read_text(encoding="utf-8"))
+    assert meta["points"] == {} and "cameras" not in meta["instruments"]
+    assert sorted(meta["instruments"]) == ["force_sensor", "stage"]
+    _fill(only, {k: v for k, v in truth.items() if k.startswith("force/")})
+    probs = validate_dataset(only)
+    assert errors_of(probs) == [], format_report(probs, only)
