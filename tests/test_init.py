@@ -113,6 +113,8 @@ def test_draft_of_the_demo_files_validates_once_its_todos_are_filled(exports, ca
     assert last == f"wrote {root / 'dataset.yaml'} and {root / 'trials.csv'}"
     text = (root / "dataset.yaml").read_text(encoding="utf-8")
     assert "mass_mg: TODO" in text and "pt1, pt2, pt3" in text  # point names listed
+    cams = yaml.safe_load(text)["instruments"]["cameras"]
+    assert cams["count"] == 2 and cams["calibration"] == "calibration/rigDLTcoefs.csv"
     rows = _rows(root / "trials.csv")
     by_trial = {r["trial"]: r for r in rows}
     # guessed from the names, and said so in the notes
