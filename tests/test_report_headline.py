@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 from pathlib import Path
 
@@ -277,3 +278,27 @@ def test_front_page_blocks_gap_verdict_and_overlay_fit(tmp_path: Path, capsys) -
                "--csv", str(tmp_path / "n.csv"), "--overlay", str(tmp_path / "params.json")])
     assert rc == 2 and not (tmp_path / "n.html").exists()
     assert "params.json: overlay params: 'values' missing" in capsys.readouterr().err
+
+
+def test_headline_on_a_full_disk_exits_3_and_leaves_nothing(tmp_path, monkeypatch, capsys):
+    """A write failure (ENOSPC) in the headline job: exit 3, one line naming the output,
+    no traceback, no headline file and no temporary left."""
+    import errno
+
+    import threep_analysis.atomic as atomic
+    from threep_analysis.reporting.headline import main
+
+    (tmp_path / "summary.json").write_text(json.dumps(_summary()))
+    real = atomic.os.replace
+
+    def disk_full(src, dst):  # the temporary was written; the disk is full at the rename
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(atomic.os, "replace", disk_full)
+    rc = main(["--summary", str(tmp_path / "summary.json"), "--html", str(tmp_path / "h.html"),
+               "--csv", str(tmp_path / "h.csv")])
+    monkeypatch.setattr(atomic.os, "replace", real)
+    err = capsys.readouterr().err
+    assert rc == atomic.EXIT_CANNOT_WRITE == 3, err
+    assert "could not be written: No space left on device" in err and "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["summary.json"]

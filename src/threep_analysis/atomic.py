@@ -34,6 +34,10 @@ import numpy as np
 TEMP_NAME = re.compile(r"\.(?P<stem>.+)\.[a-z0-9_]{8}\.tmp(?P<suffix>\.[^.]+)?")
 
 
+EXIT_CANNOT_WRITE = 3
+"""Exit code of a command whose output could not be written (a :class:`WriteError`)."""
+
+
 class WriteError(OSError):
     """An output file could not be written (disk full, read-only, no permission, ...).
 

@@ -18,11 +18,11 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from threep_analysis.atomic import EXIT_CANNOT_WRITE
 from threep_analysis.io.errors import DataError
 from threep_analysis.units import UM_TO_MM
 
 EXIT_BAD_INPUT = 2
-EXIT_CANNOT_WRITE = 3  # an output could not be written (or a file could not be accessed)
 
 
 def ingest(dataset_dir: Path, experiment: str, out_path: Path) -> None:

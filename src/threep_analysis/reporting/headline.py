@@ -586,7 +586,10 @@ def write_headline(summary_path: str | Path, html_path: str | Path, csv_path: st
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Command line; exit code 2 with one line per problem on bad input."""
+    """Command line; exit code 2 with one line per problem on bad input, 3 when an output
+    cannot be written."""
+    from threep_analysis.atomic import EXIT_CANNOT_WRITE, WriteError
+
     ap = argparse.ArgumentParser(prog="python -m threep_analysis.reporting",
                                  description=__doc__.splitlines()[0])
     ap.add_argument("--summary", required=True, type=Path)
@@ -605,6 +608,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except DataError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except WriteError as exc:  # disk full, read-only folder: nothing partial was left
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_CANNOT_WRITE
     print(f"headline: {len(t)} rows, {int(t['paper_excluded'].sum())} exclude the paper value, "
           f"{int(t['truth_excluded'].sum())} the truth -> {a.html}")
     return 0
