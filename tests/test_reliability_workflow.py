@@ -447,9 +447,14 @@ _WRITE_TO = re.compile(r"\.(to_parquet|to_csv|to_json|savefig|save)\(\s*([\w.]+)
 _WRITE_ON = re.compile(r"([\w.\]\)]+)\.(write_text|write_bytes)\(")
 
 
+_TEMP_VAR = re.compile(r"tmp(_[a-z]+)?")
+"""Names of ``atomic_path`` temporaries: ``tmp``, or ``tmp_<what>`` where one block holds
+two (``threep init`` writes dataset.yaml and trials.csv, both before either is renamed)."""
+
+
 def test_result_files_are_written_through_atomic():
     """Every file write in the package goes to the temporary of
-    ``threep_analysis.atomic.atomic_path`` (named ``tmp``) or through its ``write_*``
+    ``threep_analysis.atomic.atomic_path`` (see :data:`_TEMP_VAR`) or through its ``write_*``
     helpers, so a crash never leaves a truncated file under a final name; no bare
     ``open(..., "w")``."""
     hits = []
@@ -458,8 +463,8 @@ def test_result_files_are_written_through_atomic():
             continue
         for i, line in enumerate(f.read_text(encoding="utf-8").splitlines(), 1):
             code = line.split("#", 1)[0]
-            bad = [m.group(2) for m in _WRITE_TO.finditer(code) if m.group(2) != "tmp"]
-            bad += [m.group(1) for m in _WRITE_ON.finditer(code) if m.group(1) != "tmp"]
+            bad = [m.group(2) for m in _WRITE_TO.finditer(code) if not _TEMP_VAR.fullmatch(m.group(2))]
+            bad += [m.group(1) for m in _WRITE_ON.finditer(code) if not _TEMP_VAR.fullmatch(m.group(1))]
             if re.search(r"\bopen\([^)]*['\"][wax]b?\+?['\"]", code):
                 bad.append("open(..., 'w')")
             if bad:
