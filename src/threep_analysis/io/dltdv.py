@@ -1,4 +1,4 @@
-"""Readers and writers for DLTdv (Hedrick's DLTdv5/7/8) tracking exports.
+"""Readers and writers for DLTdv (Hedrick's DLTdv5/7/8) and Argus tracking exports.
 
 Files, exactly as DLTdv writes them (one header row, one row per frame, ``NaN`` for
 untracked frames):
@@ -8,6 +8,13 @@ untracked frames):
 - ``<prefix>xypts.csv``: ``pt1_cam1_X,pt1_cam1_Y,pt1_cam2_X,...`` (px) or named
   ``body_cam1_U,body_cam1_V,...`` (``X``/``U`` = image x, ``Y``/``V`` = image y).
 - ``<prefix>xyzres.csv``: ``pt1_dltres,...`` (px).
+
+and as the Argus clicker (argus_gui, ``argus-click``: ``save_non_sparse``) writes them,
+with the user's track names, which may contain spaces, and columns sorted by name:
+
+- ``<prefix>-xypts.csv``: ``Track 1_cam_1_x,Track 1_cam_1_y,Track 1_cam_2_x,...``.
+- ``<prefix>-xyzpts.csv``: ``Track 1_x,Track 1_y,Track 1_z,...``.
+- ``<prefix>-xyzres.csv``: one column per track, named by the track alone (``Track 1``).
 
 Reading: empty cells and ``NaN``/``nan`` are NaN; any other non-numeric cell is a
 :class:`DataError` naming the file, the 1-based row as a spreadsheet shows it (header =
@@ -51,7 +58,8 @@ image (``-margin h <= v <= (1 + margin) h``) before it is refused as absurd."""
 FLOAT_FORMAT = "%.6f"
 """Format of every number written to a DLTdv file (mm, px)."""
 
-_RE_XY = re.compile(r"^(?P<name>.+)_cam(?P<cam>\d+)_(?P<axis>[XYUVxyuv])$")
+_RE_XY = re.compile(r"^(?P<name>.+)_cam_?(?P<cam>\d+)_(?P<axis>[XYUVxyuv])$")
+"""DLTdv ``<point>_cam<j>_X`` / ``_U`` and Argus ``<track>_cam_<j>_x``."""
 _RE_XYZ = re.compile(r"^(?P<name>.+)_(?P<axis>[XYZxyz])$")
 _RE_RES = re.compile(r"^(?P<name>.+)_dltres$")
 _RE_NUMBERED = re.compile(r"^pt(\d+)$")
@@ -73,6 +81,11 @@ def _parse_header(cols: list[str], kind: str,
                                 f"duplicate column name {short(c)!r}"))
         seen.setdefault(c, j)
     points: dict[str, dict] = {}
+    res_names: list[str | None] = []
+    if kind == "res":
+        res_names, res_issues = _res_names(cols)
+        if res_issues:
+            return {}, res_issues
 
     def put(name: str, key, j: int, what: str) -> None:
         slot = points.setdefault(name, {})
@@ -110,7 +123,8 @@ def _parse_header(cols: list[str], kind: str,
             if not m:
                 hint = ("; this looks like a 3-D xyzpts column" if _RE_XYZ.match(c) else "")
                 issues.append(Issue(f"row 1, column {sc}", "unknown DLTdv column name (expected "
-                                    f"<point>_cam<j>_X/_Y or _U/_V, e.g. pt1_cam1_X){hint}"))
+                                    "<point>_cam<j>_X/_Y or _U/_V, e.g. pt1_cam1_X, or "
+                                    f"Argus' <track>_cam_<j>_x/_y){hint}"))
                 continue
             ax = 0 if m.group("axis").upper() in "XU" else 1
             digits = m.group("cam")
@@ -128,12 +142,12 @@ def _parse_header(cols: list[str], kind: str,
                 continue
             put(m.group("name"), (cam, ax), j, f"image {'xy'[ax]} in camera {cam}")
         else:
-            m = _RE_RES.match(c)
-            if not m:
+            name = res_names[j]
+            if name is None:
                 issues.append(Issue(f"row 1, column {sc}",
                                     "unknown DLTdv residual column (expected <point>_dltres)"))
                 continue
-            put(m.group("name"), 0, j, "the residual")
+            put(name, 0, j, "the residual")
     if kind == "xyz":
         for name, axes in points.items():
             missing = [f"{name}_{'XYZ'[a]}" for a in range(3) if a not in axes]
@@ -161,6 +175,22 @@ def _parse_header(cols: list[str], kind: str,
     if not points and not issues:
         issues.append(Issue("row 1", "header names no points"))
     return points, cap_issues(issues)
+
+
+def _res_names(cols: list[str]) -> tuple[list[str | None], list[Issue]]:
+    """Point name of each residual column: DLTdv ``<point>_dltres`` or, when no column
+    has that suffix, the Argus column named by the track alone (``Track 1``). A header
+    mixing both is refused (a bare name among ``_dltres`` columns is a typo)."""
+    filled = [c for c in cols if c != ""]
+    n_dlt = sum(1 for c in filled if _RE_RES.match(c))
+    if 0 < n_dlt < len(filled):
+        bad = next(c for c in filled if not _RE_RES.match(c))
+        return [], [Issue(f"row 1, column {short(bad)}", "unknown DLTdv residual column "
+                          "(expected <point>_dltres, as the other columns; an Argus xyzres "
+                          "file names every column by its track alone)")]
+    if n_dlt:
+        return [(m.group("name") if (m := _RE_RES.match(c)) else None) for c in cols], []
+    return [c if c != "" else None for c in cols], []
 
 
 def _range_issues(data: np.ndarray, cols: list[str], points: dict, kind: str,
@@ -263,10 +293,11 @@ def read_xyzpts(path: str | os.PathLike) -> dict[str, np.ndarray]:
 
 def read_xypts(path: str | os.PathLike, max_cameras: int | None = None,
                image_height_px: list | None = None) -> dict[str, np.ndarray]:
-    """Read a DLTdv ``*xypts.csv``: ``{point name: (n_frames, n_cams, 2) px}``.
+    """Read a DLTdv or Argus ``*xypts.csv``: ``{point name: (n_frames, n_cams, 2) px}``.
 
-    ``[..., 0]`` is image x (``_X``/``_U``), ``[..., 1]`` image y (``_Y``/``_V``), in the
-    file's own origin convention (DLTdv: bottom-left). ``max_cameras`` (the dataset's
+    ``[..., 0]`` is image x (``_X``/``_U``/``_x``), ``[..., 1]`` image y
+    (``_Y``/``_V``/``_y``), in the file's own origin convention (DLTdv and Argus:
+    bottom-left). ``max_cameras`` (the dataset's
     camera count; default :data:`MAX_CAMERAS`) bounds the camera numbers of the header;
     ``image_height_px`` (per camera, if declared) bounds image y (:data:`IMAGE_MARGIN`).
     """
