@@ -30,6 +30,7 @@ from threep_analysis.io._table import Issue, parse_number
 from threep_analysis.io.dlt import reconstruct, scan_coefs
 from threep_analysis.io.dltdv import scan_xypts, scan_xyzpts, scan_xyzres
 from threep_analysis.io.forces import scan_force
+from threep_analysis.io.offsets import scan_offsets
 from threep_analysis.io.paths import (
     PathCache,
     dataset_file,
@@ -37,6 +38,7 @@ from threep_analysis.io.paths import (
     resolve_sibling,
     same_file_key,
 )
+from threep_analysis.io.profile import CameraProfile, distortion_trend, scan_profile, undistort_px
 from threep_analysis.io.schema_walk import coerce_integers, key_path, non_finite, unknown_keys
 
 # --- the contract in code ---------------------------------------------------------------
@@ -740,6 +742,7 @@ class _Ctx:
         self.meta = meta
         self.probs = probs
         self.coefs: dict[str, np.ndarray | None] = {}
+        self.profiles: dict[str, CameraProfile | None] = {}
 
     def rel(self, p: Path) -> str:
         try:
@@ -769,6 +772,24 @@ class _Ctx:
                                       f"dataset.yaml instruments.cameras.count is {count}"))
         self.coefs[rel] = coefs
         return coefs
+
+    def profile(self) -> CameraProfile | None:
+        """The dataset's camera profile (``instruments.cameras.profile``), None if not
+        declared or refused (its problems reported once, under its own name)."""
+        rel = _get(self.meta, "instruments", "cameras", "profile")
+        if not isinstance(rel, str):
+            return None
+        if rel in self.profiles:
+            return self.profiles[rel]
+        p, why = check_relpath(self.root, rel)
+        prof = None
+        if not why and p is not None and p.is_file():  # else reported at dataset.yaml
+            count = _get(self.meta, "instruments", "cameras", "count")
+            n = count if isinstance(count, int) and not isinstance(count, bool) else None
+            prof, issues = scan_profile(p, n)
+            self.add(rel, issues)
+        self.profiles[rel] = prof
+        return prof
 
 
 def _check_scale(ctx: _Ctx, rel: str, tr: TrialRow, xyz: dict[str, np.ndarray]) -> None:
@@ -834,6 +855,7 @@ def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
         elif not np.isfinite(pts[name]).any():
             ctx.probs.append(Problem(rel, "", f"point {name!r} (role {role}) is never tracked "
                                      "(all frames NaN)"))
+    _check_offsets(ctx, rel, pts, kind, n_frames)
     if tr.experiment in DRIVEN and tr.frequency_hz > 0 and tr.rate_hz > 0:
         dur = n_frames / tr.rate_hz
         if dur < 1.0 / tr.frequency_hz:
@@ -904,11 +926,22 @@ def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
         return  # reported at dataset.yaml level
     if flip and not all(isinstance(h, int | float) for h in heights[:n_cams]):
         return  # reported by the schema
+    profile = ctx.profile()
+    if _get(ctx.meta, "instruments", "cameras", "profile") is not None and profile is None:
+        return  # a declared profile that is refused: reported under its own name
     res_all = []
     xyz_by_role = {}
     uv_by_role = {}
     for role, a in present.items():
         uv = a.copy()
+        if profile is not None:  # in the file's own image coordinates, before any flip
+            uv, n_bad = undistort_px(profile, uv)
+            if n_bad:
+                ctx.probs.append(Problem(rel, "", f"point {roles[role]!r}: {n_bad} image "
+                                         "point(s) cannot be undistorted with the camera "
+                                         "profile (outside the region where its distortion "
+                                         "model can be inverted): wrong profile?"))
+                return
         if flip:
             uv[:, :, 1] = np.asarray(heights[:n_cams], float)[None, :] - uv[:, :, 1]
         uv_by_role[role] = uv
@@ -931,7 +964,51 @@ def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
                                      f"calibration {cal_rel} (wrong calibration file, camera "
                                      "order or image_origin?)"))
             return
+        if profile is None:
+            _check_distortion(ctx, rel, coefs[:, :n_cams], uv_by_role)
     _check_scale(ctx, rel, tr, xyz_by_role)
+
+
+def _check_distortion(ctx: _Ctx, rel: str, coefs: np.ndarray,
+                      uv_by_role: dict[str, np.ndarray]) -> None:
+    """Without a camera profile: a warning when the trial's DLT residuals grow with the
+    distance from the image centre (:func:`~threep_analysis.io.profile.distortion_trend`)."""
+    uv = np.concatenate(list(uv_by_role.values()), axis=0)
+    _, res = reconstruct(coefs, uv)
+    trend = distortion_trend(coefs, uv, res)
+    if trend is None:
+        return
+    rho, inner, outer, n = trend
+    ctx.probs.append(Problem(rel, "", f"DLT residual grows with the distance from the image "
+                             f"centre (rank correlation {rho:.2f} over {n} point-frames; "
+                             f"median {inner:.3g} px in the inner third, {outer:.3g} px in the "
+                             "outer third): uncorrected lens distortion? Declare the cameras' "
+                             "profile as instruments.cameras.profile", WARNING))
+
+
+def _check_offsets(ctx: _Ctx, rel: str, pts: dict[str, np.ndarray], kind: str,
+                   n_frames: int) -> None:
+    """The camera offsets file next to the track (DLTdv ``<prefix>offsets.csv``, Argus
+    ``<prefix>-offsets.csv``), if any: :func:`~threep_analysis.io.offsets.scan_offsets`."""
+    sp, srel, why = resolve_sibling(ctx.root, rel, "offsets")
+    if why:  # refused: never opened, never quoted
+        ctx.probs.append(Problem(srel or rel, "", f"sibling offsets file: {why}"))
+        return
+    if sp is None or srel is None:
+        return
+    if kind == "xypts":
+        first = next(iter(pts.values()))
+        n_cams = first.shape[1]
+        tracked = np.zeros((n_frames, n_cams), dtype=bool)
+        for a in pts.values():
+            tracked |= np.isfinite(a).all(axis=2)
+    else:
+        count = _get(ctx.meta, "instruments", "cameras", "count")
+        if not isinstance(count, int) or isinstance(count, bool):
+            return
+        n_cams, tracked = count, None
+    _, issues = scan_offsets(sp, n_frames, n_cams, tracked)
+    ctx.add(srel, issues)
 
 
 SWAP_MIN_RES_PX = 1.0
@@ -1079,6 +1156,14 @@ def _validate(root: Path, path: str | os.PathLike,
                 elif not p.is_file():
                     probs.append(Problem("dataset.yaml", "key instruments.cameras.calibration",
                                          f"calibration file {cal!r} not found"))
+            prof = _get(meta, "instruments", "cameras", "profile")
+            if isinstance(prof, str):
+                p, why = check_relpath(root, prof)
+                if why:
+                    probs.append(Problem("dataset.yaml", "key instruments.cameras.profile", why))
+                elif not p.is_file():
+                    probs.append(Problem("dataset.yaml", "key instruments.cameras.profile",
+                                         f"camera profile file {prof!r} not found"))
     if trials_why or trials_path is None:
         probs.append(Problem("trials.csv", "", f"{trials_why}; not read"))
         return probs
@@ -1093,6 +1178,7 @@ def _validate(root: Path, path: str | os.PathLike,
     cal = _get(meta, "instruments", "cameras", "calibration")
     if isinstance(cal, str) and isinstance(_get(meta, "instruments", "cameras"), dict):
         ctx.calibration(cal)
+    ctx.profile()
     for tr in rows:
         if not tr.usable or (experiments is not None and tr.experiment not in experiments):
             continue
