@@ -3,7 +3,8 @@
 :func:`load_dataset` validates the whole folder first (one :class:`DataError` with every
 problem, never a traceback for bad data); :func:`load_track` / :func:`load_tracks` give
 the tidy per-frame track tables described in docs/contributing.md ("Intermediate
-tables"), reconstructing 2-D DLTdv tracks with the trial's DLT calibration.
+tables"), reconstructing 2-D DLTdv/Argus tracks with the trial's DLT calibration (image points
+undistorted first when the dataset declares a camera profile).
 Also writers for dataset.yaml and trials.csv so datasets can be produced
 programmatically (e.g. by the virtual lab).
 """
@@ -23,7 +24,9 @@ from threep_analysis.io._table import parse_number, raise_issues
 from threep_analysis.io.dlt import read_coefs, reconstruct
 from threep_analysis.io.dltdv import read_xypts, read_xyzpts, read_xyzres
 from threep_analysis.io.errors import DataError, log_warning
-from threep_analysis.io.paths import dataset_file, resolve_sibling
+from threep_analysis.io.offsets import scan_offsets
+from threep_analysis.io.paths import dataset_file, resolve_sibling, sibling_rel
+from threep_analysis.io.profile import CameraProfile, read_profile, undistort_px
 from threep_analysis.io.schema_walk import coerce_integers
 from threep_analysis.io.validate import (
     BENCH,
@@ -55,6 +58,7 @@ class Dataset:
     meta: dict
     trials: pd.DataFrame
     _coefs: dict = field(default_factory=dict, repr=False, compare=False)
+    _profile: list = field(default_factory=list, repr=False, compare=False)
 
     @property
     def name(self) -> str:
@@ -98,6 +102,21 @@ class Dataset:
         if rel not in self._coefs:
             self._coefs[rel] = read_coefs(self._resolve(rel, f"trial {trial_id}, calibration"))
         return self._coefs[rel]
+
+    def profile(self) -> CameraProfile | None:
+        """The camera profile ``instruments.cameras.profile`` (None when not declared),
+        read once through the dataset resolver."""
+        if not self._profile:
+            rel = ((self.meta.get("instruments") or {}).get("cameras") or {}).get("profile")
+            prof = None
+            if rel is not None:
+                p, why = check_relpath(self.root, str(rel))
+                if why or p is None:
+                    raise DataError(f"dataset.yaml, key instruments.cameras.profile: {why}")
+                count = self.meta["instruments"]["cameras"].get("count")
+                prof = read_profile(p, count if isinstance(count, int) else None)
+            self._profile.append(prof)
+        return self._profile[0]
 
 
 def _typed_trials(raw: pd.DataFrame) -> pd.DataFrame:
@@ -188,8 +207,11 @@ def load_track(ds: Dataset, trial_id: str) -> pd.DataFrame:
     image convention (flipped from ``top_left`` with ``image_height_px`` if declared).
 
     2-D multi-camera files are reconstructed with :func:`~threep_analysis.io.dlt.reconstruct`
-    and the trial's calibration (its first ``n_cams`` columns); ``res_px`` is DLTdv's
-    dltres. For ``xyzpts`` files ``res_px`` comes from a sibling ``xyzres`` file, else NaN.
+    and the trial's calibration (its first ``n_cams`` columns), after undistorting the image
+    points with the dataset's camera profile if it declares one (the camera columns stay
+    as tracked); ``res_px`` is DLTdv's dltres, in undistorted pixels. A camera offsets file
+    next to the track is checked (:func:`~threep_analysis.io.offsets.scan_offsets`): the
+    rows are on one clock as stored. For ``xyzpts`` files ``res_px`` comes from a sibling ``xyzres`` file, else NaN.
     Bench tracks (single-camera ``xypts`` of ``transmission_bench``/``_sweep``) give only
     ``<role>_x_mm = u * mm_per_px`` and ``<role>_y_mm = v * mm_per_px``.
     """
@@ -227,11 +249,20 @@ def load_track(ds: Dataset, trial_id: str) -> pd.DataFrame:
             raise DataError(f"{srel}: sibling {k} file of trial {trial_id}: {why}")
         return sp
 
+    def check_offsets(n_frames: int, n_cams: int, tracked: np.ndarray | None) -> None:
+        so = sib("offsets")
+        if so is not None:
+            _, issues = scan_offsets(so, n_frames, n_cams, tracked)
+            if issues:
+                raise_issues(Path(sibling_rel(rel, "offsets") or so.name), issues)
+
     if kind == "xyzpts":
         pts = read_xyzpts(path)
         sres, sxy = sib("xyzres"), sib("xypts")
         res = read_xyzres(sres) if sres is not None else {}
         xy = read_xypts(sxy, max_cams, heights) if sxy is not None else {}
+        if pts and max_cams is not None:
+            check_offsets(next(iter(pts.values())).shape[0], max_cams, None)
         for role, name in roles.items():
             a = _pick(pts, name, role, rel)
             n = a.shape[0]
@@ -264,16 +295,32 @@ def load_track(ds: Dataset, trial_id: str) -> pd.DataFrame:
                 cols[f"{role}_y_mm"] = uv[:, 0, 1] * float(scale)
         else:
             coefs = ds.calibration(trial_id)
+            profile = ds.profile()
+            if pts:
+                first = next(iter(pts.values()))
+                tracked = np.zeros(first.shape[:2], dtype=bool)
+                for a in pts.values():
+                    tracked |= np.isfinite(a).all(axis=2)
+                check_offsets(first.shape[0], first.shape[1], tracked)
             for role, name in roles.items():
-                uv = to_bottom_left(_pick(pts, name, role, rel))
-                n_cams = uv.shape[1]
+                raw = _pick(pts, name, role, rel)
+                n_cams = raw.shape[1]
                 if coefs.shape[1] < n_cams:
                     raise DataError(f"calibration has {coefs.shape[1]} camera(s), fewer than "
                                     f"the {n_cams} in {rel}")
-                xyz, res = reconstruct(coefs[:, :n_cams], uv)
+                ideal = raw
+                if profile is not None:  # in the file's own image coordinates
+                    if profile.n_cams < n_cams:
+                        raise DataError(f"camera profile has {profile.n_cams} camera(s), fewer "
+                                        f"than the {n_cams} in {rel}")
+                    ideal, n_bad = undistort_px(profile, raw)
+                    if n_bad:
+                        raise DataError(f"{rel}: point {name!r}: {n_bad} image point(s) cannot "
+                                        "be undistorted with the camera profile")
+                xyz, res = reconstruct(coefs[:, :n_cams], to_bottom_left(ideal))
                 cols[f"{role}_x_mm"], cols[f"{role}_y_mm"], cols[f"{role}_z_mm"] = xyz.T
                 cols[f"{role}_res_px"] = res
-                add_cams(role, uv)
+                add_cams(role, to_bottom_left(raw))
     else:
         raise DataError(f"trials.csv, trial {trial_id}: {rel!r} is not a DLTdv xypts/xyzpts "
                         f"file ({exp} is a tracking experiment)")

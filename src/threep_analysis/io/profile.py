@@ -289,8 +289,11 @@ residuals are said to grow with that distance."""
 DISTORTION_MIN_RATIO = 2.0
 """... and the median residual of the outer third of the points must be this many times
 that of the inner third ..."""
-DISTORTION_MIN_RES_PX = 0.5
-"""... and at least this large (px): sub-pixel residuals are not worth a warning."""
+DISTORTION_MIN_RES_PX = 0.1
+"""... and at least this large (px), above the noise of careful tracking. The threshold is
+low on purpose: with two cameras the DLT system has one degree of freedom, and most of a
+lens distortion goes into the 3-D points, not into the residual (a GoPro-class k1 = -0.2
+over the middle half of the image gave 0.26 px outer-third residuals in the tests)."""
 
 
 def principal_points(coefs: np.ndarray) -> np.ndarray:
