@@ -212,6 +212,17 @@ def test_undistort_inverts_distort_over_the_whole_image():
     np.testing.assert_allclose(back, uv, atol=1e-9)
 
 
+def test_points_beyond_the_fold_of_the_model_are_refused():
+    """k1 = -0.4 folds the image at r_d = 0.61 f (where d r_d / d r = 0, r^2 = 1/1.2): a
+    point recorded farther from the centre has no undistorted position; nearer ones have."""
+    prof = _profile(np.array([[-0.4, 0, 0, 0, 0], [-0.4, 0, 0, 0, 0]]))
+    uv = np.array([[[CX_PX + 0.55 * FOCAL_PX, CY_PX], [CX_PX, CY_PX - 0.60 * FOCAL_PX]],
+                   [[CX_PX + 0.62 * FOCAL_PX, CY_PX], [CX_PX, CY_PX]]])
+    out, n_bad = undistort_px(prof, uv)
+    assert n_bad == 1 and np.isnan(out[1, 0]).all() and np.isfinite(out[0]).all()
+    np.testing.assert_allclose(distort_px(prof, out[:1]), uv[:1], atol=1e-9)
+
+
 def test_distorted_points_are_recovered_to_1e_6_of_the_scene(argus):
     root, scene = argus
     ds = load_dataset(root)
@@ -383,8 +394,9 @@ BAD_FILES = [
      "aspect ratio 1.1; DLTdv8 and Argus ignore this column"),
     ("profile_camera_order", _profile_edit(_row_cell(0, 0, "2")), PROFILE,
      "camera number 2; rows must be cameras 1, 2, ... in order"),
-    ("profile_folding_k1", _profile_edit(_row_cell(0, 7, "-5")), PROFILE,
-     "camera 1: the distortion coefficients cannot be inverted"),
+    ("profile_folds_the_image", _profile_edit(_row_cell(0, 7, "-5")), PROFILE,
+     "camera 1: the distortion coefficients cannot be inverted at 129 of 132 points on the "
+     "border"),
     ("profile_empty", _profile_edit(lambda t: "\n"), PROFILE, "camera profile file is empty"),
     ("profile_binary", lambda r: (r / PROFILE).write_bytes(b"1 2\x00 3\n"), PROFILE,
      "binary content"),

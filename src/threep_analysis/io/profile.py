@@ -85,8 +85,8 @@ class CameraProfile:
 
 
 def _distort_norm(x: np.ndarray, y: np.ndarray, k: np.ndarray):
-    """Distorted normalised coordinates and the Jacobian entries; ``k`` broadcasts as
-    ``(..., 5)`` against ``x``/``y``."""
+    """Distorted normalised coordinates, the Jacobian entries and the radial factor; ``k``
+    broadcasts as ``(..., 5)`` against ``x``/``y``."""
     k1, k2, t1, t2, k3 = (k[..., i] for i in range(5))
     r2 = x * x + y * y
     rad = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
@@ -96,7 +96,7 @@ def _distort_norm(x: np.ndarray, y: np.ndarray, k: np.ndarray):
     jxx = rad + 2.0 * x * x * drad + 2.0 * t1 * y + 6.0 * t2 * x
     jyy = rad + 2.0 * y * y * drad + 6.0 * t1 * y + 2.0 * t2 * x
     jxy = 2.0 * x * y * drad + 2.0 * t1 * x + 2.0 * t2 * y
-    return xd, yd, jxx, jxy, jyy
+    return xd, yd, jxx, jxy, jyy, rad
 
 
 def _check_uv(profile: CameraProfile, uv_px: np.ndarray) -> np.ndarray:
@@ -127,7 +127,9 @@ def undistort_px(profile: CameraProfile, uv_px: np.ndarray) -> tuple[np.ndarray,
     estimate is within :data:`UNDISTORT_TOL` (normalised) of the recorded point. Returns
     ``(uv_undistorted, n_failed)``: points that do not converge in
     :data:`UNDISTORT_MAX_ITER` steps (beyond the fold of a strongly distorting model) are
-    NaN and counted in ``n_failed``. NaN in gives NaN out (not counted)."""
+    NaN and counted in ``n_failed``, as are solutions beyond a fold of the model (Jacobian
+    determinant <= 0) or through the image centre (radial factor <= 0). NaN in gives NaN
+    out (not counted)."""
     uv = _check_uv(profile, uv_px)
     p = profile.subset(uv.shape[1])
     f, cx, cy = p.focal_px[None, :], p.cx_px[None, :], p.cy_px[None, :]
@@ -139,7 +141,7 @@ def undistort_px(profile: CameraProfile, uv_px: np.ndarray) -> tuple[np.ndarray,
     xt0, yt0 = x.copy(), y.copy()
     done = ~finite
     for _ in range(UNDISTORT_MAX_ITER):
-        xd, yd, jxx, jxy, jyy = _distort_norm(x, y, k)
+        xd, yd, jxx, jxy, jyy, _ = _distort_norm(x, y, k)
         fx, fy = xd - xt0, yd - yt0
         done = done | ((np.abs(fx) <= UNDISTORT_TOL) & (np.abs(fy) <= UNDISTORT_TOL))
         if done.all():
@@ -151,9 +153,9 @@ def undistort_px(profile: CameraProfile, uv_px: np.ndarray) -> tuple[np.ndarray,
         step = ~done & np.isfinite(dx) & np.isfinite(dy)
         x = np.where(step, x - dx, x)
         y = np.where(step, y - dy, y)
-    xd, yd, jxx, jxy, jyy = _distort_norm(x, y, k)
+    xd, yd, jxx, jxy, jyy, rad = _distort_norm(x, y, k)
     ok = (np.abs(xd - xt0) <= UNDISTORT_TOL) & (np.abs(yd - yt0) <= UNDISTORT_TOL) & \
-        (jxx * jyy - jxy * jxy > 0)  # a fold (det <= 0) is no inverse
+        (jxx * jyy - jxy * jxy > 0) & (rad > 0)  # beyond a fold, or mirrored: no inverse
     failed = finite & ~ok
     out = np.stack([x * f + cx, y * f + cy], axis=-1)
     out[~finite | failed] = np.nan
@@ -161,9 +163,11 @@ def undistort_px(profile: CameraProfile, uv_px: np.ndarray) -> tuple[np.ndarray,
 
 
 def profile_issues(profile: CameraProfile) -> list[Issue]:
-    """Profiles that cannot be the lens of a camera: the distortion cannot be inverted
-    somewhere on the border of the image (its model folds the image over: wrong
-    coefficients or coefficient convention)."""
+    """Profiles that cannot be the lens of a camera: the distortion cannot be inverted on
+    more than half of the border of the image (an error: wrong coefficients or
+    convention); a warning when it cannot be inverted on a smaller part of the border
+    (strong wide-angle models fold near the corners; points tracked there are refused when
+    undistorted)."""
     issues: list[Issue] = []
     s = np.linspace(0.0, 1.0, BORDER_SAMPLES)
     for j in range(profile.n_cams):
@@ -176,12 +180,18 @@ def profile_issues(profile: CameraProfile) -> list[Issue]:
                                                     profile.height_px, profile.cx_px,
                                                     profile.cy_px, profile.k)))
         _, n_bad = undistort_px(one, border[:, None, :])
-        if n_bad:
+        if 2 * n_bad > border.shape[0]:
             issues.append(Issue(f"row {j + 1}", f"camera {j + 1}: the distortion "
                                 f"coefficients cannot be inverted at {n_bad} of "
-                                f"{border.shape[0]} points on the border of the {w:g} x {h:g}"
-                                " px image (the model folds the image over): wrong "
+                                f"{border.shape[0]} points on the border of the {w:g} x {h:g} "
+                                "px image (the model folds the image over): wrong "
                                 "coefficients or coefficient order (expected k1 k2 t1 t2 k3)?"))
+        elif n_bad:
+            issues.append(Issue(f"row {j + 1}", f"camera {j + 1}: the distortion "
+                                f"coefficients cannot be inverted at {n_bad} of "
+                                f"{border.shape[0]} points on the border of the {w:g} x {h:g} "
+                                "px image (the model folds there); points tracked in that "
+                                "region are refused", warning=True))
     return issues
 
 
@@ -266,7 +276,7 @@ def scan_profile(path: str | os.PathLike, n_cams: int | None = None
     prof = CameraProfile(vals[:, 1].copy(), vals[:, 2].copy(), vals[:, 3].copy(),
                          vals[:, 4].copy(), vals[:, 5].copy(), vals[:, 7:12].copy())
     issues = profile_issues(prof)
-    return (None if issues else prof), issues
+    return (None if any(not i.warning for i in issues) else prof), issues
 
 
 def read_profile(path: str | os.PathLike, n_cams: int | None = None) -> CameraProfile:
@@ -274,8 +284,8 @@ def read_profile(path: str | os.PathLike, n_cams: int | None = None) -> CameraPr
     dataset's camera count, which the number of rows must equal. Raises
     :class:`~threep_analysis.io.errors.DataError` naming the file, row and column."""
     prof, issues = scan_profile(path, n_cams)
-    if issues or prof is None:
-        raise_issues(Path(path), issues)
+    if prof is None:
+        raise_issues(Path(path), [i for i in issues if not i.warning])
     return prof
 
 
