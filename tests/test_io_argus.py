@@ -439,3 +439,25 @@ def test_bad_profile_and_offsets_files_are_refused(argus, case):
     with pytest.raises(DataError) as exc:
         load_track(ds, "loc_a")
     assert "Traceback" not in str(exc.value)
+
+
+def test_dltdv_offsets_next_to_a_dltdv_track_are_checked(tmp_path):
+    """DLTdv7 writes 0 where it recorded no offset (camera 2 untracked in rows 20-23 of the
+    test dataset's xypts): accepted; a different offset in a tracked row is refused."""
+    from io_helpers import make_good_dataset
+
+    root = make_good_dataset(tmp_path / "ds")
+    pts = read_xypts(root / "tracks" / "loc_tunnel_f030xypts.csv")
+    n = next(iter(pts.values())).shape[0]
+    off = np.zeros((n, 2))
+    off[:, 1] = 7.0
+    off[20:24, 1] = np.nan  # written as 0 by DLTdv
+    write_dltdv_export(root / "tracks" / "loc_tunnel_f030", offsets=off, version=7)
+    assert (root / "tracks" / "loc_tunnel_f030offsets.csv").read_text().splitlines()[21] == \
+        "0.000000,0.000000"
+    assert validate_dataset(root) == []
+    off[30, 1] = 8.0
+    write_dltdv_export(root / "tracks" / "loc_tunnel_f030", offsets=off, version=7)
+    text = format_report(validate_dataset(root), root)
+    assert "tracks/loc_tunnel_f030offsets.csv, row 32, column cam2_offset: camera 2 offset " \
+        "changes from 7 (row 2) to 8" in text, text
