@@ -461,3 +461,31 @@ def test_dltdv_offsets_next_to_a_dltdv_track_are_checked(tmp_path):
     text = format_report(validate_dataset(root), root)
     assert "tracks/loc_tunnel_f030offsets.csv, row 32, column cam2_offset: camera 2 offset " \
         "changes from 7 (row 2) to 8" in text, text
+
+
+def test_argus_sparse_save_is_refused_with_a_hint(argus):
+    import pandas as pd
+
+    root, _ = argus
+    (root / "tracks" / "loc_a-xypts.tsv").write_text("Row\tColumn\tEntry\n1\t1\t512.0\n")
+    df = pd.read_csv(root / "trials.csv", dtype=str, keep_default_na=False)
+    df.loc[df["trial"] == "loc_a", "file"] = "tracks/loc_a-xypts.tsv"
+    df.to_csv(root / "trials.csv", index=False)
+    text = format_report(validate_dataset(root), root)
+    assert "'tracks/loc_a-xypts.tsv' is not a .csv file (an Argus sparse save" in text, text
+
+
+@pytest.mark.parametrize("name, ok", [("Track 1", True), ("head-tip", True), ("pt1", True),
+                                      ("Track 1 ", False), ("1st", False), ("a/b", False),
+                                      ("x" * 65, False)])
+def test_point_names_in_the_point_map(argus, name, ok):
+    from threep_analysis.io.dataset import write_dataset_yaml as save
+    from threep_analysis.io.validate import load_yaml
+
+    root, _ = argus
+    meta, _ = load_yaml(root / "dataset.yaml")
+    meta["points"]["stopping"]["body"] = name
+    save(root / "dataset.yaml", meta)
+    bad = [p for p in validate_dataset(root) if "points.stopping.body" in
+           f"{p.location} {p.message}"]
+    assert (bad == []) == ok, bad

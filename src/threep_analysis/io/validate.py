@@ -677,6 +677,9 @@ def _kind_message(tr: TrialRow, kind: str, path: Path | None) -> str:
             pass
     if tr.experiment == "transmission_bench" and kind == "xyzpts":
         got += " (bench tracks are single-camera 2-D xypts)"
+    if re.search(r"(xypts|xyzpts)\.tsv$", tr.file, flags=re.IGNORECASE):
+        got += (" (an Argus sparse save, Row/Column/Entry: save the tracks unchecking the "
+                "clicker's sparse output to get the dense -xypts.csv)")
     return f"{tr.experiment} needs {expected}; {tr.file!r} is {got}"
 
 
