@@ -194,6 +194,15 @@ def test_clicker_profile_is_read_as_written(tmp_path):
     # DLTdv8 reads the same numbers separated by commas or several spaces (importdata)
     path.write_text(path.read_text().replace(" ", ",  "))
     np.testing.assert_array_equal(read_profile(path, 2).k, prof.k)
+    # the commented example of docs/data-format.md; messages name the file's line
+    doc = ("# camera f width height cx cy aspect_ratio k1 k2 t1 t2 k3\n"
+           "1 900.0 1919.0 1079.0 959.5 539.5 1.0 -0.25 0.06 0.0 0.0 0.0\n"
+           "2 905.2 1922.0 1080.4 961.0 540.2 1.0 -0.24 0.05 0.0005 -0.0002 0.0\n")
+    path.write_text(doc)
+    assert read_profile(path, 2).k[1].tolist() == [-0.24, 0.05, 0.0005, -0.0002, 0.0]
+    path.write_text(doc.replace("-0.24", "x"))
+    with pytest.raises(DataError, match="row 3, column 8 \\(k1\\): not a number"):
+        read_profile(path, 2)
 
 
 # --- distortion ---------------------------------------------------------------------------
@@ -489,3 +498,32 @@ def test_point_names_in_the_point_map(argus, name, ok):
     bad = [p for p in validate_dataset(root) if "points.stopping.body" in
            f"{p.location} {p.message}"]
     assert (bad == []) == ok, bad
+
+
+def test_profile_applies_in_the_files_own_coordinates_with_top_left_origin(tmp_path):
+    """A top-left tracker with a profile measured in its own (top-left) pixels: the points
+    are undistorted first, then flipped to the calibration's bottom-left convention."""
+    from threep_analysis.io.validate import load_yaml
+
+    root, scene = _argus_dataset(tmp_path / "a")
+    h = 1023.0
+    coefs = _rig()
+    prof_tl = _profile()
+    prof_tl = CameraProfile(prof_tl.focal_px, prof_tl.width_px, prof_tl.height_px,
+                            prof_tl.cx_px, h - prof_tl.cy_px, prof_tl.k)
+    xy = {}
+    for track, role in zip(TRACKS, ROLES, strict=True):
+        ideal_tl = project(coefs, scene[role])
+        ideal_tl[..., 1] = h - ideal_tl[..., 1]
+        xy[track] = distort_px(prof_tl, ideal_tl)
+    write_argus_export(root / "tracks" / "loc_a", xy=xy)
+    write_argus_clicker_profile(root / PROFILE, prof_tl.focal_px, prof_tl.cx_px,
+                                prof_tl.cy_px, prof_tl.k)
+    meta, _ = load_yaml(root / "dataset.yaml")
+    meta["instruments"]["cameras"]["image_origin"] = "top_left"
+    meta["instruments"]["cameras"]["image_height_px"] = [h, h]
+    write_dataset_yaml(root / "dataset.yaml", meta)
+    tr = load_track(load_dataset(root), "loc_a")
+    err = np.nanmax(np.abs(tr[["body_x_mm", "body_y_mm", "body_z_mm"]].to_numpy()
+                           - scene["body"]))
+    assert err <= 1e-6 * SCENE_MM, err

@@ -4,7 +4,7 @@ The optional ``instruments.cameras.profile`` file of a dataset, in the layout DL
 (``dvSetUndistortion.m``: ``create_Tforms([p(2),p(2)], p(5:6), p(8:12), p(3:4))``) and the
 Argus clicker (``argus-click``: ``load_camera``, a 12-column ``-clicker-profile.txt``
 written by Argus Wand's ``sbaDriver.fix``) read: one row per camera, 12 numbers separated
-by spaces (commas are accepted too)::
+by spaces (commas are accepted too; ``#`` starts a comment, as for Argus' ``np.loadtxt``)::
 
     camera f_px width_px height_px cx_px cy_px aspect_ratio k1 k2 t1 t2 k3
 
@@ -227,13 +227,14 @@ def scan_profile(path: str | os.PathLike, n_cams: int | None = None
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError:
         return None, [Issue("", "camera profile file is not UTF-8 text")]
-    rows = [[c for c in _SPLIT.split(ln.strip()) if c != ""]
-            for ln in text.splitlines() if ln.strip() != ""]
+    lines = [(i, ln.split("#", 1)[0].strip()) for i, ln in enumerate(text.splitlines(), 1)]
+    line_no = [i for i, ln in lines if ln != ""]  # "#" starts a comment, as np.loadtxt
+    rows = [[c for c in _SPLIT.split(ln) if c != ""] for _, ln in lines if ln != ""]
     if not rows:
         return None, [Issue("", f"camera profile file is empty (expected one row of "
                             f"{N_COLUMNS} numbers per camera)")]
     issues: list[Issue] = []
-    for i, r in enumerate(rows, start=1):
+    for i, r in zip(line_no, rows, strict=True):
         if len(r) != N_COLUMNS:
             hint = _LAYOUT_HINTS.get(len(r), f"expected {N_COLUMNS}: camera f width height "
                                      "cx cy aspect_ratio k1 k2 t1 t2 k3")
@@ -249,7 +250,7 @@ def scan_profile(path: str | os.PathLike, n_cams: int | None = None
     for i, r in enumerate(rows):
         for j, cell in enumerate(r):
             v, why = parse_number(cell)
-            loc = f"row {i + 1}, column {j + 1} ({names[j]})"
+            loc = f"row {line_no[i]}, column {j + 1} ({names[j]})"
             if why:
                 issues.append(Issue(loc, why))
             elif not np.isfinite(v):
@@ -260,7 +261,7 @@ def scan_profile(path: str | os.PathLike, n_cams: int | None = None
         return None, cap_issues(issues)
     for i in range(len(rows)):
         cam, f, w, h, cx, cy, ar = vals[i, :7]
-        loc = f"row {i + 1}"
+        loc = f"row {line_no[i]}"
         if cam != i + 1:
             issues.append(Issue(f"{loc}, column 1 (camera)", f"camera number {cam:g}; rows "
                                 "must be cameras 1, 2, ... in order"))
