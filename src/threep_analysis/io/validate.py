@@ -932,9 +932,14 @@ def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
     profile = ctx.profile()
     if _get(ctx.meta, "instruments", "cameras", "profile") is not None and profile is None:
         return  # a declared profile that is refused: reported under its own name
+    if profile is not None and profile.n_cams < n_cams:
+        ctx.probs.append(Problem(rel, "row 1", f"{n_cams} cameras but the camera profile "
+                                 f"describes {profile.n_cams}"))
+        return
     res_all = []
     xyz_by_role = {}
     uv_by_role = {}
+    res_by_role = {}
     for role, a in present.items():
         uv = a.copy()
         if profile is not None:  # in the file's own image coordinates, before any flip
@@ -948,8 +953,8 @@ def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
         if flip:
             uv[:, :, 1] = np.asarray(heights[:n_cams], float)[None, :] - uv[:, :, 1]
         uv_by_role[role] = uv
-        xyz_by_role[role], res = reconstruct(coefs[:, :n_cams], uv)
-        res_all.append(res[np.isfinite(res)])
+        xyz_by_role[role], res_by_role[role] = reconstruct(coefs[:, :n_cams], uv)
+        res_all.append(res_by_role[role][np.isfinite(res_by_role[role])])
     res_all = np.concatenate(res_all) if res_all else np.empty(0)
     if res_all.size:
         med = float(np.median(res_all))
@@ -968,16 +973,17 @@ def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
                                      "order or image_origin?)"))
             return
         if profile is None:
-            _check_distortion(ctx, rel, coefs[:, :n_cams], uv_by_role)
+            _check_distortion(ctx, rel, coefs[:, :n_cams], uv_by_role, res_by_role)
     _check_scale(ctx, rel, tr, xyz_by_role)
 
 
 def _check_distortion(ctx: _Ctx, rel: str, coefs: np.ndarray,
-                      uv_by_role: dict[str, np.ndarray]) -> None:
+                      uv_by_role: dict[str, np.ndarray],
+                      res_by_role: dict[str, np.ndarray]) -> None:
     """Without a camera profile: a warning when the trial's DLT residuals grow with the
     distance from the image centre (:func:`~threep_analysis.io.profile.distortion_trend`)."""
     uv = np.concatenate(list(uv_by_role.values()), axis=0)
-    _, res = reconstruct(coefs, uv)
+    res = np.concatenate([res_by_role[r] for r in uv_by_role])
     trend = distortion_trend(coefs, uv, res)
     if trend is None:
         return
