@@ -24,7 +24,7 @@ from threep_analysis.io._table import parse_number, raise_issues
 from threep_analysis.io.dlt import read_coefs, reconstruct
 from threep_analysis.io.dltdv import read_xypts, read_xyzpts, read_xyzres
 from threep_analysis.io.errors import DataError, log_warning
-from threep_analysis.io.offsets import scan_offsets
+from threep_analysis.io.offsets import scan_offsets, tracked_cameras
 from threep_analysis.io.paths import dataset_file, resolve_sibling, sibling_rel
 from threep_analysis.io.profile import CameraProfile, read_profile, undistort_px
 from threep_analysis.io.schema_walk import coerce_integers
@@ -211,7 +211,8 @@ def load_track(ds: Dataset, trial_id: str) -> pd.DataFrame:
     points with the dataset's camera profile if it declares one (the camera columns stay
     as tracked); ``res_px`` is DLTdv's dltres, in undistorted pixels. A camera offsets file
     next to the track is checked (:func:`~threep_analysis.io.offsets.scan_offsets`): the
-    rows are on one clock as stored. For ``xyzpts`` files ``res_px`` comes from a sibling ``xyzres`` file, else NaN.
+    rows are on one clock as stored. For ``xyzpts`` files ``res_px`` comes from a sibling
+    ``xyzres`` file, else NaN.
     Bench tracks (single-camera ``xypts`` of ``transmission_bench``/``_sweep``) give only
     ``<role>_x_mm = u * mm_per_px`` and ``<role>_y_mm = v * mm_per_px``.
     """
@@ -297,11 +298,8 @@ def load_track(ds: Dataset, trial_id: str) -> pd.DataFrame:
             coefs = ds.calibration(trial_id)
             profile = ds.profile()
             if pts:
-                first = next(iter(pts.values()))
-                tracked = np.zeros(first.shape[:2], dtype=bool)
-                for a in pts.values():
-                    tracked |= np.isfinite(a).all(axis=2)
-                check_offsets(first.shape[0], first.shape[1], tracked)
+                tracked = tracked_cameras(pts)
+                check_offsets(tracked.shape[0], tracked.shape[1], tracked)
             for role, name in roles.items():
                 raw = _pick(pts, name, role, rel)
                 n_cams = raw.shape[1]

@@ -33,12 +33,22 @@ from threep_analysis.io._table import Issue, cap_issues, read_header, read_numer
 _RE_COL = re.compile(r"^(?:cam(?P<a>\d{1,3})_offset|camera_(?P<b>\d{1,3}))$", re.IGNORECASE)
 
 
+def tracked_cameras(points: dict[str, np.ndarray]) -> np.ndarray:
+    """``(n_frames, n_cams)`` bool: where each camera has a point (both image coordinates
+    finite) of any point of an xypts file ``{name: (n_frames, n_cams, 2)}``."""
+    first = next(iter(points.values()))
+    out = np.zeros(first.shape[:2], dtype=bool)
+    for a in points.values():
+        out |= np.isfinite(a).all(axis=2)
+    return out
+
+
 def scan_offsets(path: Path, n_frames: int, n_cams: int,
                  tracked: np.ndarray | None = None) -> tuple[np.ndarray | None, list[Issue]]:
     """Check an offsets file against its track: ``(offset_frames (n_cams,), issues)``.
 
-    ``tracked``: ``(n_frames, n_cams)`` bool, where each camera has a point (any point of
-    the xypts file); None when only 3-D data exist, then the non-zero values of each
+    ``tracked``: ``(n_frames, n_cams)`` bool, where each camera has a point
+    (:func:`tracked_cameras`); None when only 3-D data exist, then the non-zero values of each
     camera are compared (DLTdv writes 0 where it recorded nothing). A camera with no
     recorded offset gets 0."""
     cols, issues = read_header(path)

@@ -30,7 +30,7 @@ from threep_analysis.io._table import Issue, parse_number
 from threep_analysis.io.dlt import reconstruct, scan_coefs
 from threep_analysis.io.dltdv import scan_xypts, scan_xyzpts, scan_xyzres
 from threep_analysis.io.forces import scan_force
-from threep_analysis.io.offsets import scan_offsets
+from threep_analysis.io.offsets import scan_offsets, tracked_cameras
 from threep_analysis.io.paths import (
     PathCache,
     dataset_file,
@@ -1006,11 +1006,8 @@ def _check_offsets(ctx: _Ctx, rel: str, pts: dict[str, np.ndarray], kind: str,
     if sp is None or srel is None:
         return
     if kind == "xypts":
-        first = next(iter(pts.values()))
-        n_cams = first.shape[1]
-        tracked = np.zeros((n_frames, n_cams), dtype=bool)
-        for a in pts.values():
-            tracked |= np.isfinite(a).all(axis=2)
+        tracked = tracked_cameras(pts)
+        n_cams = tracked.shape[1]
     else:
         count = _get(ctx.meta, "instruments", "cameras", "count")
         if not isinstance(count, int) or isinstance(count, bool):
