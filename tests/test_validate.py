@@ -198,6 +198,48 @@ def _xyz_scale(factor):
     return f
 
 
+STOP = "tracks/stop_tunnel_1xyzpts.csv"
+
+
+def _stop_scale(factor):
+    """The stopping track in another unit, written with enough digits for it."""
+    def f(r):
+        from threep_analysis.io.dltdv import read_xyzpts
+
+        pts = read_xyzpts(r / STOP)
+        pd.DataFrame(pts["pt1"] * factor, columns=["pt1_X", "pt1_Y", "pt1_Z"]).to_csv(
+            r / STOP, index=False, float_format="%.10g")
+    return f
+
+
+def sweep_xyz_trial(r, factor=1.0):
+    """Add a transmission_sweep trial with a 3-D output track (two markers moving by
+    the stroke eq. 3 gives for the declared robot at full drive), lengths x ``factor``."""
+    from threep_analysis.io.dltdv import write_xyzpts
+    from threep_analysis.model.kinematics import output_displacement_mm
+
+    m = _meta(r)
+    m["points"]["transmission_sweep"] = {"output_front": "pt1", "output_rear": "pt2"}
+    _save_meta(r, m)
+    t = np.arange(200) / 400.0
+    rob = m["robot"]
+    li = rob["input_amplitude_um"] * 1e-3 * 0.5 * (1 - np.cos(2 * np.pi * 20.0 * t))
+    lo = output_displacement_mm(li, rob["link_length_mm"], rob["alpha0_deg"])
+    front = np.column_stack([8.0 + lo, np.zeros_like(t), np.full_like(t, 2.0)])
+    rear = np.column_stack([-8.0 - lo, np.zeros_like(t), np.full_like(t, 2.0)])
+    rel = "tracks/sweep_f020xyzpts.csv"
+    write_xyzpts(r / rel, {"pt1": front * factor, "pt2": rear * factor})
+    df = _trials(r)
+    row = {c: "" for c in df.columns}
+    row.update(trial="sweep_f020", experiment="transmission_sweep", setup="bench",
+               frequency_hz="20", amplitude="1", rate_hz="400", file=rel)
+    _save_trials(r, pd.concat([df, pd.DataFrame([row])], ignore_index=True))
+
+
+def _sweep_xyz(factor):
+    return lambda r: sweep_xyz_trial(r, factor)
+
+
 def _cal_metres(r):
     """A calibration made with the wand in metres: lab point x_m = x_mm / 1000."""
     c = read_coefs(r / CAL).copy()
@@ -426,7 +468,10 @@ CASES = [
     ("yaml_missing_robot_mass", _del_key("robot", "mass_mg"), "dataset.yaml",
      "missing required key"),
     ("yaml_units_missing", _del_key("units"), "dataset.yaml", "missing required key"),
-    ("yaml_units_cm", _set_key("cm", "units", "length"), "dataset.yaml", "must be 'mm'"),
+    ("yaml_units_inch", _set_key("in", "units", "length"), "dataset.yaml",
+     "key units.length: must be one of 'm', 'cm', 'mm', got 'in'"),
+    ("yaml_units_um", _set_key("um", "units", "length"), "dataset.yaml",
+     "must be one of 'm', 'cm', 'mm'"),
     ("yaml_units_newton", _set_key("N", "units", "force"), "dataset.yaml", "must be 'mN'"),
     ("yaml_mass_not_number", _set_key("heavy", "robot", "mass_mg"), "dataset.yaml",
      "must be of type number"),
@@ -516,8 +561,27 @@ CASES = [
     ("force_sign_flipped", _force_col(DRAG, "force_mN", lambda a: -a), DRAG, "sign flipped"),
     ("stage_in_um", _force_col(DRAG, "stage_mm", lambda a: a * 1e3), DRAG,
      "instruments.stage.speed_mm_s"),
-    ("tracks_in_metres", _xyz_scale(1e-3), LOC3D, "in mm?"),
-    ("calibration_in_metres", _cal_metres, LOC2D, "in mm?"),
+    ("tracks_in_metres", _xyz_scale(1e-3), LOC3D,
+     "median body-to-claw distance 0.00633 mm in the declared unit mm is 0.00035 body "
+     "lengths (plausible 0.16-1.6): the tracks look like metres; set units.length: m"),
+    ("tracks_in_cm", _xyz_scale(0.1), LOC3D,
+     "is 0.035 body lengths (plausible 0.16-1.6): the tracks look like centimetres; "
+     "set units.length: cm"),
+    ("calibration_in_metres", _cal_metres, LOC2D,
+     "the tracks look like metres; set units.length: m"),
+    ("tracks_in_mm_declared_m", _set_key("m", "units", "length"), LOC3D,
+     "median body-to-claw distance 6.33 m in the declared unit m is 3.5e+02 body lengths "
+     "(plausible 0.16-1.6): the tracks look like millimetres; set units.length: mm"),
+    ("tracks_in_mm_declared_cm", _set_key("cm", "units", "length"), LOC2D,
+     "the tracks look like millimetres; set units.length: mm"),
+    ("stopping_in_metres", _stop_scale(1e-3), STOP,
+     "deceleration of the slide to rest 3.04 mm/s^2 in the declared unit mm is 0.00031 g "
+     "(a sliding friction coefficient) (plausible 0.1-1): the tracks look like metres; "
+     "set units.length: m"),
+    ("stopping_in_cm", _stop_scale(0.1), STOP, "the tracks look like centimetres"),
+    ("sweep_xyz_in_metres", _sweep_xyz(1e-3), "tracks/sweep_f020xyzpts.csv",
+     "output stroke 0.000908 mm in the declared unit mm is 0.001 x the stroke of the "
+     "declared transmission (eq. 3) (plausible 0.32-3.2): the tracks look like metres"),
     *FILE_CASES,
 
     # bounded YAML (size, depth, aliases): refused before any object is built
@@ -623,11 +687,12 @@ def test_problem_str_format():
 def test_all_problems_are_collected(good):
     _set(good, "loc_free_f050", "experiment", "locomtion")
     _set(good, "drag_1", "rate_hz", "-1")
-    _set_key("cm", "units", "length")(good)
+    _set_key("in", "units", "length")(good)
     _cell(LOC2D, 3, 1, "bad")(good)
     problems = validate_dataset(good)
     text = format_report(problems, good)
-    for needle in ("locomtion", "rate_hz must be > 0", "must be 'mm'", "not a number: 'bad'"):
+    for needle in ("locomtion", "rate_hz must be > 0", "must be one of 'm', 'cm', 'mm'",
+                   "not a number: 'bad'"):
         assert needle in text, text
 
 

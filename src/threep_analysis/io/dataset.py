@@ -25,6 +25,7 @@ from threep_analysis.io.dltdv import read_xypts, read_xyzpts, read_xyzres
 from threep_analysis.io.errors import DataError, log_warning
 from threep_analysis.io.paths import dataset_file, resolve_sibling
 from threep_analysis.io.schema_walk import coerce_integers
+from threep_analysis.io.units import length_unit, points_to_mm, to_mm
 from threep_analysis.io.validate import (
     BENCH,
     OPTIONAL_COLUMNS,
@@ -187,6 +188,9 @@ def load_track(ds: Dataset, trial_id: str) -> pd.DataFrame:
     ``xyzpts`` file), ``<role>_cam<j>_u_px, <role>_cam<j>_v_px`` in DLTdv's bottom-left
     image convention (flipped from ``top_left`` with ``image_height_px`` if declared).
 
+    Coordinates are in mm: ``xyzpts`` values and points reconstructed with the
+    calibration are in the dataset's ``units.length`` and converted by
+    :mod:`threep_analysis.io.units` (the one place that converts lengths).
     2-D multi-camera files are reconstructed with :func:`~threep_analysis.io.dlt.reconstruct`
     and the trial's calibration (its first ``n_cams`` columns); ``res_px`` is DLTdv's
     dltres. For ``xyzpts`` files ``res_px`` comes from a sibling ``xyzres`` file, else NaN.
@@ -227,8 +231,9 @@ def load_track(ds: Dataset, trial_id: str) -> pd.DataFrame:
             raise DataError(f"{srel}: sibling {k} file of trial {trial_id}: {why}")
         return sp
 
+    unit = length_unit(ds.meta)  # of the 3-D coordinates and the calibration's lab frame
     if kind == "xyzpts":
-        pts = read_xyzpts(path)
+        pts = points_to_mm(read_xyzpts(path), unit)
         sres, sxy = sib("xyzres"), sib("xypts")
         res = read_xyzres(sres) if sres is not None else {}
         xy = read_xypts(sxy, max_cams, heights) if sxy is not None else {}
@@ -270,7 +275,8 @@ def load_track(ds: Dataset, trial_id: str) -> pd.DataFrame:
                 if coefs.shape[1] < n_cams:
                     raise DataError(f"calibration has {coefs.shape[1]} camera(s), fewer than "
                                     f"the {n_cams} in {rel}")
-                xyz, res = reconstruct(coefs[:, :n_cams], uv)
+                xyz, res = reconstruct(coefs[:, :n_cams], uv)  # in the calibration's unit
+                xyz = to_mm(xyz, unit)
                 cols[f"{role}_x_mm"], cols[f"{role}_y_mm"], cols[f"{role}_z_mm"] = xyz.T
                 cols[f"{role}_res_px"] = res
                 add_cams(role, uv)

@@ -38,6 +38,18 @@ from threep_analysis.io.paths import (
     same_file_key,
 )
 from threep_analysis.io.schema_walk import coerce_integers, key_path, non_finite, unknown_keys
+from threep_analysis.io.units import (
+    G_MM_S2,
+    MM_PER_UNIT,
+    TYPICAL_CLAW_DISTANCE_BL,
+    TYPICAL_SLIDING_FRICTION,
+    TYPICAL_STROKE_RATIO,
+    length_unit,
+    points_to_mm,
+    slide_deceleration_mm_s2,
+    stroke_mm,
+    unit_mismatch,
+)
 
 # --- the contract in code ---------------------------------------------------------------
 
@@ -79,9 +91,6 @@ MIN_SAMPLES_PER_CYCLE = 4.0
 MAX_MEDIAN_RES_PX = 10.0
 """A 2-D trial whose median DLT residual exceeds this does not match its calibration."""
 TRIAL_ID = re.compile(r"^[A-Za-z0-9_-]+$")
-CLAW_DISTANCE_RANGE = (0.02, 3.0)
-"""Plausible median body-claw distance in units of ``robot.body_length_mm`` (catches
-tracks in metres or micrometres)."""
 MIN_FORCE_PEAK_MN = 0.1
 """A claw force trace whose largest |force| is below this is not in mN (newtons?)."""
 STAGE_SPEED_TOLERANCE = 0.5
@@ -331,17 +340,19 @@ def _schema_problems(meta: Any) -> list[Problem]:
             key = f"{key}.{missing}" if key else missing
             msg = "missing required key"
             if key.startswith("units"):
-                msg += " (units must be length: mm, time: s, force: mN, mass: mg)"
+                msg += " (units must be length: m, cm or mm, time: s, force: mN, mass: mg)"
         elif v == "const":
             msg = f"must be {e.validator_value!r}, got {e.instance!r}"
             if key.startswith("units"):
-                msg += " (the pipeline only accepts mm, s, mN, mg; convert the data)"
+                msg += " (the pipeline only accepts lengths in m, cm or mm, and s, mN, mg; convert the data)"
         elif v == "type":
             msg = f"must be of type {e.validator_value}, got {e.instance!r}"
             if e.validator_value == "integer" and isinstance(e.instance, float):
                 msg += " (a whole number)"
         elif v == "enum":
             msg = f"must be one of {', '.join(map(repr, e.validator_value))}, got {e.instance!r}"
+            if key == "units.length":
+                msg += " (the unit of the tracks' 3-D coordinates and of the calibration)"
         elif v in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum"):
             msg = f"{e.instance!r} is outside the physical range {_range_text(e.schema)}" \
                   " (docs/data-format.md); check the value and its unit"
@@ -771,27 +782,57 @@ class _Ctx:
         return coefs
 
 
+def _number(meta: Any, *keys: str) -> float | None:
+    v = _get(meta, *keys)
+    return float(v) if isinstance(v, int | float) and not isinstance(v, bool) and \
+        math.isfinite(v) and v > 0 else None
+
+
 def _check_scale(ctx: _Ctx, rel: str, tr: TrialRow, xyz: dict[str, np.ndarray]) -> None:
-    """Body-claw distances of a locomotion track must be of the order of the body length."""
-    body_len = _get(ctx.meta, "robot", "body_length_mm")
-    if tr.experiment != "locomotion" or not isinstance(body_len, int | float) or \
-            body_len <= 0 or "body" not in xyz:
-        return
-    lo, hi = CLAW_DISTANCE_RANGE
-    for role in ("claw_front", "claw_rear"):
-        if role not in xyz:
-            continue
-        d = np.linalg.norm(xyz[role] - xyz["body"], axis=1)
+    """Lengths of a 3-D track against the robot's declared size (io.units owns the unit).
+
+    ``xyz``: the trial's points in the declared ``units.length``; converted to mm by
+    :func:`threep_analysis.io.units.to_mm` first, as ingest does. Locomotion: median
+    body-to-claw distance in body lengths; stopping: deceleration of the slide to rest in
+    g (a friction coefficient); transmission sweep: output stroke against eq. 3 of the
+    declared transmission. A factor-10 mismatch is a problem naming the likely unit."""
+    unit = length_unit(ctx.meta)
+    per = MM_PER_UNIT[unit]
+    mm = points_to_mm(xyz, unit)
+    body_len = _number(ctx.meta, "robot", "body_length_mm")
+    msg = None
+    if tr.experiment == "locomotion" and body_len and "body" in mm:
+        d = [np.linalg.norm(mm[r] - mm["body"], axis=1) for r in ("claw_front", "claw_rear")
+             if r in mm]
+        d = np.concatenate(d) if d else np.empty(0)
         d = d[np.isfinite(d)]
-        if d.size == 0:
-            continue
-        med = float(np.median(d))
-        if not lo * body_len <= med <= hi * body_len:
-            ctx.probs.append(Problem(rel, "", f"median body-{role} distance {med:.3g} is not "
-                                     f"plausible for a {body_len:g} mm robot (expected "
-                                     f"{lo * body_len:.3g}-{hi * body_len:.3g} mm): are the "
-                                     "lengths (or the calibration) in mm?"))
-            return
+        if d.size:
+            med = float(np.median(d))
+            msg = unit_mismatch("median body-to-claw distance", med / per, unit, unit,
+                                med / body_len, "body lengths", TYPICAL_CLAW_DISTANCE_BL)
+    elif tr.experiment == "stopping" and "body" in mm and math.isfinite(tr.rate_hz):
+        a = slide_deceleration_mm_s2(mm["body"], tr.rate_hz)
+        if a is not None:
+            msg = unit_mismatch("deceleration of the slide to rest", a / per, unit,
+                                f"{unit}/s^2", a / G_MM_S2, "g (a sliding friction "
+                                "coefficient)", TYPICAL_SLIDING_FRICTION)
+    elif tr.experiment == "transmission_sweep" and math.isfinite(tr.amplitude) and \
+            tr.amplitude > 0:
+        from threep_analysis.model.kinematics import output_displacement_mm
+
+        link = _number(ctx.meta, "robot", "link_length_mm")
+        alpha0 = _number(ctx.meta, "robot", "alpha0_deg")
+        a_in = _number(ctx.meta, "robot", "input_amplitude_um")
+        if link and alpha0 and a_in:
+            want = float(output_displacement_mm(tr.amplitude * a_in * 1e-3, link, alpha0))
+            strokes = [s for s in (stroke_mm(v) for v in mm.values()) if s is not None]
+            if strokes and want > 0:
+                got = float(np.median(strokes))
+                msg = unit_mismatch("output stroke", got / per, unit, unit, got / want,
+                                    "x the stroke of the declared transmission (eq. 3)",
+                                    TYPICAL_STROKE_RATIO)
+    if msg:
+        ctx.probs.append(Problem(rel, "", msg))
 
 
 def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
