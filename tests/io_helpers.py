@@ -176,3 +176,32 @@ def make_good_dataset(root, *, two_d: bool = True, style: str = "numbered"):
     trials["notes"] = ""
     write_trials_csv(root / "trials.csv", trials)
     return root
+
+
+# --- spreadsheet re-saves ------------------------------------------------------------------
+
+def spreadsheet_export(text: str, sep: str = ";", decimal_comma: bool = True,
+                       line_end: str = "\r\n") -> str:
+    """``text`` (a plain comma-separated CSV) as Excel/LibreOffice re-save it: cells
+    joined by ``sep``, numbers with a decimal comma if ``decimal_comma`` (text cells such
+    as file paths unchanged), ``line_end`` line ends. Encode the result as the program
+    would (UTF-8, UTF-8 with BOM, UTF-16 with BOM)."""
+    import re
+
+    number = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+    out = []
+    for line in text.splitlines():
+        cells = line.split(",")
+        if decimal_comma:
+            cells = [c.replace(".", ",") if number.fullmatch(c.strip()) else c for c in cells]
+        out.append(sep.join(cells))
+    return line_end.join(out) + line_end
+
+
+SPREADSHEET_ENCODINGS = {
+    "utf-8": lambda s: s.encode("utf-8"),
+    "utf-8-bom": lambda s: b"\xef\xbb\xbf" + s.encode("utf-8"),
+    "utf-16-le-bom": lambda s: b"\xff\xfe" + s.encode("utf-16-le"),
+    "utf-16-be-bom": lambda s: b"\xfe\xff" + s.encode("utf-16-be"),
+}
+"""How a spreadsheet program writes the text of :func:`spreadsheet_export`."""

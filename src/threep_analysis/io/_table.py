@@ -23,8 +23,9 @@ from numba import njit
 
 from threep_analysis.io.errors import DataError
 
-NA_VALUES = ["", "NaN", "nan", "NAN"]
-"""Cells read as NaN: empty, NaN, nan, NAN (the only spellings of "untracked")."""
+NA_VALUES = ["", "NaN", "nan", "NAN", "NA", "#N/A"]
+"""Cells read as NaN: empty, NaN, nan, NAN, and the "not available" of R and
+spreadsheets, NA and #N/A (the only spellings of "untracked")."""
 
 NUMBER_RE = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
 """The one number grammar of every data file and of trials.csv: an optional sign, ASCII
@@ -71,6 +72,141 @@ def quoted(text: str) -> str:
 def short(text: str) -> str:
     """``text`` cut to :data:`MAX_QUOTED_CHARS` characters (for column names)."""
     return text if len(text) <= MAX_QUOTED_CHARS else text[:MAX_QUOTED_CHARS] + "..."
+
+
+# --- dialects: files re-saved by a spreadsheet ----------------------------------------
+
+SEPARATORS = (",", ";", "\t")
+"""Cell separators read: comma (CSV), semicolon and tab (spreadsheet exports)."""
+SNIFF_ROWS = 5
+"""Data rows after the header that must agree with a ';' or tab header."""
+_SEP_NAMES = {",": "','", ";": "';'", "\t": "tab"}
+
+
+@dataclass(frozen=True)
+class Dialect:
+    """How a text table is written: ``encoding`` ``utf-8`` (with or without BOM) or
+    ``utf-16`` (with its BOM), cell separator ``sep`` (:data:`SEPARATORS`). The decimal
+    mark is decided from the cells (:func:`decimal_mark`)."""
+
+    encoding: str = "utf-8"
+    sep: str = ","
+
+    @property
+    def plain(self) -> bool:
+        """UTF-8 and comma-separated: the layout the compiled parser reads directly."""
+        return self.encoding == "utf-8" and self.sep == ","
+
+    def bytes_per_char(self) -> int:
+        return 2 if self.encoding == "utf-16" else 1
+
+
+def decode_text(raw: bytes, what: str = "the file") -> tuple[str | None, str, Issue | None]:
+    """``(text, encoding, None)`` or ``(None, "", issue)``: UTF-8 (a BOM is dropped) or
+    UTF-16 with a byte-order mark (Excel's "Unicode text"); UTF-16 without a BOM, other
+    code pages and NUL bytes are refused with a hint (``what`` names the part read)."""
+    if raw[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        try:
+            text = raw.decode("utf-16")
+        except UnicodeDecodeError as exc:
+            return None, "", Issue("", f"UTF-16 text with a broken character (byte "
+                                   f"{exc.start + 1}); save as 'CSV UTF-8'")
+        if "\x00" in text:
+            return None, "", Issue("", "binary content (NUL characters); expected a text CSV")
+        return text, "utf-16", None
+    if b"\x00" in raw:
+        if _looks_utf16(raw):
+            return None, "", Issue("row 1", "UTF-16 text without a byte-order mark (every "
+                                   "other byte is NUL); save as 'CSV UTF-8'")
+        return None, "", None  # binary: the caller words its own refusal
+    try:
+        return raw.decode("utf-8-sig"), "utf-8", None
+    except UnicodeDecodeError as exc:
+        row = raw[: exc.start].count(b"\n") + 1
+        return None, "", Issue(f"row {row}", f"not UTF-8 text (byte {exc.start + 1} of "
+                               f"{what}; a spreadsheet's 'CSV' in a Windows code page? save "
+                               "as 'CSV UTF-8')")
+
+
+def _looks_utf16(raw: bytes) -> bool:
+    """ASCII text in UTF-16 without a BOM: every other byte of the start is NUL."""
+    sample = raw[:64]
+    if len(sample) < 4:
+        return False
+    even, odd = sample[0::2], sample[1::2]
+    return any(a.count(0) == len(a) and 0 not in b and b.isascii()
+               for a, b in ((odd, even), (even, odd)))
+
+
+def sniff_separator(lines: list[str]) -> str:
+    """The cell separator of a table from its first line and up to :data:`SNIFF_ROWS`
+    more: ``;`` or tab when the first line has it and no ``,`` (a header), or has it
+    and every following (non-empty) line has it as often (a header-less table such as
+    a calibration, ``1,5;2,5``); otherwise ``,``. Like csv.Sniffer, but only these three and
+    decided by consistency, so a ``,`` inside a ``;`` file (a decimal comma) or a stray
+    ``;`` in a comma file does not fool it."""
+    first = lines[0] if lines else ""
+    found = [sep for sep in (";", "\t") if sep in first]
+    if "," not in first and len(found) == 1:
+        return found[0]  # the header decides; ragged rows are then reported by number
+    rest = [ln for ln in lines[1:1 + SNIFF_ROWS] if ln.strip() != ""]
+    for sep in (";", "\t"):
+        n = first.count(sep)
+        if n and all(ln.count(sep) == n for ln in rest):
+            return sep
+    return ","
+
+
+def decimal_mark(cells, dialect: Dialect) -> str:
+    """``,`` when the separator is not a comma and some cell has a comma (a decimal
+    comma: unambiguous with ``;`` or tab separators); ``.`` otherwise."""
+    if dialect.sep == ",":
+        return "."
+    return "," if any("," in c for c in cells) else "."
+
+
+def point_decimal(cell: str, mark: str) -> tuple[str, str | None]:
+    """``cell`` with a decimal comma made a point, or ``(cell, reason)`` for a cell with a
+    ``.`` in a file whose decimal mark is the comma (``1.500`` may be a thousands
+    separator: refused, never guessed)."""
+    if mark != ",":
+        return cell, None
+    if "." in cell:
+        return cell, (f"{quoted(cell.strip())} has a '.' but this file writes decimals with "
+                      "',' (a thousands separator?); save the numbers without thousands "
+                      "separators")
+    return cell.replace(",", "."), None
+
+
+def describe(dialect: Dialect, mark: str = ".") -> str:
+    """``';'-separated, decimal comma, UTF-16`` for messages and docs."""
+    parts = [f"{_SEP_NAMES[dialect.sep]}-separated"]
+    if mark == ",":
+        parts.append("decimal comma")
+    if dialect.encoding != "utf-8":
+        parts.append(dialect.encoding.upper())
+    return ", ".join(parts)
+
+
+def read_dialect(path: Path) -> tuple[Dialect | None, list[Issue]]:
+    """The dialect of a table file from its first bytes (encoding) and first lines
+    (separator; :func:`sniff_separator`); ``(None, issues)`` if it cannot be read."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(2 * MAX_HEADER_BYTES + 2)
+    except OSError as exc:
+        return None, [Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")]
+    if head[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        head = head[: len(head) // 2 * 2]
+        text = head.decode("utf-16", errors="replace")
+        enc = "utf-16"
+    else:
+        enc = "utf-8"
+        text = head.decode("utf-8", errors="replace")
+    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    if len(lines) > 1 and len(head) > 2 * MAX_HEADER_BYTES:
+        lines = lines[:-1]  # the last line may be cut
+    return Dialect(enc, sniff_separator(lines)), []
 
 
 def parse_number(cell: str) -> tuple[float | None, str | None]:
@@ -134,44 +270,65 @@ def raise_issues(path: Path, issues: list[Issue]) -> None:
 def read_header(path: Path) -> tuple[list[str] | None, list[Issue]]:
     """The stripped header cells of a CSV, or ``(None, issues)``.
 
-    At most :data:`MAX_HEADER_BYTES` are read; a longer first line, NUL bytes, text that
-    is not UTF-8 or more than :data:`MAX_COLUMNS` cells are refused (without quoting the
-    file's bytes)."""
+    At most :data:`MAX_HEADER_BYTES` (twice that for UTF-16) are read for the header;
+    a longer first line, NUL bytes, text that is neither UTF-8 nor UTF-16 with a BOM
+    (:func:`decode_text`) or more than :data:`MAX_COLUMNS` cells are refused (without
+    quoting the file's bytes). Cells are split at the separator :func:`read_dialect`
+    finds (``,``, ``;`` or tab)."""
     if not path.is_file():
         return None, [Issue("", "file not found")]
     try:
         with open(path, "rb") as fh:
-            head = fh.read(MAX_HEADER_BYTES + 1)
+            head = fh.read(2 * MAX_HEADER_BYTES + 2)
     except OSError as exc:
         return None, [Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")]
-    ends = [k for k in (head.find(b"\n"), head.find(b"\r")) if k >= 0]
-    nl = min(ends) if ends else -1  # \n, \r\n or a lone \r (classic Mac) ends the header
-    first = head if nl < 0 else head[:nl]
-    if nl < 0 and len(head) > MAX_HEADER_BYTES:
-        return None, [Issue("row 1", f"header row longer than {MAX_HEADER_BYTES} bytes "
-                            "(not a DLTdv or force CSV)")]
-    if b"\x00" in first:
-        return None, [Issue("row 1", "binary content (NUL bytes); expected a text CSV")]
-    try:
-        text = first.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        return None, [Issue("row 1", f"not UTF-8 text (byte {exc.start + 1} of the header)")]
+    dialect, issues = read_dialect(path)
+    if dialect is None:
+        return None, issues
+    if dialect.encoding == "utf-16":
+        t = head[: len(head) // 2 * 2].decode("utf-16", errors="replace")
+        ends = [k for k in (t.find("\n"), t.find("\r")) if k >= 0]
+        nl = min(ends) if ends else -1
+        text = t if nl < 0 else t[:nl]
+        if len(text) > MAX_HEADER_BYTES or (nl < 0 and len(head) > 2 * MAX_HEADER_BYTES):
+            return None, [Issue("row 1", f"header row longer than {MAX_HEADER_BYTES} "
+                                "characters (not a DLTdv or force CSV)")]
+        if "\x00" in text:
+            return None, [Issue("row 1", "binary content (NUL characters); expected a text "
+                                "CSV")]
+        if "\ufffd" in text:
+            return None, [Issue("row 1", "UTF-16 text with a broken character in the "
+                                "header; save as 'CSV UTF-8'")]
+    else:
+        ends = [k for k in (head.find(b"\n"), head.find(b"\r")) if k >= 0]
+        nl = min(ends) if ends else -1  # \n, \r\n or a lone \r (classic Mac) ends it
+        first = head if nl < 0 else head[:nl]
+        if len(first) > MAX_HEADER_BYTES:
+            return None, [Issue("row 1", f"header row longer than {MAX_HEADER_BYTES} bytes "
+                                "(not a DLTdv or force CSV)")]
+        decoded, _, why = decode_text(first, "the header")
+        if decoded is None:
+            if why is not None:
+                return None, [Issue("row 1", why.message)]
+            return None, [Issue("row 1", "binary content (NUL bytes); expected a text CSV")]
+        text = decoded
     text = text.rstrip("\r\n")
     if text.strip() == "":
         return None, [Issue("row 1", "empty file or empty header row (expected a DLTdv header)")]
-    cols = [c.strip().strip('"') for c in text.split(",")]
+    cols = [c.strip().strip('"') for c in text.split(dialect.sep)]
     if len(cols) > MAX_COLUMNS:
         return None, [Issue("row 1", f"{len(cols)} header cells, more than the limit "
                             f"{MAX_COLUMNS}")]
     return cols, []
 
 
-def _size_issue(path: Path, n_cols: int) -> Issue | None:
+def _size_issue(path: Path, n_cols: int, bytes_per_char: int = 1) -> Issue | None:
     try:
         size = path.stat().st_size
     except OSError as exc:
         return Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")
-    need = MAX_HEADER_BYTES + MAX_ROWS * max(n_cols, 1) * MAX_ROW_BYTES_PER_CELL
+    need = (MAX_HEADER_BYTES + MAX_ROWS * max(n_cols, 1) * MAX_ROW_BYTES_PER_CELL) * \
+        bytes_per_char
     limit = min(MAX_FILE_BYTES, need)
     if size > limit:
         return Issue("", f"file is {size} bytes, more than a table of {n_cols} column(s) "
@@ -185,10 +342,33 @@ def read_numeric(path: Path, cols: list[str]) -> tuple[np.ndarray | None, list[I
     The file's size is checked against the header first (:func:`_size_issue`), and NUL
     bytes are refused before parsing. The compiled parser (:func:`parse_plain_csv`)
     handles plain files; anything it does not accept goes through the careful reader
-    (:func:`read_numeric_careful`), which uses :func:`parse_number` for every cell."""
-    big = _size_issue(path, len(cols))
+    (:func:`read_numeric_careful`), which uses :func:`parse_number` for every cell.
+
+    A spreadsheet dialect (:func:`read_dialect`: ``;`` or tab separators, decimal
+    commas, UTF-16) is decoded to text, rewritten as plain CSV for the compiled parser
+    when that is exact (separators to ``,``, decimal commas to ``.``), else read by the
+    careful reader, which names the original cells."""
+    dialect, issues = read_dialect(path)
+    if dialect is None:
+        return None, issues
+    big = _size_issue(path, len(cols), dialect.bytes_per_char())
     if big is not None:
         return None, [big]
+    if not dialect.plain:
+        try:
+            raw = path.read_bytes()
+        except OSError as exc:
+            return None, [Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")]
+        text, _, why = decode_text(raw)
+        if text is None:
+            return None, [why or _nul_issue(raw)]
+        data = _plain_from_dialect(text, dialect, len(cols))
+        unnamed = [j for j, c in enumerate(cols) if c == ""]
+        if data is not None and unnamed and not np.isnan(data[:, unnamed]).all():
+            data = None
+        if data is not None and data.shape[0] <= MAX_ROWS:
+            return data, []
+        return _careful_text(text, cols, dialect)
     buf = _read_padded(path)
     if buf is not None:
         body = buf[: buf.size - _PAD.size]
@@ -206,6 +386,26 @@ def read_numeric(path: Path, cols: list[str]) -> tuple[np.ndarray | None, list[I
                 return None, [Issue("", f"{data.shape[0]} data rows, more than {MAX_ROWS}")]
             return data, []
     return read_numeric_careful(path, cols)
+
+
+def _nul_issue(raw: bytes) -> Issue:
+    row = raw[: max(raw.find(b"\x00"), 0)].count(b"\n") + 1
+    return Issue(f"row {row}", "binary content (NUL bytes); expected a text CSV; not parsed")
+
+
+def _plain_from_dialect(text: str, dialect: Dialect, n_cols: int) -> np.ndarray | None:
+    """The compiled parser on ``text`` rewritten as plain CSV (separator to ``,``, a
+    decimal comma to ``.``), or None when that would not be exact (a ``.`` in a
+    decimal-comma file, a ``,`` the rewrite would turn into a separator)."""
+    nl = text.find("\n")
+    body = text[nl + 1:] if nl >= 0 else ""
+    mark = decimal_mark((body,), dialect)
+    if mark == "," and "." in body:
+        return None  # ambiguous cells: the careful reader names them
+    plain = text.replace(",", ".") if mark == "," else text
+    plain = plain.replace(dialect.sep, ",")
+    buf = np.frombuffer(plain.encode("utf-8"), dtype=np.uint8)
+    return parse_plain_csv(buf, n_cols)
 
 
 _PAD = np.array([10] + [0] * 15, dtype=np.uint8)  # sentinel line end + spare bytes
@@ -446,21 +646,31 @@ def read_numeric_careful(
     is refused with its row number; the only exception is the header's own trailing
     empty-named columns (a trailing comma on every line, as spreadsheets and DLTdv
     exports write): rows may have or lack them, and their cells must be empty. Empty
-    lines are skipped; ``\n``, ``\r\n`` and lone ``\r`` line ends are accepted. Problems are capped per kind (:func:`cap_issues`)."""
-    n_cols = len(cols)
-    n_named = n_cols
-    while n_named > 0 and cols[n_named - 1] == "":
-        n_named -= 1
+    lines are skipped; ``\n``, ``\r\n`` and lone ``\r`` line ends are accepted. The
+    file's dialect (separator, decimal mark, UTF-8 or UTF-16) is the one
+    :func:`read_header` used. Problems are capped per kind (:func:`cap_issues`)."""
     try:
         raw = path.read_bytes()
     except OSError as exc:
         return None, [Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")]
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        row = raw[: exc.start].count(b"\n") + 1
-        return None, [Issue(f"row {row}", "not UTF-8 text; expected a plain CSV")]
+    text, _, why = decode_text(raw)
+    if text is None:
+        return None, [why or _nul_issue(raw)]
+    dialect, issues = read_dialect(path)
+    if dialect is None:
+        return None, issues
+    return _careful_text(text, cols, dialect)
+
+
+def _careful_text(text: str, cols: list[str], dialect: Dialect
+                  ) -> tuple[np.ndarray | None, list[Issue]]:
+    n_cols = len(cols)
+    n_named = n_cols
+    while n_named > 0 and cols[n_named - 1] == "":
+        n_named -= 1
     lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    mark = decimal_mark(lines[1:], dialect)
+    sep = dialect.sep
     issues: list[Issue] = []
     values: list[list[float]] = []
     nan = float("nan")
@@ -469,12 +679,18 @@ def read_numeric_careful(
         if line.strip() == "":
             continue
         r = li + 1
-        cells = line.split(",")
+        cells = line.split(sep)
         k = len(cells)
         if k > n_cols or k < n_named:
             what = "more" if k > n_cols else "fewer"
+            hint = ""
+            if k > n_cols and sep == "," and "." not in line:
+                hint = ("; decimal commas in a ','-separated file cannot be told from the "
+                        "separators (a spreadsheet export?): save with '.' decimals or ';' "
+                        "separators")
             issues.append(Issue(f"row {r}", f"{k} cells but the header has {n_named} columns "
-                                f"({what} cells than the header: a shifted or truncated row?)"))
+                                f"({what} cells than the header: a shifted or truncated row?)"
+                                + hint))
             continue
         row_vals = [nan] * n_cols
         for j, cell in enumerate(cells):
@@ -484,8 +700,12 @@ def read_numeric_careful(
                                         f"value {quoted(cell.strip())} in a column without a "
                                         "header name"))
                 continue
-            v, why = parse_number(cell)
+            num, why = point_decimal(cell, mark)
+            if why is None:
+                v, why = parse_number(num)
             if why:
+                if num != cell and why.startswith("not a number"):
+                    why = f"not a number: {quoted(cell.strip())}"
                 issues.append(Issue(f"row {r}, column {short(cols[j])}", why))
             else:
                 row_vals[j] = v

@@ -21,7 +21,17 @@ import numpy as np
 from numba import njit
 
 from threep_analysis.atomic import atomic_path
-from threep_analysis.io._table import Issue, cap_issues, parse_number, raise_issues
+from threep_analysis.io._table import (
+    Dialect,
+    Issue,
+    cap_issues,
+    decimal_mark,
+    decode_text,
+    parse_number,
+    point_decimal,
+    raise_issues,
+    sniff_separator,
+)
 
 N_COEFS = 11
 
@@ -74,13 +84,27 @@ def coef_issues(coefs: np.ndarray) -> list[Issue]:
     return issues
 
 
-def _coef_rows(text: str) -> list[list[str]]:
-    """Non-empty lines split into cells, without a trailing empty cell on every line (a
-    trailing comma, as the track reader accepts)."""
-    rows = [ln.rstrip("\r").split(",") for ln in text.split("\n") if ln.strip() != ""]
+def _coef_rows(text: str) -> tuple[list[list[str]], str]:
+    """Non-empty lines split into cells at the file's separator (``,``, or ``;``/tab of
+    a spreadsheet export: ``_table.sniff_separator``), without a trailing empty cell on
+    every line (a trailing comma, as the track reader accepts)."""
+    lines = [ln.rstrip("\r") for ln in text.replace("\r\n", "\n").replace("\r", "\n")
+             .split("\n") if ln.strip() != ""]
+    sep = sniff_separator(lines)
+    rows = [ln.split(sep) for ln in lines]
     while rows and all(len(r) > 1 and r[-1].strip() == "" for r in rows):
         rows = [r[:-1] for r in rows]
-    return rows
+    return rows, sep
+
+
+def _split_decimals(rows: list[list[str]], sep: str) -> bool:
+    """A ','-separated file that looks like decimal-comma numbers cut in two: no '.'
+    anywhere, and most unsigned digit-only cells (the fractional parts) have 3 digits
+    or more (coefficients are never short integers)."""
+    if sep != "," or not rows or any("." in c for r in rows for c in r):
+        return False
+    frac = [len(c.strip()) for r in rows for c in r[1:] if c.strip().isdigit()]
+    return bool(frac) and float(np.median(frac)) >= 3
 
 
 def scan_coefs(path: str | os.PathLike) -> tuple[np.ndarray | None, list[Issue]]:
@@ -97,15 +121,16 @@ def scan_coefs(path: str | os.PathLike) -> tuple[np.ndarray | None, list[Issue]]
     except OSError as exc:
         return None, [Issue("", f"cannot read DLT coefficient file "
                             f"({exc.strerror or type(exc).__name__})")]
-    if b"\x00" in raw:
-        return None, [Issue("", "binary content (NUL bytes); expected a text CSV")]
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        return None, [Issue("", "DLT coefficient file is not UTF-8 text")]
-    rows = _coef_rows(text)
-    if rows and all(parse_number(x)[1] is not None for x in rows[0]):
-        rows = rows[1:]  # a header row (e.g. cam1,cam2), as the track reader has one
+    text, _, why = decode_text(raw, "the DLT coefficient file")
+    if text is None:
+        return None, [why or Issue("", "binary content (NUL bytes); expected a text CSV")]
+    rows, sep = _coef_rows(text)
+    mark = decimal_mark([c for r in rows for c in r], Dialect(sep=sep))
+    # a decimal comma (only with ';' or tab separators) is read as a point; a '.' in
+    # such a file is refused (point_decimal)
+    cells = [[point_decimal(c, mark) for c in r] for r in rows]
+    if cells and all(parse_number(x)[1] is not None for x, _ in cells[0]):
+        rows, cells = rows[1:], cells[1:]  # a header row (e.g. cam1,cam2), as tracks have
     if not rows:
         return None, [Issue("", "DLT coefficient file is empty (expected 11 rows, one column "
                             "per camera)")]
@@ -115,15 +140,23 @@ def scan_coefs(path: str | os.PathLike) -> tuple[np.ndarray | None, list[Issue]]
         if len(r) != n_cols:
             issues.append(Issue(f"row {i}", f"{len(r)} columns, expected {n_cols} (one per "
                                 "camera, as in row 1)"))
+    if _split_decimals(rows, sep):
+        issues.append(Issue("", "no coefficient has a decimal point: decimal commas in a "
+                            "','-separated file cannot be told from the separators (a "
+                            "spreadsheet export?); save with '.' decimals or ';' separators"))
     if len(rows) != N_COEFS:
         issues.append(Issue("", f"{len(rows)} rows, expected {N_COEFS} DLT coefficients "
                             "(11 rows, one column per camera, optional header row)"))
     if issues:
         return None, cap_issues(issues)
     out = np.empty((N_COEFS, n_cols))
-    for i, r in enumerate(rows):
-        for j, cell in enumerate(r):
-            v, why = parse_number(cell)
+    for i, r in enumerate(cells):
+        for j, (cell, why) in enumerate(r):
+            v = None
+            if why is None:
+                v, why = parse_number(cell)
+                if why and cell != rows[i][j]:  # name the cell as the file writes it
+                    why = parse_number(rows[i][j])[1]
             if why:
                 issues.append(Issue(f"row {i + 1}, column {j + 1}", why))
             elif not np.isfinite(v):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import difflib
 import gc
+import io
 import json
 import math
 import os
@@ -26,7 +27,14 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from threep_analysis.io._table import Issue, parse_number
+from threep_analysis.io._table import (
+    Issue,
+    decimal_mark,
+    decode_text,
+    parse_number,
+    point_decimal,
+    read_dialect,
+)
 from threep_analysis.io.dlt import reconstruct, scan_coefs
 from threep_analysis.io.dltdv import scan_xypts, scan_xyzpts, scan_xyzres
 from threep_analysis.io.forces import scan_force
@@ -435,20 +443,48 @@ def _get(meta: Any, *keys: str) -> Any:
 
 # --- trials.csv --------------------------------------------------------------------------
 
+TRIAL_NUMBER_COLUMNS = ("frequency_hz", "amplitude", "rate_hz")
+"""The numeric columns of trials.csv (their decimal mark follows the file's dialect)."""
+
+
 def read_trials_raw(path: Path) -> tuple[pd.DataFrame | None, list[Issue]]:
     """trials.csv as strings (stripped; all-empty rows after the last trial dropped), or
-    ``(None, issues)`` if it cannot be parsed."""
+    ``(None, issues)`` if it cannot be parsed.
+
+    Spreadsheet dialects as for the data files (``io._table.read_dialect``): ``;`` or
+    tab separators, UTF-16 with a BOM; with ``;``/tab separators a decimal comma in the
+    numeric columns is read as a point, and a ``.`` there in a decimal-comma table is
+    refused (row and column named, the table otherwise returned)."""
+    dialect, issues = read_dialect(path)
+    if dialect is None:
+        return None, issues
     try:
-        df = pd.read_csv(path, dtype=str, keep_default_na=False, na_filter=False,
-                         encoding="utf-8-sig", skip_blank_lines=True)
+        raw = path.read_bytes()
+    except OSError as exc:
+        return None, [Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")]
+    text, _, why = decode_text(raw)
+    if text is None:
+        if why is not None and why.message.startswith("not UTF-8"):
+            try:
+                raw.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                return None, [Issue("", f"cannot parse CSV (not UTF-8 text: {exc}; a "
+                                    "spreadsheet's 'CSV' in a Windows code page? save as "
+                                    "'CSV UTF-8')")]
+        return None, [why or Issue("", "binary content (NUL bytes); expected a text CSV")]
+    try:
+        df = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False, na_filter=False,
+                         sep=dialect.sep, skip_blank_lines=True)
     except pd.errors.EmptyDataError:
         return None, [Issue("", "file is empty (expected a header row and one row per trial)")]
     except (pd.errors.ParserError, UnicodeDecodeError, ValueError) as exc:
         msg = str(exc)
         m = re.search(r"line (\d+), saw (\d+)", msg)
         if m:
+            hint = ("; a decimal comma in a ','-separated file? save with '.' decimals or "
+                    "';' separators" if dialect.sep == "," else "")
             return None, [Issue(f"row {m.group(1)}",
-                                f"{m.group(2)} cells, more than the header has")]
+                                f"{m.group(2)} cells, more than the header has{hint}")]
         return None, [Issue("", f"cannot parse CSV ({msg.strip()})")]
     df.columns = [str(c).strip() for c in df.columns]
     for c in df.columns:
@@ -457,7 +493,18 @@ def read_trials_raw(path: Path) -> tuple[pd.DataFrame | None, list[Issue]]:
     n = int(filled[-1]) + 1 if filled.size else 0
     if n < len(df):  # empty rows (",,,,,,") after the last trial: a spreadsheet's export
         df = df.iloc[:n].copy()
-    return df, []
+    num = [c for c in TRIAL_NUMBER_COLUMNS if c in df.columns]
+    mark = decimal_mark((x for c in num for x in df[c]), dialect)
+    issues = []
+    if mark == ",":
+        for c in num:
+            cells = df[c].tolist()
+            for i, cell in enumerate(cells):
+                cells[i], why = point_decimal(cell, mark)
+                if why:
+                    issues.append(Issue(f"row {i + 2}, column {c}", why))
+            df[c] = cells
+    return df, issues
 
 
 def _check_trials(root: Path, probs: list[Problem], path: Path) -> list[TrialRow]:
