@@ -456,6 +456,68 @@ def _rate_doubled(r):
     _save_trials(r, pd.concat([df, row, row2], ignore_index=True))
 
 
+# --- spreadsheet re-saves (issue 22; the readable variants: tests/test_io_dialects.py) ---
+
+
+def _resave(rel, sep=";", decimal_comma=True, encode=lambda t: t.encode("utf-8"), dot=None):
+    """Re-save ``rel`` as a spreadsheet would; ``dot=(row, col)`` writes that cell of the
+    decimal-comma file as ``1.500`` (a thousands separator, or 1.5?)."""
+    from io_helpers import spreadsheet_export
+
+    def f(r):
+        text = spreadsheet_export((r / rel).read_text(), sep, decimal_comma, "\r\n")
+        if dot is not None:
+            lines = text.split("\r\n")
+            cells = lines[dot[0]].split(sep)
+            cells[dot[1]] = "1.500"
+            lines[dot[0]] = sep.join(cells)
+            text = "\r\n".join(lines)
+        (r / rel).write_bytes(encode(text))
+    return f
+
+
+def _cp1252(rel):
+    """The file as a spreadsheet's plain 'CSV' writes it in Windows-1252 (a micro sign)."""
+    def f(r):
+        text = (r / rel).read_text().replace("force_mN", "force_\u00b5N", 1)
+        (r / rel).write_bytes(text.encode("cp1252"))
+    return f
+
+
+def _fraction_amplitude(then):
+    def f(r):
+        _set(r, "bench_f010", "amplitude", "0.75")
+        then(r)
+    return f
+
+
+DIALECT_CASES = [
+    ("track_decimal_comma_comma_separated", _resave(LOC3D, sep=","), LOC3D,
+     "decimal commas in a ','-separated file cannot be told from the separators"),
+    ("force_decimal_comma_comma_separated", _resave(DRAG, sep=","), DRAG,
+     "save with '.' decimals or ';' separators"),
+    ("trials_decimal_comma_comma_separated",
+     _fraction_amplitude(_resave("trials.csv", sep=",")), "trials.csv",
+     "a decimal comma in a ','-separated file?"),
+    ("calibration_decimal_comma_comma_separated", _resave(CAL, sep=","), CAL,
+     "no coefficient has a decimal point: decimal commas in a ','-separated file"),
+    ("track_point_in_decimal_comma_file", _resave(LOC3D, dot=(5, 1)), LOC3D,
+     "row 6, column pt1_Y: '1.500' has a '.' but this file writes decimals with ','"),
+    ("trials_point_in_decimal_comma_file",
+     _fraction_amplitude(_resave("trials.csv", dot=(3, 5))), "trials.csv",
+     "row 4, column rate_hz: '1.500' has a '.' but this file writes decimals with ','"),
+    ("calibration_point_in_decimal_comma_file", _resave(CAL, dot=(2, 0)), CAL,
+     "row 3, column 1: '1.500' has a '.'"),
+    ("track_utf16_without_bom", _resave(LOC2D, sep="\t", decimal_comma=False,
+                                        encode=lambda t: t.encode("utf-16-le")), LOC2D,
+     "row 1: UTF-16 text without a byte-order mark (every other byte is NUL); save as "
+     "'CSV UTF-8'"),
+    ("force_windows_code_page", _cp1252(DRAG), DRAG,
+     "row 1: not UTF-8 text (byte 14 of the header; a spreadsheet's 'CSV' in a Windows "
+     "code page? save as 'CSV UTF-8')"),
+]
+
+
 NAN, INF = float("nan"), float("inf")
 
 CASES = [
@@ -583,6 +645,7 @@ CASES = [
      "output stroke 0.000908 mm in the declared unit mm is 0.001 x the stroke of the "
      "declared transmission (eq. 3) (plausible 0.32-3.2): the tracks look like metres"),
     *FILE_CASES,
+    *DIALECT_CASES,
 
     # bounded YAML (size, depth, aliases): refused before any object is built
     ("yaml_alias_bomb", _alias_bomb, "dataset.yaml",
