@@ -13,6 +13,10 @@ G_MM_S2: float = 9806.65
 
 UM_TO_MM: float = 1e-3
 MM_TO_UM: float = 1e3
+M_TO_MM: float = 1e3
+CM_TO_MM: float = 10.0
+"""Raw data declared in metres or centimetres (dataset.yaml ``units.length``; applied at
+ingest by :mod:`threep_analysis.io.units`)."""
 MG_MM_S2_TO_MN: float = 1e-6
 """Force in mN of 1 mg accelerated at 1 mm/s^2."""
 

@@ -1,4 +1,4 @@
-"""The one place that owns length units of raw data: conversion to mm and plausibility.
+"""Length units of raw data: the one place they are applied (to mm, at ingest) and checked.
 
 A dataset declares ``units.length`` (``m``, ``cm`` or ``mm``) in dataset.yaml. It is the
 unit of the 3-D coordinates in the data: ``xyzpts`` files and the lab frame of the DLT
@@ -23,15 +23,15 @@ from typing import Any
 
 import numpy as np
 
-MM_PER_UNIT: dict[str, float] = {"m": 1000.0, "cm": 10.0, "mm": 1.0}
+from threep_analysis.units import CM_TO_MM, M_TO_MM
+
+MM_PER_UNIT: dict[str, float] = {"m": M_TO_MM, "cm": CM_TO_MM, "mm": 1.0}
 """Accepted values of ``units.length`` and how many mm one of them is."""
 UNIT_NAMES: dict[str, str] = {"m": "metres", "cm": "centimetres", "mm": "millimetres"}
 DEFAULT_UNIT = "mm"
 PLAUSIBLE_FACTOR = math.sqrt(10.0)
 """A measured length within this factor of its typical value is plausible (the window
 spans a factor 10: a factor-10 unit error always leaves it)."""
-G_MM_S2 = 9806.65
-"""Standard gravity (mm/s^2): a body sliding to rest decelerates at mu g."""
 TYPICAL_CLAW_DISTANCE_BL = 0.5
 """Body-to-claw distance of a crawler, in body lengths: the claw pairs sit near the front
 and rear ends of the body, the body marker near its middle (accepted 0.16-1.6)."""

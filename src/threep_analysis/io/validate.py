@@ -47,7 +47,6 @@ from threep_analysis.io.paths import (
 )
 from threep_analysis.io.schema_walk import coerce_integers, key_path, non_finite, unknown_keys
 from threep_analysis.io.units import (
-    G_MM_S2,
     MM_PER_UNIT,
     TYPICAL_CLAW_DISTANCE_BL,
     TYPICAL_SLIDING_FRICTION,
@@ -58,6 +57,7 @@ from threep_analysis.io.units import (
     stroke_mm,
     unit_mismatch,
 )
+from threep_analysis.units import G_MM_S2, UM_TO_MM
 
 # --- the contract in code ---------------------------------------------------------------
 
@@ -871,7 +871,7 @@ def _check_scale(ctx: _Ctx, rel: str, tr: TrialRow, xyz: dict[str, np.ndarray]) 
         alpha0 = _number(ctx.meta, "robot", "alpha0_deg")
         a_in = _number(ctx.meta, "robot", "input_amplitude_um")
         if link and alpha0 and a_in:
-            want = float(output_displacement_mm(tr.amplitude * a_in * 1e-3, link, alpha0))
+            want = float(output_displacement_mm(tr.amplitude * a_in * UM_TO_MM, link, alpha0))
             strokes = [s for s in (stroke_mm(v) for v in mm.values()) if s is not None]
             if strokes and want > 0:
                 got = float(np.median(strokes))
