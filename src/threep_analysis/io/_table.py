@@ -9,6 +9,11 @@ convert exactly (see there), and gives up on anything else. Then the careful rea
 (:func:`read_numeric_careful`, every cell through :func:`parse_number`) runs instead and produces the values or the row/column-named problems, so
 behaviour and messages do not depend on which path ran; on files both accept, the
 values are bit-identical (tested).
+
+Files re-saved by a spreadsheet (``;`` or tab separators, decimal commas with them,
+UTF-16 with a BOM) are recognised per file (:func:`read_dialect`) and read as the same
+numbers, or refused with a hint when they are ambiguous (docs/data-format.md,
+"Spreadsheet re-saves").
 """
 
 from __future__ import annotations
@@ -196,6 +201,11 @@ def read_dialect(path: Path) -> tuple[Dialect | None, list[Issue]]:
             head = fh.read(2 * MAX_HEADER_BYTES + 2)
     except OSError as exc:
         return None, [Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")]
+    return _dialect_of(head), []
+
+
+def _dialect_of(head: bytes) -> Dialect:
+    """:func:`read_dialect` of a file's first ``2 * MAX_HEADER_BYTES + 2`` bytes."""
     if head[:2] in (b"\xff\xfe", b"\xfe\xff"):
         head = head[: len(head) // 2 * 2]
         text = head.decode("utf-16", errors="replace")
@@ -206,7 +216,7 @@ def read_dialect(path: Path) -> tuple[Dialect | None, list[Issue]]:
     lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
     if len(lines) > 1 and len(head) > 2 * MAX_HEADER_BYTES:
         lines = lines[:-1]  # the last line may be cut
-    return Dialect(enc, sniff_separator(lines)), []
+    return Dialect(enc, sniff_separator(lines))
 
 
 def parse_number(cell: str) -> tuple[float | None, str | None]:
@@ -282,9 +292,7 @@ def read_header(path: Path) -> tuple[list[str] | None, list[Issue]]:
             head = fh.read(2 * MAX_HEADER_BYTES + 2)
     except OSError as exc:
         return None, [Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")]
-    dialect, issues = read_dialect(path)
-    if dialect is None:
-        return None, issues
+    dialect = _dialect_of(head)
     if dialect.encoding == "utf-16":
         t = head[: len(head) // 2 * 2].decode("utf-16", errors="replace")
         ends = [k for k in (t.find("\n"), t.find("\r")) if k >= 0]
@@ -656,10 +664,7 @@ def read_numeric_careful(
     text, _, why = decode_text(raw)
     if text is None:
         return None, [why or _nul_issue(raw)]
-    dialect, issues = read_dialect(path)
-    if dialect is None:
-        return None, issues
-    return _careful_text(text, cols, dialect)
+    return _careful_text(text, cols, _dialect_of(raw[: 2 * MAX_HEADER_BYTES + 2]))
 
 
 def _careful_text(text: str, cols: list[str], dialect: Dialect
