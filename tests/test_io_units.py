@@ -147,15 +147,17 @@ def test_to_mm():
     np.testing.assert_array_equal(to_mm(a, "mm"), a)
 
 
-@pytest.mark.parametrize("rate_hz, a_mm_s2, v0", [(500.0, 3200.0, 30.0),
-                                                   (2000.0, 2500.0, 150.0),
-                                                   (1000.0, 8000.0, 60.0)])
-def test_slide_deceleration_recovers_a_constant_deceleration(rate_hz, a_mm_s2, v0):
+@pytest.mark.parametrize("rate_hz, a_mm_s2, v0, cruise_s", [
+    (500.0, 3200.0, 30.0, 0.0), (2000.0, 2500.0, 150.0, 0.0), (1000.0, 8000.0, 60.0, 0.0),
+    (2000.0, 3200.0, 120.0, 0.3), (500.0, 1500.0, 40.0, 1.0)])
+def test_slide_deceleration_recovers_a_constant_deceleration(rate_hz, a_mm_s2, v0, cruise_s):
+    """With or without a cruise at v0 before the release (the stopping fit allows one)."""
     rng = np.random.default_rng(3)
-    n = int(2.0 * v0 / a_mm_s2 * rate_hz) + 40
+    ts = cruise_s + v0 / a_mm_s2
+    n = int(2.0 * ts * rate_hz) + 40
     t = np.arange(n) / rate_hz
-    ts = v0 / a_mm_s2
-    s = np.where(t < ts, v0 * t - 0.5 * a_mm_s2 * t**2, 0.5 * v0 * ts)
+    u = np.clip(t - cruise_s, 0.0, v0 / a_mm_s2)
+    s = v0 * np.minimum(t, cruise_s) + v0 * u - 0.5 * a_mm_s2 * u**2
     direction = np.array([0.6, 0.8, 0.0])
     xyz = 10.0 + s[:, None] * direction + rng.normal(0.0, 1e-4, (n, 3))
     a = slide_deceleration_mm_s2(xyz, rate_hz)

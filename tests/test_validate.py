@@ -637,7 +637,7 @@ CASES = [
     ("tracks_in_mm_declared_cm", _set_key("cm", "units", "length"), LOC2D,
      "the tracks look like millimetres; set units.length: mm"),
     ("stopping_in_metres", _stop_scale(1e-3), STOP,
-     "deceleration of the slide to rest 3.04 mm/s^2 in the declared unit mm is 0.00031 g "
+     "deceleration of the slide to rest 3.2 mm/s^2 in the declared unit mm is 0.00033 g "
      "(a sliding friction coefficient) (plausible 0.1-1): the tracks look like metres; "
      "set units.length: m"),
     ("stopping_in_cm", _stop_scale(0.1), STOP, "the tracks look like centimetres"),

@@ -102,24 +102,32 @@ MIN_SLIDE_NOISE_RATIO = 20.0
 """The slide length must exceed this many times the position noise at rest to be timed."""
 
 
-def slide_deceleration_mm_s2(xyz_mm: np.ndarray, rate_hz: float) -> float | None:
-    """Mean deceleration (mm/s^2) of a body sliding to rest, or None when the track is
-    not a measurable slide to rest (too few frames, still moving at the end, slide within
-    the noise, already half-way in the first frame).
+SPEED_NOISE_FRACTION = 0.03
+"""Speeds are differenced over enough frames that position noise makes at most this
+fraction of the initial speed."""
 
-    Model-light: along the net displacement ``D`` (first tracked frame to the rest
-    position, the median of the last quarter), a constant deceleration reaches ``D / 2``
-    at ``t50 = T (1 - 1/sqrt(2))`` of the stopping time ``T``, so ``a = 2 D / T^2`` with
-    ``t50`` interpolated between frames."""
+
+def slide_deceleration_mm_s2(xyz_mm: np.ndarray, rate_hz: float) -> float | None:
+    """Deceleration (mm/s^2) of a body sliding to rest, or None when the track is not a
+    measurable slide to rest (too few frames, still moving at the end, a slide within the
+    noise, a deceleration too short for the frames that resolve it).
+
+    Model-light, and indifferent to a cruise before the release (as the stopping fit
+    is): positions along the net displacement (first tracked frame to the rest
+    position, the median of the last quarter) are differenced over ``L`` frames (``L``
+    set by the noise at rest, :data:`SPEED_NOISE_FRACTION`); after the speed last
+    exceeds 0.9 of its largest value ``v0``, it falls through 0.8 and 0.2 ``v0``, and
+    ``a`` is minus the slope of the speeds between those times (a window's mean speed is
+    the speed at its middle while the deceleration is constant; with fewer than 3
+    speeds in between, ``0.6 v0`` over the time between the crossings)."""
     xyz = np.asarray(xyz_mm, dtype=float)
-    ok = np.isfinite(xyz).all(axis=1)
-    idx = np.flatnonzero(ok)
+    idx = np.flatnonzero(np.isfinite(xyz).all(axis=1))
     if idx.size < 8 or not rate_hz > 0:
         return None
     p = xyz[idx]
+    t = idx / rate_hz
     q = max(idx.size // 4, 2)
-    tail = p[-q:]
-    rest = np.median(tail, axis=0)
+    rest = np.median(p[-q:], axis=0)
     d = rest - p[0]
     dist = float(np.linalg.norm(d))
     if not dist > 0:
@@ -130,14 +138,42 @@ def slide_deceleration_mm_s2(xyz_mm: np.ndarray, rate_hz: float) -> float | None
     noise = 1.4826 * float(np.median(np.abs(s[-q:] - np.median(s[-q:]))))
     if drift > REST_DRIFT_FRACTION * dist or dist < MIN_SLIDE_NOISE_RATIO * noise:
         return None
-    k = int(np.argmax(s >= 0.5 * dist))
-    if k < 1:
+
+    def speeds(lag: int) -> tuple[np.ndarray, np.ndarray]:
+        return (s[lag:] - s[:-lag]) / (t[lag:] - t[:-lag]), 0.5 * (t[lag:] + t[:-lag])
+
+    v, _ = speeds(1)
+    v0 = float(v.max())
+    if not v0 > 0:
         return None
-    f0, f1 = idx[k - 1], idx[k]
-    frac = (0.5 * dist - s[k - 1]) / (s[k] - s[k - 1])
-    t50 = (f0 + frac * (f1 - f0)) / rate_hz
-    stop_s = t50 / (1.0 - 1.0 / math.sqrt(2.0))
-    return 2.0 * dist / stop_s**2
+    lag = max(1, math.ceil(math.sqrt(2.0) * noise / (SPEED_NOISE_FRACTION * v0) * rate_hz))
+    if lag >= idx.size // 2:
+        return None
+    v, tc = speeds(lag)
+    v0 = float(v.max())
+    start = int(np.flatnonzero(v >= 0.9 * v0)[-1])
+
+    def crossing(level: float, after: int) -> tuple[float, int] | None:
+        below = np.flatnonzero(v[after:] <= level)
+        if below.size == 0:
+            return None
+        j = after + int(below[0])
+        if j == 0:
+            return None
+        f = (v[j - 1] - level) / (v[j - 1] - v[j])
+        return float(tc[j - 1] + f * (tc[j] - tc[j - 1])), j
+
+    hi = crossing(0.8 * v0, start)
+    lo = crossing(0.2 * v0, hi[1]) if hi is not None else None
+    if hi is None or lo is None or not lo[0] > hi[0]:
+        return None
+    a = 0.6 * v0 / (lo[0] - hi[0])
+    inside = (tc >= hi[0]) & (tc <= lo[0])
+    if np.count_nonzero(inside) >= 3:  # the slope of the speeds in between, if sampled
+        a = -float(np.polyfit(tc[inside], v[inside], 1)[0])
+    if not a > 0 or lag / rate_hz > 0.4 * v0 / a:  # the window reaches the kinks
+        return None
+    return a
 
 
 def stroke_mm(xyz_mm: np.ndarray) -> float | None:
