@@ -30,6 +30,7 @@ from threep_analysis.io.validate import (
     BENCH,
     OPTIONAL_COLUMNS,
     REQUIRED_COLUMNS,
+    TRIAL_NUMBER_COLUMNS,
     check_relpath,
     dataset_schema,
     errors_of,
@@ -40,7 +41,7 @@ from threep_analysis.io.validate import (
     validate_dataset,
 )
 
-NUMERIC_COLUMNS = ("frequency_hz", "amplitude", "rate_hz")
+NUMERIC_COLUMNS = TRIAL_NUMBER_COLUMNS
 
 
 @dataclass
