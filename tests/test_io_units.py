@@ -194,3 +194,71 @@ def test_xyzpts_reader_itself_is_unit_free(tmp_path):
     convert_dataset(root, "m")
     after = read_xyzpts(root / "tracks/loc_free_f050xyzpts.csv")
     np.testing.assert_allclose(after["pt1"] * 1000.0, before["pt1"], rtol=1e-9)
+
+
+def _sweep_xypts_trials(root, gains):
+    """transmission_sweep trials (single-camera xypts, pixels = mm / mm_per_px) at 20,
+    40, ... Hz whose output stroke is ``gain`` x eq. 3's for the declared robot (an
+    actuator rolling off at high frequency has gains below 1)."""
+    from threep_analysis.io.dltdv import write_xypts
+    from threep_analysis.model.kinematics import output_displacement_mm
+
+    meta = yaml.safe_load((root / "dataset.yaml").read_text())
+    meta["points"]["transmission_sweep"] = {"output_front": "pt1", "output_rear": "pt2"}
+    (root / "dataset.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
+    rob, mmpp = meta["robot"], meta["instruments"]["bench_camera"]["mm_per_px"]
+    df = pd.read_csv(root / "trials.csv", dtype=str, keep_default_na=False)
+    rows = []
+    for k, gain in enumerate(gains):
+        f = 20.0 * (k + 1)
+        t = np.arange(400) / (20.0 * f)
+        li = rob["input_amplitude_um"] * 1e-3 * 0.5 * (1 - np.cos(2 * np.pi * f * t))
+        lo = gain * output_displacement_mm(li, rob["link_length_mm"], rob["alpha0_deg"])
+        a = np.column_stack([np.full_like(t, 500.0), 300.0 + lo / mmpp])[:, None, :]
+        b = np.column_stack([np.full_like(t, 520.0), 200.0 - lo / mmpp])[:, None, :]
+        rel = f"bench/sweep_f{int(f):03d}xypts.csv"
+        write_xypts(root / rel, {"pt1": a, "pt2": b})
+        row = {c: "" for c in df.columns}
+        row.update(trial=f"sweep_f{int(f):03d}", experiment="transmission_sweep",
+                   setup="bench", frequency_hz=f"{f:g}", amplitude="1",
+                   rate_hz=f"{20 * f:g}", file=rel)
+        rows.append(row)
+    pd.concat([df, pd.DataFrame(rows)]).to_csv(root / "trials.csv", index=False)
+
+
+def _set_mm_per_px(root, value):
+    meta = yaml.safe_load((root / "dataset.yaml").read_text())
+    meta["instruments"]["bench_camera"]["mm_per_px"] = value
+    (root / "dataset.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
+
+
+def test_sweep_stroke_is_checked_at_the_lowest_frequency(tmp_path):
+    """An actuator that rolls off to 0.1 of its stroke at high frequency is valid (only
+    the lowest drive frequency is compared with eq. 3); a mm_per_px 10x off is refused,
+    once, on the lowest-frequency trial."""
+    root = make_good_dataset(tmp_path / "ds")
+    _sweep_xypts_trials(root, [1.0, 0.8, 0.3, 0.1])
+    assert validate_dataset(root) == []
+    _set_mm_per_px(root, 0.05)  # the pixels stay: every length 10x too large
+    errors = errors_of(validate_dataset(root))
+    sweep = [p for p in errors if "sweep" in p.file]
+    assert [p.file for p in sweep] == ["bench/sweep_f020xypts.csv"], format_report(errors, root)
+    assert "instruments.bench_camera.mm_per_px looks 10x too large" in sweep[0].message
+    assert "checked at the lowest transmission_sweep drive frequency, 20 Hz" in \
+        sweep[0].message
+
+
+def test_still_bench_input_is_left_to_the_analysis(tmp_path):
+    """A bench whose input does not move (drive off, pixel noise only) is no unit error:
+    validation passes it and the transmission stage reports it (its reason)."""
+    from threep_analysis.io.dltdv import read_xypts, write_xypts
+
+    root = make_good_dataset(tmp_path / "ds")
+    p = root / "bench/bench_f010xypts.csv"
+    pts = read_xypts(p)
+    rng = np.random.default_rng(1)
+    pts["pt1"] = 400.0 + rng.normal(0.0, 0.4, pts["pt1"].shape)
+    write_xypts(p, pts)
+    assert validate_dataset(root) == []
+    _set_mm_per_px(root, 0.0005)  # a wrong scale is still not an error without motion
+    assert validate_dataset(root) == []

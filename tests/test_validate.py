@@ -641,6 +641,13 @@ CASES = [
      "(a sliding friction coefficient) (plausible 0.1-1): the tracks look like metres; "
      "set units.length: m"),
     ("stopping_in_cm", _stop_scale(0.1), STOP, "the tracks look like centimetres"),
+    ("bench_mm_per_px_10x_small", _set_key(0.0005, "instruments", "bench_camera",
+                                           "mm_per_px"), "bench/bench_f010xypts.csv",
+     "input stroke 0.0499 mm (pixels x instruments.bench_camera.mm_per_px) is 0.2 x amplitude "
+     "x robot.input_amplitude_um (plausible 0.32-3.2): instruments.bench_camera.mm_per_px "
+     "looks 10x too small (checked at the lowest transmission_bench drive frequency, 10 Hz)"),
+    ("bench_mm_per_px_10x_large", _set_key(0.05, "instruments", "bench_camera", "mm_per_px"),
+     "bench/bench_f010xypts.csv", "instruments.bench_camera.mm_per_px looks 10x too large"),
     ("sweep_xyz_in_metres", _sweep_xyz(1e-3), "tracks/sweep_f020xyzpts.csv",
      "output stroke 0.000908 mm in the declared unit mm is 0.001 x the stroke of the "
      "declared transmission (eq. 3) (plausible 0.32-3.2): the tracks look like metres"),

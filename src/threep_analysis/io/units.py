@@ -176,9 +176,17 @@ def slide_deceleration_mm_s2(xyz_mm: np.ndarray, rate_hz: float) -> float | None
     return a
 
 
+MIN_STROKE_NOISE_RATIO = 5.0
+"""A point whose stroke is below this many frame-to-frame noise sds does not move (a
+still point's 2.5-97.5 percentile range is 3.9 sd): its stroke is not compared."""
+
+
 def stroke_mm(xyz_mm: np.ndarray) -> float | None:
-    """Full stroke (mm) of a point oscillating along one line: the 2.5-97.5 percentile
-    range of its positions along their principal axis; None with fewer than 8 frames."""
+    """Full stroke of a point oscillating along one line: the 2.5-97.5 percentile range
+    of its positions along their principal axis (in the input's unit); None with fewer
+    than 8 frames or when it does not move beyond its noise (:data:`MIN_STROKE_NOISE_RATIO`
+    x the sd from second differences, ``1.4826 MAD / sqrt(6)``): a drive that was off is
+    the analysis' to report, not a unit error."""
     xyz = np.asarray(xyz_mm, dtype=float)
     p = xyz[np.isfinite(xyz).all(axis=1)]
     if p.shape[0] < 8:
@@ -186,4 +194,22 @@ def stroke_mm(xyz_mm: np.ndarray) -> float | None:
     c = p - p.mean(axis=0)
     axis = np.linalg.svd(c, full_matrices=False)[2][0]
     s = c @ axis
-    return float(np.percentile(s, 97.5) - np.percentile(s, 2.5))
+    stroke = float(np.percentile(s, 97.5) - np.percentile(s, 2.5))
+    d2 = np.diff(s, 2)
+    noise = 1.4826 * float(np.median(np.abs(d2 - np.median(d2)))) / math.sqrt(6.0)
+    if not stroke > MIN_STROKE_NOISE_RATIO * noise:
+        return None
+    return stroke
+
+
+def scale_mismatch(what: str, value_mm: float, ratio: float, ratio_name: str,
+                   typical: float, key: str) -> str | None:
+    """Like :func:`unit_mismatch` for lengths scaled from pixels by a declared mm/px
+    ``key``: the message says by which power of ten ``key`` looks off."""
+    lo, hi = typical / PLAUSIBLE_FACTOR, typical * PLAUSIBLE_FACTOR
+    if not math.isfinite(ratio) or not ratio > 0 or lo <= ratio <= hi:
+        return None
+    k = 10.0 ** round(math.log10(typical / ratio))
+    off = f"{k:g}x too small" if k > 1 else f"{1 / k:g}x too large"
+    return (f"{what} {value_mm:.3g} mm (pixels x {key}) is {ratio:.2g} {ratio_name} "
+            f"(plausible {lo:.2g}-{hi:.2g}): {key} looks {off}")

@@ -53,6 +53,7 @@ from threep_analysis.io.units import (
     TYPICAL_STROKE_RATIO,
     length_unit,
     points_to_mm,
+    scale_mismatch,
     slide_deceleration_mm_s2,
     stroke_mm,
     unit_mismatch,
@@ -798,6 +799,8 @@ class _Ctx:
         self.meta = meta
         self.probs = probs
         self.coefs: dict[str, np.ndarray | None] = {}
+        self.strokes: dict[str, list[tuple[float, str, str | None]]] = {}
+        """Bench/sweep stroke checks per experiment: (frequency_hz, file, problem)."""
 
     def rel(self, p: Path) -> str:
         try:
@@ -875,11 +878,56 @@ def _check_scale(ctx: _Ctx, rel: str, tr: TrialRow, xyz: dict[str, np.ndarray]) 
             strokes = [s for s in (stroke_mm(v) for v in mm.values()) if s is not None]
             if strokes and want > 0:
                 got = float(np.median(strokes))
-                msg = unit_mismatch("output stroke", got / per, unit, unit, got / want,
+                why = unit_mismatch("output stroke", got / per, unit, unit, got / want,
                                     "x the stroke of the declared transmission (eq. 3)",
                                     TYPICAL_STROKE_RATIO)
+                ctx.strokes.setdefault(tr.experiment, []).append((tr.frequency_hz, rel, why))
     if msg:
         ctx.probs.append(Problem(rel, "", msg))
+
+
+def _check_bench_scale(ctx: _Ctx, rel: str, tr: TrialRow, uv: dict[str, np.ndarray]) -> None:
+    """Strokes of single-camera bench tracks (pixels x ``bench_camera.mm_per_px``, a
+    declared mm quantity) against the robot: the bench input against ``amplitude`` x
+    ``robot.input_amplitude_um``, sweep outputs against eq. 3. Recorded per trial and
+    reported at the lowest drive frequency (:func:`_report_strokes`)."""
+    from threep_analysis.model.kinematics import output_displacement_mm
+
+    key = "instruments.bench_camera.mm_per_px"
+    scale = _number(ctx.meta, "instruments", "bench_camera", "mm_per_px")
+    a_in = _number(ctx.meta, "robot", "input_amplitude_um")
+    if not scale or not a_in or not math.isfinite(tr.amplitude) or tr.amplitude <= 0:
+        return
+    want_in = tr.amplitude * a_in * UM_TO_MM
+    if tr.experiment == "transmission_bench":
+        roles, want, name = ("input",), want_in, "x amplitude x robot.input_amplitude_um"
+    else:
+        link = _number(ctx.meta, "robot", "link_length_mm")
+        alpha0 = _number(ctx.meta, "robot", "alpha0_deg")
+        if not link or not alpha0:
+            return
+        roles = ("output_front", "output_rear")
+        want = float(output_displacement_mm(want_in, link, alpha0))
+        name = "x the stroke of the declared transmission (eq. 3)"
+    strokes = [s for s in (stroke_mm(uv[r][:, 0, :] * scale) for r in roles if r in uv)
+               if s is not None]
+    if strokes and want > 0:
+        got = float(np.median(strokes))
+        what = "input stroke" if tr.experiment == "transmission_bench" else "output stroke"
+        why = scale_mismatch(what, got, got / want, name, TYPICAL_STROKE_RATIO, key)
+        ctx.strokes.setdefault(tr.experiment, []).append((tr.frequency_hz, rel, why))
+
+
+def _report_strokes(ctx: _Ctx) -> None:
+    """The stroke checks of the bench and sweep, at each experiment's lowest drive
+    frequency only: there the actuator follows its drive, while at higher frequencies
+    its roll-off or a resonance may change the stroke several-fold."""
+    for exp, entries in ctx.strokes.items():
+        f0 = min(e[0] for e in entries)
+        for f, rel, msg in entries:
+            if f == f0 and msg:
+                ctx.probs.append(Problem(rel, "", f"{msg} (checked at the lowest {exp} drive "
+                                         f"frequency, {f0:g} Hz)"))
 
 
 def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
@@ -960,6 +1008,8 @@ def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
         if n_cams != 1:
             ctx.probs.append(Problem(rel, "row 1", f"{n_cams} cameras; bench tracks are "
                                      "single-camera xypts (pt*_cam1_X, pt*_cam1_Y only)"))
+        else:
+            _check_bench_scale(ctx, rel, tr, present)
         return
     # 2-D multi-camera tracks to be reconstructed
     if n_cams < 2:
@@ -1191,4 +1241,5 @@ def _validate(root: Path, path: str | os.PathLike,
                 _check_track(ctx, tr)
         except (OSError, UnicodeDecodeError) as exc:  # unreadable file: report, don't crash
             probs.append(Problem(tr.file, "", f"cannot read file ({exc})"))
+    _report_strokes(ctx)
     return probs
