@@ -845,7 +845,8 @@ def _check_scale(ctx: _Ctx, rel: str, tr: TrialRow, xyz: dict[str, np.ndarray]) 
     :func:`threep_analysis.io.units.to_mm` first, as ingest does. Locomotion: median
     body-to-claw distance in body lengths; stopping: deceleration of the slide to rest in
     g (a friction coefficient); transmission sweep: output stroke against eq. 3 of the
-    declared transmission. A factor-10 mismatch is a problem naming the likely unit."""
+    declared transmission (recorded, reported by :func:`_report_strokes`). A factor-10
+    mismatch is a problem naming the likely unit."""
     unit = length_unit(ctx.meta)
     per = MM_PER_UNIT[unit]
     mm = points_to_mm(xyz, unit)
