@@ -198,6 +198,48 @@ def _xyz_scale(factor):
     return f
 
 
+STOP = "tracks/stop_tunnel_1xyzpts.csv"
+
+
+def _stop_scale(factor):
+    """The stopping track in another unit, written with enough digits for it."""
+    def f(r):
+        from threep_analysis.io.dltdv import read_xyzpts
+
+        pts = read_xyzpts(r / STOP)
+        pd.DataFrame(pts["pt1"] * factor, columns=["pt1_X", "pt1_Y", "pt1_Z"]).to_csv(
+            r / STOP, index=False, float_format="%.10g")
+    return f
+
+
+def sweep_xyz_trial(r, factor=1.0):
+    """Add a transmission_sweep trial with a 3-D output track (two markers moving by
+    the stroke eq. 3 gives for the declared robot at full drive), lengths x ``factor``."""
+    from threep_analysis.io.dltdv import write_xyzpts
+    from threep_analysis.model.kinematics import output_displacement_mm
+
+    m = _meta(r)
+    m["points"]["transmission_sweep"] = {"output_front": "pt1", "output_rear": "pt2"}
+    _save_meta(r, m)
+    t = np.arange(200) / 400.0
+    rob = m["robot"]
+    li = rob["input_amplitude_um"] * 1e-3 * 0.5 * (1 - np.cos(2 * np.pi * 20.0 * t))
+    lo = output_displacement_mm(li, rob["link_length_mm"], rob["alpha0_deg"])
+    front = np.column_stack([8.0 + lo, np.zeros_like(t), np.full_like(t, 2.0)])
+    rear = np.column_stack([-8.0 - lo, np.zeros_like(t), np.full_like(t, 2.0)])
+    rel = "tracks/sweep_f020xyzpts.csv"
+    write_xyzpts(r / rel, {"pt1": front * factor, "pt2": rear * factor})
+    df = _trials(r)
+    row = {c: "" for c in df.columns}
+    row.update(trial="sweep_f020", experiment="transmission_sweep", setup="bench",
+               frequency_hz="20", amplitude="1", rate_hz="400", file=rel)
+    _save_trials(r, pd.concat([df, pd.DataFrame([row])], ignore_index=True))
+
+
+def _sweep_xyz(factor):
+    return lambda r: sweep_xyz_trial(r, factor)
+
+
 def _cal_metres(r):
     """A calibration made with the wand in metres: lab point x_m = x_mm / 1000."""
     c = read_coefs(r / CAL).copy()
@@ -414,6 +456,68 @@ def _rate_doubled(r):
     _save_trials(r, pd.concat([df, row, row2], ignore_index=True))
 
 
+# --- spreadsheet re-saves (issue 22; the readable variants: tests/test_io_dialects.py) ---
+
+
+def _resave(rel, sep=";", decimal_comma=True, encode=lambda t: t.encode("utf-8"), dot=None):
+    """Re-save ``rel`` as a spreadsheet would; ``dot=(row, col)`` writes that cell of the
+    decimal-comma file as ``1.500`` (a thousands separator, or 1.5?)."""
+    from io_helpers import spreadsheet_export
+
+    def f(r):
+        text = spreadsheet_export((r / rel).read_text(), sep, decimal_comma, "\r\n")
+        if dot is not None:
+            lines = text.split("\r\n")
+            cells = lines[dot[0]].split(sep)
+            cells[dot[1]] = "1.500"
+            lines[dot[0]] = sep.join(cells)
+            text = "\r\n".join(lines)
+        (r / rel).write_bytes(encode(text))
+    return f
+
+
+def _cp1252(rel):
+    """The file as a spreadsheet's plain 'CSV' writes it in Windows-1252 (a micro sign)."""
+    def f(r):
+        text = (r / rel).read_text().replace("force_mN", "force_\u00b5N", 1)
+        (r / rel).write_bytes(text.encode("cp1252"))
+    return f
+
+
+def _fraction_amplitude(then):
+    def f(r):
+        _set(r, "bench_f010", "amplitude", "0.75")
+        then(r)
+    return f
+
+
+DIALECT_CASES = [
+    ("track_decimal_comma_comma_separated", _resave(LOC3D, sep=","), LOC3D,
+     "decimal commas in a ','-separated file cannot be told from the separators"),
+    ("force_decimal_comma_comma_separated", _resave(DRAG, sep=","), DRAG,
+     "save with '.' decimals or ';' separators"),
+    ("trials_decimal_comma_comma_separated",
+     _fraction_amplitude(_resave("trials.csv", sep=",")), "trials.csv",
+     "a decimal comma in a ','-separated file?"),
+    ("calibration_decimal_comma_comma_separated", _resave(CAL, sep=","), CAL,
+     "no coefficient has a decimal point: decimal commas in a ','-separated file"),
+    ("track_point_in_decimal_comma_file", _resave(LOC3D, dot=(5, 1)), LOC3D,
+     "row 6, column pt1_Y: '1.500' has a '.' but this file writes decimals with ','"),
+    ("trials_point_in_decimal_comma_file",
+     _fraction_amplitude(_resave("trials.csv", dot=(3, 5))), "trials.csv",
+     "row 4, column rate_hz: '1.500' has a '.' but this file writes decimals with ','"),
+    ("calibration_point_in_decimal_comma_file", _resave(CAL, dot=(2, 0)), CAL,
+     "row 3, column 1: '1.500' has a '.'"),
+    ("track_utf16_without_bom", _resave(LOC2D, sep="\t", decimal_comma=False,
+                                        encode=lambda t: t.encode("utf-16-le")), LOC2D,
+     "row 1: UTF-16 text without a byte-order mark (every other byte is NUL); save as "
+     "'CSV UTF-8'"),
+    ("force_windows_code_page", _cp1252(DRAG), DRAG,
+     "row 1: not UTF-8 text (byte 14 of the header; a spreadsheet's 'CSV' in a Windows "
+     "code page? save as 'CSV UTF-8')"),
+]
+
+
 NAN, INF = float("nan"), float("inf")
 
 CASES = [
@@ -426,7 +530,10 @@ CASES = [
     ("yaml_missing_robot_mass", _del_key("robot", "mass_mg"), "dataset.yaml",
      "missing required key"),
     ("yaml_units_missing", _del_key("units"), "dataset.yaml", "missing required key"),
-    ("yaml_units_cm", _set_key("cm", "units", "length"), "dataset.yaml", "must be 'mm'"),
+    ("yaml_units_inch", _set_key("in", "units", "length"), "dataset.yaml",
+     "key units.length: must be one of 'm', 'cm', 'mm', got 'in'"),
+    ("yaml_units_um", _set_key("um", "units", "length"), "dataset.yaml",
+     "must be one of 'm', 'cm', 'mm'"),
     ("yaml_units_newton", _set_key("N", "units", "force"), "dataset.yaml", "must be 'mN'"),
     ("yaml_mass_not_number", _set_key("heavy", "robot", "mass_mg"), "dataset.yaml",
      "must be of type number"),
@@ -516,9 +623,36 @@ CASES = [
     ("force_sign_flipped", _force_col(DRAG, "force_mN", lambda a: -a), DRAG, "sign flipped"),
     ("stage_in_um", _force_col(DRAG, "stage_mm", lambda a: a * 1e3), DRAG,
      "instruments.stage.speed_mm_s"),
-    ("tracks_in_metres", _xyz_scale(1e-3), LOC3D, "in mm?"),
-    ("calibration_in_metres", _cal_metres, LOC2D, "in mm?"),
+    ("tracks_in_metres", _xyz_scale(1e-3), LOC3D,
+     "median body-to-claw distance 0.00633 mm in the declared unit mm is 0.00035 body "
+     "lengths (plausible 0.16-1.6): the tracks look like metres; set units.length: m"),
+    ("tracks_in_cm", _xyz_scale(0.1), LOC3D,
+     "is 0.035 body lengths (plausible 0.16-1.6): the tracks look like centimetres; "
+     "set units.length: cm"),
+    ("calibration_in_metres", _cal_metres, LOC2D,
+     "the tracks look like metres; set units.length: m"),
+    ("tracks_in_mm_declared_m", _set_key("m", "units", "length"), LOC3D,
+     "median body-to-claw distance 6.33 m in the declared unit m is 3.5e+02 body lengths "
+     "(plausible 0.16-1.6): the tracks look like millimetres; set units.length: mm"),
+    ("tracks_in_mm_declared_cm", _set_key("cm", "units", "length"), LOC2D,
+     "the tracks look like millimetres; set units.length: mm"),
+    ("stopping_in_metres", _stop_scale(1e-3), STOP,
+     "deceleration of the slide to rest 3.2 mm/s^2 in the declared unit mm is 0.00033 g "
+     "(a sliding friction coefficient) (plausible 0.1-1): the tracks look like metres; "
+     "set units.length: m"),
+    ("stopping_in_cm", _stop_scale(0.1), STOP, "the tracks look like centimetres"),
+    ("bench_mm_per_px_10x_small", _set_key(0.0005, "instruments", "bench_camera",
+                                           "mm_per_px"), "bench/bench_f010xypts.csv",
+     "input stroke 0.0499 mm (pixels x instruments.bench_camera.mm_per_px) is 0.2 x amplitude "
+     "x robot.input_amplitude_um (plausible 0.32-3.2): instruments.bench_camera.mm_per_px "
+     "looks 10x too small (checked at the lowest transmission_bench drive frequency, 10 Hz)"),
+    ("bench_mm_per_px_10x_large", _set_key(0.05, "instruments", "bench_camera", "mm_per_px"),
+     "bench/bench_f010xypts.csv", "instruments.bench_camera.mm_per_px looks 10x too large"),
+    ("sweep_xyz_in_metres", _sweep_xyz(1e-3), "tracks/sweep_f020xyzpts.csv",
+     "output stroke 0.000908 mm in the declared unit mm is 0.001 x the stroke of the "
+     "declared transmission (eq. 3) (plausible 0.32-3.2): the tracks look like metres"),
     *FILE_CASES,
+    *DIALECT_CASES,
 
     # bounded YAML (size, depth, aliases): refused before any object is built
     ("yaml_alias_bomb", _alias_bomb, "dataset.yaml",
@@ -623,11 +757,12 @@ def test_problem_str_format():
 def test_all_problems_are_collected(good):
     _set(good, "loc_free_f050", "experiment", "locomtion")
     _set(good, "drag_1", "rate_hz", "-1")
-    _set_key("cm", "units", "length")(good)
+    _set_key("in", "units", "length")(good)
     _cell(LOC2D, 3, 1, "bad")(good)
     problems = validate_dataset(good)
     text = format_report(problems, good)
-    for needle in ("locomtion", "rate_hz must be > 0", "must be 'mm'", "not a number: 'bad'"):
+    for needle in ("locomtion", "rate_hz must be > 0", "must be one of 'm', 'cm', 'mm'",
+                   "not a number: 'bad'"):
         assert needle in text, text
 
 

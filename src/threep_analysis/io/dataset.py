@@ -28,10 +28,12 @@ from threep_analysis.io.offsets import scan_offsets, tracked_cameras
 from threep_analysis.io.paths import dataset_file, resolve_sibling, sibling_rel
 from threep_analysis.io.profile import CameraProfile, read_profile, undistort_px
 from threep_analysis.io.schema_walk import coerce_integers
+from threep_analysis.io.units import length_unit, points_to_mm, to_mm
 from threep_analysis.io.validate import (
     BENCH,
     OPTIONAL_COLUMNS,
     REQUIRED_COLUMNS,
+    TRIAL_NUMBER_COLUMNS,
     check_relpath,
     dataset_schema,
     errors_of,
@@ -42,7 +44,7 @@ from threep_analysis.io.validate import (
     validate_dataset,
 )
 
-NUMERIC_COLUMNS = ("frequency_hz", "amplitude", "rate_hz")
+NUMERIC_COLUMNS = TRIAL_NUMBER_COLUMNS
 
 
 @dataclass
@@ -206,6 +208,9 @@ def load_track(ds: Dataset, trial_id: str) -> pd.DataFrame:
     ``xyzpts`` file), ``<role>_cam<j>_u_px, <role>_cam<j>_v_px`` in DLTdv's bottom-left
     image convention (flipped from ``top_left`` with ``image_height_px`` if declared).
 
+    Coordinates are in mm: ``xyzpts`` values and points reconstructed with the
+    calibration are in the dataset's ``units.length`` and converted by
+    :mod:`threep_analysis.io.units` (the one place that converts lengths).
     2-D multi-camera files are reconstructed with :func:`~threep_analysis.io.dlt.reconstruct`
     and the trial's calibration (its first ``n_cams`` columns), after undistorting the image
     points with the dataset's camera profile if it declares one (the camera columns stay
@@ -257,8 +262,9 @@ def load_track(ds: Dataset, trial_id: str) -> pd.DataFrame:
             if issues:
                 raise_issues(Path(sibling_rel(rel, "offsets") or so.name), issues)
 
+    unit = length_unit(ds.meta)  # of the 3-D coordinates and the calibration's lab frame
     if kind == "xyzpts":
-        pts = read_xyzpts(path)
+        pts = points_to_mm(read_xyzpts(path), unit)
         sres, sxy = sib("xyzres"), sib("xypts")
         res = read_xyzres(sres) if sres is not None else {}
         xy = read_xypts(sxy, max_cams, heights) if sxy is not None else {}
@@ -315,7 +321,8 @@ def load_track(ds: Dataset, trial_id: str) -> pd.DataFrame:
                     if n_bad:
                         raise DataError(f"{rel}: point {name!r}: {n_bad} image point(s) cannot "
                                         "be undistorted with the camera profile")
-                xyz, res = reconstruct(coefs[:, :n_cams], to_bottom_left(ideal))
+                xyz, res = reconstruct(coefs[:, :n_cams], to_bottom_left(ideal))  # calibration's unit
+                xyz = to_mm(xyz, unit)
                 cols[f"{role}_x_mm"], cols[f"{role}_y_mm"], cols[f"{role}_z_mm"] = xyz.T
                 cols[f"{role}_res_px"] = res
                 add_cams(role, to_bottom_left(raw))

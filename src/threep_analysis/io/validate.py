@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import difflib
 import gc
+import io
 import json
 import math
 import os
@@ -26,7 +27,14 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from threep_analysis.io._table import Issue, parse_number
+from threep_analysis.io._table import (
+    Issue,
+    decimal_mark,
+    decode_text,
+    parse_number,
+    point_decimal,
+    read_dialect,
+)
 from threep_analysis.io.dlt import reconstruct, scan_coefs
 from threep_analysis.io.dltdv import scan_xypts, scan_xyzpts, scan_xyzres
 from threep_analysis.io.forces import scan_force
@@ -40,6 +48,19 @@ from threep_analysis.io.paths import (
 )
 from threep_analysis.io.profile import CameraProfile, distortion_trend, scan_profile, undistort_px
 from threep_analysis.io.schema_walk import coerce_integers, key_path, non_finite, unknown_keys
+from threep_analysis.io.units import (
+    MM_PER_UNIT,
+    TYPICAL_CLAW_DISTANCE_BL,
+    TYPICAL_SLIDING_FRICTION,
+    TYPICAL_STROKE_RATIO,
+    length_unit,
+    points_to_mm,
+    scale_mismatch,
+    slide_deceleration_mm_s2,
+    stroke_mm,
+    unit_mismatch,
+)
+from threep_analysis.units import G_MM_S2, UM_TO_MM
 
 # --- the contract in code ---------------------------------------------------------------
 
@@ -81,9 +102,6 @@ MIN_SAMPLES_PER_CYCLE = 4.0
 MAX_MEDIAN_RES_PX = 10.0
 """A 2-D trial whose median DLT residual exceeds this does not match its calibration."""
 TRIAL_ID = re.compile(r"^[A-Za-z0-9_-]+$")
-CLAW_DISTANCE_RANGE = (0.02, 3.0)
-"""Plausible median body-claw distance in units of ``robot.body_length_mm`` (catches
-tracks in metres or micrometres)."""
 MIN_FORCE_PEAK_MN = 0.1
 """A claw force trace whose largest |force| is below this is not in mN (newtons?)."""
 STAGE_SPEED_TOLERANCE = 0.5
@@ -333,17 +351,19 @@ def _schema_problems(meta: Any) -> list[Problem]:
             key = f"{key}.{missing}" if key else missing
             msg = "missing required key"
             if key.startswith("units"):
-                msg += " (units must be length: mm, time: s, force: mN, mass: mg)"
+                msg += " (units must be length: m, cm or mm, time: s, force: mN, mass: mg)"
         elif v == "const":
             msg = f"must be {e.validator_value!r}, got {e.instance!r}"
             if key.startswith("units"):
-                msg += " (the pipeline only accepts mm, s, mN, mg; convert the data)"
+                msg += " (the pipeline only accepts lengths in m, cm or mm, and s, mN, mg; convert the data)"
         elif v == "type":
             msg = f"must be of type {e.validator_value}, got {e.instance!r}"
             if e.validator_value == "integer" and isinstance(e.instance, float):
                 msg += " (a whole number)"
         elif v == "enum":
             msg = f"must be one of {', '.join(map(repr, e.validator_value))}, got {e.instance!r}"
+            if key == "units.length":
+                msg += " (the unit of the tracks' 3-D coordinates and of the calibration)"
         elif v in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum"):
             msg = f"{e.instance!r} is outside the physical range {_range_text(e.schema)}" \
                   " (docs/data-format.md); check the value and its unit"
@@ -426,20 +446,48 @@ def _get(meta: Any, *keys: str) -> Any:
 
 # --- trials.csv --------------------------------------------------------------------------
 
+TRIAL_NUMBER_COLUMNS = ("frequency_hz", "amplitude", "rate_hz")
+"""The numeric columns of trials.csv (their decimal mark follows the file's dialect)."""
+
+
 def read_trials_raw(path: Path) -> tuple[pd.DataFrame | None, list[Issue]]:
     """trials.csv as strings (stripped; all-empty rows after the last trial dropped), or
-    ``(None, issues)`` if it cannot be parsed."""
+    ``(None, issues)`` if it cannot be parsed.
+
+    Spreadsheet dialects as for the data files (``io._table.read_dialect``): ``;`` or
+    tab separators, UTF-16 with a BOM; with ``;``/tab separators a decimal comma in the
+    numeric columns is read as a point, and a ``.`` there in a decimal-comma table is
+    refused (row and column named, the table otherwise returned)."""
+    dialect, issues = read_dialect(path)
+    if dialect is None:
+        return None, issues
     try:
-        df = pd.read_csv(path, dtype=str, keep_default_na=False, na_filter=False,
-                         encoding="utf-8-sig", skip_blank_lines=True)
+        raw = path.read_bytes()
+    except OSError as exc:
+        return None, [Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")]
+    text, _, why = decode_text(raw)
+    if text is None:
+        if why is not None and why.message.startswith("not UTF-8"):
+            try:
+                raw.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                return None, [Issue("", f"cannot parse CSV (not UTF-8 text: {exc}; a "
+                                    "spreadsheet's 'CSV' in a Windows code page? save as "
+                                    "'CSV UTF-8')")]
+        return None, [why or Issue("", "binary content (NUL bytes); expected a text CSV")]
+    try:
+        df = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False, na_filter=False,
+                         sep=dialect.sep, skip_blank_lines=True)
     except pd.errors.EmptyDataError:
         return None, [Issue("", "file is empty (expected a header row and one row per trial)")]
     except (pd.errors.ParserError, UnicodeDecodeError, ValueError) as exc:
         msg = str(exc)
         m = re.search(r"line (\d+), saw (\d+)", msg)
         if m:
+            hint = ("; a decimal comma in a ','-separated file? save with '.' decimals or "
+                    "';' separators" if dialect.sep == "," else "")
             return None, [Issue(f"row {m.group(1)}",
-                                f"{m.group(2)} cells, more than the header has")]
+                                f"{m.group(2)} cells, more than the header has{hint}")]
         return None, [Issue("", f"cannot parse CSV ({msg.strip()})")]
     df.columns = [str(c).strip() for c in df.columns]
     for c in df.columns:
@@ -448,7 +496,18 @@ def read_trials_raw(path: Path) -> tuple[pd.DataFrame | None, list[Issue]]:
     n = int(filled[-1]) + 1 if filled.size else 0
     if n < len(df):  # empty rows (",,,,,,") after the last trial: a spreadsheet's export
         df = df.iloc[:n].copy()
-    return df, []
+    num = [c for c in TRIAL_NUMBER_COLUMNS if c in df.columns]
+    mark = decimal_mark((x for c in num for x in df[c]), dialect)
+    issues = []
+    if mark == ",":
+        for c in num:
+            cells = df[c].tolist()
+            for i, cell in enumerate(cells):
+                cells[i], why = point_decimal(cell, mark)
+                if why:
+                    issues.append(Issue(f"row {i + 2}, column {c}", why))
+            df[c] = cells
+    return df, issues
 
 
 def _check_trials(root: Path, probs: list[Problem], path: Path) -> list[TrialRow]:
@@ -746,6 +805,8 @@ class _Ctx:
         self.probs = probs
         self.coefs: dict[str, np.ndarray | None] = {}
         self.profiles: dict[str, CameraProfile | None] = {}
+        self.strokes: dict[str, list[tuple[float, str, str | None]]] = {}
+        """Bench/sweep stroke checks per experiment: (frequency_hz, file, problem)."""
 
     def rel(self, p: Path) -> str:
         try:
@@ -795,27 +856,103 @@ class _Ctx:
         return prof
 
 
+def _number(meta: Any, *keys: str) -> float | None:
+    v = _get(meta, *keys)
+    return float(v) if isinstance(v, int | float) and not isinstance(v, bool) and \
+        math.isfinite(v) and v > 0 else None
+
+
 def _check_scale(ctx: _Ctx, rel: str, tr: TrialRow, xyz: dict[str, np.ndarray]) -> None:
-    """Body-claw distances of a locomotion track must be of the order of the body length."""
-    body_len = _get(ctx.meta, "robot", "body_length_mm")
-    if tr.experiment != "locomotion" or not isinstance(body_len, int | float) or \
-            body_len <= 0 or "body" not in xyz:
-        return
-    lo, hi = CLAW_DISTANCE_RANGE
-    for role in ("claw_front", "claw_rear"):
-        if role not in xyz:
-            continue
-        d = np.linalg.norm(xyz[role] - xyz["body"], axis=1)
+    """Lengths of a 3-D track against the robot's declared size (io.units owns the unit).
+
+    ``xyz``: the trial's points in the declared ``units.length``; converted to mm by
+    :func:`threep_analysis.io.units.to_mm` first, as ingest does. Locomotion: median
+    body-to-claw distance in body lengths; stopping: deceleration of the slide to rest in
+    g (a friction coefficient); transmission sweep: output stroke against eq. 3 of the
+    declared transmission (recorded, reported by :func:`_report_strokes`). A factor-10
+    mismatch is a problem naming the likely unit."""
+    unit = length_unit(ctx.meta)
+    per = MM_PER_UNIT[unit]
+    mm = points_to_mm(xyz, unit)
+    body_len = _number(ctx.meta, "robot", "body_length_mm")
+    msg = None
+    if tr.experiment == "locomotion" and body_len and "body" in mm:
+        d = [np.linalg.norm(mm[r] - mm["body"], axis=1) for r in ("claw_front", "claw_rear")
+             if r in mm]
+        d = np.concatenate(d) if d else np.empty(0)
         d = d[np.isfinite(d)]
-        if d.size == 0:
-            continue
-        med = float(np.median(d))
-        if not lo * body_len <= med <= hi * body_len:
-            ctx.probs.append(Problem(rel, "", f"median body-{role} distance {med:.3g} is not "
-                                     f"plausible for a {body_len:g} mm robot (expected "
-                                     f"{lo * body_len:.3g}-{hi * body_len:.3g} mm): are the "
-                                     "lengths (or the calibration) in mm?"))
+        if d.size:
+            med = float(np.median(d))
+            msg = unit_mismatch("median body-to-claw distance", med / per, unit, unit,
+                                med / body_len, "body lengths", TYPICAL_CLAW_DISTANCE_BL)
+    elif tr.experiment == "stopping" and "body" in mm and math.isfinite(tr.rate_hz):
+        a = slide_deceleration_mm_s2(mm["body"], tr.rate_hz)
+        if a is not None:
+            msg = unit_mismatch("deceleration of the slide to rest", a / per, unit,
+                                f"{unit}/s^2", a / G_MM_S2, "g (a sliding friction "
+                                "coefficient)", TYPICAL_SLIDING_FRICTION)
+    elif tr.experiment == "transmission_sweep" and math.isfinite(tr.amplitude) and \
+            tr.amplitude > 0:
+        from threep_analysis.model.kinematics import output_displacement_mm
+
+        link = _number(ctx.meta, "robot", "link_length_mm")
+        alpha0 = _number(ctx.meta, "robot", "alpha0_deg")
+        a_in = _number(ctx.meta, "robot", "input_amplitude_um")
+        if link and alpha0 and a_in:
+            want = float(output_displacement_mm(tr.amplitude * a_in * UM_TO_MM, link, alpha0))
+            strokes = [s for s in (stroke_mm(v) for v in mm.values()) if s is not None]
+            if strokes and want > 0:
+                got = float(np.median(strokes))
+                why = unit_mismatch("output stroke", got / per, unit, unit, got / want,
+                                    "x the stroke of the declared transmission (eq. 3)",
+                                    TYPICAL_STROKE_RATIO)
+                ctx.strokes.setdefault(tr.experiment, []).append((tr.frequency_hz, rel, why))
+    if msg:
+        ctx.probs.append(Problem(rel, "", msg))
+
+
+def _check_bench_scale(ctx: _Ctx, rel: str, tr: TrialRow, uv: dict[str, np.ndarray]) -> None:
+    """Strokes of single-camera bench tracks (pixels x ``bench_camera.mm_per_px``, a
+    declared mm quantity) against the robot: the bench input against ``amplitude`` x
+    ``robot.input_amplitude_um``, sweep outputs against eq. 3. Recorded per trial and
+    reported at the lowest drive frequency (:func:`_report_strokes`)."""
+    from threep_analysis.model.kinematics import output_displacement_mm
+
+    key = "instruments.bench_camera.mm_per_px"
+    scale = _number(ctx.meta, "instruments", "bench_camera", "mm_per_px")
+    a_in = _number(ctx.meta, "robot", "input_amplitude_um")
+    if not scale or not a_in or not math.isfinite(tr.amplitude) or tr.amplitude <= 0:
+        return
+    want_in = tr.amplitude * a_in * UM_TO_MM
+    if tr.experiment == "transmission_bench":
+        roles, want, name = ("input",), want_in, "x amplitude x robot.input_amplitude_um"
+    else:
+        link = _number(ctx.meta, "robot", "link_length_mm")
+        alpha0 = _number(ctx.meta, "robot", "alpha0_deg")
+        if not link or not alpha0:
             return
+        roles = ("output_front", "output_rear")
+        want = float(output_displacement_mm(want_in, link, alpha0))
+        name = "x the stroke of the declared transmission (eq. 3)"
+    strokes = [s for s in (stroke_mm(uv[r][:, 0, :] * scale) for r in roles if r in uv)
+               if s is not None]
+    if strokes and want > 0:
+        got = float(np.median(strokes))
+        what = "input stroke" if tr.experiment == "transmission_bench" else "output stroke"
+        why = scale_mismatch(what, got, got / want, name, TYPICAL_STROKE_RATIO, key)
+        ctx.strokes.setdefault(tr.experiment, []).append((tr.frequency_hz, rel, why))
+
+
+def _report_strokes(ctx: _Ctx) -> None:
+    """The stroke checks of the bench and sweep, at each experiment's lowest drive
+    frequency only: there the actuator follows its drive, while at higher frequencies
+    its roll-off or a resonance may change the stroke several-fold."""
+    for exp, entries in ctx.strokes.items():
+        f0 = min(e[0] for e in entries)
+        for f, rel, msg in entries:
+            if f == f0 and msg:
+                ctx.probs.append(Problem(rel, "", f"{msg} (checked at the lowest {exp} drive "
+                                         f"frequency, {f0:g} Hz)"))
 
 
 def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
@@ -897,6 +1034,8 @@ def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
         if n_cams != 1:
             ctx.probs.append(Problem(rel, "row 1", f"{n_cams} cameras; bench tracks are "
                                      "single-camera xypts (pt*_cam1_X, pt*_cam1_Y only)"))
+        else:
+            _check_bench_scale(ctx, rel, tr, present)
         return
     # 2-D multi-camera tracks to be reconstructed
     if n_cams < 2:
@@ -1204,4 +1343,5 @@ def _validate(root: Path, path: str | os.PathLike,
                 _check_track(ctx, tr)
         except (OSError, UnicodeDecodeError) as exc:  # unreadable file: report, don't crash
             probs.append(Problem(tr.file, "", f"cannot read file ({exc})"))
+    _report_strokes(ctx)
     return probs
