@@ -331,7 +331,9 @@ def test_stopping_test_that_never_stops(case, tmp_path):
     H.write_dltdv(p, d)
     out = run(raw, tmp_path)
     assert out.excluded() == {
-        "stop_v090_r1": "stopping: body not at rest before the end of the recording"}
+        "stop_v090_r1": "stopping: not a stop: no rest phase (0 sample(s) after the fitted "
+                        "stop, needs >= 3): the body is still moving at the end of the "
+                        "recording"}
     assert out.summary["quantities"]["friction.mu_minus"]["n_trials"] == 1
 
 

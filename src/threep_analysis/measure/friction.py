@@ -235,6 +235,46 @@ def mu_plus(peak_force_mN: float, mass_mg: float) -> float:
 # --------------------------------------------------------------------------------------
 # stopping: constant deceleration
 
+POSITION_RESOLUTION_REL: float = 1e-5
+"""Smallest position difference the stopping fit treats as resolved, as a fraction of the
+track's span: below it (float32 storage, 6-7 significant digits in a CSV export) a
+difference is rounding, not tracking noise. The tracking-noise sd used by the model checks
+and the standard error is never below this times the span, so a noise-free (or rounded)
+track gets a finite noise level and a standard error that covers a perturbation of its
+last digits."""
+MIN_PHASE_SAMPLES: int = 3
+"""Samples the stopping model needs in each of its two observed phases: a parabola (the
+deceleration) is fixed by three points, and a rest level seen in fewer than three samples
+is not distinguishable from the end of the deceleration."""
+MISFIT_Z: float = 5.0
+"""How many standard deviations of its sampling spread the fit's residual variance may
+exceed the tracking-noise variance before the track is refused as not a stop (see
+:func:`stop_model_problem`)."""
+REVERSAL_RANGE_FACTOR: float = 2.0
+"""A backward movement larger than this many noise ranges (:func:`_noise_range_k`, the
+expected range of the track's white noise) is real motion, not noise: under the model the
+position never decreases."""
+
+
+def position_noise_sd(position_mm: np.ndarray) -> float:
+    """White tracking-noise sd of a position track from its second differences (sd of
+    ``x[i+1] - 2 x[i] + x[i-1]`` about their median, / sqrt(6)); NaN samples break the
+    differences, they are not bridged.
+
+    A smooth motion sampled fast has second differences ``a dt^2`` that hardly vary, so
+    the estimate is the noise whatever the motion (it is biased up, never down, by a
+    changing curvature: the checks that use it err towards accepting a trial)."""
+    x = np.asarray(position_mm, dtype=float)
+    d2 = x[2:] - 2.0 * x[1:-1] + x[:-2]
+    d2 = d2[np.isfinite(d2)]
+    if d2.size < 3:
+        return float("nan")
+    return float(np.sqrt(np.mean((d2 - np.median(d2)) ** 2) / 6.0))
+
+
+def _noise_floor_mm(x: np.ndarray) -> float:
+    return POSITION_RESOLUTION_REL * float(np.nanmax(x) - np.nanmin(x))
+
 
 def _stop_model(p, t):
     """x(t) for parameters (x_stop, t_stop, a, v0): cruise at v0 until t0 = t_stop - v0/a,
@@ -314,7 +354,10 @@ def fit_stopping(time_s: np.ndarray, position_mm: np.ndarray) -> StoppingResult:
     mu- 0.24 instead of 0.33 for a 120 mm/s cruise). When the track starts after the
     release the cruise branch is simply unused. ``position_mm`` is the position along the
     direction of motion; NaN samples are ignored. ``se_decel_mm_s2`` is the LS standard
-    error (Jacobian at the optimum, residual variance).
+    error (Jacobian at the optimum, residual variance, at least
+    :data:`POSITION_RESOLUTION_REL` of the span squared).
+
+    The fit assumes the track is a stop; :func:`stop_model_problem` says when it is not.
     """
     t = np.asarray(time_s, dtype=float)
     x = np.asarray(position_mm, dtype=float)
@@ -354,7 +397,9 @@ def fit_stopping(time_s: np.ndarray, position_mm: np.ndarray) -> StoppingResult:
     )
     resid = res.fun
     dof = max(t.size - 4, 1)
-    s2 = float(np.sum(resid**2) / dof)
+    # residual variance, never below the position resolution (a noise-free or rounded
+    # track would otherwise get a standard error of ~0 that its last digits overturn)
+    s2 = max(float(np.sum(resid**2) / dof), _noise_floor_mm(x) ** 2)
     J = res.jac
     try:
         cov = np.linalg.pinv(J.T @ J) * s2
@@ -379,6 +424,71 @@ def fit_stopping(time_s: np.ndarray, position_mm: np.ndarray) -> StoppingResult:
         rmse_mm=float(np.sqrt(np.mean(resid**2))),
         n=int(t.size),
     )
+
+
+def stop_model_problem(time_s: np.ndarray, position_mm: np.ndarray,
+                       fit: StoppingResult) -> str | None:
+    """Why the stopping model does not describe this track (None: it does).
+
+    The model (:func:`fit_stopping`) is a body sliding to rest under Coulomb friction:
+    along the direction of motion the position never decreases, the speed falls at a
+    constant rate to zero and stays zero, and what is left is white tracking noise of sd
+    sigma (:func:`position_noise_sd`, at least :data:`POSITION_RESOLUTION_REL` of the
+    span). A track is refused, in this order, when
+
+    1. it moves backwards (the drop from its running maximum) by more than
+       :data:`REVERSAL_RANGE_FACTOR` noise ranges: back-and-forth motion or oscillation;
+    2. its net displacement is within that same bound: no slide to measure (and its
+       direction, hence the fit, would flip with the noise);
+    3. the residual variance s^2 exceeds sigma^2 by more than :data:`MISFIT_Z` standard
+       deviations of the ratio's sampling spread, sqrt(2 / (n - 4) + 3.89 / m) (n
+       residuals; m second differences, whose MA(2) correlation gives the 3.89): the
+       track has structure the model lacks (a smooth approach, a nudge, a wobble);
+    4. the fitted deceleration or rest phase has fewer than :data:`MIN_PHASE_SAMPLES`
+       samples (no rest phase: the body is still moving at the end).
+    ``time_s``, ``position_mm`` are the arrays the fit was given."""
+    order = np.argsort(np.asarray(time_s, dtype=float), kind="stable")
+    t = np.asarray(time_s, dtype=float)[order]
+    x = np.asarray(position_mm, dtype=float)[order]
+    ok = np.isfinite(t) & np.isfinite(x)
+    if ok.sum() < 6:
+        return f"stopping fit needs >= 6 valid samples, got {int(ok.sum())}"
+    xs, ts = x[ok], t[ok]
+    sign = -1.0 if xs[-1] < xs[0] else 1.0  # the fit's orientation
+    xs, x = sign * xs, sign * x
+    sd = position_noise_sd(x)
+    sigma = max(sd if np.isfinite(sd) else 0.0, _noise_floor_mm(xs))
+    n = int(xs.size)
+    bound = REVERSAL_RANGE_FACTOR * _noise_range_k(n) * sigma
+    back = float(np.max(np.maximum.accumulate(xs) - xs))
+    noise = f"tracking noise sd {sigma:.3g} mm"
+    if back > bound:
+        return (f"not a stop: the body moves backwards by {back:.3g} mm after moving forward "
+                f"(> {bound:.3g} mm, {REVERSAL_RANGE_FACTOR:g} noise ranges at {noise}): "
+                "back-and-forth motion or oscillation, not a slide to rest")
+    net = float(xs[-1] - xs[0])
+    if net <= bound:
+        return (f"not a stop: net displacement {net:.3g} mm is within the noise bound "
+                f"{bound:.3g} mm ({noise})")
+    s2 = float(np.sum((_stop_model([sign * fit.x_stop_mm, fit.t_stop_s, fit.decel_mm_s2,
+                                     sign * fit.v0_mm_s], ts) - xs) ** 2) / max(n - 4, 1))
+    m = max(int(np.isfinite(x[2:] - 2 * x[1:-1] + x[:-2]).sum()), 1)
+    ratio = s2 / sigma**2
+    limit = 1.0 + MISFIT_Z * float(np.sqrt(2.0 / max(n - 4, 1) + 3.89 / m))
+    if ratio > limit:
+        return (f"not a stop: residual sd {np.sqrt(s2):.3g} mm is {np.sqrt(ratio):.3g} x the "
+                f"{noise} (limit {np.sqrt(limit):.3g} x): the track does not follow a "
+                "constant deceleration to rest")
+    n_rest = int(np.sum(ts > fit.t_stop_s))
+    n_dec = int(np.sum((ts >= fit.t_release_s) & (ts <= fit.t_stop_s)))
+    if n_rest < MIN_PHASE_SAMPLES:
+        return (f"not a stop: no rest phase ({n_rest} sample(s) after the fitted stop, "
+                f"needs >= {MIN_PHASE_SAMPLES}): the body is still moving at the end of the "
+                "recording")
+    if n_dec < MIN_PHASE_SAMPLES:
+        return (f"not a stop: {n_dec} sample(s) in the deceleration (needs >= "
+                f"{MIN_PHASE_SAMPLES}): the deceleration is not resolved")
+    return None
 
 
 @dataclass(frozen=True)

@@ -502,6 +502,9 @@ def run_stopping(
 ) -> dict:
     """Stopping tests: a constant-deceleration fit per trial (cruise, then uniform
     deceleration to rest), mu- = mean deceleration / g and the resistive force mu- m g.
+    A trial the model does not describe (:func:`~threep_analysis.measure.friction.
+    stop_model_problem`: back-and-forth motion, no rest phase, a misfit beyond the tracking
+    noise) is not fitted but listed in ``excluded_trials`` with the reason.
 
     Writes ``out_dir/stopping.csv`` (:data:`STOPPING_COLUMNS`) and ``out_dir/stopping.json``
     (stage ``stopping``: ``friction.mu_minus``, ``friction.resistive_force_mN``)."""
@@ -522,9 +525,9 @@ def run_stopping(
         except ValueError as exc:
             excl.append(excluded(tid, "friction", f"stopping fit: {exc}"))
             continue
-        if not (r.t_stop_s < t[np.isfinite(s)][-1]):
-            excl.append(excluded(tid, "friction",
-                                 "stopping: body not at rest before the end of the recording"))
+        problem = fr.stop_model_problem(t, s, r)  # a track the model does not describe
+        if problem is not None:
+            excl.append(excluded(tid, "friction", f"stopping: {problem}"))
             continue
         fits.append(r)
         stop_rows.append({"trial": tid, "decel_mm_s2": r.decel_mm_s2,
