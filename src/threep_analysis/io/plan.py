@@ -5,9 +5,18 @@ fits full-amplitude tunnel runs at several frequencies, the claw-state fit (Fig.
 several frequencies, the bench figure needs a driven bench trial. Planning them only when
 the table allows them lets a valid dataset that lacks them (one frequency, free runs only,
 a sweep without a bench test, ...) finish with everything else, instead of failing in the
-job that cannot be done. Each product not planned gets a reason, printed by the workflow.
-Trials excluded later for data quality are not foreseen here: the job that needs them
-stops with a message naming the reason.
+job that cannot be done. Each product not planned gets a reason, printed by the workflow
+(also when the experiment it needs is absent altogether).
+
+What is decided here is only what the trial table shows (experiments, setups,
+frequencies, amplitudes). Whether a trial is *usable* (enough cycles tracked, a stop that
+is a stop, ...) is known only after the measurement stages, so the jobs that draw, fit or
+diagnose from them decide that themselves and degrade instead of failing: a planned
+figure whose data turn out unusable is a "not drawn: reason" placeholder listed in
+``figures/skipped.json``; an overlay that cannot be fitted writes ``params.json`` with
+status ``not_fitted``; a gap diagnosis without enough usable trials writes
+``gap/report.json`` with status ``not_diagnosed`` (docs/data-format.md, "Partial
+datasets").
 """
 
 from __future__ import annotations
@@ -23,6 +32,12 @@ OVERLAY_FIT_SETUP: tuple[str, float] = ("tunnel", 1.0)
 """The condition the Fig. 8a overlay is fitted to (setup, drive amplitude)."""
 MIN_OVERLAY_FREQUENCIES: int = 4
 """Frequencies of the overlay's fit condition needed (three free parameters + 1)."""
+
+
+FRICTION_FIGURE_EXPERIMENTS: tuple[str, ...] = ("claw_drag", "claw_self_pull", "stopping")
+"""The friction figure's three panels: drag trace, self-pull trace, a stopping fit."""
+NO_LOCOMOTION_PRODUCTS: str = "fig7, fig8, fig9, model overlay, viewer, gap diagnosis"
+"""The products a dataset without locomotion trials leaves out (one reason for all)."""
 
 
 @dataclass
@@ -55,12 +70,18 @@ def plan_products(trials: pd.DataFrame) -> Plan:
     driven_bench = bool(np.any(bench & (a != 0)))  # NaN amplitude: not declared undriven
     if bench.any() and not driven_bench:
         reasons["fig6"] = "every transmission_bench trial has drive amplitude 0 in trials.csv"
+    if not bench.any():
+        reasons["fig6"] = "no transmission_bench trial in trials.csv"
     if driven_bench:
         figs.append("fig6")
     if "transmission_sweep" in exp:
         figs.append("fig13")
+    else:
+        reasons["fig13"] = "no transmission_sweep trial in trials.csv"
     loco = (t["experiment"] == "locomotion").to_numpy()
     overlay = False
+    if not loco.any():
+        reasons[NO_LOCOMOTION_PRODUCTS] = "no locomotion trial in trials.csv"
     if loco.any():
         figs += ["fig7", "fig8"]
         free = loco & (t["setup"] == "free").to_numpy()
@@ -87,7 +108,15 @@ def plan_products(trials: pd.DataFrame) -> Plan:
         overlay = not missing
         if missing:
             reasons["model overlay"] = "needs " + "; ".join(missing)
-    if {"claw_drag", "claw_self_pull", "stopping"} <= set(exp):
+    missing_fr = [e for e in FRICTION_FIGURE_EXPERIMENTS if e not in exp]
+    if not missing_fr:
         figs.append("friction")
+    else:
+        reasons["friction"] = ("the friction figure needs " + ", ".join(FRICTION_FIGURE_EXPERIMENTS)
+                               + " trials; trials.csv has no " + ", no ".join(missing_fr))
+    if ("claw_self_pull" in exp) != ("stopping" in exp):
+        lacking = "stopping" if "stopping" not in exp else "claw_self_pull"
+        reasons["force ratio mu+/mu-"] = ("needs claw_self_pull (mu+) and stopping (mu-) "
+                                          f"trials; trials.csv has no {lacking} trial")
     figs = sorted(figs, key=lambda n: (len(n), n))
     return Plan(experiments=exp, figures=figs, overlay=overlay, reasons=reasons)
