@@ -11,6 +11,7 @@ matrix; docs/reliability.md has the outcome table.
 
 from __future__ import annotations
 
+import json
 import re
 
 import numpy as np
@@ -152,16 +153,40 @@ def test_every_locomotion_trial_unusable(case, tmp_path):
     assert all(r.startswith("too few cycles tracked") for r in reasons.values())
     assert out.summary["quantities"] == {}
     assert "claw fit needs trials at >= 3 frequencies" in out.stage("claws")["notes"]
-    # downstream consumers stop with a named problem, not a traceback
+    # downstream jobs degrade with the reason (issue 22), no traceback: the overlay writes
+    # a not_fitted params.json and header-only tables, the figure a "not drawn" placeholder
     rc, err = H._verb(["model-overlay", "--dataset", str(raw), "--conditions",
                        str(out.results / "locomotion" / "conditions.csv"), "--quantities",
                        str(out.results / "claws" / "claws.json"), "--out",
                        str(tmp_path / "overlay")])
-    assert rc == 2 and "claws.p_forward is missing" in err and "Traceback" not in err
-    assert not (tmp_path / "overlay").exists()
+    assert rc == 0 and "Traceback" not in err
+    assert "model overlay not fitted:" in err and "claws.p_forward is missing" in err
+    params = json.loads((tmp_path / "overlay" / "params.json").read_text())
+    assert params["status"] == "not_fitted" and params["values"] == {}
+    assert "claws.p_forward is missing" in params["reason"]
+    assert pd.read_csv(tmp_path / "overlay" / "curves.csv").empty
     rc, err = H._verb(["figures", "--dataset", str(raw), "--results", str(out.results),
                        "--only", "fig7"])
-    assert rc == 2 and "no used trials" in err and "Traceback" not in err
+    assert rc == 0 and "Traceback" not in err and "not drawn: fig7: " in err
+    figs = out.results / "figures"
+    why = json.loads((figs / "skipped.json").read_text())["not_drawn"]
+    assert list(why) == ["fig7"]
+    assert why["fig7"].startswith(f"the locomotion stage used none of the {len(trials)} "
+                                  "locomotion trial(s) (")
+    assert "too few cycles tracked" in why["fig7"]
+    assert pd.read_csv(figs / "fig7.csv").to_dict("list") == {"figure": ["fig7"],
+                                                              "not_drawn": [why["fig7"]]}
+    assert (figs / "fig7.png").stat().st_size > 0 and (figs / "fig7.pdf").stat().st_size > 0
+    # the gap diagnosis writes a not_diagnosed report with the reason
+    from threep_analysis.gap.diagnose import diagnose
+
+    diagnose(out.results, raw, tmp_path / "gap")
+    rep = json.loads((tmp_path / "gap" / "report.json").read_text())
+    assert rep["verdict"]["status"] == "not_diagnosed"
+    assert "no usable locomotion trial" in rep["verdict"]["reason"]
+    assert pd.read_csv(tmp_path / "gap" / "heldout_speeds.csv").empty
+    assert sorted(p.name for p in (tmp_path / "gap").glob("*.png")) == [
+        "candidate_ranking.png", "overlay_heldout.png", "residual_map.png"]
 
 
 def test_frequency_with_a_single_trial(case, tmp_path):

@@ -345,6 +345,8 @@ def _cmd_gap_diagnose(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else res / "gap"
     rep = diagnose(res, raw, out)
     v = rep["verdict"]
+    if v.get("reason"):  # not diagnosed: the reason, where the workflow shows it
+        print(f"{name}: gap {v['status']}: {v['reason']}", file=sys.stderr)
     print(f"{name}: {v['status']} {v['effects']} ({rep['timing_s']} s); wrote {out / 'report.json'}")
     return 0
 

@@ -90,7 +90,9 @@ def _summary_value(q: dict, key: str, sources: Sequence[Path]):
     entry = q.get(key)
     if entry is None or entry.get("value") is None:
         names = ", ".join(str(s) for s in sources)
-        raise DataError(f"{names}: {key} is missing; the model overlay needs it")
+        from threep_analysis.model.overlay import OverlayNotFitted
+
+        raise OverlayNotFitted(f"{names}: {key} is missing; the model overlay needs it")
     return entry["value"]
 
 
@@ -105,8 +107,10 @@ def full_drive_claw_amplitude_mm(tracks_parquet: Path, trials_csv: Path) -> floa
     used = trials["used"].astype(str).str.lower().isin(("true", "1"))
     full = trials[used & np.isclose(trials["amplitude"].astype(float), 1.0)]
     if full.empty:
-        raise DataError(f"{trials_csv}: no used full-amplitude locomotion trial to measure the "
-                        "claw amplitude from")
+        from threep_analysis.model.overlay import OverlayNotFitted
+
+        raise OverlayNotFitted(f"{trials_csv}: no used full-amplitude locomotion trial to "
+                               "measure the claw amplitude from")
     cols = ["trial", "time_s"] + [f"{r}_{x}_mm" for r in ("body", "claw_front", "claw_rear")
                                   for x in "xy"]
     try:
@@ -118,8 +122,10 @@ def full_drive_claw_amplitude_mm(tracks_parquet: Path, trials_csv: Path) -> floa
                                             full["frequency_hz"].astype(float), strict=True)))
     amps = amps[np.isfinite(amps)]
     if amps.empty:
-        raise DataError(f"{tracks_parquet}: claw amplitude could not be measured (claws not "
-                        "tracked for 3 drive periods in any full-amplitude trial)")
+        from threep_analysis.model.overlay import OverlayNotFitted
+
+        raise OverlayNotFitted(f"{tracks_parquet}: claw amplitude could not be measured (claws "
+                               "not tracked for 3 drive periods in any full-amplitude trial)")
     return float(np.median(amps))
 
 
@@ -134,14 +140,33 @@ def model_overlay(dataset_dir: Path, conditions_csv: Path, stage_jsons: Sequence
     locomotion claw tracks (the bench output when no tracks are given), and the robot
     constants of dataset.yaml.
     """
-    import pandas as pd
 
     from threep_analysis.io.dataset import load_dataset
-    from threep_analysis.model.overlay import fit_overlay, write_overlay
+    from threep_analysis.model.overlay import (
+        OverlayNotFitted,
+        write_not_fitted,
+        write_overlay,
+    )
 
     ds = load_dataset(dataset_dir, validate=False)
     robot = ds.meta["robot"]
     summary = _quantities(stage_jsons)
+    try:
+        result = _fit_overlay(ds, robot, summary, conditions_csv, stage_jsons, seed,
+                              tracks_parquet, trials_csv)
+    except OverlayNotFitted as exc:  # valid tables, too thin for the fit: say why, no model
+        write_not_fitted(out_dir, str(exc))
+        print(f"model overlay not fitted: {exc}", file=sys.stderr)
+        return
+    write_overlay(result, out_dir)
+
+
+def _fit_overlay(ds, robot, summary, conditions_csv, stage_jsons, seed, tracks_parquet,
+                 trials_csv):
+    import pandas as pd
+
+    from threep_analysis.model.overlay import fit_overlay
+
     cond = pd.read_csv(conditions_csv).rename(
         columns={"speed_mean_mm_s": "mean_speed_mm_s", "speed_sd_mm_s": "sd_mm_s"})
     claw_fit = {"p_forward": _summary_value(summary, "claws.p_forward", stage_jsons),
@@ -157,7 +182,7 @@ def model_overlay(dataset_dir: Path, conditions_csv: Path, stage_jsons: Sequence
         link_length_mm=float(robot["link_length_mm"]), alpha0_deg=float(robot["alpha0_deg"]),
         input_amplitude_mm=float(robot["input_amplitude_um"]) * UM_TO_MM, seed=seed,
         source=str(conditions_csv))
-    write_overlay(result, out_dir)
+    return result
 
 
 def viewer_options(summary_json: Path | Sequence[Path] | None,
@@ -165,7 +190,8 @@ def viewer_options(summary_json: Path | Sequence[Path] | None,
     """Keyword options for the viewer from measured results: the full-drive claw amplitude
     (reference velocity A w |sin wt|) and the fitted model's velocity for a trial.
 
-    Missing inputs just leave the corresponding series out of the recording.
+    Missing inputs (or an overlay the job could not fit) just leave the corresponding
+    series out of the recording.
     """
     import json
 
@@ -178,6 +204,9 @@ def viewer_options(summary_json: Path | Sequence[Path] | None,
             opts["amplitude_mm"] = float(amp)
     if overlay_params_json and Path(overlay_params_json).is_file():
         params = json.loads(Path(overlay_params_json).read_text(encoding="utf-8"))
+    else:
+        params = None
+    if params is not None and params.get("status") != "not_fitted":  # not fitted: no model
         opts["model_velocity"] = _model_velocity_fn(params)
         full = params.get("values", {}).get("amplitude_mm_full", opts.get("amplitude_mm"))
         ratios = {float(k): float(r) for k, r in params.get("amplitude_ratio", {}).items()}
@@ -228,15 +257,20 @@ def viewer(results_dir: Path, out_dir: Path, trials, dataset: str,
 
 def figures(dataset_dir: Path, results_dir: Path, fig10_dir: Path | None,
             overlay_curves: Path | None, only: Sequence[str] | None) -> None:
-    """Build the requested figures; a requested figure that cannot be built is an error."""
-    from threep_analysis.figures.build import build_figures
+    """Build the requested figures. One the stage outputs cannot support (no locomotion
+    trial used, no claw fit, no stopping trial fitted, ...: decided here, at job time,
+    because usability is known only after the stages) is written as a "not drawn"
+    placeholder, listed with its reason in ``figures/skipped.json`` and printed as a
+    ``not drawn: NAME: REASON`` line on stderr (the workflow shows it)."""
+    from threep_analysis.figures.build import build_figures, write_not_drawn
 
     built, skipped = build_figures(dataset_dir, results_dir, None, overlay_curves, fig10_dir,
                                    only)
     for name, r in built.items():
         print(f"built {name}: {r.png}")
-    if skipped:
-        raise DataError("figures not built: " + "; ".join(f"{k}: {v}" for k, v in skipped.items()))
+    listing = write_not_drawn(Path(results_dir) / "figures", skipped)
+    for name, why in skipped.items():
+        print(f"not drawn: {name}: {why} (placeholder; listed in {listing})", file=sys.stderr)
 
 
 def gap_benchmark_one(index: int, seed: int, work_dir: Path, out_json: Path) -> None:

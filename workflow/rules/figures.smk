@@ -34,4 +34,5 @@ rule figures:
     shell:
         "{params.stage:q} figures --dataset {params.dataset:q} --results {params.res:q} "
         "--fig10-dir {params.fig10dir:q} {params.overlay:q} --only {params.only:q} "
-        "> {log:q} 2>&1 || (cat {log:q} >&2; exit 1)"
+        "> {log:q} 2>&1 && (grep -h '^not drawn:' {log:q} >&2 || true) "
+        "|| (cat {log:q} >&2; exit 1)"

@@ -32,7 +32,7 @@ rule gap_diagnose:
     shell:
         "NUMBA_NUM_THREADS={threads:q} {params.py:q} -m threep_analysis.cli gap diagnose "
         "{params.dataset:q} --results {params.results:q} --out {params.outdir:q} > {log:q} 2>&1 "
-        "|| (cat {log:q} >&2; exit 1)"
+        "&& (grep -h ': gap not_diagnosed:' {log:q} >&2 || true) || (cat {log:q} >&2; exit 1)"
 
 
 # Blind benchmark of the diagnosis (not part of `all`): `snakemake --cores all gap_benchmark

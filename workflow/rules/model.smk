@@ -47,4 +47,6 @@ rule model_overlay:
         "{params.stage:q} model-overlay --dataset {params.dataset:q} --conditions "
         "{input.conditions:q} --quantities {input.claws:q} {input.transmission:q} "
         "--tracks {input.tracks:q} --trials {input.trials:q} --out {params.outdir:q} "
-        "--seed {params.seed:q} 2> {log:q} || (cat {log:q} >&2; exit 1)"
+        "--seed {params.seed:q} 2> {log:q} "
+        "&& (grep -h '^model overlay not fitted:' {log:q} >&2 || true) "
+        "|| (cat {log:q} >&2; exit 1)"

@@ -297,3 +297,19 @@ def panel_tag(ax: Any, tag: str, title: str = "") -> None:
     """Name an axes ``tag`` (kept in the record) and title it '(tag) title'."""
     ax.set_label(tag)
     ax.set_title(f"({tag}) {title}".strip(), loc="left")
+
+
+def write_placeholder(stem: str | Path, name: str, why: str,
+                      columns: tuple[str, str] = ("figure", "not_drawn")) -> FigureResult:
+    """A "not drawn" figure for a figure the data could not support: ``stem.png/.pdf``
+    showing ``name: not drawn`` and the reason (wrapped), ``stem.csv`` with ``columns``
+    (figure name, reason; one row). Nothing is plotted: a placeholder is never mistaken
+    for a result."""
+    import textwrap
+
+    with style():
+        fig = new_figure(6.0, 2.4, layout="none")
+        lines = textwrap.wrap(why, 95)
+        text = f"{name}: not drawn\n\n" + "\n".join(lines[:10] + (["..."] if len(lines) > 10 else []))
+        fig.text(0.5, 0.5, text, ha="center", va="center", fontsize=7)
+        return save_figure(fig, pd.DataFrame([[name, why]], columns=list(columns)), stem)

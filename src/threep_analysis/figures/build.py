@@ -13,14 +13,15 @@ conditions.csv,locomotion.json}``; ``claws/{fractions.csv,claws.json}``. Quantit
 taken from ``summary.json`` when present, else from the stage JSONs. Model overlays
 (``model.overlay.write_overlay`` ``curves.csv``) and Fig. 10 tables
 (``model.fig10.write_fig10``) are optional inputs; Fig. 10 is skipped without them.
-A figure whose inputs are missing is skipped (reported), never faked.
+A figure whose inputs are missing or unusable is skipped with its reason, never faked;
+the workflow writes a "not drawn: reason" placeholder for it (:func:`write_not_drawn`).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -29,12 +30,13 @@ import pandas as pd
 
 from threep_analysis.figures import adapters as A
 from threep_analysis.figures import checks as C
-from threep_analysis.figures._common import FigureResult
+from threep_analysis.figures._common import FigureResult, write_placeholder
 from threep_analysis.figures.claws import fig9
 from threep_analysis.figures.friction import friction_figure
 from threep_analysis.figures.locomotion import fig7, fig8
 from threep_analysis.figures.models import fig10
 from threep_analysis.figures.transmission import fig4, fig6, fig13
+from threep_analysis.io.errors import DataError
 from threep_analysis.measure.summary import claw_threshold_mm_s
 
 FIGURES: tuple[str, ...] = ("fig4", "fig6", "fig7", "fig8", "fig9", "fig10", "fig13", "friction")
@@ -110,7 +112,10 @@ def build_figures(
     """Build the figures into ``out_dir`` (default ``RESULTS_DIR/figures``).
 
     Returns ``(results, skipped)``: the :class:`FigureResult` of every figure built and,
-    for every figure not built, the reason (missing input).
+    for every figure not built, the reason: a missing input, or stage outputs too thin to
+    draw it (no locomotion trial used, no claw fit, no stopping trial fitted, ...: a
+    :class:`~threep_analysis.io.errors.DataError` raised while drawing one figure skips
+    that figure only). :func:`write_not_drawn` turns the skipped ones into placeholders.
     """
     r = Path(results_dir)
     out = Path(out_dir) if out_dir is not None else r / "figures"
@@ -125,54 +130,129 @@ def build_figures(
             skipped[name] = "missing " + ", ".join(missing)
         return not missing
 
+    def draw(name: str, make: Callable[[], FigureResult | str]) -> None:
+        """Draw one figure; a data problem (DataError) or a reason string skips it only."""
+        try:
+            got = make()
+        except DataError as exc:
+            got = str(exc)
+        if isinstance(got, str):
+            skipped[name] = got
+        else:
+            res[name] = got
+
     if "fig4" in want:
-        res["fig4"] = fig4(out / "fig4")
+        draw("fig4", lambda: fig4(out / "fig4"))
     ratio = _value(q, "transmission.effective_length_ratio")
     if "fig6" in want and need("fig6", r / "transmission/bench.csv"):
         if ratio is None:
             skipped["fig6"] = "no transmission.effective_length_ratio"
         else:
-            link_mm, alpha0 = _link_geometry(dataset_dir)  # the dataset's robot, as the fit
-            bench = A.bench_for_fig6(pd.read_csv(r / "transmission/bench.csv"), float(ratio),
-                                     length_mm=link_mm, alpha0_deg=alpha0)
-            res["fig6"] = fig6(bench, out / "fig6", float(ratio), length_mm=link_mm, alpha0_deg=alpha0)
+            def _fig6() -> FigureResult:
+                link_mm, alpha0 = _link_geometry(dataset_dir)  # the dataset's robot, as the fit
+                bench = A.bench_for_fig6(pd.read_csv(r / "transmission/bench.csv"), float(ratio),
+                                         length_mm=link_mm, alpha0_deg=alpha0)
+                return fig6(bench, out / "fig6", float(ratio), length_mm=link_mm, alpha0_deg=alpha0)
+            draw("fig6", _fig6)
     if "fig13" in want and need("fig13", r / "transmission/sweep.csv"):
-        res["fig13"] = fig13(A.amplitude_for_fig13(pd.read_csv(r / "transmission/sweep.csv")), out / "fig13",
-                             model_amplitude_mm=_overlay_value(overlay_curves_csv, "amplitude_mm_full"))
+        draw("fig13", lambda: fig13(A.amplitude_for_fig13(pd.read_csv(r / "transmission/sweep.csv")), out / "fig13",
+                                    model_amplitude_mm=_overlay_value(overlay_curves_csv, "amplitude_mm_full")))
     kin_p, trials_p = r / "locomotion/kinematics.parquet", r / "locomotion/trials.csv"
-    if {"fig7", "fig9"} & set(want) and kin_p.exists() and trials_p.exists():
+    kin = trials = None
+    if {"fig7", "fig8", "fig9"} & set(want) and kin_p.exists() and trials_p.exists():
         kin, trials = pd.read_parquet(kin_p), pd.read_csv(trials_p)
-    else:
-        kin = trials = None
-    if "fig7" in want and need("fig7", kin_p, trials_p):
-        res["fig7"] = fig7(kin, A.example_trials(trials), out / "fig7")
-    if "fig8" in want and need("fig8", r / "locomotion/conditions.csv"):
-        model = pd.read_csv(overlay_curves_csv) if overlay_curves_csv is not None and Path(overlay_curves_csv).exists() else None
-        res["fig8"] = fig8(A.conditions_for_fig8(pd.read_csv(r / "locomotion/conditions.csv")), model,
-                           _value(q, "locomotion.breakpoints_hz"), out / "fig8",
-                           fit_condition=_overlay_fit_condition(overlay_curves_csv) if model is not None else None)
-    if "fig9" in want and need("fig9", kin_p, trials_p, r / "claws/fractions.csv"):
+        no_loco = _no_used_locomotion(trials)
+        for name in ("fig7", "fig8", "fig9"):
+            if name in want and no_loco is not None:
+                skipped[name] = no_loco
+    if "fig7" in want and "fig7" not in skipped and need("fig7", kin_p, trials_p):
+        draw("fig7", lambda: fig7(kin, A.example_trials(trials), out / "fig7"))
+    if "fig8" in want and "fig8" not in skipped and need("fig8", r / "locomotion/conditions.csv"):
+        model = _overlay_curves(overlay_curves_csv)
+        draw("fig8", lambda: fig8(A.conditions_for_fig8(pd.read_csv(r / "locomotion/conditions.csv")), model,
+                                  _value(q, "locomotion.breakpoints_hz"), out / "fig8",
+                                  fit_condition=_overlay_fit_condition(overlay_curves_csv) if model is not None else None))
+    if "fig9" in want and "fig9" not in skipped and need("fig9", kin_p, trials_p, r / "claws/fractions.csv"):
         if _value(q, "claws.p_forward") is None:
-            skipped["fig9"] = "no claws.* fit in the summary"
+            skipped["fig9"] = "no claws.* fit in the summary" + _stage_reason(r / "claws/claws.json")
         else:
-            res["fig9"] = fig9(A.claw_phase_table(kin, trials), A.fractions_for_fig9(pd.read_csv(r / "claws/fractions.csv")),
-                               {"quantities": q}, out / "fig9",
-                               threshold_mm_s=claw_threshold_mm_s(r),  # the one the states used
-                               constancy=q.get("claws.p_forward_constancy"))
+            draw("fig9", lambda: fig9(A.claw_phase_table(kin, trials), A.fractions_for_fig9(pd.read_csv(r / "claws/fractions.csv")),
+                                      {"quantities": q}, out / "fig9",
+                                      threshold_mm_s=claw_threshold_mm_s(r),  # the one the states used
+                                      constancy=q.get("claws.p_forward_constancy")))
     if "fig10" in want:
         d = Path(fig10_dir) if fig10_dir is not None else None
         if d is None or not need("fig10", d / "fig10b_traces.csv", d / "fig10c_traces.csv", d / "fig10d_curves.csv"):
             skipped.setdefault("fig10", "no Fig. 10 model tables given")
         else:
-            ts = pd.concat([pd.read_csv(d / "fig10b_traces.csv"), pd.read_csv(d / "fig10c_traces.csv")], ignore_index=True)
-            res["fig10"] = fig10(ts, pd.read_csv(d / "fig10d_curves.csv"), out / "fig10")
+            def _fig10() -> FigureResult:
+                ts = pd.concat([pd.read_csv(d / "fig10b_traces.csv"), pd.read_csv(d / "fig10c_traces.csv")], ignore_index=True)
+                return fig10(ts, pd.read_csv(d / "fig10d_curves.csv"), out / "fig10")
+            draw("fig10", _fig10)
     if "friction" in want and need("friction", r / "friction/peaks.csv", r / "tracks/stopping.parquet"):
-        res_f = _friction(Path(dataset_dir), r, out, q)
-        if isinstance(res_f, str):
-            skipped["friction"] = res_f
-        else:
-            res["friction"] = res_f
+        draw("friction", lambda: _friction(Path(dataset_dir), r, out, q))
     return res, skipped
+
+
+def _no_used_locomotion(trials: pd.DataFrame) -> str | None:
+    """Why the locomotion figures cannot be drawn when the locomotion stage used none of
+    the trials (None when it used one): each trial's exclusion reason, from trials.csv."""
+    if "used" not in trials.columns or trials["used"].astype(str).str.lower().isin(("true", "1")).any():
+        return None
+    why = "; ".join(f"{t}: {w}" for t, w in zip(trials.get("trial", []), trials.get("reason", []), strict=False))
+    return (f"the locomotion stage used none of the {len(trials)} locomotion trial(s)"
+            + (f" ({why})" if why else ""))
+
+
+def _stage_reason(stage_json: Path) -> str:
+    """`` (the stage's reasons: ...)`` from a stage JSON's ``notes``/``excluded_trials``
+    ('' when it gives none), so a figure not drawn says what the stage found."""
+    if not stage_json.is_file():
+        return ""
+    d = json.loads(stage_json.read_text())
+    parts = [str(n) for n in d.get("notes", []) if n]
+    parts += [f"{e.get('trial')}: {e.get('reason')}" for e in d.get("excluded_trials", [])]
+    return f" ({'; '.join(parts)})" if parts else ""
+
+
+def _overlay_curves(curves_csv: str | Path | None) -> pd.DataFrame | None:
+    """The overlay's ``curves.csv`` (None when absent or when the overlay job fitted no
+    model: ``params.json`` status ``not_fitted``, header-only curves)."""
+    if curves_csv is None or not Path(curves_csv).exists():
+        return None
+    p = Path(curves_csv).with_name("params.json")
+    if p.is_file() and json.loads(p.read_text()).get("status") == "not_fitted":
+        return None
+    curves = pd.read_csv(curves_csv)
+    return None if curves.empty else curves
+
+
+NOT_DRAWN_COLUMNS: tuple[str, str] = ("figure", "not_drawn")
+"""Columns of a placeholder figure's CSV: the figure name and why it was not drawn."""
+SKIPPED_JSON: str = "skipped.json"
+"""``figures/skipped.json``: ``{"not_drawn": {figure: reason}}`` for the requested figures
+the stage outputs could not support (empty when every figure was drawn)."""
+
+
+def write_not_drawn(out_dir: str | Path, skipped: Mapping[str, str]) -> Path:
+    """For each skipped figure write ``<name>.png/.pdf`` (a placeholder that says "not
+    drawn" and why) and ``<name>.csv`` (:data:`NOT_DRAWN_COLUMNS`, one row); then
+    ``skipped.json`` listing them all (written also when nothing was skipped, so the file
+    always describes the last figures run). Returns the path of ``skipped.json``."""
+    from threep_analysis.atomic import write_json
+
+    out = Path(out_dir)
+    for name, why in skipped.items():
+        write_placeholder(out / name, name, why, NOT_DRAWN_COLUMNS)
+    path = out / SKIPPED_JSON
+    write_json(path, {"not_drawn": {k: skipped[k] for k in sorted(skipped)}})
+    return path
+
+
+def not_drawn(figures_dir: str | Path) -> dict[str, str]:
+    """``{figure: reason}`` of ``figures/skipped.json`` (empty when absent)."""
+    p = Path(figures_dir) / SKIPPED_JSON
+    return dict(json.loads(p.read_text()).get("not_drawn", {})) if p.is_file() else {}
 
 
 def _overlay_value(curves_csv: str | Path | None, key: str) -> float | None:
@@ -215,6 +295,13 @@ def _friction(dataset_dir: Path, r: Path, out: Path, q: Mapping[str, Any]) -> Fi
     ids = {e: tt.loc[tt["experiment"] == e, "trial"].astype(str).tolist() for e in ("claw_drag", "claw_self_pull", "stopping")}
     if not all(ids.values()):
         return "dataset lacks a claw_drag, claw_self_pull or stopping trial"
+    fitted = r / "friction" / "stopping.csv"
+    if fitted.is_file():  # the example is a trial the stopping stage fitted (not refused)
+        ok = set(pd.read_csv(fitted, dtype={"trial": str})["trial"])
+        ids["stopping"] = [t for t in ids["stopping"] if t in ok]
+        if not ids["stopping"]:
+            return ("no stopping trial was fitted by the stopping stage"
+                    + _stage_reason(r / "friction" / "stopping.json"))
     drag_id, sp_id, stop_id = ids["claw_drag"][0], ids["claw_self_pull"][0], ids["stopping"][0]
     drag = load_force(ds, drag_id)[["time_s", "force_mN"]]
     sp = load_force(ds, sp_id)[["time_s", "force_mN"]]
@@ -266,8 +353,9 @@ def check_figures(
     d = Path(figures_dir)
     summary = {"quantities": dict(quantities)}
     out: dict[str, list[str]] = {}
+    placeholders = not_drawn(d)
     for name in names:
-        if not (d / f"{name}.png").exists():
+        if not (d / f"{name}.png").exists() or name in placeholders:
             continue
         labels, legend = REQUIRED_TEXT[name]
         p = C.check_figure_files(d / name, labels, legend)

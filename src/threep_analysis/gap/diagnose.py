@@ -24,9 +24,13 @@ from threep_analysis.gap.effects import (
     LocomotionModel,
     TransmissionModel,
 )
-from threep_analysis.gap.observables import Observations, fold_waveform, load_observations
+from threep_analysis.gap.observables import (
+    NotDiagnosable,
+    Observations,
+    fold_waveform,
+    load_observations,
+)
 from threep_analysis.gap.split import Split, make_split
-from threep_analysis.io.errors import DataError
 from threep_analysis.model.params import TwoAnchorParams
 from threep_analysis.model.two_anchor import velocity_trace
 
@@ -599,10 +603,19 @@ def diagnose(results_dir: PathLike, raw_dir: PathLike, out_dir: PathLike, *,
     ``results_dir`` = results/<dataset> (measured tables), ``raw_dir`` = the raw dataset
     folder (geometry only). Returns the report dict."""
     t0 = time.perf_counter()
-    obs = load_observations(results_dir, raw_dir)
-    split = make_split(obs)
-    if split.train.loco.empty or split.heldout.loco.empty:
-        raise DataError(f"{results_dir}/locomotion/trials.csv: too few trials for a train/held-out split")
+    try:
+        obs = load_observations(results_dir, raw_dir)
+        split = make_split(obs)
+        if split.train.loco.empty or split.heldout.loco.empty:
+            raise NotDiagnosable(
+                f"{results_dir}/locomotion/trials.csv: too few usable trials for a train/"
+                f"held-out split ({len(obs.loco)} used trial(s) at "
+                f"{obs.loco['frequency_hz'].nunique()} frequency(ies); the split needs a "
+                "trial on each side)")
+    except NotDiagnosable as exc:
+        report = write_not_diagnosed(out_dir, Path(raw_dir).name, str(exc), figures=figures)
+        report["timing_s"] = round(time.perf_counter() - t0, 1)
+        return report
     report: dict = {"dataset": obs.name, "split": split.rule, "tolerance_rel": tolerance_rel,
                     "alpha": ALPHA, "notes": list(obs.notes), "subsystems": {}}
     report["notes"] += design_notes(int(obs.loco["frequency_hz"].nunique()),
@@ -696,6 +709,36 @@ def diagnose(results_dir: PathLike, raw_dir: PathLike, out_dir: PathLike, *,
     # wall time is returned (and logged by the CLI), never written: report.json must be
     # byte-identical between runs
     report["timing_s"] = round(time.perf_counter() - t0, 1)
+    return report
+
+
+NOT_DIAGNOSED: str = "not_diagnosed"
+"""``verdict.status`` of a report written without a diagnosis (the reason in
+``verdict.reason``)."""
+HELDOUT_COLUMNS: tuple[str, ...] = ("setup", "amplitude", "frequency_hz", "n", "mean_speed_mm_s",
+                                    "sd_speed_mm_s", "pred_before_mm_s", "pred_after_mm_s",
+                                    "pred_paper_mm_s")
+"""Columns of ``heldout_speeds.csv``."""
+
+
+def write_not_diagnosed(out_dir: PathLike, dataset: str, reason: str, *,
+                        figures: bool = True) -> dict:
+    """The report of a dataset the diagnosis cannot be run on: ``report.json`` with
+    ``verdict.status`` :data:`NOT_DIAGNOSED` and the reason, a header-only
+    ``heldout_speeds.csv`` and (with ``figures``) "not drawn" placeholders of the gap
+    figures, so a workflow that planned the diagnosis completes. Returns the report."""
+    out = Path(out_dir)
+    report = {"dataset": dataset, "notes": [f"not diagnosed: {reason}"], "subsystems": {},
+              "verdict": {"status": NOT_DIAGNOSED, "reason": reason, "effects": [],
+                          "per_subsystem": {}, "claims": []}}
+    write_csv(out / "heldout_speeds.csv", pd.DataFrame(columns=list(HELDOUT_COLUMNS)))
+    if figures:
+        from threep_analysis.figures._common import write_placeholder
+        from threep_analysis.gap.figures import FIGURE_NAMES
+
+        report["figures"] = [write_placeholder(out / n, n, f"not diagnosed: {reason}").png.name
+                             for n in FIGURE_NAMES]
+    write_json(out / "report.json", report)
     return report
 
 

@@ -33,6 +33,7 @@ from threep_analysis.figures._common import (
     new_figure,
     save_figure,
     style,
+    write_placeholder,
 )
 
 FIGURE_NAMES: tuple[str, ...] = ("residual_map", "overlay_heldout", "candidate_ranking")
@@ -174,6 +175,10 @@ def write_figures(out: Path, report: dict, rmap: pd.DataFrame, heldout: pd.DataF
         if not rmap.empty:
             fig, table = residual_map_figure(rmap)
             names.append(save_figure(fig, table, out / "residual_map").png.name)
+        else:  # the workflow declares every gap figure: say why this one is empty
+            names.append(write_placeholder(out / "residual_map", "residual_map",
+                                           "no residuals to map (no condition with a "
+                                           "residual)").png.name)
         h = heldout.assign(panel=[chr(ord("a") + k) for k in heldout.groupby(["setup", "amplitude"], sort=True).ngroup()])
         names.append(save_figure(overlay_figure(heldout), h, out / "overlay_heldout").png.name)
         table = ranking_table(report)

@@ -37,6 +37,12 @@ class Geometry:
     bench_frequency_hz: float = float("nan")
 
 
+class NotDiagnosable(DataError):
+    """The measured tables are valid but too thin for a diagnosis (no used locomotion
+    trial, too few for a train/held-out split): :func:`~threep_analysis.gap.diagnose.
+    diagnose` writes a ``not_diagnosed`` report with this reason instead of failing."""
+
+
 @dataclass(frozen=True)
 class Observations:
     """All observables of one dataset (or of a split of it).
@@ -276,7 +282,8 @@ def load_observations(results_dir: PathLike, raw_dir: PathLike, name: str | None
                      "locomotion/trials.csv)")
     t = t[used & np.isfinite(t["mean_speed_mm_s"].astype(float))].copy()
     if t.empty:
-        raise DataError(f"{tp}: no usable locomotion trial")
+        raise NotDiagnosable(f"{tp}: no usable locomotion trial (the locomotion stage used "
+                             f"none of its {len(used)} trial(s); reasons in that file)")
     loco = pd.DataFrame({
         "trial": t["trial"].astype(str), "setup": t["setup"].astype(str),
         "amplitude": t["amplitude"].astype(float), "frequency_hz": t["frequency_hz"].astype(float),

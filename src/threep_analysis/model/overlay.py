@@ -207,7 +207,7 @@ def fit_overlay(
     is_fit = (df["setup"].astype(str) == fit_setup) & np.isclose(df["amplitude"], fit_amplitude)
     fit_rows = df[is_fit]
     if fit_rows["frequency_hz"].nunique() < len(free) + 1:
-        raise DataError(
+        raise OverlayNotFitted(
             f"{source}: need at least {len(free) + 1} frequencies with setup == {fit_setup!r} and "
             f"amplitude == {fit_amplitude} to fit {list(free)}, found {fit_rows['frequency_hz'].nunique()}")
     f_fit = fit_rows["frequency_hz"].to_numpy()
@@ -320,6 +320,35 @@ def fit_overlay(
                      "weights": "n (trials per condition)"},
     }
     return OverlayResult(params=params, fit=fit_df, prediction=pred_df, curves=curves)
+
+
+class OverlayNotFitted(DataError):
+    """The measured tables are valid but do not support the overlay fit (a quantity it
+    needs was not measured, too few frequencies of the fit condition are usable): the
+    workflow's overlay job writes :func:`write_not_fitted` outputs instead of failing."""
+
+
+NOT_FITTED: str = "not_fitted"
+"""``params.json`` ``status`` of an overlay written without a fit (reason in ``reason``)."""
+CURVE_COLUMNS: tuple[str, ...] = ("setup", "amplitude", "frequency_hz", "model_amplitude_mm",
+                                  "model_speed_mm_s", "model_sd_mm_s")
+"""Columns of ``curves.csv``."""
+RESULT_COLUMNS: tuple[str, ...] = REQUIRED_COLUMNS + ("model_amplitude_mm", "model_speed_mm_s",
+                                                      "model_sd_mm_s", "residual_mm_s",
+                                                      "std_residual")
+"""Columns of ``fit.csv`` and ``prediction.csv``."""
+
+
+def write_not_fitted(out_dir: str | os.PathLike, reason: str) -> dict[str, Path]:
+    """The overlay outputs of a dataset the fit cannot be run on: header-only ``fit.csv``,
+    ``prediction.csv``, ``curves.csv`` and ``params.json`` with ``status``
+    :data:`NOT_FITTED`, the ``reason`` and no ``values`` (readers draw no model)."""
+    empty = OverlayResult({"model": "stochastic", "status": NOT_FITTED, "reason": reason,
+                           "values": {}},
+                          pd.DataFrame(columns=list(RESULT_COLUMNS)),
+                          pd.DataFrame(columns=list(RESULT_COLUMNS)),
+                          pd.DataFrame(columns=list(CURVE_COLUMNS)))
+    return write_overlay(empty, out_dir)
 
 
 def write_overlay(result: OverlayResult, out_dir: str | os.PathLike) -> dict[str, Path]:
