@@ -28,4 +28,7 @@ properties:
   notes:
     type: string
 required: [trial, experiment, setup, frequency_hz, amplitude, rate_hz, file]
-additionalProperties: false
+# extra columns (operator, date, surface, ...) are text; `threep validate` refuses a name
+# close to a known column (io.validate.extra_columns)
+additionalProperties:
+  type: string

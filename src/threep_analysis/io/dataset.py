@@ -32,6 +32,7 @@ from threep_analysis.io.validate import (
     check_relpath,
     dataset_schema,
     errors_of,
+    extra_columns,
     file_kind,
     format_report,
     load_yaml,
@@ -110,6 +111,8 @@ def _typed_trials(raw: pd.DataFrame) -> pd.DataFrame:
             df[c] = raw[c].astype(str)
     for c in OPTIONAL_COLUMNS:
         df[c] = raw[c].astype(str) if c in raw.columns else ""
+    for c in extra_columns(list(raw.columns)):  # operator, date, surface, ...: kept as text
+        df[c] = raw[c].astype(str)
     return df
 
 
@@ -305,12 +308,15 @@ def write_dataset_yaml(path: str | os.PathLike, meta: dict) -> None:
 
 def write_trials_csv(path: str | os.PathLike, trials: pd.DataFrame) -> None:
     """Atomically write a trial table: required columns first, then optional ones present;
-    NaN as an empty cell, numbers as ``%.10g``. Unknown columns raise ``ValueError``."""
-    unknown = [c for c in trials.columns if c not in REQUIRED_COLUMNS + OPTIONAL_COLUMNS]
+    NaN as an empty cell, numbers as ``%.10g``; extra columns (:func:`~threep_analysis.io.
+    validate.extra_columns`) last. Unknown columns raise ``ValueError``."""
+    extra = extra_columns(list(trials.columns))
+    unknown = [c for c in trials.columns
+               if c not in REQUIRED_COLUMNS + OPTIONAL_COLUMNS and c not in extra]
     if unknown:
         raise ValueError(f"unknown trials.csv column(s): {unknown}")
     missing = [c for c in REQUIRED_COLUMNS if c not in trials.columns]
     if missing:
         raise ValueError(f"missing trials.csv column(s): {missing}")
-    order = list(REQUIRED_COLUMNS) + [c for c in OPTIONAL_COLUMNS if c in trials.columns]
+    order = list(REQUIRED_COLUMNS) + [c for c in OPTIONAL_COLUMNS if c in trials.columns] + extra
     write_csv(path, trials[order])

@@ -14,7 +14,7 @@ import json
 import math
 import os
 import re
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import cache, lru_cache
@@ -74,6 +74,21 @@ ROLES: dict[str, tuple[str, ...]] = {
 REQUIRED_COLUMNS = ("trial", "experiment", "setup", "frequency_hz", "amplitude", "rate_hz",
                     "file")
 OPTIONAL_COLUMNS = ("calibration", "notes")
+EXTRA_COLUMN_PATTERN = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+"""Name an extra trials.csv column (operator, date, surface, ...) must match to be kept."""
+
+
+def extra_columns(columns: Sequence[str]) -> list[str]:
+    """The extra trials.csv columns among ``columns``, in order: neither required nor
+    optional, a plain name (:data:`EXTRA_COLUMN_PATTERN`) and not close to a known column
+    (``frequency`` or ``rate`` stay errors with a did-you-mean hint: a misspelt column
+    must not pass as an extra one). Extra columns are kept as text and carried into the
+    per-trial results (docs/data-format.md, trials.csv)."""
+    known = REQUIRED_COLUMNS + OPTIONAL_COLUMNS
+    return [c for c in columns if c not in known and EXTRA_COLUMN_PATTERN.match(str(c))
+            and not _suggest(str(c), known)]
+
+
 MIN_SAMPLES_PER_CYCLE = 4.0
 """``rate_hz`` must be at least this many times ``frequency_hz`` to resolve a drive cycle."""
 MAX_MEDIAN_RES_PX = 10.0
@@ -461,11 +476,13 @@ def _check_trials(root: Path, probs: list[Problem], path: Path) -> list[TrialRow
             probs.append(Problem(f, "row 1", f"missing column {c!r}"
                                  + _suggest(c, [x for x in cols if x not in REQUIRED_COLUMNS])))
     allowed = REQUIRED_COLUMNS + OPTIONAL_COLUMNS
+    extra = set(extra_columns(cols))
     for j, c in enumerate(cols):
-        if c not in allowed:
+        if c not in allowed and c not in extra:
             probs.append(Problem(f, f"row 1, column {j + 1}",
-                                 f"unknown column {c!r} (allowed: {', '.join(allowed)})"
-                                 + _suggest(c, allowed)))
+                                 f"unknown column {c!r} (allowed: {', '.join(allowed)}, and "
+                                 "extra columns with a plain name not close to one of "
+                                 "these)" + _suggest(c, allowed)))
         elif cols.index(c) != j:
             probs.append(Problem(f, f"row 1, column {j + 1}", f"duplicate column {c!r}"))
     if len(df) == 0:

@@ -555,6 +555,22 @@ def run_stopping(
 # locomotion
 
 
+def _carry_extra_columns(table: pd.DataFrame, info: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
+    """``table`` (one row per trial) with trials.csv's extra columns (operator, date,
+    surface, ...: :func:`~threep_analysis.io.validate.extra_columns`) appended as text,
+    and notes for an extra column not carried because a result column has its name."""
+    from threep_analysis.io.validate import extra_columns
+
+    notes = []
+    for c in extra_columns([str(x) for x in info.columns]):
+        if c in table.columns:
+            notes.append(f"trials.csv extra column {c!r} not carried into trials.csv: a "
+                         "result column has that name")
+            continue
+        table[c] = [str(info.at[t, c]) if t in info.index else "" for t in table["trial"]]
+    return table, notes
+
+
 def run_locomotion(
     dataset_dir: PathLike,
     tracks_parquet: PathLike,
@@ -615,6 +631,8 @@ def run_locomotion(
         else pd.DataFrame(columns=loco.KINEMATICS_COLUMNS)
     )
     trials = pd.DataFrame(rows, columns=loco.TRIALS_COLUMNS)
+    trials, carry_notes = _carry_extra_columns(trials, info)
+    notes += carry_notes
     with atomic_path(out / "kinematics.parquet") as tmp:
         kin.to_parquet(tmp, index=False)
     write_csv(out / "trials.csv", trials)
