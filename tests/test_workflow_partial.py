@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import reliability_helpers as H
 from workflow_helpers import generate_quick, run_snakemake
@@ -113,3 +114,131 @@ def test_a_calibration_outside_the_calibration_folder_is_a_workflow_input(tmp_pa
     cal.write_text(cal.read_text().replace("\n", "0\n", 1))  # one more digit on a coefficient
     dry = run_snakemake(tmp_path / "work", "tiny", raw.parent, tmp_path / "results", "-n", target)
     assert "rule tracks" in dry.stdout + dry.stderr, dry.stdout[-2000:]
+
+
+# --- partial datasets end in success (issue 22, item 7) -----------------------------------
+# One `snakemake all` per partial kind on a cut-down quick dataset: what the trial table
+# cannot support is not planned (reason printed while planning); what the stages find
+# unusable is degraded in the job (placeholder figure, not_fitted overlay, not_diagnosed
+# gap report; reason printed by the job).
+
+NO_LOCO = "not building fig7, fig8, fig9, model overlay, viewer, gap diagnosis: no locomotion"
+
+
+def _run_partial(tmp_path: Path, keep, edit=None) -> tuple[Path, str]:
+    raw = generate_quick(tmp_path, "part", 7)
+    H.keep_trials(raw, keep)
+    if edit is not None:
+        edit(raw)
+    res = run_snakemake(tmp_path / "work", "part", raw.parent, tmp_path / "results", "all")
+    return tmp_path / "results" / "part", res.stdout + res.stderr
+
+
+def _pngs(d: Path) -> list[str]:
+    return sorted(p.stem for p in d.glob("*.png"))
+
+
+def test_a_stopping_only_dataset_completes(tmp_path: Path):
+    out, text = _run_partial(tmp_path, lambda df: df["experiment"] == "stopping")
+    assert NO_LOCO in text
+    assert "not building friction: the friction figure needs claw_drag, claw_self_pull, " \
+           "stopping trials; trials.csv has no claw_drag, no claw_self_pull" in text
+    assert "not building force ratio mu+/mu-" in text
+    assert _pngs(out / "figures") == ["fig10", "fig4"]
+    assert json.loads((out / "figures" / "skipped.json").read_text()) == {"not_drawn": {}}
+    q = json.loads((out / "summary.json").read_text())["quantities"]
+    assert q["friction.mu_minus"]["n_trials"] == 2
+    assert not (out / "gap").exists() and not (out / "viewer").exists()
+    assert (out / "report" / "headline.html").is_file()
+
+
+def test_a_friction_tests_only_dataset_completes(tmp_path: Path):
+    out, text = _run_partial(tmp_path, lambda df: df["experiment"].isin(["claw_drag",
+                                                                         "claw_self_pull"]))
+    assert NO_LOCO in text and "trials.csv has no stopping" in text
+    assert "not building force ratio mu+/mu-: needs claw_self_pull (mu+) and stopping " \
+           "(mu-) trials; trials.csv has no stopping trial" in text
+    assert _pngs(out / "figures") == ["fig10", "fig4"]
+    q = json.loads((out / "summary.json").read_text())["quantities"]
+    assert {"friction.drag_peak_force_mN", "friction.self_pull_peak_force_mN"} <= set(q)
+    assert "friction.force_asymmetry_ratio" not in q and "friction.mu_minus" not in q
+    assert (out / "report" / "headline.html").is_file()
+
+
+def test_a_locomotion_only_dataset_at_three_frequencies_completes(tmp_path: Path):
+    """Free runs at 3 frequencies (2 trials each), nothing else: no overlay (no bench),
+    every locomotion product built from the trials there are."""
+    out, text = _run_partial(tmp_path, lambda df: (df["experiment"] == "locomotion")
+                             & (df["setup"] == "free")
+                             & df["frequency_hz"].isin(["10", "50", "120"]))
+    assert "not building model overlay: needs a driven transmission_bench trial" in text
+    assert "not building friction" in text and "not building fig6" in text
+    assert not (out / "model" / "overlay").exists()
+    skipped = json.loads((out / "figures" / "skipped.json").read_text())["not_drawn"]
+    drawn = [n for n in _pngs(out / "figures") if n not in skipped]
+    assert {"fig4", "fig7", "fig8", "fig10"} <= set(drawn)
+    assert set(drawn) | set(skipped) == {"fig4", "fig7", "fig8", "fig9", "fig10"}
+    for name, why in skipped.items():  # whatever the stages could not support says why
+        assert f"not drawn: {name}: {why}" in text
+    gap = json.loads((out / "gap" / "report.json").read_text())
+    assert gap["verdict"]["status"] in {"no_gap", "explained", "unexplained", "not_diagnosed"}
+    assert json.loads((out / "viewer" / "index.json").read_text())["trials"]
+
+
+def _unusable(raw: Path) -> None:
+    """Every locomotion trial cut to 2 drive cycles (too few to use), every stopping trial
+    replaced by a back-and-forth motion (not a stop)."""
+    from threep_analysis.io.dlt import project, read_coefs
+
+    t = H.read_trials(raw)
+    coefs = read_coefs(raw / "calibration" / "rigDLTcoefs.csv")
+    for _, row in t.iterrows():
+        p = raw / row["file"]
+        if row["experiment"] == "locomotion":
+            table = H.read_table(p)
+            n = int(2 * float(row["rate_hz"]) / float(row["frequency_hz"])) + 1
+            i0 = (len(table) - n) // 2
+            H.write_dltdv(p, table.iloc[i0:i0 + n])
+            res = p.with_name(p.name.replace("xyzpts", "xyzres"))
+            if res != p and res.exists():
+                H.write_dltdv(res, H.read_table(res).iloc[i0:i0 + n])
+        elif row["experiment"] == "stopping":
+            d = H.read_table(p)
+            s = np.arange(len(d)) / float(row["rate_hz"])
+            xyz = np.column_stack([2.0 * np.sin(2 * np.pi * 40.0 * s), 0.0 * s, 1.0 + 0.0 * s])
+            uv = project(coefs, xyz)
+            for j in (0, 1):
+                d[f"pt1_cam{j + 1}_X"], d[f"pt1_cam{j + 1}_Y"] = uv[:, j, 0], uv[:, j, 1]
+            H.write_dltdv(p, d)
+
+
+def test_a_dataset_whose_trials_turn_out_unusable_completes(tmp_path: Path):
+    """Planned from the table (overlay, fig7-9, friction, gap), then every locomotion
+    trial is too short and every stopping track is not a stop: each job degrades."""
+    out, text = _run_partial(
+        tmp_path, lambda df: ((df["experiment"] == "locomotion") & (df["setup"] == "tunnel")
+                              & (df["amplitude"] == "1")
+                              & df["frequency_hz"].isin(["10", "30", "50", "80"]))
+        | df["experiment"].isin(["transmission_bench", "claw_drag", "claw_self_pull",
+                                 "stopping"]), _unusable)
+    assert "not building model overlay" not in text and "not building fig9" not in text
+    skipped = json.loads((out / "figures" / "skipped.json").read_text())["not_drawn"]
+    assert set(skipped) == {"fig7", "fig8", "fig9", "friction"}
+    assert all("used none of the 8 locomotion trial(s)" in skipped[f]
+               for f in ("fig7", "fig8", "fig9"))
+    assert skipped["friction"].startswith("no stopping trial was fitted by the stopping stage")
+    assert "the body moves backwards" in skipped["friction"]
+    for name, why in skipped.items():
+        assert f"not drawn: {name}: {why}" in text
+        assert pd.read_csv(out / "figures" / f"{name}.csv")["not_drawn"].tolist() == [why]
+    params = json.loads((out / "model" / "overlay" / "params.json").read_text())
+    assert params["status"] == "not_fitted" and "is missing" in params["reason"]
+    assert f"model overlay not fitted: {params['reason']}" in text
+    gap = json.loads((out / "gap" / "report.json").read_text())
+    assert gap["verdict"]["status"] == "not_diagnosed"
+    assert "no usable locomotion trial" in gap["verdict"]["reason"]
+    assert f"part: gap not_diagnosed: {gap['verdict']['reason']}" in text
+    assert _pngs(out / "figures") == ["fig10", "fig4", "fig6", "fig7", "fig8", "fig9",
+                                      "friction"]
+    assert (out / "viewer" / "index.json").is_file()
+    assert (out / "report" / "headline.html").is_file()
