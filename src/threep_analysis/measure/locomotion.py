@@ -40,6 +40,7 @@ TRIALS_COLUMNS = [
     "amplitude",
     "frequency_hz",
     "mean_speed_mm_s",
+    "net_speed_mm_s",
     "vertical_sd_mm",
     "n_cycles",
     "used",
@@ -126,7 +127,10 @@ class PathResult:
 
     ``path_xy_mm`` (n, 2) path point per frame (clamped at the ends), ``heading_xy`` (n, 2)
     unit tangent, ``path_s_mm`` (n,) arc length at each frame, ``length_mm`` arc length of
-    the complete-window path, ``duration_s`` its time span, ``mean_speed_mm_s``."""
+    the complete-window path, ``duration_s`` its time span, ``mean_speed_mm_s`` (path
+    length / duration: the speed the analysis uses), ``net_displacement_mm`` (straight
+    distance from the path's first to its last point) and ``net_speed_mm_s`` (net
+    displacement / duration; <= the mean speed, equal on a straight path)."""
 
     path_xy_mm: np.ndarray
     heading_xy: np.ndarray
@@ -134,6 +138,8 @@ class PathResult:
     length_mm: float
     duration_s: float
     mean_speed_mm_s: float
+    net_displacement_mm: float = float("nan")
+    net_speed_mm_s: float = float("nan")
 
 
 def cycle_averaged_path(xy_mm: np.ndarray, dt_s: float, frequency_hz: float) -> PathResult:
@@ -183,6 +189,7 @@ def _path_on_span(
         idx = np.clip(np.arange(n) - i0, 0, m - 1)
         path_xy, heading, s_frame = p_sub[idx], h_sub[idx], s_sub[idx]
     duration = (m - window) * dt_s
+    net = float(np.hypot(*(p_sub[-1] - p_sub[0])))
     return PathResult(
         path_xy_mm=path_xy,
         heading_xy=heading,
@@ -190,6 +197,8 @@ def _path_on_span(
         length_mm=float(length),
         duration_s=float(duration),
         mean_speed_mm_s=float(length / duration) if duration > 0 else float("nan"),
+        net_displacement_mm=net,
+        net_speed_mm_s=net / duration if duration > 0 else float("nan"),
     )
 
 
@@ -423,10 +432,10 @@ def analyze_trial(
         sm = smooth_ca(body_s, dt, compute_loglik=False, compute_sd=False)  # velocity only
         vkf = sm.velocity_mm_s
         noise["body_sd_mm"] = sm.measurement_sd_mm
-        mean_speed = path.mean_speed_mm_s
+        mean_speed, net_speed = path.mean_speed_mm_s, path.net_speed_mm_s
     else:
         body_s, vraw, vkf = nan, nan, nan
-        mean_speed = float("nan")
+        mean_speed = net_speed = float("nan")
         if not reasons:
             reasons.append("path could not be computed")
     # a quarter drive cycle of missing frames is bridged; longer gaps and the untracked ends
@@ -465,6 +474,7 @@ def analyze_trial(
         "amplitude": amplitude,
         "frequency_hz": frequency_hz,
         "mean_speed_mm_s": mean_speed,
+        "net_speed_mm_s": net_speed,
         "vertical_sd_mm": vsd_mm,
         "n_cycles": n_cycles,
         "used": not reasons,
