@@ -242,3 +242,21 @@ def test_a_dataset_whose_trials_turn_out_unusable_completes(tmp_path: Path):
                                       "friction"]
     assert (out / "viewer" / "index.json").is_file()
     assert (out / "report" / "headline.html").is_file()
+
+
+def test_a_locomotion_only_dataset_at_one_frequency_completes(tmp_path: Path):
+    """Two free runs at one frequency: no claw-state fit (fig9 not planned), and a gap
+    diagnosis the two trials cannot support is written as not_diagnosed, with the reason."""
+    out, text = _run_partial(tmp_path, lambda df: (df["experiment"] == "locomotion")
+                             & (df["setup"] == "free") & (df["frequency_hz"] == "50"))
+    assert "not building fig9: the claw-state fit needs locomotion trials at >= 3 " \
+           "frequencies (free runs), found 1" in text
+    assert _pngs(out / "figures") == ["fig10", "fig4", "fig7", "fig8"]
+    gap = json.loads((out / "gap" / "report.json").read_text())
+    assert gap["verdict"]["status"] == "not_diagnosed"
+    assert "too few usable trials for a train/held-out split (2 used trial(s) at 1 " \
+           "frequency(ies)" in gap["verdict"]["reason"]
+    assert f"part: gap not_diagnosed: {gap['verdict']['reason']}" in text
+    assert sorted(p.name for p in (out / "gap").glob("*.png")) == [
+        "candidate_ranking.png", "overlay_heldout.png", "residual_map.png"]
+    assert json.loads((out / "viewer" / "index.json").read_text())["trials"]

@@ -608,7 +608,7 @@ def diagnose(results_dir: PathLike, raw_dir: PathLike, out_dir: PathLike, *,
         split = make_split(obs)
         if split.train.loco.empty or split.heldout.loco.empty:
             raise NotDiagnosable(
-                f"{results_dir}/locomotion/trials.csv: too few usable trials for a train/"
+                "locomotion/trials.csv: too few usable trials for a train/"
                 f"held-out split ({len(obs.loco)} used trial(s) at "
                 f"{obs.loco['frequency_hz'].nunique()} frequency(ies); the split needs a "
                 "trial on each side)")

@@ -282,8 +282,8 @@ def load_observations(results_dir: PathLike, raw_dir: PathLike, name: str | None
                      "locomotion/trials.csv)")
     t = t[used & np.isfinite(t["mean_speed_mm_s"].astype(float))].copy()
     if t.empty:
-        raise NotDiagnosable(f"{tp}: no usable locomotion trial (the locomotion stage used "
-                             f"none of its {len(used)} trial(s); reasons in that file)")
+        raise NotDiagnosable("locomotion/trials.csv: no usable locomotion trial (the "
+                             f"locomotion stage used none of its {len(used)} trial(s); reasons in that file)")
     loco = pd.DataFrame({
         "trial": t["trial"].astype(str), "setup": t["setup"].astype(str),
         "amplitude": t["amplitude"].astype(float), "frequency_hz": t["frequency_hz"].astype(float),
