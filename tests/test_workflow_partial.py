@@ -64,6 +64,16 @@ def test_products_without_their_prerequisites_are_left_out_with_a_reason():
     assert plan_products(spaced).figures == plan_products(_table(_loco() + BENCH)).figures
 
 
+def test_without_claw_tracks_the_claw_products_and_the_gap_are_left_out():
+    full = plan_products(_table(_loco() + FRICTION + BENCH + SWEEP))
+    assert full.gap
+    p = plan_products(_table(_loco() + FRICTION + BENCH + SWEEP), claws=False)
+    assert p.figures == ["fig4", "fig6", "fig7", "fig8", "fig10", "fig13", "friction"]
+    assert not p.overlay and not p.gap
+    assert list(p.reasons) == ["fig9, model overlay, gap diagnosis"]
+    assert not plan_products(_table(FRICTION)).gap  # no locomotion: no diagnosis
+
+
 def test_workflow_builds_what_a_partial_dataset_supports(tmp_path: Path):
     raw = generate_quick(tmp_path, "part", 7)
     H.keep_trials(raw, lambda df: ((df["experiment"] == "locomotion")
@@ -260,3 +270,44 @@ def test_a_locomotion_only_dataset_at_one_frequency_completes(tmp_path: Path):
     assert sorted(p.name for p in (out / "gap").glob("*.png")) == [
         "candidate_ranking.png", "overlay_heldout.png", "residual_map.png"]
     assert json.loads((out / "viewer" / "index.json").read_text())["trials"]
+
+
+def _no_claw_points(raw: Path) -> None:
+    def edit(m):
+        del m["points"]["locomotion"]["claw_front"], m["points"]["locomotion"]["claw_rear"]
+    H.edit_meta(raw, edit)
+
+
+def test_locomotion_without_claw_tracks_skips_only_the_claw_products(tmp_path: Path):
+    """dataset.yaml names no claw points (the lab tracked the body only): body speeds,
+    Fig. 7/8 and the viewer are built; the claw fit, Fig. 9, the overlay and the gap
+    diagnosis are not planned, with one reason (issue 22, item 9)."""
+    out, text = _run_partial(tmp_path, lambda df: (df["experiment"] == "locomotion")
+                             & (df["setup"] == "free")
+                             & df["frequency_hz"].isin(["10", "50", "120"]), _no_claw_points)
+    assert "not building fig9, model overlay, gap diagnosis: no claw tracks: dataset.yaml " \
+           "points.locomotion names no claw_front / claw_rear (body speeds only)" in text
+    assert _pngs(out / "figures") == ["fig10", "fig4", "fig7", "fig8"]
+    assert not (out / "gap").exists() and not (out / "model" / "overlay").exists()
+    trials = pd.read_csv(out / "locomotion" / "trials.csv")
+    assert trials["used"].all() and (trials["mean_speed_mm_s"] > 0).all()
+    summary = json.loads((out / "summary.json").read_text())
+    assert not [e for e in summary["excluded_trials"] if e["stage"] == "claws"]
+    claws = json.loads((out / "claws" / "claws.json").read_text())
+    assert claws["quantities"] == {} and claws["notes"][0].startswith("no claw tracks")
+    assert json.loads((out / "viewer" / "index.json").read_text())["trials"]
+
+
+def test_one_claw_role_without_the_other_is_refused(tmp_path: Path):
+    from io_helpers import make_good_dataset
+
+    from threep_analysis.io.validate import errors_of, validate_dataset
+
+    raw = make_good_dataset(tmp_path / "raw" / "tiny")
+    _no_claw_points(raw)
+    assert errors_of(validate_dataset(raw)) == []
+    H.edit_meta(raw, lambda m: m["points"]["locomotion"].update(claw_front="pt2"))
+    msgs = [p.message for p in errors_of(validate_dataset(raw))]
+    assert msgs == ["missing role 'claw_rear' in the locomotion point map: claw_front and "
+                    "claw_rear go together (give both, or neither for locomotion without "
+                    "claw tracks)"], msgs

@@ -36,10 +36,17 @@ def ingest(dataset_dir: Path, experiment: str, out_path: Path) -> None:
     """
     from threep_analysis.atomic import atomic_path
     from threep_analysis.io.dataset import load_dataset, load_tracks
+    from threep_analysis.io.plan import claw_tracks
 
     ds = load_dataset(dataset_dir, validate=True, experiments=[experiment])
     ids = ds.trials.loc[ds.trials["experiment"] == experiment, "trial"].tolist()
     df = load_tracks(ds, ids)
+    if experiment == "locomotion" and not claw_tracks(ds.meta):
+        # without claw tracks (dataset.yaml names no claw points) the table keeps its claw
+        # columns, untracked (NaN): every reader sees "claws not tracked", not a new layout
+        for role in ("claw_front", "claw_rear"):
+            for c in ("x_mm", "y_mm", "z_mm", "res_px"):
+                df[f"{role}_{c}"] = float("nan")
     with atomic_path(out_path) as tmp:
         df.to_parquet(tmp, index=False)
 

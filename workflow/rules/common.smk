@@ -153,10 +153,30 @@ def _check_viewer_trials():
 _check_viewer_trials()
 
 
-def _plan():
-    from threep_analysis.io.plan import plan_products
+def _dataset_meta():
+    """dataset.yaml parsed by the project's bounded safe loader (None when absent, refused
+    by the resolver or not a mapping); a file over its size/depth/alias limits stops the
+    planning here (other problems, and a refused path, are reported by the ingest jobs)."""
+    from threep_analysis.io.paths import dataset_file
+    from threep_analysis.io.validate import YamlLimitIssue, load_yaml
 
-    plan = plan_products(TRIALS)
+    yml, why = dataset_file(RAW, "dataset.yaml")  # the one resolver: a link out is not read
+    meta, issues = load_yaml(yml) if yml is not None and not why and yml.is_file() \
+        else (None, [])
+    for i in issues:
+        if isinstance(i, YamlLimitIssue):
+            where = f", {i.location}" if i.location else ""
+            raise WorkflowError(f"{RAW / 'dataset.yaml'}{where}: {i.message}")
+    return meta if isinstance(meta, dict) else None
+
+
+META = _dataset_meta()
+
+
+def _plan():
+    from threep_analysis.io.plan import claw_tracks, plan_products
+
+    plan = plan_products(TRIALS, claws=META is None or claw_tracks(META))
     for what, why in plan.reasons.items():
         print(f"dataset '{DATASET}': not building {what}: {why}", file=sys.stderr)
     return plan
@@ -171,19 +191,8 @@ TRACKED = [e for e in ("locomotion", "stopping", "transmission_bench", "transmis
 def _camera_calibrations():
     """Calibration files the dataset names: dataset.yaml's cameras and trials.csv's
     optional per-trial `calibration` column (outside calibration/ too)."""
-    from threep_analysis.io.paths import dataset_file
-    from threep_analysis.io.validate import YamlLimitIssue, load_yaml
-
     files = set()
-    yml, why = dataset_file(RAW, "dataset.yaml")  # the one resolver: a link out is not read
-    # the project's bounded safe loader; a file over its size/depth/alias limits stops the
-    # planning here (other problems, and a refused path, are reported by the ingest jobs)
-    meta, issues = load_yaml(yml) if yml is not None and not why and yml.is_file() \
-        else (None, [])
-    for i in issues:
-        if isinstance(i, YamlLimitIssue):
-            where = f", {i.location}" if i.location else ""
-            raise WorkflowError(f"{RAW / 'dataset.yaml'}{where}: {i.message}")
+    meta = META  # read once, while planning (_dataset_meta)
     cams = ((meta.get("instruments") or {}).get("cameras") or {}) if isinstance(meta, dict) else {}
     cal = cams.get("calibration") if isinstance(cams, dict) else None
     if isinstance(cal, str) and cal.strip():
@@ -313,5 +322,6 @@ def all_outputs(wildcards):
     if "locomotion" in EXPERIMENTS:
         # the viewer draws the model velocity and the reference stroke when they exist
         targets.append(RES / "viewer" / "index.json")
+    if PLAN.gap:
         targets.append(RES / "gap" / "report.json")
     return [str(t) for t in targets]

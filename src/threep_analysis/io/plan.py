@@ -40,24 +40,39 @@ NO_LOCOMOTION_PRODUCTS: str = "fig7, fig8, fig9, model overlay, viewer, gap diag
 """The products a dataset without locomotion trials leaves out (one reason for all)."""
 
 
+NO_CLAW_PRODUCTS: str = "fig9, model overlay, gap diagnosis"
+"""The products locomotion without claw tracks leaves out (one reason for all)."""
+
+
 @dataclass
 class Plan:
-    """Products the trial table allows: figure names, and whether the model overlay can be
-    fitted; ``reasons`` says why each product left out is left out."""
+    """Products the trial table allows: figure names, whether the model overlay can be
+    fitted and whether the gap diagnosis is run; ``reasons`` says why each product left
+    out is left out."""
 
     experiments: list[str]
     figures: list[str]
     overlay: bool
     reasons: dict[str, str] = field(default_factory=dict)
+    gap: bool = False
+
+
+def claw_tracks(meta: object) -> bool:
+    """Whether dataset.yaml (``meta``, parsed) names claw points for locomotion (both claw
+    roles of ``points.locomotion``; the validator refuses one without the other)."""
+    pm = (meta.get("points") or {}).get("locomotion") if isinstance(meta, dict) else None
+    return isinstance(pm, dict) and "claw_front" in pm and "claw_rear" in pm
 
 
 def _numbers(s: pd.Series) -> np.ndarray:
     return pd.to_numeric(s.astype(str).str.strip(), errors="coerce").to_numpy(float)
 
 
-def plan_products(trials: pd.DataFrame) -> Plan:
+def plan_products(trials: pd.DataFrame, claws: bool = True) -> Plan:
     """The plan for a trial table (columns ``experiment, setup, frequency_hz, amplitude``
-    as strings or numbers, one row per trial)."""
+    as strings or numbers, one row per trial); ``claws``: whether the locomotion trials
+    have claw tracks (:func:`claw_tracks`; without them the claw-state fit and what needs
+    it, and the gap diagnosis, are left out)."""
     t = trials.copy()
     for c in ("experiment", "setup"):
         t[c] = t[c].astype(str).str.strip() if c in t.columns else ""
@@ -87,9 +102,12 @@ def plan_products(trials: pd.DataFrame) -> Plan:
         free = loco & (t["setup"] == "free").to_numpy()
         sel = free if free.any() else loco  # the claws stage fits free runs when there are any
         n_claw = int(np.unique(f[sel & np.isfinite(f)]).size)
-        claws_ok = n_claw >= MIN_CLAW_FIT_FREQUENCIES
+        claws_ok = claws and n_claw >= MIN_CLAW_FIT_FREQUENCIES
         if claws_ok:
             figs.append("fig9")
+        elif not claws:
+            reasons[NO_CLAW_PRODUCTS] = ("no claw tracks: dataset.yaml points.locomotion "
+                                         "names no claw_front / claw_rear (body speeds only)")
         else:
             reasons["fig9"] = (f"the claw-state fit needs locomotion trials at >= "
                                f"{MIN_CLAW_FIT_FREQUENCIES} frequencies"
@@ -106,7 +124,7 @@ def plan_products(trials: pd.DataFrame) -> Plan:
         if not claws_ok:
             missing.append("the claw-state fit (see fig9)")
         overlay = not missing
-        if missing:
+        if missing and claws:
             reasons["model overlay"] = "needs " + "; ".join(missing)
     missing_fr = [e for e in FRICTION_FIGURE_EXPERIMENTS if e not in exp]
     if not missing_fr:
@@ -119,4 +137,5 @@ def plan_products(trials: pd.DataFrame) -> Plan:
         reasons["force ratio mu+/mu-"] = ("needs claw_self_pull (mu+) and stopping (mu-) "
                                           f"trials; trials.csv has no {lacking} trial")
     figs = sorted(figs, key=lambda n: (len(n), n))
-    return Plan(experiments=exp, figures=figs, overlay=overlay, reasons=reasons)
+    return Plan(experiments=exp, figures=figs, overlay=overlay, reasons=reasons,
+                gap=bool(loco.any()) and claws)

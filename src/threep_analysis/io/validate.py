@@ -71,6 +71,13 @@ ROLES: dict[str, tuple[str, ...]] = {
     "transmission_bench": ("input", "output"),
     "transmission_sweep": ("output_front", "output_rear"),
 }
+OPTIONAL_ROLES: dict[str, tuple[str, ...]] = {"locomotion": ("claw_front", "claw_rear")}
+"""Roles a point map may leave out, together: locomotion without claw tracks (tracking the
+claws needs ~20 frames per drive cycle) gets body speeds only; the claw-state fit, Fig. 9,
+the model overlay and the gap diagnosis are then not planned (io.plan)."""
+ANY_OF_ROLES: dict[str, tuple[str, ...]] = {"transmission_sweep": ("output_front", "output_rear")}
+"""Roles of which a point map needs at least one: a sweep may track one output (its
+amplitude is then that output's; with both, their mean per trial)."""
 REQUIRED_COLUMNS = ("trial", "experiment", "setup", "frequency_hz", "amplitude", "rate_hz",
                     "file")
 OPTIONAL_COLUMNS = ("calibration", "notes")
@@ -710,10 +717,35 @@ def _check_meta_against_trials(root: Path, meta: dict, rows: list[TrialRow],
             probs.append(Problem(f, f"key points.{exp}", f"missing point map for {exp} (needs "
                                  f"roles {', '.join(ROLES[exp])})"))
             continue
+        optional = OPTIONAL_ROLES.get(exp, ())
+        any_of = ANY_OF_ROLES.get(exp, ())
+        need = [r for r in ROLES[exp] if r not in optional and r not in any_of]
+        if any_of and not any(r in pm for r in any_of):
+            probs.append(Problem(f, f"key points.{exp}", f"the {exp} point map names none of "
+                                 f"{', '.join(any_of)} (needs at least one: a sweep may "
+                                 "track one output)"))
+        names: dict[str, str] = {}
         for role in ROLES[exp]:
+            name = pm.get(role)
+            if isinstance(name, str) and name in names:
+                probs.append(Problem(f, f"key points.{exp}.{role}", f"point {name!r} is "
+                                     f"named for two roles ({names[name]}, {role}); one "
+                                     f"point tracked for {exp}? name it for one role only"))
+            elif isinstance(name, str):
+                names[name] = role
+        for role in need:
             if role not in pm:
                 probs.append(Problem(f, f"key points.{exp}.{role}", f"missing role {role!r} in "
-                                     f"the {exp} point map (needs {', '.join(ROLES[exp])})"))
+                                     f"the {exp} point map (needs {', '.join(need)}"
+                                     + (f"; {' and '.join(optional)} optional, together)"
+                                        if optional else ")")))
+        have = [r for r in optional if r in pm]
+        if have and len(have) < len(optional):
+            lack = [r for r in optional if r not in pm]
+            probs.append(Problem(f, f"key points.{exp}.{lack[0]}", f"missing role {lack[0]!r} "
+                                 f"in the {exp} point map: {' and '.join(optional)} go "
+                                 f"together (give both, or neither for {exp} without claw "
+                                 "tracks)"))
     cams_2d = [r for r in rows if r.usable and r.experiment in ("locomotion", "stopping")
                and file_kind(r.file) == "xypts"]
     cams = _get(meta, "instruments", "cameras")

@@ -769,11 +769,18 @@ def run_claws(
             counts[c] = 0
     known = counts[["stick", "forward", "backward"]].sum(axis=1)
     used = trials[trials["used"].astype(bool)].set_index("trial")
+    # no claw state in any used trial: the dataset has no claw tracks (dataset.yaml names
+    # no claw points, or they were never tracked): one note, not one exclusion per trial
+    no_claws = len(used) > 0 and not any(int(known.get(t, 0)) for t in used.index)
+    if no_claws:
+        notes.append("no claw tracks: no used locomotion trial has a claw frame with a known "
+                     "state; claw fractions and the claw-state fit not estimated")
     rows = []
     for tid in used.index:
         n_known = int(known.get(tid, 0))
         if n_known == 0:
-            excl.append(excluded(tid, "claws", "no claw frames with a known state"))
+            if not no_claws:
+                excl.append(excluded(tid, "claws", "no claw frames with a known state"))
             continue
         rows.append(
             {
@@ -856,7 +863,7 @@ def run_claws(
             c["n_trials"], units="1/Hz",
             **{k: v for k, v in c.items() if k not in ("slope_per_hz", "slope_ci95", "n_trials")},
         )
-    else:
+    elif not no_claws:
         notes.append(f"claw fit needs trials at >= {MIN_CLAW_FIT_FREQUENCIES} frequencies")
     write_stage_json(out / "claws.json", "claws", q, excl, notes)
     return q
