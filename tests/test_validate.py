@@ -904,7 +904,7 @@ def test_quick_table_check_agrees_with_the_row_schema(good, col, value):
     rows_ok = all(jsonschema.Draft202012Validator(schema).is_valid(
         {k: v for k, v in row.items()}) for row in df.to_dict("records"))
     assert table_matches(df, schema) == rows_ok
-    assert rows_ok == (col is None)
+    assert rows_ok == (col in (None, "extra"))  # an extra column is text (item 9, issue 22)
 
 
 @pytest.mark.parametrize("breaker, needle", [

@@ -189,8 +189,8 @@ def coerce_numbers(data: Any, schema: dict, path: tuple = ()) -> list[str]:
 
 def table_matches(df: Any, schema: dict) -> bool:
     """Whether every row of a string table (a pandas DataFrame) satisfies a flat row
-    ``schema`` of string columns (``required``, closed ``additionalProperties``, ``enum``,
-    ``pattern``, ``minLength``), checked per column at once. Only a quick yes: on False
+    ``schema`` of string columns (``required``, ``additionalProperties`` closed or a
+    string rule, ``enum``, ``pattern``, ``minLength``), checked per column at once. Only a quick yes: on False
     the caller runs the row-by-row validation that names the row and column (the
     workflow's trials.csv check, linear and fast for big tables)."""
     import re
@@ -199,10 +199,11 @@ def table_matches(df: Any, schema: dict) -> bool:
     cols = set(df.columns)
     if set(schema.get("required", ())) - cols:
         return False
-    if schema.get("additionalProperties") is False and cols - set(props):
+    extra = schema.get("additionalProperties")
+    if extra is False and cols - set(props):
         return False
     for c in df.columns:
-        sub = props.get(c)
+        sub = props.get(c, extra)  # a column not listed: the additionalProperties rule
         if not isinstance(sub, dict):
             continue
         if set(sub) - {"type", "enum", "pattern", "minLength", "description"} or \
