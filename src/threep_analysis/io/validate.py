@@ -60,7 +60,7 @@ FORCE = frozenset({"claw_drag", "claw_self_pull"})
 FILE_KINDS: dict[str, tuple[str, ...]] = {
     "locomotion": ("xypts", "xyzpts"),
     "stopping": ("xypts", "xyzpts"),
-    "transmission_bench": ("xypts",),
+    "transmission_bench": ("xypts", "xyzpts"),
     "transmission_sweep": ("xypts", "xyzpts"),
     "claw_drag": ("force",),
     "claw_self_pull": ("force",),

@@ -83,6 +83,13 @@ def _local_max_fraction(t: np.ndarray, f: np.ndarray, peak_t: np.ndarray) -> np.
     return (f[i] >= f[i - 1]) & (f[i] >= f[np.minimum(i + 1, t.size - 1)])
 
 
+def _is_3d(g: pd.DataFrame, roles: tuple[str, ...]) -> bool:
+    """Whether a trial's track of ``roles`` has z coordinates (a 3-D xyzpts track; a
+    single-camera bench xypts has none)."""
+    return all(f"{r}_z_mm" in g.columns and bool(np.isfinite(g[f"{r}_z_mm"].to_numpy(float)).any())
+               for r in roles)
+
+
 def _principal_projection(xy: np.ndarray) -> np.ndarray:
     """Positions projected on the principal direction of motion (sign: net displacement
     positive), relative to the first valid sample."""
@@ -140,8 +147,13 @@ def run_transmission(
         li_all, lo_all, g_all, t_all, f_all = [], [], [], [], []
         for trial, g in df.groupby("trial", sort=True):  # per trial
             _known(info, trial, tracks_bench_parquet)
-            inp = _cols(g, "input", tracks_bench_parquet, "x")[:, 0]
-            outp = _cols(g, "output", tracks_bench_parquet, "y")[:, 0]
+            if _is_3d(g, ("input", "output")):  # a 3-D track in mm, in any lab frame:
+                # each point on its own direction of motion (signs: the fit tries all four)
+                inp = _principal_projection(_cols(g, "input", tracks_bench_parquet, "xyz"))
+                outp = _principal_projection(_cols(g, "output", tracks_bench_parquet, "xyz"))
+            else:  # the bench camera's image axes: input along x, output along y
+                inp = _cols(g, "input", tracks_bench_parquet, "x")[:, 0]
+                outp = _cols(g, "output", tracks_bench_parquet, "y")[:, 0]
             ok = np.isfinite(inp) & np.isfinite(outp)
             if ok.sum() < 20:
                 excl.append(excluded(trial, "transmission", f"only {ok.sum()} tracked frames"))
