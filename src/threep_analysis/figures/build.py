@@ -385,9 +385,14 @@ def check_figures(
 
 def check_gap_figures(gap_dir: str | Path, captions_dir: Path | None = CAPTIONS_DIR) -> dict[str, list[str]]:
     """File checks (PNG/PDF/CSV, labels, legend, text, layout) and caption-symbol checks of
-    the gap figures in ``gap_dir``; a gap figure that is absent is reported."""
+    the gap figures in ``gap_dir``; a gap figure that is absent is reported. The
+    placeholders of a report that is ``not_diagnosed`` (``gap.diagnose.
+    write_not_diagnosed``) are not checked: an empty list each."""
     d = Path(gap_dir)
     out: dict[str, list[str]] = {}
+    rep = d / "report.json"
+    if rep.is_file() and (json.loads(rep.read_text()).get("verdict") or {}).get("status") == "not_diagnosed":
+        return {name: [] for name in GAP_REQUIRED_TEXT}
     for name, (labels, legend) in GAP_REQUIRED_TEXT.items():
         p = C.check_figure_files(d / name, labels, legend)
         if captions_dir is not None and (d / f"{name}.png").is_file():
