@@ -50,3 +50,13 @@ def test_extra_columns_reach_the_locomotion_results(tmp_path):
     assert set(got["used"]) <= {"True", "False"}
     notes = out.stage("locomotion")["notes"]
     assert any("extra column 'used' not carried" in n for n in notes), notes
+
+
+def test_extra_columns_reach_the_stopping_fits(tmp_path):
+    raw = _with_extra(tmp_path)
+    out = H.run_stages(raw, tmp_path / "res", n_boot=50)
+    assert out.failed is None, out.stderr
+    got = pd.read_csv(tmp_path / "res" / "friction" / "stopping.csv", dtype=str,
+                      keep_default_na=False)
+    assert list(got["trial"]) == ["stop_tunnel_1"]
+    assert got[list(EXTRA)].to_dict("records") == [EXTRA]

@@ -518,7 +518,8 @@ def run_stopping(
     stop_model_problem`: back-and-forth motion, no rest phase, a misfit beyond the tracking
     noise) is not fitted but listed in ``excluded_trials`` with the reason.
 
-    Writes ``out_dir/stopping.csv`` (:data:`STOPPING_COLUMNS`) and ``out_dir/stopping.json``
+    Writes ``out_dir/stopping.csv`` (:data:`STOPPING_COLUMNS`, then trials.csv's extra
+    columns) and ``out_dir/stopping.json``
     (stage ``stopping``: ``friction.mu_minus``, ``friction.resistive_force_mN``)."""
     out = Path(out_dir)
     ds = load_dataset(dataset_dir, validate=False)
@@ -546,7 +547,9 @@ def run_stopping(
                           "se_decel_mm_s2": r.se_decel_mm_s2, "mu_minus": r.mu_minus,
                           "v0_mm_s": r.v0_mm_s, "t_release_s": r.t_release_s,
                           "t_stop_s": r.t_stop_s, "rmse_mm": r.rmse_mm})
-    write_csv(out / "stopping.csv", pd.DataFrame(stop_rows, columns=STOPPING_COLUMNS))
+    stop_table, notes = _carry_extra_columns(pd.DataFrame(stop_rows, columns=STOPPING_COLUMNS),
+                                             ds.trials.set_index("trial"))
+    write_csv(out / "stopping.csv", stop_table)
     if fits:
         mm = fr.mu_minus_from_trials(fits, mass, n_boot, seed + 1)
         q["friction.mu_minus"] = entry(
@@ -559,7 +562,7 @@ def run_stopping(
             f"mu- m g with m = {mass:g} mg; " + mm.method,
             mm.n_trials,
         )
-    write_stage_json(out / "stopping.json", "stopping", q, excl, [])
+    write_stage_json(out / "stopping.json", "stopping", q, excl, notes)
     return q
 
 
