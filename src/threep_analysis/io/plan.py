@@ -38,8 +38,6 @@ FRICTION_FIGURE_EXPERIMENTS: tuple[str, ...] = ("claw_drag", "claw_self_pull", "
 """The friction figure's three panels: drag trace, self-pull trace, a stopping fit."""
 NO_LOCOMOTION_PRODUCTS: str = "fig7, fig8, fig9, model overlay, viewer, gap diagnosis"
 """The products a dataset without locomotion trials leaves out (one reason for all)."""
-
-
 NO_CLAW_PRODUCTS: str = "fig9, model overlay, gap diagnosis"
 """The products locomotion without claw tracks leaves out (one reason for all)."""
 
