@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pytest
 import reliability_helpers as H
 from workflow_helpers import generate_quick, run_snakemake
 
@@ -175,9 +176,11 @@ def test_a_friction_tests_only_dataset_completes(tmp_path: Path):
     assert (out / "report" / "headline.html").is_file()
 
 
+@pytest.mark.slow
 def test_a_locomotion_only_dataset_at_three_frequencies_completes(tmp_path: Path):
     """Free runs at 3 frequencies (2 trials each), nothing else: no overlay (no bench),
-    every locomotion product built from the trials there are."""
+    every locomotion product built from the trials there are. Slow: the gap diagnosis
+    runs in full (~3 min on the shared 2-core machine)."""
     out, text = _run_partial(tmp_path, lambda df: (df["experiment"] == "locomotion")
                              & (df["setup"] == "free")
                              & df["frequency_hz"].isin(["10", "50", "120"]))
