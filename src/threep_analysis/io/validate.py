@@ -15,7 +15,7 @@ import json
 import math
 import os
 import re
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import cache, lru_cache
@@ -83,7 +83,7 @@ FORCE = frozenset({"claw_drag", "claw_self_pull"})
 FILE_KINDS: dict[str, tuple[str, ...]] = {
     "locomotion": ("xypts", "xyzpts"),
     "stopping": ("xypts", "xyzpts"),
-    "transmission_bench": ("xypts",),
+    "transmission_bench": ("xypts", "xyzpts"),
     "transmission_sweep": ("xypts", "xyzpts"),
     "claw_drag": ("force",),
     "claw_self_pull": ("force",),
@@ -94,9 +94,31 @@ ROLES: dict[str, tuple[str, ...]] = {
     "transmission_bench": ("input", "output"),
     "transmission_sweep": ("output_front", "output_rear"),
 }
+OPTIONAL_ROLES: dict[str, tuple[str, ...]] = {"locomotion": ("claw_front", "claw_rear")}
+"""Roles a point map may leave out, together: locomotion without claw tracks (tracking the
+claws needs ~20 frames per drive cycle) gets body speeds only; the claw-state fit, Fig. 9,
+the model overlay and the gap diagnosis are then not planned (io.plan)."""
+ANY_OF_ROLES: dict[str, tuple[str, ...]] = {"transmission_sweep": ("output_front", "output_rear")}
+"""Roles of which a point map needs at least one: a sweep may track one output (its
+amplitude is then that output's; with both, their mean per trial)."""
 REQUIRED_COLUMNS = ("trial", "experiment", "setup", "frequency_hz", "amplitude", "rate_hz",
                     "file")
 OPTIONAL_COLUMNS = ("calibration", "notes")
+EXTRA_COLUMN_PATTERN = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+"""Name an extra trials.csv column (operator, date, surface, ...) must match to be kept."""
+
+
+def extra_columns(columns: Sequence[str]) -> list[str]:
+    """The extra trials.csv columns among ``columns``, in order: neither required nor
+    optional, a plain name (:data:`EXTRA_COLUMN_PATTERN`) and not close to a known column
+    (``frequency`` or ``rate`` stay errors with a did-you-mean hint: a misspelt column
+    must not pass as an extra one). Extra columns are kept as text and carried into the
+    per-trial results (docs/data-format.md, trials.csv)."""
+    known = REQUIRED_COLUMNS + OPTIONAL_COLUMNS
+    return [c for c in columns if c not in known and EXTRA_COLUMN_PATTERN.match(str(c))
+            and not _suggest(str(c), known)]
+
+
 MIN_SAMPLES_PER_CYCLE = 4.0
 """``rate_hz`` must be at least this many times ``frequency_hz`` to resolve a drive cycle."""
 MAX_MEDIAN_RES_PX = 10.0
@@ -522,11 +544,13 @@ def _check_trials(root: Path, probs: list[Problem], path: Path) -> list[TrialRow
             probs.append(Problem(f, "row 1", f"missing column {c!r}"
                                  + _suggest(c, [x for x in cols if x not in REQUIRED_COLUMNS])))
     allowed = REQUIRED_COLUMNS + OPTIONAL_COLUMNS
+    extra = set(extra_columns(cols))
     for j, c in enumerate(cols):
-        if c not in allowed:
+        if c not in allowed and c not in extra:
             probs.append(Problem(f, f"row 1, column {j + 1}",
-                                 f"unknown column {c!r} (allowed: {', '.join(allowed)})"
-                                 + _suggest(c, allowed)))
+                                 f"unknown column {c!r} (allowed: {', '.join(allowed)}, and "
+                                 "extra columns with a plain name not close to one of "
+                                 "these)" + _suggest(c, allowed)))
         elif cols.index(c) != j:
             probs.append(Problem(f, f"row 1, column {j + 1}", f"duplicate column {c!r}"))
     if len(df) == 0:
@@ -757,10 +781,35 @@ def _check_meta_against_trials(root: Path, meta: dict, rows: list[TrialRow],
             probs.append(Problem(f, f"key points.{exp}", f"missing point map for {exp} (needs "
                                  f"roles {', '.join(ROLES[exp])})"))
             continue
+        optional = OPTIONAL_ROLES.get(exp, ())
+        any_of = ANY_OF_ROLES.get(exp, ())
+        need = [r for r in ROLES[exp] if r not in optional and r not in any_of]
+        if any_of and not any(r in pm for r in any_of):
+            probs.append(Problem(f, f"key points.{exp}", f"the {exp} point map names none of "
+                                 f"{', '.join(any_of)} (needs at least one: a sweep may "
+                                 "track one output)"))
+        names: dict[str, str] = {}
         for role in ROLES[exp]:
+            name = pm.get(role)
+            if isinstance(name, str) and name in names:
+                probs.append(Problem(f, f"key points.{exp}.{role}", f"point {name!r} is "
+                                     f"named for two roles ({names[name]}, {role}); one "
+                                     f"point tracked for {exp}? name it for one role only"))
+            elif isinstance(name, str):
+                names[name] = role
+        for role in need:
             if role not in pm:
                 probs.append(Problem(f, f"key points.{exp}.{role}", f"missing role {role!r} in "
-                                     f"the {exp} point map (needs {', '.join(ROLES[exp])})"))
+                                     f"the {exp} point map (needs {', '.join(need)}"
+                                     + (f"; {' and '.join(optional)} optional, together)"
+                                        if optional else ")")))
+        have = [r for r in optional if r in pm]
+        if have and len(have) < len(optional):
+            lack = [r for r in optional if r not in pm]
+            probs.append(Problem(f, f"key points.{exp}.{lack[0]}", f"missing role {lack[0]!r} "
+                                 f"in the {exp} point map: {' and '.join(optional)} go "
+                                 f"together (give both, or neither for {exp} without claw "
+                                 "tracks)"))
     cams_2d = [r for r in rows if r.usable and r.experiment in ("locomotion", "stopping")
                and file_kind(r.file) == "xypts"]
     cams = _get(meta, "instruments", "cameras")

@@ -83,6 +83,13 @@ def _local_max_fraction(t: np.ndarray, f: np.ndarray, peak_t: np.ndarray) -> np.
     return (f[i] >= f[i - 1]) & (f[i] >= f[np.minimum(i + 1, t.size - 1)])
 
 
+def _is_3d(g: pd.DataFrame, roles: tuple[str, ...]) -> bool:
+    """Whether a trial's track of ``roles`` has z coordinates (a 3-D xyzpts track; a
+    single-camera bench xypts has none)."""
+    return all(f"{r}_z_mm" in g.columns and bool(np.isfinite(g[f"{r}_z_mm"].to_numpy(float)).any())
+               for r in roles)
+
+
 def _principal_projection(xy: np.ndarray) -> np.ndarray:
     """Positions projected on the principal direction of motion (sign: net displacement
     positive), relative to the first valid sample."""
@@ -140,8 +147,13 @@ def run_transmission(
         li_all, lo_all, g_all, t_all, f_all = [], [], [], [], []
         for trial, g in df.groupby("trial", sort=True):  # per trial
             _known(info, trial, tracks_bench_parquet)
-            inp = _cols(g, "input", tracks_bench_parquet, "x")[:, 0]
-            outp = _cols(g, "output", tracks_bench_parquet, "y")[:, 0]
+            if _is_3d(g, ("input", "output")):  # a 3-D track in mm, in any lab frame:
+                # each point on its own direction of motion (signs: the fit tries all four)
+                inp = _principal_projection(_cols(g, "input", tracks_bench_parquet, "xyz"))
+                outp = _principal_projection(_cols(g, "output", tracks_bench_parquet, "xyz"))
+            else:  # the bench camera's image axes: input along x, output along y
+                inp = _cols(g, "input", tracks_bench_parquet, "x")[:, 0]
+                outp = _cols(g, "output", tracks_bench_parquet, "y")[:, 0]
             ok = np.isfinite(inp) & np.isfinite(outp)
             if ok.sum() < 20:
                 excl.append(excluded(trial, "transmission", f"only {ok.sum()} tracked frames"))
@@ -502,8 +514,12 @@ def run_stopping(
 ) -> dict:
     """Stopping tests: a constant-deceleration fit per trial (cruise, then uniform
     deceleration to rest), mu- = mean deceleration / g and the resistive force mu- m g.
+    A trial the model does not describe (:func:`~threep_analysis.measure.friction.
+    stop_model_problem`: back-and-forth motion, no rest phase, a misfit beyond the tracking
+    noise) is not fitted but listed in ``excluded_trials`` with the reason.
 
-    Writes ``out_dir/stopping.csv`` (:data:`STOPPING_COLUMNS`) and ``out_dir/stopping.json``
+    Writes ``out_dir/stopping.csv`` (:data:`STOPPING_COLUMNS`, then trials.csv's extra
+    columns) and ``out_dir/stopping.json``
     (stage ``stopping``: ``friction.mu_minus``, ``friction.resistive_force_mN``)."""
     out = Path(out_dir)
     ds = load_dataset(dataset_dir, validate=False)
@@ -522,16 +538,18 @@ def run_stopping(
         except ValueError as exc:
             excl.append(excluded(tid, "friction", f"stopping fit: {exc}"))
             continue
-        if not (r.t_stop_s < t[np.isfinite(s)][-1]):
-            excl.append(excluded(tid, "friction",
-                                 "stopping: body not at rest before the end of the recording"))
+        problem = fr.stop_model_problem(t, s, r)  # a track the model does not describe
+        if problem is not None:
+            excl.append(excluded(tid, "friction", f"stopping: {problem}"))
             continue
         fits.append(r)
         stop_rows.append({"trial": tid, "decel_mm_s2": r.decel_mm_s2,
                           "se_decel_mm_s2": r.se_decel_mm_s2, "mu_minus": r.mu_minus,
                           "v0_mm_s": r.v0_mm_s, "t_release_s": r.t_release_s,
                           "t_stop_s": r.t_stop_s, "rmse_mm": r.rmse_mm})
-    write_csv(out / "stopping.csv", pd.DataFrame(stop_rows, columns=STOPPING_COLUMNS))
+    stop_table, notes = _carry_extra_columns(pd.DataFrame(stop_rows, columns=STOPPING_COLUMNS),
+                                             ds.trials.set_index("trial"))
+    write_csv(out / "stopping.csv", stop_table)
     if fits:
         mm = fr.mu_minus_from_trials(fits, mass, n_boot, seed + 1)
         q["friction.mu_minus"] = entry(
@@ -544,12 +562,28 @@ def run_stopping(
             f"mu- m g with m = {mass:g} mg; " + mm.method,
             mm.n_trials,
         )
-    write_stage_json(out / "stopping.json", "stopping", q, excl, [])
+    write_stage_json(out / "stopping.json", "stopping", q, excl, notes)
     return q
 
 
 # --------------------------------------------------------------------------------------
 # locomotion
+
+
+def _carry_extra_columns(table: pd.DataFrame, info: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
+    """``table`` (one row per trial) with trials.csv's extra columns (operator, date,
+    surface, ...: :func:`~threep_analysis.io.validate.extra_columns`) appended as text,
+    and notes for an extra column not carried because a result column has its name."""
+    from threep_analysis.io.validate import extra_columns
+
+    notes = []
+    for c in extra_columns([str(x) for x in info.columns]):
+        if c in table.columns:
+            notes.append(f"trials.csv extra column {c!r} not carried into trials.csv: a "
+                         "result column has that name")
+            continue
+        table[c] = [str(info.at[t, c]) if t in info.index else "" for t in table["trial"]]
+    return table, notes
 
 
 def run_locomotion(
@@ -612,6 +646,8 @@ def run_locomotion(
         else pd.DataFrame(columns=loco.KINEMATICS_COLUMNS)
     )
     trials = pd.DataFrame(rows, columns=loco.TRIALS_COLUMNS)
+    trials, carry_notes = _carry_extra_columns(trials, info)
+    notes += carry_notes
     with atomic_path(out / "kinematics.parquet") as tmp:
         kin.to_parquet(tmp, index=False)
     write_csv(out / "trials.csv", trials)
@@ -748,11 +784,18 @@ def run_claws(
             counts[c] = 0
     known = counts[["stick", "forward", "backward"]].sum(axis=1)
     used = trials[trials["used"].astype(bool)].set_index("trial")
+    # no claw state in any used trial: the dataset has no claw tracks (dataset.yaml names
+    # no claw points, or they were never tracked): one note, not one exclusion per trial
+    no_claws = len(used) > 0 and not any(int(known.get(t, 0)) for t in used.index)
+    if no_claws:
+        notes.append("no claw tracks: no used locomotion trial has a claw frame with a known "
+                     "state; claw fractions and the claw-state fit not estimated")
     rows = []
     for tid in used.index:
         n_known = int(known.get(tid, 0))
         if n_known == 0:
-            excl.append(excluded(tid, "claws", "no claw frames with a known state"))
+            if not no_claws:
+                excl.append(excluded(tid, "claws", "no claw frames with a known state"))
             continue
         rows.append(
             {
@@ -835,7 +878,7 @@ def run_claws(
             c["n_trials"], units="1/Hz",
             **{k: v for k, v in c.items() if k not in ("slope_per_hz", "slope_ci95", "n_trials")},
         )
-    else:
+    elif not no_claws:
         notes.append(f"claw fit needs trials at >= {MIN_CLAW_FIT_FREQUENCIES} frequencies")
     write_stage_json(out / "claws.json", "claws", q, excl, notes)
     return q
