@@ -414,6 +414,52 @@ def test_few_dropped_samples_are_accepted_with_a_warning(good, tmp_path, capsys,
                for r in caplog.records)
 
 
+def _repeat_force_rows(root, rows, change_force=False):
+    """Write the rows ``rows`` of the drag trace twice (a DAQ repeating a buffered sample);
+    ``change_force``: the repeat has the same time but another force."""
+    df = pd.read_csv(root / DRAG)
+    rep = df.loc[rows].copy()
+    if change_force:
+        rep["force_mN"] += 1.0
+    pd.concat([df, rep]).sort_index(kind="stable").to_csv(root / DRAG, index=False,
+                                                           float_format="%.9g")
+    return df
+
+
+def test_exactly_repeated_force_rows_are_dropped_with_a_warning(good, tmp_path, capsys, caplog):
+    """Two rows written twice (same time, same values): valid with one warning naming the
+    first repeat; ingest reads the original trace (the repeats dropped)."""
+    orig = _repeat_force_rows(good, [40, 200])
+    probs = validate_dataset(good)
+    assert errors_of(probs) == [], format_report(probs, good)
+    w = [p for p in probs if p.file == DRAG and p.level == "warning"]
+    assert len(w) == 1 and w[0].location == "row 43, column time_s", w
+    assert w[0].message.startswith("2 row(s) repeat the previous row exactly")
+    with caplog.at_level(logging.WARNING):
+        code, err, out = ingest(good, tmp_path, capsys, "forces")
+    assert code == 0, err
+    got = pd.read_parquet(out)
+    drag = got[got["trial"] == "drag_1"].reset_index(drop=True)
+    assert len(drag) == len(orig)
+    assert np.allclose(drag["force_mN"], orig["force_mN"], rtol=1e-8, atol=1e-9)
+
+
+def test_repeated_time_with_another_value_is_refused(good):
+    """Same time, another force: which sample is right cannot be told: refused."""
+    _repeat_force_rows(good, [40], change_force=True)
+    p = [x for x in validate_dataset(good) if x.file == DRAG and x.level == "error"]
+    assert len(p) == 1 and p[0].location == "row 43, column time_s", p
+    assert "time not strictly increasing (duplicated" in p[0].message
+
+
+def test_many_repeated_force_rows_are_refused(good):
+    """More repeats than 1 % of the samples: refused by the time check."""
+    n = len(pd.read_csv(good / DRAG))
+    _repeat_force_rows(good, list(range(10, 10 + n // 50)))
+    p = [x for x in validate_dataset(good) if x.file == DRAG and x.level == "error"]
+    assert len(p) == 1 and "duplicated" in p[0].message, p
+
+
 def test_threep_validate_exits_0_with_a_warning_and_1_with_an_error(good, capsys):
     from threep_analysis.cli import main
 

@@ -101,6 +101,9 @@ def scan_force(
     if n < 2:
         issues.append(Issue("", f"{n} samples; a force trace needs at least 2"))
         return None, issues
+    df, dup_issues = _drop_repeated_rows(df)
+    issues += dup_issues
+    n = len(df)
     t = df["time_s"].to_numpy()
     if not np.all(np.isfinite(t)):
         i, k = _first_and_count(~np.isfinite(t))
@@ -144,6 +147,33 @@ def scan_force(
                                 f"{rating_mN:g} mN (overload; {k} samples)"))
     errors = [i for i in issues if not i.warning]
     return (None if errors else df), issues
+
+
+def _drop_repeated_rows(df: pd.DataFrame) -> tuple[pd.DataFrame, list[Issue]]:
+    """Rows that repeat the previous row exactly (same time and same values: a DAQ that
+    wrote a buffered sample twice) are dropped, with a warning, when they are at most
+    :data:`MAX_UNEVEN_FRACTION` of the samples. More, or a repeated time with other values,
+    are left for the time check to refuse (which of two samples is right cannot be told).
+    The drop counts with the gaps: the row after a dropped repeat is one interval on."""
+    t = df["time_s"].to_numpy()
+    same_t = np.diff(t) == 0
+    if not same_t.any():
+        return df, []
+    vals = df.to_numpy()
+    same_row = same_t & np.all((vals[1:] == vals[:-1]) | (np.isnan(vals[1:]) & np.isnan(vals[:-1])),
+                               axis=1)
+    if not np.array_equal(same_row, same_t):
+        return df, []  # a repeated time with different values: refused by the time check
+    k = int(same_row.sum())
+    if k > MAX_UNEVEN_FRACTION * len(df):
+        return df, []  # too many: refused by the time check ("duplicated")
+    i = int(np.flatnonzero(same_row)[0])
+    keep = np.concatenate([[True], ~same_row])
+    return df.loc[keep].reset_index(drop=True), [Issue(
+        f"row {i + 3}, column time_s", f"{k} row(s) repeat the previous row exactly (same "
+        f"time and values; first at "
+        f"t = {t[i + 1]:.9g} s): dropped (at most {MAX_UNEVEN_FRACTION:.0%} of samples)",
+        warning=True)]
 
 
 def _step_issues(dt: np.ndarray, nominal: float, n: int) -> list[Issue]:
