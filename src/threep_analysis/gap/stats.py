@@ -147,7 +147,8 @@ def rmse_closure(loco_heldout: pd.DataFrame, pred_before: np.ndarray, pred_after
                  noise: tuple[float, float] | None = None) -> dict:
     """Held-out speed-vs-frequency RMSE (mm/s, over condition means) before and after, the
     closed fraction 1 - after/before, and its 95 % CI by bootstrap over held-out trials
-    within conditions (predictions held fixed).
+    within conditions (predictions held fixed), and the same bootstrap's 95 % CI of the
+    after RMSE (``after_ci95``: how much of the gap remains).
 
     With ``noise`` = (s0, r) of the trial-noise model (sigma^2 = s0^2 + (r v)^2) also the
     noise-corrected RMSE sqrt(max(MSE - mean(sigma^2 / n), 0)): an estimate of the RMSE
@@ -176,16 +177,18 @@ def rmse_closure(loco_heldout: pd.DataFrame, pred_before: np.ndarray, pred_after
     b, a = metric(y)
     rng = np.random.default_rng(seed)
     idx_by_g = [np.flatnonzero(gid == g) for g in range(ng)]
-    fr, frc = [], []
+    fr, frc, af, afc = [], [], [], []
     for _ in range(n_boot):
         take = np.concatenate([rng.choice(ix, ix.size) for ix in idx_by_g])
         yy = np.empty_like(y)
         yy[np.concatenate(idx_by_g)] = y[take]
         bb, aa = metric(yy)
         fr.append(1.0 - aa / bb if bb > 0 else np.nan)
+        af.append(aa)
         if noise is not None:
             bb, aa = metric(yy, True)
             frc.append(1.0 - aa / bb if bb > 0 else np.nan)
+            afc.append(aa)
 
     def ci95(x):
         x = np.asarray(x, float)
@@ -196,10 +199,12 @@ def rmse_closure(loco_heldout: pd.DataFrame, pred_before: np.ndarray, pred_after
     if noise is not None:
         bc, ac = metric(y, True)
         extra = {"noise_corrected": {
-            "before": bc, "after": ac, "closed_fraction": (1.0 - ac / bc) if bc > 0 else 0.0,
+            "before": bc, "after": ac, "after_ci95": ci95(afc),
+            "closed_fraction": (1.0 - ac / bc) if bc > 0 else 0.0,
             "closed_fraction_ci95": ci95(frc),
             "method": "sqrt(max(MSE - mean(sigma^2/n), 0)) with the fitted trial-noise model"}}
-    return {"before": b, "after": a, "closed_fraction": (1.0 - a / b) if b > 0 else 0.0,
+    return {"before": b, "after": a, "after_ci95": ci95(af),
+            "closed_fraction": (1.0 - a / b) if b > 0 else 0.0,
             "closed_fraction_ci95": ci95(fr), "units": "mm/s", **extra,
             "method": "RMSE over held-out conditions of condition-mean speed vs prediction; CI: "
                       f"bootstrap over held-out trials within conditions ({n_boot} resamples)"}
