@@ -113,10 +113,10 @@ def run_one(index: int, seed: int, work_dir: PathLike, n_boot_test: int = DEFAUL
     rep = diagnose(res, raw, res / "gap", n_boot_test=n_boot_test, figures=False)
     t_diag = time.perf_counter() - t0 - t_gen - t_meas
     v = rep["verdict"]
-    true_set = sorted(cause)
-    pred_set = sorted(v["effects"]) if v["status"] == "explained" else []
-    true_status = "no_gap" if not cause else "explained"
-    correct = (v["status"] == true_status) and (pred_set == true_set)
+    true_set = sorted(e for e in cause if e in LIBRARY)
+    outside = sorted(e for e in cause if e not in LIBRARY)
+    pred_set = sorted(v["effects"])
+    correct = score_verdict(v, cause)
     loc_err = None
     import json
 
@@ -133,13 +133,39 @@ def run_one(index: int, seed: int, work_dir: PathLike, n_boot_test: int = DEFAUL
     if on_stage is not None:
         on_stage("diagnosed")
     return {"index": index, "dataset": name, "cause": cause, "true_effects": true_set,
+            "true_out_of_library": outside,
             "status": v["status"], "predicted_effects": pred_set,
+            "residual_significant": bool((v.get("residual") or {}).get("significant")),
             "selected": {k: s["selected"] for k, s in rep["subsystems"].items()},
             "correct": bool(correct), "resonance_f0_error_hz": loc_err,
             "bands": bands, "no_effect_speed_bands": no_effect_bands,
             "closed_fraction": rep["gap"]["closed_fraction"],
             "timing_s": {"generate": round(t_gen, 1), "measure": round(t_meas, 1),
                          "diagnose": round(t_diag, 1), "band_truth": round(t_band, 1)}}
+
+
+def score_verdict(verdict: dict, cause: dict[str, float]) -> bool:
+    """Whether a verdict is right for a hidden cause (effect -> strength; names not in the
+    library are out-of-library effects, which no candidate models).
+
+    - no effect: ``no_gap`` and no effect named;
+    - library effects only: ``explained`` or ``partially_explained`` (the effects were
+      found; the candidates' forms may leave a significant residual) and ``effects`` is
+      exactly the hidden set;
+    - library + out-of-library: ``partially_explained``, ``effects`` exactly the hidden
+      library effects, and a significant residual (``verdict.residual.significant``);
+    - out-of-library only: ``unexplained``, nothing named, a significant residual."""
+    lib = sorted(e for e in cause if e in LIBRARY)
+    outside = [e for e in cause if e not in LIBRARY]
+    status, effects = verdict["status"], sorted(verdict["effects"])
+    located = bool((verdict.get("residual") or {}).get("significant"))
+    if not cause:
+        return status == "no_gap" and not effects
+    if not outside:
+        return status in ("explained", "partially_explained") and effects == lib
+    if lib:
+        return status == "partially_explained" and effects == lib and located
+    return status == "unexplained" and not effects and located
 
 
 def true_bands(dataset_seed: int, preset: str, effects: dict[str, float], cause: dict[str, float],
@@ -300,7 +326,12 @@ def aggregate(results: list[dict]) -> dict:
     missed while its co-effect was found counts as ``none``. A perfect benchmark is
     therefore diagonal, and every row sums to at least its number of datasets.
 
-    ``accuracy`` scores the verdict (status and effects, as the issue's target).
+    ``accuracy`` scores the verdict (:func:`score_verdict`: status and effects, as the
+    issue's target); ``n_correct_partially_explained`` counts the correct verdicts that
+    are ``partially_explained`` and ``accuracy_explained_only`` the accuracy when a
+    library-only cause must be ``explained`` (a residual left by a library effect's form
+    then counts as a miss). Datasets with an out-of-library effect form their own
+    confusion row ``out_of_library`` and are not no-effect datasets.
     ``selection_accuracy`` scores only which effects the selection chose over all
     subsystems (``selected``), whether or not the final model then passed the absolute
     test: it separates "the wrong mechanism" from "the right mechanism, whose candidate
@@ -314,12 +345,18 @@ def aggregate(results: list[dict]) -> dict:
     sel_acc = float(np.mean(sel_ok)) if sel_ok else None
     unexpl_right = sum(ok for r, ok in zip(with_sel, sel_ok, strict=True)
                        if r["status"] == "unexplained")
-    none = [r for r in results if not r["true_effects"]]
+    def outside(r: dict) -> bool:
+        return bool(r.get("true_out_of_library"))
+
+    none = [r for r in results if not r["true_effects"] and not outside(r)]
     false_attr = float(np.mean([bool(r["predicted_effects"]) for r in none])) if none else None
-    labels = ["none", *EFFECT_NAMES]
+    n_partial = sum(bool(r["correct"]) and r["status"] == "partially_explained" for r in results)
+    strict = [bool(r["correct"]) and not (r["status"] == "partially_explained" and not outside(r))
+              for r in results]
+    labels = ["none", *EFFECT_NAMES] + (["out_of_library"] if any(map(outside, results)) else [])
     conf = {t: {p: 0 for p in [*labels, "unexplained"]} for t in labels}
     for r in results:
-        ts = r["true_effects"] or ["none"]
+        ts = (r["true_effects"] + (["out_of_library"] if outside(r) else [])) or ["none"]
         ps = r["predicted_effects"] or (["unexplained"] if r["status"] == "unexplained" else ["none"])
         for t in ts:
             # a correctly diagnosed co-effect of a two-effect cause is not a confusion of t;
@@ -337,7 +374,9 @@ def aggregate(results: list[dict]) -> dict:
     nb = [r["no_effect_speed_bands"] for r in none if r.get("no_effect_speed_bands") is not None]
     band_loc["no_effect_speed_band_rate"] = float(np.mean(nb)) if nb else None
     cl = [r["closed_fraction"] for r in results if r["true_effects"]]
-    return {"n": n, "accuracy": acc, "false_attribution_rate_no_effect": false_attr,
+    return {"n": n, "accuracy": acc, "n_correct_partially_explained": int(n_partial),
+            "accuracy_explained_only": float(np.mean(strict)) if n else float("nan"),
+            "false_attribution_rate_no_effect": false_attr,
             "n_no_effect": len(none), "confusion": conf,
             "selection_accuracy": sel_acc, "n_selection": len(with_sel),
             "n_unexplained_with_right_selection": int(unexpl_right),
