@@ -150,7 +150,8 @@ def test_diagnose_end_to_end_writes_report(quick_results, tmp_path, fast_stochas
     raw, res = quick_results
     rep = diagnose(res, raw, tmp_path / "gap", n_boot_test=5)
     data = json.loads((tmp_path / "gap" / "report.json").read_text())
-    assert data["verdict"]["status"] in ("no_gap", "explained", "unexplained")
+    v = data["verdict"]
+    assert v["status"] in ("no_gap", "explained", "partially_explained", "unexplained")
     assert set(data["subsystems"]) == {"transmission", "locomotion"}
     for s in data["subsystems"].values():
         assert "gap" in s and "candidates" in s
@@ -162,8 +163,31 @@ def test_diagnose_end_to_end_writes_report(quick_results, tmp_path, fast_stochas
     ratio = tr["candidates"]["transmission_compliance"]["params"]["transmission_compliance"]
     assert 0.45 < ratio["effective_length_ratio"] < 0.75
     assert (tmp_path / "gap" / "residual_map.png").is_file()
-    if data["verdict"]["status"] != "explained":
-        assert data["verdict"]["effects"] == []
+    # effects are listed exactly when something was found, and are the subsystems' own
+    assert (v["effects"] == []) is (v["status"] in ("no_gap", "unexplained"))
+    assert sorted(v["effects"]) == sorted(e for s in data["subsystems"].values() for e in s["effects"])
+    # the residual: significance is the final model's absolute test, per subsystem
+    res = v["residual"]["per_subsystem"]
+    assert set(res) == {"transmission", "locomotion"}
+    for k, r in res.items():
+        p_final = data["subsystems"][k]["final"]["test"]["p_value"]
+        assert r["significant"] is (p_final <= data["alpha"])
+    assert v["residual"]["significant"] is any(r["significant"] for r in res.values())
+    lr = res["locomotion"]
+    nc = data["gap"]["noise_corrected"]
+    assert lr["noise_corrected_rmse_mm_s"] == pytest.approx(nc["after"])
+    lo, hi = lr["noise_corrected_rmse_mm_s_ci95"]
+    assert lo <= hi
+    assert {c["setup"] for c in lr["where"]["speed_vs_frequency"]} == set(
+        c["setup"] for c in data["where"]["speed_vs_frequency"]["conditions"])
+    shift = v["parameter_shift"]
+    pg = data["subsystems"]["locomotion"]["parameter_gap"]
+    for k, q in shift["parameters"].items():
+        assert q["ratio_recalibrated_to_paper"] == pytest.approx(
+            pg["recalibrated_params"][k] / pg["paper_default_params"][k])
+    assert shift["only_explanation"] is (shift["significant"]
+                                         and data["subsystems"]["locomotion"]["status"] == "no_gap")
+    assert v["status"].split("_")[-1] in v["summary"].lower().replace(" ", "_")
     assert rep["gap"]["before"] >= 0
     # the held-out table holds the scored predictions: it reproduces the reported RMSE
     h = pd.read_csv(tmp_path / "gap" / "heldout_speeds.csv")
@@ -397,6 +421,30 @@ def test_aggregate_separates_selection_from_verdict():
     assert aggregate(legacy)["selection_accuracy"] is None
 
 
+def test_score_verdict_means_the_right_thing_for_each_kind_of_cause():
+    """Library-only causes need exactly their effects (explained or partially explained);
+    a library + out-of-library cause needs partially_explained with exactly the library
+    effects and a significant residual; an out-of-library cause alone needs unexplained
+    with nothing named and a significant residual; no effect needs no_gap."""
+    from threep_analysis.gap.benchmark import score_verdict
+
+    def v(status, effects, sig=True):
+        return {"status": status, "effects": effects, "residual": {"significant": sig}}
+
+    lib, out = {"claw_slip": 1.0}, {"claw_slip": 1.0, "speed_drift": 1.0}
+    assert score_verdict(v("no_gap", [], False), {})
+    assert not score_verdict(v("explained", ["claw_slip"]), {})
+    assert score_verdict(v("explained", ["claw_slip"]), lib)
+    assert score_verdict(v("partially_explained", ["claw_slip"]), lib)
+    assert not score_verdict(v("partially_explained", ["claw_slip", "wall_contact"]), lib)
+    assert not score_verdict(v("unexplained", []), lib)
+    assert score_verdict(v("partially_explained", ["claw_slip"]), out)
+    assert not score_verdict(v("explained", ["claw_slip"], False), out)  # the residual missed
+    assert not score_verdict(v("partially_explained", ["claw_slip"], False), out)
+    assert score_verdict(v("unexplained", []), {"speed_drift": 1.0})
+    assert not score_verdict(v("partially_explained", ["claw_slip"]), {"speed_drift": 1.0})
+
+
 def test_wall_evidence_supports_contradicts_or_is_inconclusive():
     from threep_analysis.gap.diagnose import _evidence
 
@@ -535,7 +583,7 @@ class _StubModel:
         return float(np.sqrt(self._s["T"]))
 
 
-def _run_select(table: dict, p: dict):
+def _run_select(table: dict, p: dict, supports: dict | None = None):
     from types import SimpleNamespace
 
     from threep_analysis.gap.diagnose import _select
@@ -545,8 +593,44 @@ def _run_select(table: dict, p: dict):
                    lambda effs, warm=None: models[tuple(sorted(effs))],
                    lambda m: {"p_value": p[next(k for k, v in models.items() if v is m)],
                               "replicate_sd": 0.1},
-                   lambda name, base, params: {"supports": True, "gate": False,
+                   lambda name, base, params: {"supports": (supports or {}).get(name, True),
+                                               "gate": False,
                                                "observable": f"{name}'s observable"})
+
+
+@pytest.mark.parametrize(("supports_a", "status"), [(True, "partially_explained"),
+                                                    (None, "unexplained")])
+def test_an_evidenced_effect_that_improves_held_out_is_named_when_a_residual_remains(
+        supports_a, status):
+    """'a' lowers the held-out T a lot but the final model still fails the absolute test:
+    with 'a' supported by its own evidence the verdict is partially_explained and names
+    it; without that support nothing is established, the verdict is unexplained and the
+    effect is kept only as selected."""
+    table = {(): (200.0, 200.0), ("a",): (60.0, 60.0), ("b",): (198.0, 198.0),
+             ("a", "b"): (59.0, 59.0)}
+    p = {(): 0.05, ("a",): 0.05, ("b",): 0.05, ("a", "b"): 0.05}
+    sel = _run_select(table, p, {"a": supports_a, "b": None})
+    assert sel["selected"] == ["a"] and sel["status"] == status
+    att = sel["attribution"]["a"]
+    assert att["improves_heldout"] and att["heldout_chi2_gain"] == pytest.approx(140.0)
+    assert att["established"] is (supports_a is True)
+    assert sel["effects"] == (["a"] if supports_a else [])
+
+
+def test_status_rules():
+    from threep_analysis.gap.diagnose import ALPHA, combine_statuses, subsystem_status
+
+    fail, ok = ALPHA, 0.5
+    assert subsystem_status(ok, ok, [], []) == "no_gap"
+    assert subsystem_status(fail, fail, [], []) == "unexplained"
+    assert subsystem_status(fail, ok, ["a"], []) == "explained"
+    assert subsystem_status(fail, fail, ["a", "b"], ["b"]) == "partially_explained"
+    assert subsystem_status(fail, fail, ["a"], []) == "unexplained"
+    assert combine_statuses(["no_gap", "no_gap"], []) == "no_gap"
+    assert combine_statuses(["explained", "no_gap"], ["a"]) == "explained"
+    assert combine_statuses(["explained", "unexplained"], ["a"]) == "partially_explained"
+    assert combine_statuses(["partially_explained", "no_gap"], ["a"]) == "partially_explained"
+    assert combine_statuses(["no_gap", "unexplained"], []) == "unexplained"
 
 
 def test_selection_gain_rule_uses_the_chi_square_scale():

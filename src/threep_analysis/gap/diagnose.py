@@ -280,21 +280,7 @@ def _where(obs: Observations, lm: LocomotionModel, tm: TransmissionModel | None)
     significant conditions / bands / phases (|z| > 1.96 where z = residual / sqrt(se^2 +
     (tol * prediction)^2))."""
     out: dict = {}
-    rows = []
-    tol = lm.tolerance_rel
-    cond = sim.condition_means(obs.loco)
-    p = lm.predict_conditions(cond, obs.geometry)
-    s0, r = lm.noise_
-    se = np.sqrt((s0**2 + (r * p) ** 2) / cond["n"].to_numpy(float))
-    z = (cond["mean"].to_numpy(float) - p) / np.sqrt(se**2 + (tol * p) ** 2)
-    cond = cond.assign(pred=p, resid=cond["mean"] - p, se=se, z=z)
-    sp = []
-    for (setup, amp), g in cond.groupby(["setup", "amplitude"], sort=True):
-        bands = gst.significant_bands(g["frequency_hz"], g["z"])
-        sp.append({"setup": setup, "amplitude": float(amp), "bands_hz": bands,
-                   "max_abs_resid_mm_s": float(np.max(np.abs(g["resid"])))})
-        rows += [{"observable": f"speed {setup} a={amp:g}", "frequency_hz": f, "z": zz}
-                 for f, zz in zip(g["frequency_hz"], g["z"], strict=True)]
+    cond, sp, rows = _speed_where(obs, lm)
     out["speed_vs_frequency"] = {"observable": "locomotion/trials.csv mean_speed_mm_s (condition means)",
                                  "conditions": sp, "residuals": cond.to_dict("records")}
     # vertical oscillation: the sim has no vertical mode; reference = linear trend in f
@@ -359,34 +345,68 @@ def _where(obs: Observations, lm: LocomotionModel, tm: TransmissionModel | None)
                           "(normalized by the trial mean, aligned to |sin|; tolerance 0.1 of the mean)",
             "gait_phases_significant": phases,
             "note": "stroke phase 0 = minimum of the |sin| reference (claw reversal)"}
-    # transmission
     if tm is not None:
-        tr_out = {}
-        if obs.bench is not None and not obs.bench.empty:
-            bp, _ = tm.predict(obs)
-            res = obs.bench["output_mm"].to_numpy(float) - bp
-            sb, _ = tm._sig()
-            bins = pd.qcut(obs.bench["input_mm"], 5, duplicates="drop")
-            g = pd.DataFrame({"res": res, "b": bins}).groupby("b", observed=True)["res"].mean()
-            tr_out["bench_output"] = {
-                "observable": "transmission/bench.csv output_mm vs eq. 3 (rigid link)",
-                "rmse_mm": float(np.sqrt(np.mean(res**2))),
-                "significant": bool(np.sqrt(np.mean(res**2)) > 1.96 * sb),
-                "mean_residual_by_input_quintile_mm": [float(x) for x in g.to_numpy()]}
-        if obs.sweep is not None and not obs.sweep.empty:
-            _, spp = tm.predict(obs)
-            res = obs.sweep["amplitude_mm"].to_numpy(float) - spp
-            _, ss = tm._sig()
-            zz = res / ss
-            tr_out["sweep_amplitude"] = {
-                "observable": "transmission/sweep.csv amplitude_mm vs the rigid link (flat)",
-                "bands_hz": gst.significant_bands(obs.sweep["frequency_hz"], zz),
-                "max_abs_resid_mm": float(np.max(np.abs(res)))}
-            rows += [{"observable": "sweep amplitude", "frequency_hz": ff, "z": x}
-                     for ff, x in zip(obs.sweep["frequency_hz"], zz, strict=True)]
-        out["transmission"] = tr_out
+        out["transmission"], tr_rows = _transmission_where(obs, tm)
+        rows += tr_rows
     out["_map"] = rows
     return out
+
+
+def _speed_where(obs: Observations, lm: LocomotionModel) -> tuple[pd.DataFrame, list[dict], list[dict]]:
+    """Condition-mean speed residuals of a fitted locomotion model at every condition
+    (train and held-out): z = residual / sqrt(se^2 + (tol * prediction)^2), se from the
+    fitted trial-noise model and, for a claw-slip model, the sampling error of its measured
+    slip-probability inputs (``LocomotionModel.input_sd``; 0 otherwise). Returns the
+    condition table (with ``pred, resid, se, z``), per setup and amplitude the significant
+    bands (|z| > 1.96) and the residual-map rows."""
+    tol = lm.tolerance_rel
+    cond = sim.condition_means(obs.loco)
+    p = lm.predict_conditions(cond, obs.geometry)
+    s0, r = lm.noise_
+    se = np.sqrt((s0**2 + (r * p) ** 2) / cond["n"].to_numpy(float) + lm.input_sd(cond, obs.geometry) ** 2)
+    z = (cond["mean"].to_numpy(float) - p) / np.sqrt(se**2 + (tol * p) ** 2)
+    cond = cond.assign(pred=p, resid=cond["mean"] - p, se=se, z=z)
+    sp, rows = [], []
+    for (setup, amp), g in cond.groupby(["setup", "amplitude"], sort=True):
+        bands = gst.significant_bands(g["frequency_hz"], g["z"])
+        sp.append({"setup": setup, "amplitude": float(amp), "bands_hz": bands,
+                   "max_abs_resid_mm_s": float(np.max(np.abs(g["resid"])))})
+        rows += [{"observable": f"speed {setup} a={amp:g}", "frequency_hz": f, "z": zz}
+                 for f, zz in zip(g["frequency_hz"], g["z"], strict=True)]
+    return cond, sp, rows
+
+
+def _transmission_where(obs: Observations, tm: TransmissionModel,
+                        against: tuple[str, str] = ("eq. 3 (rigid link)", "the rigid link (flat)"),
+                        ) -> tuple[dict, list[dict]]:
+    """Residuals of a fitted transmission model: bench output by input quintile (and
+    whether its RMSE exceeds 1.96 noise sd), sweep amplitude bands (|z| > 1.96).
+    ``against`` names the model in the bench and sweep observables' labels."""
+    tr_out: dict = {}
+    rows: list[dict] = []
+    if obs.bench is not None and not obs.bench.empty:
+        bp, _ = tm.predict(obs)
+        res = obs.bench["output_mm"].to_numpy(float) - bp
+        sb, _ = tm._sig()
+        bins = pd.qcut(obs.bench["input_mm"], 5, duplicates="drop")
+        g = pd.DataFrame({"res": res, "b": bins}).groupby("b", observed=True)["res"].mean()
+        tr_out["bench_output"] = {
+            "observable": f"transmission/bench.csv output_mm vs {against[0]}",
+            "rmse_mm": float(np.sqrt(np.mean(res**2))),
+            "significant": bool(np.sqrt(np.mean(res**2)) > 1.96 * sb),
+            "mean_residual_by_input_quintile_mm": [float(x) for x in g.to_numpy()]}
+    if obs.sweep is not None and not obs.sweep.empty:
+        _, spp = tm.predict(obs)
+        res = obs.sweep["amplitude_mm"].to_numpy(float) - spp
+        _, ss = tm._sig()
+        zz = res / ss
+        tr_out["sweep_amplitude"] = {
+            "observable": f"transmission/sweep.csv amplitude_mm vs {against[1]}",
+            "bands_hz": gst.significant_bands(obs.sweep["frequency_hz"], zz),
+            "max_abs_resid_mm": float(np.max(np.abs(res)))}
+        rows += [{"observable": "sweep amplitude", "frequency_hz": ff, "z": x}
+                 for ff, x in zip(obs.sweep["frequency_hz"], zz, strict=True)]
+    return tr_out, rows
 
 
 # --------------------------------------------------------------------------------------
@@ -444,10 +464,11 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
             steps.append({"tried": name, "heldout_T": s["T"], "accepted": False, "reason": why})
             break
         chosen = chosen + (name,)
+        before = cur_stat
         cur, cur_stat = m, s
         cur_test = test_fn(m)
         steps.append({"added": name, "heldout_T": s["T"], "p_value": cur_test["p_value"],
-                      "accepted": True})
+                      "accepted": True, **_heldout_change(before, s)})
     zero_cost: list[str] = []  # reported on their own observable, not part of the final model
     # an effect whose independent observable contradicts the sim (the sim predicts none of
     # it: equal tunnel/free speeds, no trial scatter, speed-independent stopping
@@ -476,7 +497,8 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
         if own_gap and not fits_speeds:  # the effect is there, its fitted speed cost is not
             zero_cost.append(name)
             steps.append({"added": name, "heldout_T": cur_stat["T"], "p_value": cur_test["p_value"],
-                          "accepted": True, "reason": own + "its fitted speed cost is contradicted "
+                          "accepted": True, **_heldout_change(cur_stat, cur_stat),
+                          "reason": own + "its fitted speed cost is contradicted "
                           f"by the held-out speeds (T {s['T']:.1f} vs {cur_stat['T']:.1f}): "
                           "reported with zero speed cost"})
         elif not own_gap and change is not None and change < MIN_EFFECT_SIZE:
@@ -485,10 +507,11 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
                                     f"the predicted speeds by only {100 * change:.2f} %"})
         elif fits_speeds:
             chosen = key
+            before = cur_stat
             cur, cur_stat = m, s
             cur_test = test_fn(m)
             steps.append({"added": name, "heldout_T": s["T"], "p_value": cur_test["p_value"],
-                          "accepted": True, "reason": (
+                          "accepted": True, **_heldout_change(before, s), "reason": (
                               own + f"fitted speed change {100 * (change or 0.0):.2f} %" if own_gap
                               else f"independent observable: {ev.get('observable')}")})
         else:
@@ -497,12 +520,21 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
     for name in candidates:  # per-candidate absolute tests
         per[name]["test"] = test_fn(fitted_models[(name,)]) if (name,) != chosen else cur_test
     named = list(chosen) + zero_cost
-    if test0["p_value"] > ALPHA and not named:
-        status = "no_gap"
-    elif cur_test["p_value"] > ALPHA and named:
-        status = "explained"
-    else:
-        status = "unexplained"
+    attribution = {}
+    for name in named:
+        step = next(st for st in steps if st.get("added") == name)
+        sup = per[name]["evidence"].get("supports")
+        attribution[name] = {
+            "own_evidence_supports": sup,
+            "heldout_T_before": step["heldout_T_before"], "heldout_T_after": step["heldout_T"],
+            "heldout_chi2_gain": step["heldout_chi2_gain"],
+            "improves_heldout": step["improves_heldout"],
+            "established": bool(sup is True and step["improves_heldout"]),
+            "route": ("own observable, reported at zero speed cost" if name in zero_cost else
+                      "forward selection on the held-out statistic"
+                      if "reason" not in step else "own observable, held-out data do not contradict")}
+    status = subsystem_status(test0["p_value"], cur_test["p_value"], named,
+                              [n for n in named if attribution[n]["established"]])
     # share of the gap closed by each chosen effect (sequential, in order of selection)
     shares = {}
     prev = st0["T"]
@@ -511,11 +543,57 @@ def _select(subsystem: str, candidates: tuple[str, ...], split: Split, fit_fn, t
         shares[name] = (prev - T_i) / st0["T"] if st0["T"] > 0 else 0.0
         prev = T_i
     shares.update({name: 0.0 for name in zero_cost})
-    return {"status": status, "effects": named if status == "explained" else [],
-            "selected": named, "reported_at_zero_speed_cost": zero_cost, "baseline": {"heldout": st0, "test": test0, "params": base.params_},
+    return {"status": status,
+            "effects": named if status in ("explained", "partially_explained") else [],
+            "selected": named, "attribution": attribution,
+            "reported_at_zero_speed_cost": zero_cost, "baseline": {"heldout": st0, "test": test0, "params": base.params_},
             "final": {"heldout": cur_stat, "test": cur_test, "params": cur.params_},
             "candidates": per, "selection_steps": steps,
             "share_of_statistic_closed": shares, "_models": (base, cur)}
+
+
+def _heldout_change(before: dict, after: dict) -> dict:
+    """How adding an effect changed the held-out statistic: T before, the chi-square gain
+    and whether the gain passes forward selection's own rule (chi-square gain >
+    ``MIN_CHI2_GAIN`` and T lowered by >= ``MIN_REL_IMPROVEMENT``): ``improves_heldout``."""
+    gain = float(before["chi2"] - after["chi2"])
+    return {"heldout_T_before": float(before["T"]), "heldout_chi2_gain": gain,
+            "improves_heldout": bool(gain > MIN_CHI2_GAIN
+                                     and before["T"] - after["T"] >= MIN_REL_IMPROVEMENT * before["T"])}
+
+
+STATUSES: tuple[str, ...] = ("no_gap", "explained", "partially_explained", "unexplained")
+"""The verdict statuses (docs/gap.md, "Verdict")."""
+
+
+def subsystem_status(p_baseline: float, p_final: float, named: list[str],
+                     established: list[str]) -> str:
+    """Status of one subsystem from its absolute tests and its named effects.
+
+    ``no_gap``: nothing named and the recalibrated sim passes the absolute test
+    (p > ``ALPHA``). ``explained``: effects named and the final model (sim + named effects)
+    passes. ``partially_explained``: the final model fails, but at least one named effect
+    is *established*: supported by its own evidence test and improving the held-out
+    statistic by forward selection's rule (:func:`_heldout_change`). ``unexplained``: a gap
+    that no named effect both evidences and improves (or nothing named)."""
+    if not named:
+        return "no_gap" if p_baseline > ALPHA else "unexplained"
+    if p_final > ALPHA:
+        return "explained"
+    return "partially_explained" if established else "unexplained"
+
+
+def combine_statuses(statuses: list[str], effects: list[str]) -> str:
+    """Overall status from the subsystems' statuses and the union of their effects:
+    ``no_gap`` if every subsystem has none; ``explained`` if effects are named and every
+    subsystem is ``no_gap`` or ``explained``; ``partially_explained`` if effects are named
+    and some subsystem keeps a significant residual (``partially_explained`` or
+    ``unexplained``); ``unexplained`` if nothing is named and some subsystem has a gap."""
+    if all(s == "no_gap" for s in statuses):
+        return "no_gap"
+    if not effects:
+        return "unexplained"
+    return "explained" if all(s in ("no_gap", "explained") for s in statuses) else "partially_explained"
 
 
 def design_notes(n_frequencies: int, n_heldout: int) -> list[str]:
@@ -658,6 +736,7 @@ def diagnose(results_dir: PathLike, raw_dir: PathLike, out_dir: PathLike, *,
                               "heldout_rmse_mm_s_paper_default": par["before"],
                               "heldout_rmse_mm_s_recalibrated": par["after"],
                               "closed_by_recalibration": par["closed_fraction"],
+                              "closed_by_recalibration_ci95": par["closed_fraction_ci95"],
                               "observable": "locomotion/trials.csv mean_speed_mm_s"}
     sel_l["structural_gap"] = {"heldout_rmse_mm_s": gap_l["before"],
                                "observable": "locomotion/trials.csv mean_speed_mm_s"}
@@ -669,16 +748,19 @@ def diagnose(results_dir: PathLike, raw_dir: PathLike, out_dir: PathLike, *,
     report["where"] = where
     # ---- verdict
     subs = report["subsystems"]
-    statuses = [s["status"] for s in subs.values()]
-    if all(s == "no_gap" for s in statuses):
-        status = "no_gap"
-    elif any(s == "unexplained" for s in statuses):
-        status = "unexplained"
-    else:
-        status = "explained"
-    effs = [e for s in subs.values() for e in s["effects"]] if status == "explained" else []
+    effs = [e for s in subs.values() for e in s["effects"]]
+    status = combine_statuses([s["status"] for s in subs.values()], effs)
+    per_res = {"locomotion": _locomotion_residual(obs, split, sel_l, lm_final, where)}
+    if has_tr:
+        per_res = {"transmission": _transmission_residual(obs, subs["transmission"], tm_final),
+                   **per_res}
+    shift = _parameter_shift(sel_l, lm_final)
     report["verdict"] = {"status": status, "effects": effs,
                          "per_subsystem": {k: v["status"] for k, v in subs.items()},
+                         "residual": {"significant": any(r["significant"] for r in per_res.values()),
+                                      "per_subsystem": per_res},
+                         "parameter_shift": shift,
+                         "summary": _summary(status, subs, per_res, shift),
                          "claims": _claims(report)}
     report["gap"] = {k: v for k, v in gap_l.items()}
     report["notes"] += gap_notes(sel_l["effects"], gap_l["before"], gap_l["after"])
@@ -697,6 +779,148 @@ def diagnose(results_dir: PathLike, raw_dir: PathLike, out_dir: PathLike, *,
     # byte-identical between runs
     report["timing_s"] = round(time.perf_counter() - t0, 1)
     return report
+
+
+OTHER_OBSERVABLES: dict[str, str] = {"vertical_oscillation": "body_resonance",
+                                     "claw_backward_fraction": "claw_slip"}
+"""Observables of ``report.where`` (residuals of the recalibrated sim) and the library
+effect that models each; the velocity waveform is modelled by none."""
+
+
+def _locomotion_residual(obs: Observations, split: Split, sel: dict, final: LocomotionModel,
+                         where: dict) -> dict:
+    """What the final locomotion model (recalibrated sim + named effects) leaves: the
+    absolute test (significance), the held-out RMSE raw and noise-corrected with their
+    bootstrap CIs and the fraction of the structural gap that remains, the speed bands of
+    the final model's residuals (every condition, |z| > 1.96 as in ``where``) and the
+    other observables of ``where`` whose gap no named effect models."""
+    test, gap = sel["final"]["test"], sel["gap"]
+    nc = gap.get("noise_corrected") or {}
+    cond, bands, _ = _speed_where(obs, final)
+    key = ["setup", "amplitude", "frequency_hz"]
+    held = sim.condition_means(split.heldout.loco)[key].merge(cond[key + ["z"]], on=key)
+    ci = nc.get("closed_fraction_ci95") or [None, None]
+    other = {}
+    for name, effect in OTHER_OBSERVABLES.items():
+        w = where.get(name) or {}
+        if w.get("bands_hz"):
+            other[name] = {"bands_hz": w["bands_hz"],
+                           "modelled_by": effect if effect in sel["effects"] else None}
+    wf = where.get("velocity_waveform") or {}
+    if wf.get("gait_phases_significant"):
+        other["velocity_waveform"] = {"gait_phases_significant": wf["gait_phases_significant"],
+                                      "modelled_by": None,
+                                      "note": "against the recalibrated sim's waveform; no library "
+                                              "effect models the waveform"}
+    return {"significant": bool(test["p_value"] <= ALPHA), "absolute_test_p": test["p_value"],
+            "absolute_test_n_boot": test.get("n_boot"),
+            "p_strict_upper_bound": test.get("p_value_strict_upper_bound"),
+            "heldout_T": sel["final"]["heldout"]["T"],
+            "rmse_mm_s": gap["after"], "rmse_mm_s_ci95": gap.get("after_ci95"),
+            "noise_corrected_rmse_mm_s": nc.get("after"),
+            "noise_corrected_rmse_mm_s_ci95": nc.get("after_ci95"),
+            "noise_corrected_rmse_mm_s_before_effects": nc.get("before"),
+            "fraction_of_gap_remaining": (nc["after"] / nc["before"]) if nc and nc["before"] > 0 else None,
+            "fraction_of_gap_remaining_ci95": ([None if c is None else 1.0 - c for c in ci[::-1]]
+                                               if nc and nc["before"] > 0 else [None, None]),
+            "where": {"speed_vs_frequency": bands,
+                      "heldout_conditions": int(len(held)),
+                      "heldout_conditions_beyond_1_96": int(np.sum(np.abs(held["z"]) > 1.96)),
+                      "other_observables": other},
+            "method": "final model = recalibrated sim + named effects; significance = its "
+                      "absolute test on held-out data (p <= alpha); RMSE over held-out condition "
+                      "means, noise-corrected sqrt(max(MSE - mean(sigma^2/n), 0)), CIs by bootstrap "
+                      "over held-out trials; fraction remaining = noise-corrected RMSE after / "
+                      "before the effects; bands: |z| > 1.96 of the final model at every condition"}
+
+
+def _transmission_residual(obs: Observations, sel: dict, final: TransmissionModel) -> dict:
+    """What the final transmission model leaves: its absolute test, the held-out bench and
+    sweep RMSE before and after the named effects, and where (bench quintiles, sweep bands)."""
+    test, gap = sel["final"]["test"], sel["gap"]
+    label = "eq. 3" + "".join(f" + {e}" for e in sel["effects"]) if sel["effects"] else "eq. 3 (rigid link)"
+    where, _ = _transmission_where(obs, final, (label, label))
+    before, after = gap.get("before"), gap.get("after")
+    frac = (after / before if before and np.isfinite(before) and after is not None
+            and np.isfinite(after) else None)
+    return {"significant": bool(test["p_value"] <= ALPHA), "absolute_test_p": test["p_value"],
+            "absolute_test_n_boot": test.get("n_boot"),
+            "p_strict_upper_bound": test.get("p_value_strict_upper_bound"),
+            "heldout_T": sel["final"]["heldout"]["T"],
+            "bench_rmse_mm": after, "bench_rmse_mm_before_effects": before,
+            "fraction_of_gap_remaining": frac,
+            "sweep_rmse_mm": gap.get("sweep_rmse_mm_after"),
+            "sweep_rmse_mm_before_effects": gap.get("sweep_rmse_mm_before"), "where": where,
+            "note": "bench measurement noise << the gap: no CI (see the absolute test)"}
+
+
+def _parameter_shift(sel: dict, final: LocomotionModel) -> dict:
+    """How far recalibration moved the sim's own parameters: paper default ->
+    recalibrated (train fit of the plain sim) -> final (fitted with the named effects),
+    as values and ratios, with the held-out RMSE of the paper-parameter sim against the
+    recalibrated one. ``significant``: the closure by recalibration has a 95 % CI above 0
+    (the paper's parameters miss the held-out speeds); ``only_explanation``: significant
+    and the locomotion subsystem is ``no_gap``, i.e. a parameter shift is all that the
+    diagnosis found."""
+    pg = sel["parameter_gap"]
+    paper, rec, fin = pg["paper_default_params"], pg["recalibrated_params"], final.params_["sim"]
+    params = {k: {"paper": float(paper[k]), "recalibrated": float(rec[k]), "final": float(fin[k]),
+                  "ratio_recalibrated_to_paper": float(rec[k] / paper[k]) if paper[k] else None,
+                  "ratio_final_to_recalibrated": float(fin[k] / rec[k]) if rec[k] else None}
+              for k in paper}
+    ci = pg.get("closed_by_recalibration_ci95") or [None, None]
+    sig = ci[0] is not None and ci[0] > 0
+    return {"parameters": params,
+            "heldout_rmse_mm_s_paper_default": pg["heldout_rmse_mm_s_paper_default"],
+            "heldout_rmse_mm_s_recalibrated": pg["heldout_rmse_mm_s_recalibrated"],
+            "closed_by_recalibration": pg["closed_by_recalibration"],
+            "closed_by_recalibration_ci95": ci, "significant": bool(sig),
+            "only_explanation": bool(sig and sel["status"] == "no_gap")}
+
+
+def _fmt(x, spec: str = ".3g") -> str:
+    return "n/a" if x is None or not np.isfinite(x) else format(float(x), spec)
+
+
+def _summary(status: str, subs: dict, residual: dict, shift: dict) -> str:
+    """The verdict in one paragraph: what was found, how much remains and where."""
+    parts = []
+    found = [f"{', '.join(s['effects'])} ({k})" for k, s in subs.items() if s["effects"]]
+    parts.append({"no_gap": "No gap beyond noise and the declared tolerance",
+                  "explained": "Explained",
+                  "partially_explained": "Partially explained",
+                  "unexplained": "Unexplained: a significant gap that no library effect both "
+                                 "evidences and improves"}[status]
+                 + (f": found {'; '.join(found)}" if found else "") + ".")
+    for k, r in residual.items():
+        p = f"absolute test p = {_fmt(r['absolute_test_p'], '.3f')}"
+        if k == "locomotion":
+            amount = (f"noise-corrected held-out RMSE {_fmt(r['noise_corrected_rmse_mm_s'])} mm/s "
+                      f"(95 % CI {_fmt((r['noise_corrected_rmse_mm_s_ci95'] or [None])[0])}-"
+                      f"{_fmt((r['noise_corrected_rmse_mm_s_ci95'] or [None, None])[1])}), "
+                      f"{_fmt(100 * r['fraction_of_gap_remaining'] if r['fraction_of_gap_remaining'] is not None else None, '.0f')} % "
+                      "of the recalibrated sim's")
+            bands = [f"{c['setup']} @ {c['amplitude']:g}: "
+                     + ", ".join(f"{b[0]:g}" if b[0] == b[1] else f"{b[0]:g}-{b[1]:g}" for b in c["bands_hz"]) + " Hz"
+                     for c in r["where"]["speed_vs_frequency"] if c["bands_hz"]]
+            other = [n for n, o in r["where"]["other_observables"].items() if o["modelled_by"] is None]
+            loc = (("; condition means beyond |z| 1.96 at " + "; ".join(bands)) if bands
+                   else "; no condition mean beyond |z| 1.96") + (
+                f"; unmodelled gaps in {', '.join(other)}" if other else "")
+        else:
+            amount = (f"held-out bench RMSE {_fmt(r['bench_rmse_mm'])} mm "
+                      f"(from {_fmt(r['bench_rmse_mm_before_effects'])})")
+            loc = ""
+        sig = "a significant residual remains" if r["significant"] else "the residual is not significant"
+        parts.append(f"{k}: {sig} ({p}): {amount}{loc}.")
+    if shift["significant"]:
+        moved = ", ".join(f"{n} x{_fmt(v['ratio_recalibrated_to_paper'])}"
+                          for n, v in shift["parameters"].items())
+        parts.append(("The only explanation is a parameter shift: " if shift["only_explanation"]
+                      else "Recalibration moved the sim's parameters: ")
+                     + f"{moved} from the paper's (held-out RMSE {_fmt(shift['heldout_rmse_mm_s_paper_default'])}"
+                     f" -> {_fmt(shift['heldout_rmse_mm_s_recalibrated'])} mm/s).")
+    return " ".join(parts)
 
 
 def _claims(report: dict) -> list[str]:
