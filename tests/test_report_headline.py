@@ -230,7 +230,21 @@ def test_lab_truth_that_differs_from_the_paper_is_named() -> None:
 def test_front_page_blocks_gap_verdict_and_overlay_fit(tmp_path: Path, capsys) -> None:
     """The gap verdict (any status, effects, closure, residual bands) and the overlay fit
     with CIs and an at-bound flag are written above the table; bounds from params.json."""
-    gap = {"verdict": {"status": "partially_explained", "effects": ["claw_slip"]},
+    residual = {"significant": True, "absolute_test_p": 0.05,
+                "noise_corrected_rmse_mm_s": 12.5, "noise_corrected_rmse_mm_s_ci95": [9.0, 16.0],
+                "fraction_of_gap_remaining": 0.4, "fraction_of_gap_remaining_ci95": [0.3, 0.5],
+                "where": {"speed_vs_frequency": [{"setup": "free", "amplitude": 1.0,
+                                                  "bands_hz": [[190.0, 250.0]]}],
+                          "other_observables": {"velocity_waveform": {
+                              "gait_phases_significant": [[0.1, 0.15]], "modelled_by": None}}}}
+    shift = {"parameters": {"gamma": {"paper": 1.0, "recalibrated": 2.0, "final": 1.5,
+                                      "ratio_recalibrated_to_paper": 2.0}},
+             "heldout_rmse_mm_s_paper_default": 200.0, "heldout_rmse_mm_s_recalibrated": 40.0,
+             "significant": True, "only_explanation": False}
+    gap = {"verdict": {"status": "partially_explained", "effects": ["claw_slip"],
+                       "summary": "Partially explained: found claw_slip (locomotion).",
+                       "residual": {"significant": True, "per_subsystem": {"locomotion": residual}},
+                       "parameter_shift": shift},
            "gap": {"before": 40.0, "after": 20.0, "closed_fraction": 0.5, "units": "mm/s",
                    "metric": "held-out RMSE (mm/s)"},
            "subsystems": {"locomotion": {"status": "partially_explained", "effects": ["claw_slip"],
@@ -263,6 +277,14 @@ def test_front_page_blocks_gap_verdict_and_overlay_fit(tmp_path: Path, capsys) -
         page.index('class="headline"')
     assert page.count("partially_explained") == 2 and "claw_slip (70 %)" in page
     assert "closed 50 % (95 % CI 40 %&#8211;60 %)" in page
+    # the residual: significance, how much (noise-corrected, CI), where; the parameter shift
+    assert "Partially explained: found claw_slip (locomotion)." in page
+    assert "significant (absolute test p = 0.05)" in page
+    assert "noise-corrected held-out RMSE 12.5 mm/s (95 % CI [9, 16])" in page
+    assert "40 % of the gap remains (95 % CI 30 %&#8211;50 %)" in page
+    assert "free @ 1: 190&#8211;250 Hz" in page
+    assert "velocity_waveform: gait phases 0.1 (modelled by no named effect)" in page
+    assert "&#215;2" in page and "(significant)" in page
     assert "tunnel @ 1: 30&#8211;100 Hz" in page and "bands 50 Hz" in page
     assert "[150, 170]" in page and "[0.5, 0.7]" in page and "[8e+05, 1e+06]" in page
     assert page.count("AT ITS UPPER BOUND 0.7") == 1  # from params.json's bounds

@@ -118,6 +118,59 @@ def _closure(gap: Mapping[str, Any]) -> str:
     return text
 
 
+def _residual_item(name: str, r: Mapping[str, Any]) -> str:
+    """One subsystem's residual: significance, how much (noise-corrected, CI) and where."""
+    sig = r.get("significant")
+    bits = [("significant" if sig else "not significant" if sig is not None else "significance unknown")
+            + f" (absolute test p = {_f(r.get('absolute_test_p'))})"]
+    if "noise_corrected_rmse_mm_s" in r:
+        bits.append(f"noise-corrected held-out RMSE {_f(r.get('noise_corrected_rmse_mm_s'))} mm/s "
+                    f"(95 % CI {_ci_text(r.get('noise_corrected_rmse_mm_s_ci95'))})")
+    if "bench_rmse_mm" in r:
+        bits.append(f"held-out bench RMSE {_f(r.get('bench_rmse_mm_before_effects'))} \u2192 "
+                    f"{_f(r.get('bench_rmse_mm'))} mm")
+    if r.get("fraction_of_gap_remaining") is not None:
+        ci = r.get("fraction_of_gap_remaining_ci95")
+        ci_t = (f" (95 % CI {_pct(ci[0])}\u2013{_pct(ci[1])})"
+                if isinstance(ci, list) and len(ci) == 2 and None not in ci else "")
+        bits.append(f"{_pct(r['fraction_of_gap_remaining'])} of the gap remains{ci_t}")
+    where = r.get("where") if isinstance(r.get("where"), Mapping) else {}
+    for cond in where.get("speed_vs_frequency") or []:
+        if isinstance(cond, Mapping) and cond.get("bands_hz"):
+            bits.append(f"{cond.get('setup', '?')} @ {_f(cond.get('amplitude'))}: {_bands(cond['bands_hz'])}")
+    for obs, o in (where.get("other_observables") or {}).items():
+        if isinstance(o, Mapping):
+            loc = (_bands(o["bands_hz"]) if "bands_hz" in o else
+                   "gait phases " + ", ".join(_f(p[0]) for p in o.get("gait_phases_significant") or []))
+            by = o.get("modelled_by")
+            bits.append(f"{obs}: {loc} ({'modelled by ' + str(by) if by else 'modelled by no named effect'})")
+    for sub, val in where.items():
+        if isinstance(val, Mapping) and "bands_hz" in val and val["bands_hz"]:
+            bits.append(f"{sub}: {_bands(val['bands_hz'])}")
+        elif isinstance(val, Mapping) and val.get("significant") is True:
+            bits.append(f"{sub}: significant")
+    return f"<li>{_esc(name)}: {_esc('; '.join(bits))}</li>"
+
+
+def _shift_table(shift: Mapping[str, Any]) -> str:
+    """How far recalibration moved the sim's parameters (paper -> recalibrated -> final)."""
+    rows = []
+    for k, v in shift["parameters"].items():
+        if isinstance(v, Mapping):
+            sym = OVERLAY_LABELS.get(k, (k, ""))[0]
+            rows.append(f"<tr><td>{_esc(sym)}</td><td>{_f(v.get('paper'))}</td>"
+                        f"<td>{_f(v.get('recalibrated'))}</td><td>{_f(v.get('final'))}</td>"
+                        f"<td>\u00d7{_f(v.get('ratio_recalibrated_to_paper'))}</td></tr>")
+    head = ("Recalibration of the sim's own parameters"
+            + (" \u2014 the only explanation found" if shift.get("only_explanation") else "")
+            + f": held-out RMSE {_f(shift.get('heldout_rmse_mm_s_paper_default'))} mm/s with the "
+            f"paper's parameters, {_f(shift.get('heldout_rmse_mm_s_recalibrated'))} mm/s recalibrated"
+            + (" (significant)" if shift.get("significant") else " (not significant)") + ".")
+    return (f"<p>{_esc(head)}</p><table class=\"gap\"><thead><tr><th>parameter</th><th>paper</th>"
+            "<th>recalibrated</th><th>final (with effects)</th><th>recalibrated / paper</th>"
+            "</tr></thead><tbody>" + "".join(rows) + "</tbody></table>")
+
+
 def render_gap_html(report: Mapping[str, Any]) -> str:
     """The gap diagnosis verdict as an HTML fragment (see the module docstring)."""
     verdict = report.get("verdict") if isinstance(report.get("verdict"), Mapping) else {}
@@ -129,6 +182,17 @@ def render_gap_html(report: Mapping[str, Any]) -> str:
         lines.append(" &middot; effects named: "
                      + (_esc(", ".join(map(str, effects))) if effects else "none"))
     lines.append("</p>")
+    if verdict.get("summary"):
+        lines.append(f'<p class="summary">{_esc(verdict["summary"])}</p>')
+    residual = verdict.get("residual") if isinstance(verdict.get("residual"), Mapping) else {}
+    per_res = residual.get("per_subsystem") if isinstance(residual.get("per_subsystem"), Mapping) else {}
+    if per_res:
+        lines.append("<p>What remains after the named effects:</p><ul>"
+                     + "".join(_residual_item(k, r) for k, r in per_res.items()
+                               if isinstance(r, Mapping)) + "</ul>")
+    shift = verdict.get("parameter_shift")
+    if isinstance(shift, Mapping) and isinstance(shift.get("parameters"), Mapping):
+        lines.append(_shift_table(shift))
     subs = report.get("subsystems") if isinstance(report.get("subsystems"), Mapping) else {}
     if subs:
         lines.append('<table class="gap"><thead><tr><th>subsystem</th><th>status</th>'
