@@ -185,6 +185,7 @@ def test_diagnose_end_to_end_writes_report(quick_results, tmp_path, fast_stochas
     for k, q in shift["parameters"].items():
         assert q["ratio_recalibrated_to_paper"] == pytest.approx(
             pg["recalibrated_params"][k] / pg["paper_default_params"][k])
+    assert shift["independent_checks"]["braking_vs_stopping"]["n_trials"] >= 2
     assert shift["only_explanation"] is (shift["significant"]
                                          and data["subsystems"]["locomotion"]["status"] == "no_gap")
     assert v["status"].split("_")[-1] in v["summary"].lower().replace(" ", "_")
@@ -443,6 +444,23 @@ def test_score_verdict_means_the_right_thing_for_each_kind_of_cause():
     assert not score_verdict(v("partially_explained", ["claw_slip"], False), out)
     assert score_verdict(v("unexplained", []), {"speed_drift": 1.0})
     assert not score_verdict(v("partially_explained", ["claw_slip"]), {"speed_drift": 1.0})
+
+
+def test_braking_bound_is_checked_against_the_stopping_tests():
+    from threep_analysis.gap.diagnose import _braking_check
+
+    obs = _loco_obs(lambda d: d["frequency_hz"].to_numpy())
+    assert _braking_check(obs, {"recalibrated": {"a_plus_mm_s2": 3000.0, "gamma": 2.0}}) is None
+    st = pd.DataFrame({"trial": ["s1", "s2", "s3"], "v0_mm_s": [90.0, 160.0, 230.0],
+                       "decel_mm_s2": [3200.0, 3300.0, 3400.0], "se_decel_mm_s2": [10.0, 10.0, 10.0]})
+    obs = Observations("s", GEO, obs.loco, stopping=st)
+    br = _braking_check(obs, {"recalibrated": {"a_plus_mm_s2": 3000.0, "gamma": 2.0},
+                              "final": {"a_plus_mm_s2": 6600.0, "gamma": 0.5}})
+    assert br["measured_mm_s2"] == pytest.approx(3300.0)
+    assert br["measured_se_mm_s2"] == pytest.approx(100.0 / np.sqrt(3))  # trial scatter > fit se
+    assert br["recalibrated_mm_s2"] == pytest.approx(6000.0)
+    assert br["ratio_recalibrated_to_measured"] == pytest.approx(6000.0 / 3300.0)
+    assert br["ratio_final_to_measured"] == pytest.approx(1.0)
 
 
 def test_wall_evidence_supports_contradicts_or_is_inconclusive():

@@ -240,7 +240,10 @@ def test_front_page_blocks_gap_verdict_and_overlay_fit(tmp_path: Path, capsys) -
     shift = {"parameters": {"gamma": {"paper": 1.0, "recalibrated": 2.0, "final": 1.5,
                                       "ratio_recalibrated_to_paper": 2.0}},
              "heldout_rmse_mm_s_paper_default": 200.0, "heldout_rmse_mm_s_recalibrated": 40.0,
-             "significant": True, "only_explanation": False}
+             "significant": True, "only_explanation": False,
+             "independent_checks": {"braking_vs_stopping": {
+                 "paper_mm_s2": 7.9e5, "recalibrated_mm_s2": 6000.0, "final_mm_s2": 4000.0,
+                 "measured_mm_s2": 3300.0, "measured_se_mm_s2": 40.0}}}
     gap = {"verdict": {"status": "partially_explained", "effects": ["claw_slip"],
                        "summary": "Partially explained: found claw_slip (locomotion).",
                        "residual": {"significant": True, "per_subsystem": {"locomotion": residual}},
@@ -282,7 +285,8 @@ def test_front_page_blocks_gap_verdict_and_overlay_fit(tmp_path: Path, capsys) -
     assert "significant (absolute test p = 0.05)" in page
     assert "noise-corrected held-out RMSE 12.5 mm/s (95 % CI [9, 16])" in page
     assert "40 % of the gap remains (95 % CI 30 %&#8211;50 %)" in page
-    assert "free @ 1: 190&#8211;250 Hz" in page
+    assert "speed free @ 1: 190&#8211;250 Hz" in page
+    assert "stopping tests: 3300 &#177; 40" in page
     assert "velocity_waveform: gait phases 0.1 (modelled by no named effect)" in page
     assert "&#215;2" in page and "(significant)" in page
     assert "tunnel @ 1: 30&#8211;100 Hz" in page and "bands 50 Hz" in page

@@ -754,7 +754,7 @@ def diagnose(results_dir: PathLike, raw_dir: PathLike, out_dir: PathLike, *,
     if has_tr:
         per_res = {"transmission": _transmission_residual(obs, subs["transmission"], tm_final),
                    **per_res}
-    shift = _parameter_shift(sel_l, lm_final)
+    shift = _parameter_shift(sel_l, lm_final, obs)
     report["verdict"] = {"status": status, "effects": effs,
                          "per_subsystem": {k: v["status"] for k, v in subs.items()},
                          "residual": {"significant": any(r["significant"] for r in per_res.values()),
@@ -854,14 +854,39 @@ def _transmission_residual(obs: Observations, sel: dict, final: TransmissionMode
             "note": "bench measurement noise << the gap: no CI (see the absolute test)"}
 
 
-def _parameter_shift(sel: dict, final: LocomotionModel) -> dict:
+def _braking_check(obs: Observations, params: dict[str, dict[str, float]]) -> dict | None:
+    """The sim's braking bound gamma * F+max/m (the deceleration when both claws slide
+    forward, eq. 14) against the dataset's independent stopping tests (the unactuated
+    robot sliding to rest on its claws), for each parameter set in ``params`` (name ->
+    {a_plus_mm_s2, gamma}). None without stopping tests. The measured value is the mean
+    deceleration over the stopping trials, its se the larger of the trial-to-trial
+    standard error and the fits' pooled se."""
+    st = obs.stopping
+    if st is None or st.empty:
+        return None
+    d = st["decel_mm_s2"].to_numpy(float)
+    se_fit = float(np.sqrt(np.mean(st["se_decel_mm_s2"].to_numpy(float) ** 2)) / np.sqrt(d.size))
+    se = max(float(np.std(d, ddof=1) / np.sqrt(d.size)) if d.size > 1 else 0.0, se_fit)
+    m = float(np.mean(d))
+    out = {"observable": "friction/stopping.csv decel_mm_s2 (mean over stopping trials) vs the "
+                         "sim's braking bound gamma * F+max/m", "measured_mm_s2": m,
+           "measured_se_mm_s2": se, "n_trials": int(d.size)}
+    for k, q in params.items():
+        b = float(q["gamma"] * q["a_plus_mm_s2"])
+        out[f"{k}_mm_s2"] = b
+        out[f"ratio_{k}_to_measured"] = b / m if m > 0 else None
+    return out
+
+
+def _parameter_shift(sel: dict, final: LocomotionModel, obs: Observations) -> dict:
     """How far recalibration moved the sim's own parameters: paper default ->
     recalibrated (train fit of the plain sim) -> final (fitted with the named effects),
     as values and ratios, with the held-out RMSE of the paper-parameter sim against the
     recalibrated one. ``significant``: the closure by recalibration has a 95 % CI above 0
     (the paper's parameters miss the held-out speeds); ``only_explanation``: significant
     and the locomotion subsystem is ``no_gap``, i.e. a parameter shift is all that the
-    diagnosis found."""
+    diagnosis found. ``independent_checks``: the braking bound of each parameter set
+    against the stopping tests (:func:`_braking_check`; reported, not a gate)."""
     pg = sel["parameter_gap"]
     paper, rec, fin = pg["paper_default_params"], pg["recalibrated_params"], final.params_["sim"]
     params = {k: {"paper": float(paper[k]), "recalibrated": float(rec[k]), "final": float(fin[k]),
@@ -875,7 +900,9 @@ def _parameter_shift(sel: dict, final: LocomotionModel) -> dict:
             "heldout_rmse_mm_s_recalibrated": pg["heldout_rmse_mm_s_recalibrated"],
             "closed_by_recalibration": pg["closed_by_recalibration"],
             "closed_by_recalibration_ci95": ci, "significant": bool(sig),
-            "only_explanation": bool(sig and sel["status"] == "no_gap")}
+            "only_explanation": bool(sig and sel["status"] == "no_gap"),
+            "independent_checks": {"braking_vs_stopping": _braking_check(
+                obs, {"paper": paper, "recalibrated": rec, "final": fin})}}
 
 
 def _fmt(x, spec: str = ".3g") -> str:
@@ -920,6 +947,11 @@ def _summary(status: str, subs: dict, residual: dict, shift: dict) -> str:
                       else "Recalibration moved the sim's parameters: ")
                      + f"{moved} from the paper's (held-out RMSE {_fmt(shift['heldout_rmse_mm_s_paper_default'])}"
                      f" -> {_fmt(shift['heldout_rmse_mm_s_recalibrated'])} mm/s).")
+        br = (shift.get("independent_checks") or {}).get("braking_vs_stopping")
+        if br:
+            parts.append(f"Its braking bound gamma F+max/m is {_fmt(br['recalibrated_mm_s2'])} mm/s^2 "
+                         f"(x{_fmt(br['ratio_recalibrated_to_measured'])} the stopping tests' "
+                         f"{_fmt(br['measured_mm_s2'])} +- {_fmt(br['measured_se_mm_s2'], '.2g')}).")
     return " ".join(parts)
 
 

@@ -137,7 +137,8 @@ def _residual_item(name: str, r: Mapping[str, Any]) -> str:
     where = r.get("where") if isinstance(r.get("where"), Mapping) else {}
     for cond in where.get("speed_vs_frequency") or []:
         if isinstance(cond, Mapping) and cond.get("bands_hz"):
-            bits.append(f"{cond.get('setup', '?')} @ {_f(cond.get('amplitude'))}: {_bands(cond['bands_hz'])}")
+            bits.append(f"speed {cond.get('setup', '?')} @ {_f(cond.get('amplitude'))}: "
+                        f"{_bands(cond['bands_hz'])}")
     for obs, o in (where.get("other_observables") or {}).items():
         if isinstance(o, Mapping):
             loc = (_bands(o["bands_hz"]) if "bands_hz" in o else
@@ -161,6 +162,13 @@ def _shift_table(shift: Mapping[str, Any]) -> str:
             rows.append(f"<tr><td>{_esc(sym)}</td><td>{_f(v.get('paper'))}</td>"
                         f"<td>{_f(v.get('recalibrated'))}</td><td>{_f(v.get('final'))}</td>"
                         f"<td>\u00d7{_f(v.get('ratio_recalibrated_to_paper'))}</td></tr>")
+    checks = shift.get("independent_checks") if isinstance(shift.get("independent_checks"), Mapping) else {}
+    br = checks.get("braking_vs_stopping")
+    if isinstance(br, Mapping):
+        rows.append(f"<tr><td>\u03b3 F+max/m (braking, mm/s\u00b2)</td><td>{_f(br.get('paper_mm_s2'))}</td>"
+                    f"<td>{_f(br.get('recalibrated_mm_s2'))}</td><td>{_f(br.get('final_mm_s2'))}</td>"
+                    f"<td>stopping tests: {_f(br.get('measured_mm_s2'))} \u00b1 "
+                    f"{_f(br.get('measured_se_mm_s2'))}</td></tr>")
     head = ("Recalibration of the sim's own parameters"
             + (" \u2014 the only explanation found" if shift.get("only_explanation") else "")
             + f": held-out RMSE {_f(shift.get('heldout_rmse_mm_s_paper_default'))} mm/s with the "
