@@ -835,3 +835,59 @@ def test_results_folder_that_cannot_be_made_is_a_clear_error(tmp_path, tiny):
     assert r.returncode == 1 and "Traceback" not in text and "localrule" not in text
     assert (f"results folder {res_root / 'tiny'}: Not a directory: {res_root / 'tiny'}; "
             "results_dir must be a folder you can write to") in text, text[-2000:]
+
+
+def test_atomic_write_refuses_non_regular_files_and_writes_through_symlinks(tmp_path):
+    """A FIFO, a socket or a folder at an output's name is never replaced (WriteError
+    naming the path and what it is, nothing written); a symlink is written through: its
+    target gets the new content, the link stays a link (red-team 1.1-1.3)."""
+    import errno
+    import socket
+
+    from threep_analysis.atomic import WriteError, write_text
+
+    fifo = tmp_path / "out.json"
+    os.mkfifo(fifo)
+    with pytest.raises(WriteError) as ei:
+        write_text(fifo, "x")
+    assert str(ei.value) == (f"{fifo}: is a FIFO, not a regular file; not replaced, nothing "
+                             "was written. Give the name of a regular file (or a new name) "
+                             "as the output")
+    assert ei.value.path == fifo and ei.value.errno == errno.EEXIST
+    folder = tmp_path / "dir.json"
+    folder.mkdir()
+    with pytest.raises(WriteError, match=r"dir\.json: is a folder, not a regular file"):
+        write_text(folder, "x")
+    sock_path = tmp_path / "s.json"
+    with socket.socket(socket.AF_UNIX) as sock:
+        sock.bind(str(sock_path))
+        with pytest.raises(WriteError, match=r"s\.json: is a socket, not a regular file"):
+            write_text(sock_path, "x")
+    link_to_fifo = tmp_path / "lf.json"
+    link_to_fifo.symlink_to(fifo)
+    with pytest.raises(WriteError, match=rf"lf\.json: is a symlink to {re.escape(str(fifo))}, "
+                       "which is a FIFO, not a regular file"):
+        write_text(link_to_fifo, "x")
+    assert fifo.is_fifo() and folder.is_dir() and sock_path.is_socket()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dir.json", "lf.json", "out.json",
+                                                          "s.json"]  # no temporary left
+
+    other = tmp_path / "elsewhere"
+    other.mkdir()
+    target = other / "real.json"
+    target.write_text("old\n")
+    link = tmp_path / "link.json"
+    link.symlink_to(target)
+    write_text(link, "new\n")
+    assert link.is_symlink() and target.read_text() == "new\n"
+    assert sorted(p.name for p in other.iterdir()) == ["real.json"]
+    dangling = tmp_path / "dangling.json"
+    dangling.symlink_to(other / "new.json")
+    write_text(dangling, "made\n")
+    assert dangling.is_symlink() and (other / "new.json").read_text() == "made\n"
+    nowhere = tmp_path / "nowhere.json"
+    nowhere.symlink_to(tmp_path / "missing" / "x.json")
+    with pytest.raises(WriteError, match=r"nowhere\.json: is a symlink to .*missing/x\.json, "
+                       "whose folder does not exist"):
+        write_text(nowhere, "x")
+    assert not (tmp_path / "missing").exists()

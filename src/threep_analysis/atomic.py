@@ -11,6 +11,13 @@ writing (SIGKILL, power loss) leaves its hidden temporary, named
 ``.<stem>.<8 random characters>.tmp<suffix>`` (:data:`TEMP_NAME`); the workflow removes
 those at the start of the next run (:func:`clean_temporaries`, called under the results
 folder's run lock, see ``threep_analysis.runlock``).
+
+Only a regular file (or nothing) is replaced. A device, FIFO, socket or folder at the
+output's name is refused with a :class:`WriteError` saying what it is, before anything
+is written; a symlink is written through: its final target (a regular file, or a missing
+name in an existing folder) is replaced atomically by a temporary in the target's own
+folder, so the link keeps pointing at the new content (a link to a non-regular file is
+refused like that file, and a link whose target's folder is missing is refused).
 """
 
 from __future__ import annotations
@@ -21,6 +28,7 @@ import json
 import math
 import os
 import re
+import stat
 import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -44,13 +52,19 @@ class WriteError(OSError):
     Raised by :func:`atomic_path` after it removed its temporary: nothing partial is left
     under the output's name (an older complete file there is untouched)."""
 
-    def __init__(self, path: str | os.PathLike, cause: OSError, tmp: Path | None = None):
+    def __init__(self, path: str | os.PathLike, cause: OSError, tmp: Path | None = None,
+                 refused: str | None = None):
         super().__init__(cause.errno, cause.strerror or str(cause))
         self.path = Path(path)
         self.cause = cause
         self.tmp = tmp
+        self.refused = refused
+        """Why the output's name was not written at all (e.g. ``is a FIFO``), or None."""
 
     def __str__(self) -> str:
+        if self.refused is not None:
+            return (f"{self.path}: {self.refused}; not replaced, nothing was written. Give "
+                    "the name of a regular file (or a new name) as the output")
         c = self.cause
         reason = c.strerror or str(c) or type(c).__name__
         if c.errno in errno.errorcode:
@@ -71,27 +85,75 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     extension, like matplotlib, still work). On error the temporary is removed and
     nothing appears under ``path``; an ``OSError`` (while creating the folder or the
     temporary, writing, or renaming) is raised as :class:`WriteError` naming ``path``.
+
+    Only a regular file is replaced: a folder, device, FIFO or socket at ``path`` is
+    refused before anything is written (:class:`WriteError` with ``refused`` saying what
+    it is); a symlink is written through (its target is replaced, from a temporary in the
+    target's folder; see the module docstring).
     """
-    final = Path(path)
-    sfx = final.suffix if suffix is None else suffix
+    named = Path(path)
+    final = _target(named)
+    sfx = named.suffix if suffix is None else suffix
     try:
-        final.parent.mkdir(parents=True, exist_ok=True)
+        if final == named:
+            final.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{final.stem}.", suffix=f".tmp{sfx}",
                                    dir=final.parent)
         os.close(fd)
     except OSError as exc:
-        raise WriteError(final, exc) from exc
+        if final != named and isinstance(exc, FileNotFoundError):
+            why = f"is a symlink to {final}, whose folder does not exist"
+            raise WriteError(named, OSError(exc.errno, why), refused=why) from exc
+        raise WriteError(named, exc) from exc
     tmp_path = Path(tmp)
     try:
         yield tmp_path
         os.chmod(tmp_path, 0o666 & ~_umask())  # mkstemp makes 0600; use normal permissions
+        if _target(named) != final:  # the name changed while writing (a new symlink)
+            why = "changed while it was written (now a symlink elsewhere)"
+            raise WriteError(named, OSError(errno.EEXIST, why), refused=why)
         os.replace(tmp_path, final)
     except BaseException as exc:
         with contextlib.suppress(OSError):
             tmp_path.unlink(missing_ok=True)
         if isinstance(exc, OSError) and not isinstance(exc, WriteError):
-            raise WriteError(final, exc, tmp_path) from exc
+            raise WriteError(named, exc, tmp_path) from exc
         raise
+
+
+_KINDS = ((stat.S_ISDIR, "a folder", errno.EISDIR), (stat.S_ISFIFO, "a FIFO", errno.EEXIST),
+          (stat.S_ISSOCK, "a socket", errno.EEXIST),
+          (stat.S_ISCHR, "a character device", errno.EEXIST),
+          (stat.S_ISBLK, "a block device", errno.EEXIST))
+
+
+def _target(named: Path) -> Path:
+    """The file :func:`atomic_path` replaces for the output name ``named``: ``named``
+    itself (a regular file or nothing there), or the final target of a symlink there.
+    Raises :class:`WriteError` (``refused``) for anything else at that name."""
+    final = named
+    try:
+        st = os.lstat(named)
+    except FileNotFoundError:
+        return named
+    except OSError as exc:
+        raise WriteError(named, exc) from exc
+    what = "is"
+    if stat.S_ISLNK(st.st_mode):
+        final = Path(os.path.realpath(named))
+        what = f"is a symlink to {final}, which is"
+        try:
+            st = os.stat(final)
+        except FileNotFoundError:
+            return final  # a dangling link: its target is created (its folder must exist)
+        except OSError as exc:
+            raise WriteError(named, exc) from exc
+    if stat.S_ISREG(st.st_mode):
+        return final
+    kind, code = next(((k, c) for test, k, c in _KINDS if test(st.st_mode)),
+                      ("an unknown kind of file", errno.EEXIST))
+    why = f"{what} {kind}, not a regular file"
+    raise WriteError(named, OSError(code, f"{why}; not replaced"), refused=why)
 
 
 def clean_temporaries(root: str | os.PathLike) -> list[Path]:
