@@ -74,6 +74,26 @@ def quoted(text: str) -> str:
     return repr(text)
 
 
+def not_regular(path: Path) -> str | None:
+    """``"is not a regular file (a FIFO)"`` (a folder, socket, device) when something
+    other than a regular file is at ``path``; None when nothing is there (or a regular
+    file). Callers put it where they would say "not found"; such a path is never opened
+    (a FIFO would block the reader)."""
+    import stat
+
+    try:
+        mode = path.stat().st_mode
+    except (OSError, ValueError):
+        return None
+    if stat.S_ISREG(mode):
+        return None
+    kind = next((k for test, k in ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO"),
+                                   (stat.S_ISSOCK, "a socket"), (stat.S_ISCHR, "a device"),
+                                   (stat.S_ISBLK, "a device")) if test(mode)),
+                "an unknown kind of file")
+    return f"is not a regular file ({kind})"
+
+
 def short(text: str) -> str:
     """``text`` cut to :data:`MAX_QUOTED_CHARS` characters (for column names)."""
     return text if len(text) <= MAX_QUOTED_CHARS else text[:MAX_QUOTED_CHARS] + "..."
@@ -286,7 +306,7 @@ def read_header(path: Path) -> tuple[list[str] | None, list[Issue]]:
     quoting the file's bytes). Cells are split at the separator :func:`read_dialect`
     finds (``,``, ``;`` or tab)."""
     if not path.is_file():
-        return None, [Issue("", "file not found")]
+        return None, [Issue("", f"file {not_regular(path) or 'not found'}")]
     try:
         with open(path, "rb") as fh:
             head = fh.read(2 * MAX_HEADER_BYTES + 2)
@@ -369,7 +389,7 @@ def read_numeric(path: Path, cols: list[str]) -> tuple[np.ndarray | None, list[I
             return None, [Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")]
         text, _, why = decode_text(raw)
         if text is None:
-            return None, [why or _nul_issue(raw)]
+            return None, [why or nul_issue(raw)]
         data = _plain_from_dialect(text, dialect, len(cols))
         unnamed = [j for j, c in enumerate(cols) if c == ""]
         if data is not None and unnamed and not np.isnan(data[:, unnamed]).all():
@@ -396,7 +416,8 @@ def read_numeric(path: Path, cols: list[str]) -> tuple[np.ndarray | None, list[I
     return read_numeric_careful(path, cols)
 
 
-def _nul_issue(raw: bytes) -> Issue:
+def nul_issue(raw: bytes) -> Issue:
+    """The refusal of ``raw`` holding NUL bytes, naming the row of the first."""
     row = raw[: max(raw.find(b"\x00"), 0)].count(b"\n") + 1
     return Issue(f"row {row}", "binary content (NUL bytes); expected a text CSV; not parsed")
 
@@ -663,7 +684,7 @@ def read_numeric_careful(
         return None, [Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")]
     text, _, why = decode_text(raw)
     if text is None:
-        return None, [why or _nul_issue(raw)]
+        return None, [why or nul_issue(raw)]
     return _careful_text(text, cols, _dialect_of(raw[: 2 * MAX_HEADER_BYTES + 2]))
 
 

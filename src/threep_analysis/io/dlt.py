@@ -27,6 +27,7 @@ from threep_analysis.io._table import (
     cap_issues,
     decimal_mark,
     decode_text,
+    not_regular,
     parse_number,
     point_decimal,
     raise_issues,
@@ -111,7 +112,7 @@ def scan_coefs(path: str | os.PathLike) -> tuple[np.ndarray | None, list[Issue]]
     """Like :func:`read_coefs` but return ``(coefs or None, issues)`` instead of raising."""
     p = Path(path)
     if not p.is_file():
-        return None, [Issue("", "DLT coefficient file not found")]
+        return None, [Issue("", f"DLT coefficient file {not_regular(p) or 'not found'}")]
     try:
         size = p.stat().st_size
         if size > MAX_COEF_BYTES:

@@ -746,6 +746,7 @@ def todo_problems(meta: Any, trials_path: Path | None) -> list:
     :func:`threep_analysis.io.validate.validate_dataset` reports only these while any is
     left, so a draft gets one line per value to fill, not the schema's messages."""
     from threep_analysis.io.validate import (
+        MAX_TRIALS_BYTES,
         OPTIONAL_COLUMNS,
         REQUIRED_COLUMNS,
         Problem,
@@ -756,7 +757,8 @@ def todo_problems(meta: Any, trials_path: Path | None) -> list:
                      f"{_help_of(k)} ({DOC}, \"dataset.yaml\")")
              for k, _v in _yaml_todos(meta)]
     try:
-        has = trials_path is not None and trials_path.is_file() and _has_todo_bytes(trials_path)
+        has = trials_path is not None and trials_path.is_file() and \
+            trials_path.stat().st_size <= MAX_TRIALS_BYTES and _has_todo_bytes(trials_path)
     except OSError:
         has = False  # unreadable: the trials.csv checks say so
     if has:

@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from threep_analysis.io._table import Issue, cap_issues, parse_number, raise_issues
+from threep_analysis.io._table import Issue, cap_issues, not_regular, parse_number, raise_issues
 
 N_COLUMNS = 12
 """Numbers per camera row: camera f width height cx cy aspect_ratio k1 k2 t1 t2 k3."""
@@ -210,7 +210,7 @@ def scan_profile(path: str | os.PathLike, n_cams: int | None = None
     """Like :func:`read_profile` but return ``(profile or None, issues)``."""
     p = Path(path)
     if not p.is_file():
-        return None, [Issue("", "camera profile file not found")]
+        return None, [Issue("", f"camera profile file {not_regular(p) or 'not found'}")]
     try:
         size = p.stat().st_size
         if size > MAX_PROFILE_BYTES:

@@ -28,9 +28,13 @@ import pandas as pd
 import yaml
 
 from threep_analysis.io._table import (
+    MAX_COLUMNS,
+    MAX_HEADER_BYTES,
     Issue,
     decimal_mark,
     decode_text,
+    not_regular,
+    nul_issue,
     parse_number,
     point_decimal,
     read_dialect,
@@ -470,6 +474,38 @@ def _get(meta: Any, *keys: str) -> Any:
 
 TRIAL_NUMBER_COLUMNS = ("frequency_hz", "amplitude", "rate_hz")
 """The numeric columns of trials.csv (their decimal mark follows the file's dialect)."""
+MAX_TRIALS = 100_000
+"""Most rows trials.csv may have (a dataset of the paper has ~100)."""
+MAX_TRIAL_ROW_BYTES = 160
+"""Bytes one trials.csv row may need on average (id, experiment, setup, three numbers, two
+paths and a note, generously): a file larger than ``64 KiB + MAX_TRIALS x this`` (~16 MB)
+cannot be a trial table and is refused before it is read."""
+MAX_TRIALS_BYTES = 65536 + MAX_TRIALS * MAX_TRIAL_ROW_BYTES
+
+
+def _trials_bounds(path: Path) -> list[Issue]:
+    """The data files' bounds for trials.csv, checked before anything is read whole: a
+    regular file, its size (:data:`MAX_TRIALS_BYTES`) and its header row (at most
+    ``MAX_HEADER_BYTES``, twice that for UTF-16; ``MAX_COLUMNS`` cells are checked by
+    the caller). NUL bytes are refused by the caller before pandas."""
+    if not path.is_file():
+        return [Issue("", f"file {not_regular(path) or 'not found'}")]
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as fh:
+            head = fh.read(2 * MAX_HEADER_BYTES + 2)
+    except OSError as exc:
+        return [Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")]
+    if size > MAX_TRIALS_BYTES:
+        return [Issue("", f"file is {size} bytes, more than a trial table may need (limit "
+                      f"{MAX_TRIALS_BYTES} bytes: {MAX_TRIALS} trials of "
+                      f"{MAX_TRIAL_ROW_BYTES} bytes); not read")]
+    wide = 2 if head[:2] in (b"\xff\xfe", b"\xfe\xff") else 1
+    ends = [k for k in (head.find(b"\n"), head.find(b"\r")) if k >= 0]
+    if (min(ends) if ends else len(head)) > wide * MAX_HEADER_BYTES:
+        return [Issue("row 1", f"header row longer than {MAX_HEADER_BYTES} characters "
+                      "(not a trial table); not read")]
+    return []
 
 
 def read_trials_raw(path: Path) -> tuple[pd.DataFrame | None, list[Issue]]:
@@ -479,7 +515,13 @@ def read_trials_raw(path: Path) -> tuple[pd.DataFrame | None, list[Issue]]:
     Spreadsheet dialects as for the data files (``io._table.read_dialect``): ``;`` or
     tab separators, UTF-16 with a BOM; with ``;``/tab separators a decimal comma in the
     numeric columns is read as a point, and a ``.`` there in a decimal-comma table is
-    refused (row and column named, the table otherwise returned)."""
+    refused (row and column named, the table otherwise returned).
+
+    Bounded like the data files before pandas sees it (:func:`_trials_bounds`; NUL bytes
+    anywhere and more than :data:`MAX_TRIALS` rows are refused too)."""
+    bounds = _trials_bounds(path)
+    if bounds:
+        return None, bounds
     dialect, issues = read_dialect(path)
     if dialect is None:
         return None, issues
@@ -496,7 +538,15 @@ def read_trials_raw(path: Path) -> tuple[pd.DataFrame | None, list[Issue]]:
                 return None, [Issue("", f"cannot parse CSV (not UTF-8 text: {exc}; a "
                                     "spreadsheet's 'CSV' in a Windows code page? save as "
                                     "'CSV UTF-8')")]
-        return None, [why or Issue("", "binary content (NUL bytes); expected a text CSV")]
+        return None, [why or nul_issue(raw)]
+    n_lines = text.count("\n") + text.count("\r") - text.count("\r\n")
+    if n_lines > MAX_TRIALS + 1:
+        return None, [Issue("", f"{n_lines} lines, more than a header and {MAX_TRIALS} "
+                            "trials; not read")]
+    n_cells = text.partition("\n")[0].count(dialect.sep) + 1
+    if n_cells > MAX_COLUMNS:
+        return None, [Issue("row 1", f"{n_cells} header cells, more than the limit "
+                            f"{MAX_COLUMNS}; not read")]
     try:
         df = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False, na_filter=False,
                          sep=dialect.sep, skip_blank_lines=True)
@@ -530,6 +580,14 @@ def read_trials_raw(path: Path) -> tuple[pd.DataFrame | None, list[Issue]]:
                     issues.append(Issue(f"row {i + 2}, column {c}", why))
             df[c] = cells
     return df, issues
+
+
+def _nr(what: str, p: Path | None) -> str | None:
+    """``"<what> is not a regular file (a FIFO); expected a text file"`` for a folder,
+    FIFO, socket or device at ``p`` (never opened), else None (the caller says "not
+    found")."""
+    why = not_regular(p) if p is not None else None
+    return None if why is None else f"{what} {why}; expected a text file".lstrip()
 
 
 def _check_trials(root: Path, probs: list[Problem], path: Path) -> list[TrialRow]:
@@ -662,7 +720,8 @@ def _check_trials(root: Path, probs: list[Problem], path: Path) -> list[TrialRow
                     probs.append(Problem(f, loc + "file", why))
                     tr.usable = False
                 elif not is_file:
-                    probs.append(Problem(f, loc + "file", f"file {tr.file!r} not found"))
+                    probs.append(Problem(f, loc + "file", _nr(f"file {tr.file!r}", p)
+                                         or f"file {tr.file!r} not found"))
                     tr.usable = False
                 else:
                     # the same data under two trials: same path, a symlink inside the
@@ -694,7 +753,8 @@ def _check_trials(root: Path, probs: list[Problem], path: Path) -> list[TrialRow
                 probs.append(Problem(f, loc + "calibration", why))
             elif not is_file:
                 probs.append(Problem(f, loc + "calibration",
-                                     f"calibration file {tr.calibration!r} not found"))
+                                     _nr(f"calibration file {tr.calibration!r}", p)
+                                     or f"calibration file {tr.calibration!r} not found"))
         if not exp_ok:
             tr.usable = False
         rows.append(tr)
@@ -1334,8 +1394,8 @@ def _validate(root: Path, path: str | os.PathLike,
     if yaml_why or yaml_path is None:
         probs.append(Problem("dataset.yaml", "", f"{yaml_why}; not read"))
     elif not yaml_path.is_file():
-        probs.append(Problem("dataset.yaml", "", "missing (every dataset folder needs "
-                             "dataset.yaml)"))
+        probs.append(Problem("dataset.yaml", "", _nr("", yaml_path) or
+                             "missing (every dataset folder needs dataset.yaml)"))
     else:
         data, issues = load_yaml(yaml_path)
         probs += [Problem("dataset.yaml", i.location, i.message) for i in issues]
@@ -1358,7 +1418,8 @@ def _validate(root: Path, path: str | os.PathLike,
                                          why))
                 elif not p.is_file():
                     probs.append(Problem("dataset.yaml", "key instruments.cameras.calibration",
-                                         f"calibration file {cal!r} not found"))
+                                         _nr(f"calibration file {cal!r}", p)
+                                         or f"calibration file {cal!r} not found"))
             prof = _get(meta, "instruments", "cameras", "profile")
             if isinstance(prof, str):
                 p, why = check_relpath(root, prof)
@@ -1366,12 +1427,14 @@ def _validate(root: Path, path: str | os.PathLike,
                     probs.append(Problem("dataset.yaml", "key instruments.cameras.profile", why))
                 elif not p.is_file():
                     probs.append(Problem("dataset.yaml", "key instruments.cameras.profile",
-                                         f"camera profile file {prof!r} not found"))
+                                         _nr(f"camera profile file {prof!r}", p)
+                                         or f"camera profile file {prof!r} not found"))
     if trials_why or trials_path is None:
         probs.append(Problem("trials.csv", "", f"{trials_why}; not read"))
         return probs
     if not trials_path.is_file():
-        probs.append(Problem("trials.csv", "", "missing (every dataset folder needs trials.csv)"))
+        probs.append(Problem("trials.csv", "", _nr("", trials_path) or
+                             "missing (every dataset folder needs trials.csv)"))
         return probs
     rows = _check_trials(root, probs, trials_path)
     if meta is None:

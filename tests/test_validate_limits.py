@@ -1,0 +1,98 @@
+"""Bad inputs at the limits of the data contract, each with its exact outcome: trial
+tables too big to be one, non-regular files named as data, trial ids that are not plain
+names, masses no robot has, points never tracked, long values quoted in messages."""
+
+from __future__ import annotations
+
+import os
+import time
+
+import pytest
+from io_helpers import make_good_dataset
+
+from threep_analysis.io._table import Issue
+from threep_analysis.io.validate import (
+    MAX_TRIALS,
+    MAX_TRIALS_BYTES,
+    errors_of,
+    read_trials_raw,
+    validate_dataset,
+)
+
+
+@pytest.fixture
+def good(tmp_path):
+    return make_good_dataset(tmp_path / "ds")
+
+
+def _errors(root) -> list[str]:
+    return [str(p) for p in errors_of(validate_dataset(root))]
+
+
+# --- trials.csv bounded like the data files ------------------------------------------------
+
+def test_sparse_2gb_trials_csv_is_refused_at_once(good):
+    with open(good / "trials.csv", "r+b") as fh:
+        fh.truncate(2 * 2**30)
+    t0 = time.perf_counter()
+    df, issues = read_trials_raw(good / "trials.csv")
+    errs = _errors(good)
+    assert time.perf_counter() - t0 < 5.0
+    assert df is None and len(issues) == 1
+    assert errs == [f"trials.csv: file is {2 * 2**30} bytes, more than a trial table may "
+                    f"need (limit {MAX_TRIALS_BYTES} bytes: {MAX_TRIALS} trials of 160 "
+                    "bytes); not read"]
+
+
+def test_trials_csv_with_nul_bytes_or_a_huge_header_is_refused(good):
+    p = good / "trials.csv"
+    text = p.read_bytes()
+    head, rest = text.split(b"\n", 1)
+    p.write_bytes(head + b"\n" + rest[:40] + b"\x00" * 8 + rest[40:])
+    assert _errors(good) == ["trials.csv, row 2: binary content (NUL bytes); expected a "
+                             "text CSV; not parsed"]
+    p.write_bytes(b"trial" + b"x" * 70000 + b"\n" + rest)
+    assert _errors(good) == ["trials.csv, row 1: header row longer than 65536 characters "
+                             "(not a trial table); not read"]
+    p.write_bytes(b",".join([b"c"] * 3000) + b"\n" + rest)
+    assert _errors(good) == ["trials.csv, row 1: 3000 header cells, more than the limit "
+                             "2048; not read"]
+    p.write_bytes(head + b"\n" + b"\n" * (MAX_TRIALS + 1))
+    assert _errors(good) == [f"trials.csv: {MAX_TRIALS + 2} lines, more than a header and "
+                             f"{MAX_TRIALS} trials; not read"]
+
+
+def test_read_trials_raw_of_a_fifo_is_not_a_regular_file(good):
+    p = good / "trials.csv"
+    p.unlink()
+    os.mkfifo(p)
+    assert read_trials_raw(p) == (None, [Issue("", "file is not a regular file (a FIFO)")])
+
+
+def test_fifo_or_folder_named_as_a_data_file_is_not_a_regular_file(good):
+    """Trial files, calibrations and trials.csv itself: a FIFO or a folder where a file is
+    named is reported as such (never opened: a FIFO would block)."""
+    import pandas as pd
+
+    df = pd.read_csv(good / "trials.csv", dtype=str, keep_default_na=False)
+    f0, f1 = df.loc[0, "file"], df.loc[1, "file"]
+    (good / f0).unlink()
+    os.mkfifo(good / f0)
+    (good / f1).unlink()
+    (good / f1).mkdir()
+    errs = _errors(good)
+    assert f"trials.csv, row 2, column file: file {f0!r} is not a regular file (a FIFO); " \
+        "expected a text file" in errs
+    assert f"trials.csv, row 3, column file: file {f1!r} is not a regular file (a folder); " \
+        "expected a text file" in errs
+    assert not any("not found" in e for e in errs), errs
+    cal = good / "calibration" / "rigDLTcoefs.csv"
+    cal.unlink()
+    os.mkfifo(cal)
+    assert "dataset.yaml, key instruments.cameras.calibration: calibration file " \
+        "'calibration/rigDLTcoefs.csv' is not a regular file (a FIFO); expected a text " \
+        "file" in _errors(good)
+    (good / "trials.csv").unlink()
+    os.mkfifo(good / "trials.csv")
+    assert _errors(good)[-1] == "trials.csv: is not a regular file (a FIFO); expected a " \
+        "text file"
