@@ -91,3 +91,20 @@ def test_checker_catches_violations(tmp_path: Path) -> None:
     assert _truth_strings(ast.parse("open('data/truth/demo.json')"))
     assert not _truth_strings(ast.parse('"""Docstring mentioning truth."""'))
     assert not _imports_lab(ast.parse("from .labels import x"), Path("measure/x.py"))
+
+
+def test_result_tables_are_read_through_one_helper():
+    """Trial ids survive a CSV round trip only when read as text (``NA``, ``01``, ``1e3``
+    are ids): every read of a CSV outside the raw-data readers (io/) goes through
+    ``threep_analysis.tables.read_result_csv``; the lab (which reads what it wrote) is
+    exempt."""
+    bad = []
+    for path in sorted(PKG.rglob("*.py")):
+        rel = path.relative_to(PKG)
+        if rel.parts[0] in ("io", "lab") or rel.as_posix() == "tables.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and \
+                    node.func.attr in ("read_csv", "read_table"):
+                bad.append(f"{rel}:{node.lineno}")
+    assert bad == [], f"read result CSVs with threep_analysis.tables.read_result_csv: {bad}"

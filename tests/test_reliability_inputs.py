@@ -524,3 +524,84 @@ def test_validation_matrix_is_counted():
 
     assert len(test_validate.CASES) >= 60
 
+
+
+# --- trial ids that look like missing values, numbers or booleans ---------------------------
+
+ID_SETS = {
+    "na_like": ("NA", "nan", "None", "NULL", "N-A", "NaN"),
+    "numeric": ("1", "01", "1e3", "TRUE", "0", "False"),
+}
+
+
+def _same_but_ids(a, b, ids: dict[str, str]) -> bool:
+    """JSON ``b`` equals ``a`` where each string (value or key) of ``b`` is either the same
+    or a renamed id whose original is the string of ``a`` at that place."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        kb = {(k if k in a else ids.get(k, k)): v for k, v in b.items()}
+        return set(a) == set(kb) and all(_same_but_ids(a[k], kb[k], ids) for k in a)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_same_but_ids(x, y, ids) for x, y in zip(a, b, strict=True))
+    if isinstance(a, str) and isinstance(b, str):
+        return a == b or ids.get(b) == a
+    return a == b
+
+
+def _tiny_long_locomotion(root):
+    """io_helpers' tiny dataset (3-D tracks) with locomotion tracks long enough (1 s) that
+    both locomotion trials are used by the locomotion and claws stages."""
+    from io_helpers import _loco_xyz, make_good_dataset
+
+    from threep_analysis.io.dltdv import write_xyzpts
+
+    raw = make_good_dataset(root, two_d=False)
+    rng = np.random.default_rng(1)
+    (raw / "tracks" / "loc_free_f050xyzres.csv").unlink()
+    for trial, n, rate, f, speed in (("loc_tunnel_f030", 600, 600.0, 30.0, 12.0),
+                                     ("loc_free_f050", 1000, 1000.0, 50.0, 20.0)):
+        xyz = {k: v + rng.normal(0.0, 0.01, v.shape)
+               for k, v in _loco_xyz(n, rate, f, speed, rng).items()}
+        write_xyzpts(H.trial_file(raw, trial), {"pt1": xyz["body"], "pt2": xyz["claw_front"],
+                                                "pt3": xyz["claw_rear"]})
+    return raw
+
+
+@pytest.mark.parametrize("kind", list(ID_SETS))
+def test_trial_ids_like_na_or_numbers_give_the_same_results(tmp_path, kind):
+    """Every trial renamed to an id pandas would read as NaN, a number or a boolean: every
+    result table and JSON is the one of the normal ids with the ids renamed (ids are read
+    as text everywhere: threep_analysis.tables.read_result_csv)."""
+    from threep_analysis.tables import read_result_csv
+
+    normal = _tiny_long_locomotion(tmp_path / "normal")
+    renamed = H.copy_dataset(normal, tmp_path / "renamed")
+    df = H.read_trials(renamed)
+    back = dict(zip(ID_SETS[kind], df["trial"], strict=True))
+    df["trial"] = list(ID_SETS[kind])
+    H.write_trials(renamed, df)
+    a = H.run_stages(normal, tmp_path / "res_normal")
+    b = H.run_stages(renamed, tmp_path / "res_renamed")
+    assert a.failed is None and b.failed is None, (a.codes, b.codes, b.stderr)
+    files = sorted(p.relative_to(a.results) for p in a.results.rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(b.results) for p in b.results.rglob("*")
+                           if p.is_file())
+    fractions = read_result_csv(a.results / "claws" / "fractions.csv")
+    assert len(fractions) > 0  # the claws stage used trials (the stage ids broke)
+    for rel in files:
+        pa, pb = a.results / rel, b.results / rel
+        if rel.suffix == ".csv":
+            ta, tb = read_result_csv(pa), read_result_csv(pb)
+        elif rel.suffix == ".parquet":
+            ta, tb = pd.read_parquet(pa), pd.read_parquet(pb)
+        else:
+            ta = None
+        if ta is not None:
+            if "trial" in tb.columns:  # rows may be ordered by id: compare per trial
+                assert tb["trial"].isin(list(back)).all(), (rel, tb["trial"].tolist())
+                tb["trial"] = tb["trial"].map(back).astype(ta["trial"].dtype)
+                ta, tb = (t.sort_values("trial", kind="stable").reset_index(drop=True)
+                          for t in (ta, tb))
+            pd.testing.assert_frame_equal(ta, tb, obj=str(rel))
+        elif rel.suffix == ".json":
+            assert _same_but_ids(json.loads(pa.read_text()), json.loads(pb.read_text()),
+                                 back), rel

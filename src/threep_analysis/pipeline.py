@@ -109,8 +109,9 @@ def full_drive_claw_amplitude_mm(tracks_parquet: Path, trials_csv: Path) -> floa
     import pandas as pd
 
     from threep_analysis.measure.stroke import claw_amplitudes
+    from threep_analysis.tables import read_result_csv
 
-    trials = pd.read_csv(trials_csv)
+    trials = read_result_csv(trials_csv)
     used = trials["used"].astype(str).str.lower().isin(("true", "1"))
     full = trials[used & np.isclose(trials["amplitude"].astype(float), 1.0)]
     if full.empty:
@@ -170,11 +171,10 @@ def model_overlay(dataset_dir: Path, conditions_csv: Path, stage_jsons: Sequence
 
 def _fit_overlay(ds, robot, summary, conditions_csv, stage_jsons, seed, tracks_parquet,
                  trials_csv):
-    import pandas as pd
-
     from threep_analysis.model.overlay import fit_overlay
+    from threep_analysis.tables import read_result_csv
 
-    cond = pd.read_csv(conditions_csv).rename(
+    cond = read_result_csv(conditions_csv).rename(
         columns={"speed_mean_mm_s": "mean_speed_mm_s", "speed_sd_mm_s": "sd_mm_s"})
     claw_fit = {"p_forward": _summary_value(summary, "claws.p_forward", stage_jsons),
                 "p_stick": _summary_value(summary, "claws.p_stick", stage_jsons)}

@@ -38,6 +38,7 @@ from threep_analysis.figures.models import fig10
 from threep_analysis.figures.transmission import fig4, fig6, fig13
 from threep_analysis.io.errors import DataError
 from threep_analysis.measure.summary import claw_threshold_mm_s
+from threep_analysis.tables import read_result_csv
 
 FIGURES: tuple[str, ...] = ("fig4", "fig6", "fig7", "fig8", "fig9", "fig10", "fig13", "friction")
 
@@ -150,17 +151,17 @@ def build_figures(
         else:
             def _fig6() -> FigureResult:
                 link_mm, alpha0 = _link_geometry(dataset_dir)  # the dataset's robot, as the fit
-                bench = A.bench_for_fig6(pd.read_csv(r / "transmission/bench.csv"), float(ratio),
+                bench = A.bench_for_fig6(read_result_csv(r / "transmission/bench.csv"), float(ratio),
                                          length_mm=link_mm, alpha0_deg=alpha0)
                 return fig6(bench, out / "fig6", float(ratio), length_mm=link_mm, alpha0_deg=alpha0)
             draw("fig6", _fig6)
     if "fig13" in want and need("fig13", r / "transmission/sweep.csv"):
-        draw("fig13", lambda: fig13(A.amplitude_for_fig13(pd.read_csv(r / "transmission/sweep.csv")), out / "fig13",
+        draw("fig13", lambda: fig13(A.amplitude_for_fig13(read_result_csv(r / "transmission/sweep.csv")), out / "fig13",
                                     model_amplitude_mm=_overlay_value(overlay_curves_csv, "amplitude_mm_full")))
     kin_p, trials_p = r / "locomotion/kinematics.parquet", r / "locomotion/trials.csv"
     kin = trials = None
     if {"fig7", "fig8", "fig9"} & set(want) and kin_p.exists() and trials_p.exists():
-        kin, trials = pd.read_parquet(kin_p), pd.read_csv(trials_p)
+        kin, trials = pd.read_parquet(kin_p), read_result_csv(trials_p)
         no_loco = _no_used_locomotion(trials)
         for name in ("fig7", "fig8", "fig9"):
             if name in want and no_loco is not None:
@@ -169,14 +170,14 @@ def build_figures(
         draw("fig7", lambda: fig7(kin, A.example_trials(trials), out / "fig7"))
     if "fig8" in want and "fig8" not in skipped and need("fig8", r / "locomotion/conditions.csv"):
         model = _overlay_curves(overlay_curves_csv)
-        draw("fig8", lambda: fig8(A.conditions_for_fig8(pd.read_csv(r / "locomotion/conditions.csv")), model,
+        draw("fig8", lambda: fig8(A.conditions_for_fig8(read_result_csv(r / "locomotion/conditions.csv")), model,
                                   _value(q, "locomotion.breakpoints_hz"), out / "fig8",
                                   fit_condition=_overlay_fit_condition(overlay_curves_csv) if model is not None else None))
     if "fig9" in want and "fig9" not in skipped and need("fig9", kin_p, trials_p, r / "claws/fractions.csv"):
         if _value(q, "claws.p_forward") is None:
             skipped["fig9"] = "no claws.* fit in the summary" + _stage_reason(r / "claws/claws.json")
         else:
-            draw("fig9", lambda: fig9(A.claw_phase_table(kin, trials), A.fractions_for_fig9(pd.read_csv(r / "claws/fractions.csv")),
+            draw("fig9", lambda: fig9(A.claw_phase_table(kin, trials), A.fractions_for_fig9(read_result_csv(r / "claws/fractions.csv")),
                                       {"quantities": q}, out / "fig9",
                                       threshold_mm_s=claw_threshold_mm_s(r),  # the one the states used
                                       constancy=q.get("claws.p_forward_constancy")))
@@ -186,8 +187,8 @@ def build_figures(
             skipped.setdefault("fig10", "no Fig. 10 model tables given")
         else:
             def _fig10() -> FigureResult:
-                ts = pd.concat([pd.read_csv(d / "fig10b_traces.csv"), pd.read_csv(d / "fig10c_traces.csv")], ignore_index=True)
-                return fig10(ts, pd.read_csv(d / "fig10d_curves.csv"), out / "fig10")
+                ts = pd.concat([read_result_csv(d / "fig10b_traces.csv"), read_result_csv(d / "fig10c_traces.csv")], ignore_index=True)
+                return fig10(ts, read_result_csv(d / "fig10d_curves.csv"), out / "fig10")
             draw("fig10", _fig10)
     if "friction" in want and need("friction", r / "friction/peaks.csv", r / "tracks/stopping.parquet"):
         draw("friction", lambda: _friction(Path(dataset_dir), r, out, q))
@@ -223,7 +224,7 @@ def _overlay_curves(curves_csv: str | Path | None) -> pd.DataFrame | None:
     p = Path(curves_csv).with_name("params.json")
     if p.is_file() and json.loads(p.read_text()).get("status") == "not_fitted":
         return None
-    curves = pd.read_csv(curves_csv)
+    curves = read_result_csv(curves_csv)
     return None if curves.empty else curves
 
 
@@ -291,13 +292,13 @@ def _friction(dataset_dir: Path, r: Path, out: Path, q: Mapping[str, Any]) -> Fi
 
     ds = load_dataset(dataset_dir)
     tt = ds.trials
-    peaks = pd.read_csv(r / "friction/peaks.csv")
+    peaks = read_result_csv(r / "friction/peaks.csv")
     ids = {e: tt.loc[tt["experiment"] == e, "trial"].astype(str).tolist() for e in ("claw_drag", "claw_self_pull", "stopping")}
     if not all(ids.values()):
         return "dataset lacks a claw_drag, claw_self_pull or stopping trial"
     fitted = r / "friction" / "stopping.csv"
     if fitted.is_file():  # the example is a trial the stopping stage fitted (not refused)
-        ok = set(pd.read_csv(fitted, dtype={"trial": str})["trial"])
+        ok = set(read_result_csv(fitted)["trial"])
         ids["stopping"] = [t for t in ids["stopping"] if t in ok]
         if not ids["stopping"]:
             return ("no stopping trial was fitted by the stopping stage"

@@ -34,6 +34,7 @@ import pandas as pd
 from threep_analysis.figures._common import RECORD_KEY
 from threep_analysis.figures.claws import claw_fit_curves
 from threep_analysis.figures.transmission import output_displacement_mm
+from threep_analysis.tables import read_result_csv
 from threep_analysis.units import G_MM_S2, UM_TO_MM
 
 UNIT_RE = re.compile(r"\(([^()]+)\)\s*$")
@@ -43,7 +44,7 @@ TableLike = str | Path | pd.DataFrame
 
 
 def _table(csv: TableLike) -> pd.DataFrame:
-    return csv.copy() if isinstance(csv, pd.DataFrame) else pd.read_csv(csv)
+    return csv.copy() if isinstance(csv, pd.DataFrame) else read_result_csv(csv)
 
 
 def _name(csv: TableLike) -> str:
@@ -141,7 +142,7 @@ def check_figure_files(
     if b"/CreationDate" in head or b"/ModDate" in head:
         problems.append(f"{pdf}: contains a timestamp (not deterministic)")
     try:
-        table = pd.read_csv(csv)
+        table = read_result_csv(csv)
         if len(table) == 0:
             problems.append(f"{csv}: no rows")
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:

@@ -18,6 +18,7 @@ import pandas as pd
 from threep_analysis.io.errors import DataError
 from threep_analysis.measure.stroke import claw_amplitudes
 from threep_analysis.measure.summary import PAPER_CLAW_THRESHOLD_MM_S, claw_threshold_mm_s
+from threep_analysis.tables import read_result_csv
 
 PathLike = str | os.PathLike
 
@@ -99,7 +100,7 @@ class Observations:
 
 def _read_csv(path: Path, required: tuple[str, ...]) -> pd.DataFrame:
     try:
-        df = pd.read_csv(path)
+        df = read_result_csv(path)
     except Exception as exc:  # noqa: BLE001 - unreadable file is bad input
         raise DataError(f"{path}: cannot read table ({exc})") from None
     miss = [c for c in required if c not in df.columns]
@@ -137,8 +138,10 @@ def read_geometry(raw_dir: PathLike) -> Geometry:
     if why or tp is None:
         raise DataError(f"{raw}/trials.csv: {why}")
     if tp.is_file():
-        t = pd.read_csv(tp)
-        if {"experiment", "frequency_hz"} <= set(t.columns):
+        from threep_analysis.io.validate import read_trials_raw
+
+        t, _issues = read_trials_raw(tp)  # bounded, cells as text (validated before)
+        if t is not None and {"experiment", "frequency_hz"} <= set(t.columns):
             fb = pd.to_numeric(t.loc[t["experiment"] == "transmission_bench", "frequency_hz"],
                                errors="coerce")
             if fb.notna().any():

@@ -26,6 +26,7 @@ from threep_analysis.measure import locomotion as loco
 from threep_analysis.measure import stats
 from threep_analysis.measure import transmission as tr
 from threep_analysis.measure.summary import entry, excluded, write_stage_json
+from threep_analysis.tables import read_result_csv
 from threep_analysis.units import weight_mN
 
 PathLike = str | os.PathLike
@@ -489,7 +490,7 @@ def run_friction(
         pd.DataFrame(peak_rows, columns=["trial", "experiment", "time_s", "force_mN"]),
     )
     if stopping_csv is not None and num_reps is not None:
-        fits = pd.read_csv(stopping_csv)
+        fits = read_result_csv(stopping_csv)
         if len(fits):
             mm = fr.mu_minus_from_decelerations(fits["decel_mm_s2"].to_numpy(float),
                                                 fits["se_decel_mm_s2"].to_numpy(float),
@@ -768,7 +769,7 @@ def run_claws(
     ``out_dir/fractions_by_frequency.csv`` and ``out_dir/claws.json``."""
     out = Path(out_dir)
     kin = pd.read_parquet(kinematics_parquet)
-    trials = pd.read_csv(trials_csv)
+    trials = read_result_csv(trials_csv)
     excl, notes = [], []
     states = pd.concat(
         [

@@ -18,6 +18,7 @@ import pandas as pd
 
 from threep_analysis.atomic import write_json
 from threep_analysis.io.errors import DataError
+from threep_analysis.tables import read_result_csv
 from threep_analysis.viewer.recording import build_recording
 
 TrialSpec = Sequence[str] | Literal["all", "default"]
@@ -118,7 +119,7 @@ def write_recordings(
     """
     out = Path(out_dir)
     ds = dataset if dataset is not None else out.resolve().parent.name
-    trials_df = pd.read_csv(trials_csv, dtype={"trial": str}, keep_default_na=False, na_values=[""])
+    trials_df = read_result_csv(trials_csv)
     chosen = select_trials(trials_df, trials, source=str(trials_csv))
     if not chosen:
         if write_index:
