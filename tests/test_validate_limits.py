@@ -15,6 +15,7 @@ from threep_analysis.io.validate import (
     MAX_TRIALS,
     MAX_TRIALS_BYTES,
     errors_of,
+    format_report,
     read_trials_raw,
     validate_dataset,
 )
@@ -96,3 +97,62 @@ def test_fifo_or_folder_named_as_a_data_file_is_not_a_regular_file(good):
     os.mkfifo(good / "trials.csv")
     assert _errors(good)[-1] == "trials.csv: is not a regular file (a FIFO); expected a " \
         "text file"
+
+
+# --- trial ids: file-name safe -------------------------------------------------------------
+
+def _set_cell(root, row: int, col: str, value: str) -> None:
+    import pandas as pd
+
+    df = pd.read_csv(root / "trials.csv", dtype=str, keep_default_na=False)
+    df.loc[row, col] = value
+    df.to_csv(root / "trials.csv", index=False)
+
+
+@pytest.mark.parametrize("trial, expected", [
+    ("t" * 5000, "trials.csv, row 2, column trial: trial id of 5000 characters, more than 64 "
+                 "(ids become file names); shorten it"),
+    ("--help", "trials.csv, row 2, column trial: trial id '--help' starts with '-' (it would "
+               "read as an option on a command line); start it with a letter or digit"),
+    ("a/b", "trials.csv, row 2, column trial: trial id 'a/b' may only contain letters, "
+            "digits, '_' and '-'"),
+])
+def test_trial_ids_must_be_short_plain_file_names(good, trial, expected):
+    _set_cell(good, 0, "trial", trial)
+    assert _errors(good) == [expected]
+
+
+def test_trial_id_of_64_characters_is_valid(good):
+    _set_cell(good, 0, "trial", "t" * 64)
+    assert _errors(good) == []
+
+
+# --- quoted values are bounded in every message --------------------------------------------
+
+def test_long_values_are_cut_in_every_message(good):
+    """A 100 000-character name and a 400 000-character file cell: the report quotes 120
+    characters of each and says how long it was (one place: Problem/Issue)."""
+    import yaml
+
+    meta = yaml.safe_load((good / "dataset.yaml").read_text())
+    meta["name"] = "x" * 100_000
+    (good / "dataset.yaml").write_text(yaml.safe_dump(meta))
+    path = "tracks/" + "a/" * 200_000 + "xxyzpts.csv"
+    _set_cell(good, 0, "file", path)
+    errs = _errors(good)
+    assert errs == [
+        "dataset.yaml, key name: '" + "x" * 120 + "...' (100000 characters) is too long",
+        f"trials.csv, row 2, column file: file {path[:120]!r}"[:-1] + "...' "
+        f"({len(path)} characters) not found",
+    ]
+    assert len(format_report(validate_dataset(good), good)) < 800
+
+
+def test_cap_message_keeps_prose_and_short_quotes():
+    from threep_analysis.io._table import cap_message
+
+    prose = "the robot's mass " + "y" * 300 + " and the file's 'a.csv'"
+    assert cap_message(prose) == prose
+    assert cap_message("x" * 3000) == "x" * 2000 + "... (3000 characters)"
+    assert Issue("row 2", "bad " + repr("v" * 500)).message == \
+        "bad '" + "v" * 120 + "...' (500 characters)"

@@ -56,15 +56,50 @@ MAX_REPEATS = 3
 ("and N more like this")."""
 
 
+MAX_MESSAGE_QUOTE_CHARS = 120
+"""A quoted value (``'...'`` or ``"..."``) in a problem message longer than this is cut
+(:func:`cap_message`): a file path of a real dataset fits, a 400 KB cell does not."""
+MAX_MESSAGE_CHARS = 2000
+"""A problem's message, location or file name longer than this is cut (:func:`cap_message`)."""
+_QUOTED_RUN = re.compile(r"(?<![A-Za-z0-9])(?:'(?:[^'\\\n]|\\.)*'|\"(?:[^\"\\\n]|\\.)*\")"
+                         r"(?![A-Za-z0-9])")
+"""A quoted value as ``repr`` writes it (not an apostrophe inside a word: ``robot's``)."""
+
+
+def cap_message(text: str) -> str:
+    """``text`` with every quoted value longer than :data:`MAX_MESSAGE_QUOTE_CHARS` cut
+    (``'abc...'... (N characters)``) and the whole cut to :data:`MAX_MESSAGE_CHARS`: the
+    one place that bounds what a message echoes of the user's input (every
+    :class:`Issue` and validation Problem passes through it)."""
+    if len(text) <= MAX_MESSAGE_QUOTE_CHARS:
+        return text
+
+    def cut(m: re.Match) -> str:
+        q = m.group(0)
+        if len(q) <= MAX_MESSAGE_QUOTE_CHARS + 2:
+            return q
+        return f"{q[:MAX_MESSAGE_QUOTE_CHARS + 1]}...{q[0]} ({len(q) - 2} characters)"
+
+    text = _QUOTED_RUN.sub(cut, text)
+    if len(text) > MAX_MESSAGE_CHARS:
+        text = text[:MAX_MESSAGE_CHARS] + f"... ({len(text)} characters)"
+    return text
+
+
 @dataclass(frozen=True)
 class Issue:
-    """One problem found in a file: ``location`` (e.g. ``row 5, column pt1_X``) and text.
+    """One problem found in a file: ``location`` (e.g. ``row 5, column pt1_X``) and text
+    (both bounded by :func:`cap_message`).
 
     ``warning``: accepted, but reported (validate report and run log) instead of refused."""
 
     location: str
     message: str
     warning: bool = False
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "location", cap_message(self.location))
+        object.__setattr__(self, "message", cap_message(self.message))
 
 
 def quoted(text: str) -> str:

@@ -31,6 +31,7 @@ from threep_analysis.io._table import (
     MAX_COLUMNS,
     MAX_HEADER_BYTES,
     Issue,
+    cap_message,
     decimal_mark,
     decode_text,
     not_regular,
@@ -128,6 +129,10 @@ MIN_SAMPLES_PER_CYCLE = 4.0
 MAX_MEDIAN_RES_PX = 10.0
 """A 2-D trial whose median DLT residual exceeds this does not match its calibration."""
 TRIAL_ID = re.compile(r"^[A-Za-z0-9_-]+$")
+"""Characters of a trial id: ids become file names (viewer recordings, per-trial
+outputs) and command-line arguments."""
+MAX_TRIAL_ID_CHARS = 64
+"""Longest trial id (a file name may have 255 bytes; ids get prefixes and suffixes)."""
 MIN_FORCE_PEAK_MN = 0.1
 """A claw force trace whose largest |force| is below this is not in mN (newtons?)."""
 STAGE_SPEED_TOLERANCE = 0.5
@@ -147,12 +152,18 @@ from quoted values and numbers), then "... and N more like this"."""
 @dataclass(frozen=True)
 class Problem:
     """One problem in a dataset: file (relative to the dataset folder), location, message,
-    ``level`` (:data:`ERROR` or :data:`WARNING`)."""
+    ``level`` (:data:`ERROR` or :data:`WARNING`). Quoted values and over-long texts are
+    cut when the Problem is made (``io._table.cap_message``), so no report echoes a
+    100 KB value."""
 
     file: str
     location: str
     message: str
     level: str = ERROR
+
+    def __post_init__(self) -> None:  # every quoted user value bounded, in one place
+        for name in ("file", "location", "message"):
+            object.__setattr__(self, name, cap_message(getattr(self, name)))
 
     def __str__(self) -> str:
         head = ", ".join(x for x in (self.file, self.location) if x)
@@ -649,6 +660,14 @@ def _check_trials(root: Path, probs: list[Problem], path: Path) -> list[TrialRow
             elif not TRIAL_ID.match(tr.trial):
                 probs.append(Problem(f, loc + "trial", f"trial id {tr.trial!r} may only contain "
                                      "letters, digits, '_' and '-'"))
+            elif len(tr.trial) > MAX_TRIAL_ID_CHARS:
+                probs.append(Problem(f, loc + "trial", f"trial id of {len(tr.trial)} characters, "
+                                     f"more than {MAX_TRIAL_ID_CHARS} (ids become file names); "
+                                     "shorten it"))
+            elif tr.trial.startswith("-"):
+                probs.append(Problem(f, loc + "trial", f"trial id {tr.trial!r} starts with '-' "
+                                     "(it would read as an option on a command line); start "
+                                     "it with a letter or digit"))
             if tr.trial in seen_ids and tr.trial != "":
                 probs.append(Problem(f, loc + "trial", f"duplicate trial id {tr.trial!r} "
                                      f"(also in row {seen_ids[tr.trial]})"))
