@@ -156,3 +156,8 @@ def test_cap_message_keeps_prose_and_short_quotes():
     assert cap_message("x" * 3000) == "x" * 2000 + "... (3000 characters)"
     assert Issue("row 2", "bad " + repr("v" * 500)).message == \
         "bad '" + "v" * 120 + "...' (500 characters)"
+    from threep_analysis.io.errors import DataError
+
+    e = DataError(f"x.csv: cell {'w' * 10_000!r} bad", [f"x.csv, row 2: {'w' * 10_000!r}"])
+    assert str(e) == "x.csv: cell '" + "w" * 120 + "...' (10000 characters) bad"
+    assert e.problems == ["x.csv, row 2: '" + "w" * 120 + "...' (10000 characters)"]

@@ -26,7 +26,10 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from threep_analysis.io.errors import DataError
+from threep_analysis.io.errors import (
+    DataError,
+    cap_message,
+)
 
 NA_VALUES = ["", "NaN", "nan", "NAN", "NA", "#N/A"]
 """Cells read as NaN: empty, NaN, nan, NAN, and the "not available" of R and
@@ -54,36 +57,6 @@ MAX_QUOTED_CHARS = 40
 MAX_REPEATS = 3
 """Occurrences of one kind of problem listed per file; the rest are counted
 ("and N more like this")."""
-
-
-MAX_MESSAGE_QUOTE_CHARS = 120
-"""A quoted value (``'...'`` or ``"..."``) in a problem message longer than this is cut
-(:func:`cap_message`): a file path of a real dataset fits, a 400 KB cell does not."""
-MAX_MESSAGE_CHARS = 2000
-"""A problem's message, location or file name longer than this is cut (:func:`cap_message`)."""
-_QUOTED_RUN = re.compile(r"(?<![A-Za-z0-9])(?:'(?:[^'\\\n]|\\.)*'|\"(?:[^\"\\\n]|\\.)*\")"
-                         r"(?![A-Za-z0-9])")
-"""A quoted value as ``repr`` writes it (not an apostrophe inside a word: ``robot's``)."""
-
-
-def cap_message(text: str) -> str:
-    """``text`` with every quoted value longer than :data:`MAX_MESSAGE_QUOTE_CHARS` cut
-    (``'abc...'... (N characters)``) and the whole cut to :data:`MAX_MESSAGE_CHARS`: the
-    one place that bounds what a message echoes of the user's input (every
-    :class:`Issue` and validation Problem passes through it)."""
-    if len(text) <= MAX_MESSAGE_QUOTE_CHARS:
-        return text
-
-    def cut(m: re.Match) -> str:
-        q = m.group(0)
-        if len(q) <= MAX_MESSAGE_QUOTE_CHARS + 2:
-            return q
-        return f"{q[:MAX_MESSAGE_QUOTE_CHARS + 1]}...{q[0]} ({len(q) - 2} characters)"
-
-    text = _QUOTED_RUN.sub(cut, text)
-    if len(text) > MAX_MESSAGE_CHARS:
-        text = text[:MAX_MESSAGE_CHARS] + f"... ({len(text)} characters)"
-    return text
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,6 @@ from threep_analysis.io._table import (
     MAX_COLUMNS,
     MAX_HEADER_BYTES,
     Issue,
-    cap_message,
     decimal_mark,
     decode_text,
     not_regular,
@@ -41,6 +40,7 @@ from threep_analysis.io._table import (
     read_dialect,
 )
 from threep_analysis.io.dlt import reconstruct, scan_coefs
+from threep_analysis.io.errors import cap_message
 from threep_analysis.io.dltdv import scan_xypts, scan_xyzpts, scan_xyzres
 from threep_analysis.io.forces import scan_force
 from threep_analysis.io.offsets import scan_offsets, tracked_cameras
@@ -153,7 +153,7 @@ from quoted values and numbers), then "... and N more like this"."""
 class Problem:
     """One problem in a dataset: file (relative to the dataset folder), location, message,
     ``level`` (:data:`ERROR` or :data:`WARNING`). Quoted values and over-long texts are
-    cut when the Problem is made (``io._table.cap_message``), so no report echoes a
+    cut when the Problem is made (``io.errors.cap_message``), so no report echoes a
     100 KB value."""
 
     file: str
