@@ -40,8 +40,8 @@ from threep_analysis.io._table import (
     read_dialect,
 )
 from threep_analysis.io.dlt import reconstruct, scan_coefs
-from threep_analysis.io.errors import cap_message
 from threep_analysis.io.dltdv import scan_xypts, scan_xyzpts, scan_xyzres
+from threep_analysis.io.errors import cap_message
 from threep_analysis.io.forces import scan_force
 from threep_analysis.io.offsets import scan_offsets, tracked_cameras
 from threep_analysis.io.paths import (
