@@ -161,3 +161,55 @@ def test_cap_message_keeps_prose_and_short_quotes():
     e = DataError(f"x.csv: cell {'w' * 10_000!r} bad", [f"x.csv, row 2: {'w' * 10_000!r}"])
     assert str(e) == "x.csv: cell '" + "w" * 120 + "...' (10000 characters) bad"
     assert e.problems == ["x.csv, row 2: '" + "w" * 120 + "...' (10000 characters)"]
+
+
+# --- points and cameras ------------------------------------------------------------------
+
+def _meta_edit(root, fn) -> None:
+    import yaml
+
+    meta = yaml.safe_load((root / "dataset.yaml").read_text())
+    fn(meta)
+    (root / "dataset.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
+
+
+def _blank_column(path, col: str) -> None:
+    import pandas as pd
+
+    df = pd.read_csv(path)
+    df[col] = float("nan")
+    df.to_csv(path, index=False, na_rep="NaN", float_format="%.6f")
+
+
+def test_a_coordinate_never_tracked_is_an_error(good):
+    """Body Z all NaN in a 3-D track, camera-2 Y of a claw all NaN in a 2-D track: each is
+    named by file, column and point (the 2-D one also cannot be reconstructed)."""
+    _blank_column(good / "tracks" / "loc_free_f050xyzpts.csv", "pt1_Z")
+    _blank_column(good / "tracks" / "loc_tunnel_f030xypts.csv", "pt2_cam2_Y")
+    assert _errors(good) == [
+        "tracks/loc_tunnel_f030xypts.csv, column pt2_cam2_Y: coordinate Y in camera 2 of "
+        "point 'pt2' (role claw_front) is never tracked (all frames NaN) while its other "
+        "coordinates are; the column was lost or blanked",
+        "tracks/loc_tunnel_f030xypts.csv: point 'pt2' (role claw_front) is never seen by two "
+        "cameras in the same frame; it cannot be reconstructed",
+        "tracks/loc_free_f050xyzpts.csv, column pt1_Z: coordinate Z of point 'pt1' (role "
+        "body) is never tracked (all frames NaN) while its other coordinates are; the "
+        "column was lost or blanked",
+    ]
+
+
+@pytest.mark.parametrize("heights, expected", [
+    ([1024, 1024, 1024], "3 heights for 2 cameras"),
+    ([1024], "1 height for 2 cameras"),
+])
+def test_image_heights_must_match_the_camera_count(good, heights, expected):
+    _meta_edit(good, lambda m: m["instruments"]["cameras"].update(image_height_px=heights))
+    assert _errors(good) == [f"dataset.yaml, key instruments.cameras.image_height_px: "
+                             f"{expected} (one per camera, in the calibration's order)"]
+
+
+def test_two_roles_naming_one_point_is_an_error(good):
+    _meta_edit(good, lambda m: m["points"]["locomotion"].update(claw_rear="pt2"))
+    assert _errors(good) == ["dataset.yaml, key points.locomotion.claw_rear: point 'pt2' is "
+                             "named for two roles (claw_front, claw_rear); one point tracked "
+                             "for locomotion? name it for one role only"]

@@ -896,15 +896,17 @@ def _check_meta_against_trials(root: Path, meta: dict, rows: list[TrialRow],
         probs.append(Problem(f, "key instruments.cameras", "missing camera section; needed "
                              f"because {len(cams_2d)} trial(s) are 2-D xypts tracks "
                              f"(e.g. {cams_2d[0].trial!r})"))
-    if isinstance(cams, dict) and cams.get("image_origin") == "top_left":
+    if isinstance(cams, dict):
         h = cams.get("image_height_px")
         count = cams.get("count")
-        if not isinstance(h, list):
+        if cams.get("image_origin") == "top_left" and not isinstance(h, list):
             probs.append(Problem(f, "key instruments.cameras.image_height_px",
                                  "required when image_origin is top_left (one height per camera)"))
-        elif isinstance(count, int) and len(h) != count:
+        elif isinstance(h, list) and isinstance(count, int) and not isinstance(count, bool) \
+                and len(h) != count:  # more heights than cameras as well as fewer
             probs.append(Problem(f, "key instruments.cameras.image_height_px",
-                                 f"{len(h)} heights for {count} cameras"))
+                                 f"{len(h)} height{'s' if len(h) != 1 else ''} for {count} "
+                                 "cameras (one per camera, in the calibration's order)"))
     bench_2d = [r for r in rows if r.usable and r.experiment in BENCH
                 and file_kind(r.file) == "xypts"]
     if bench_2d and _get(meta, "instruments", "bench_camera", "mm_per_px") is None:
@@ -1083,6 +1085,26 @@ def _report_strokes(ctx: _Ctx) -> None:
                                          f"frequency, {f0:g} Hz)"))
 
 
+def _check_coordinates(ctx: _Ctx, rel: str, name: str, role: str, xyz: np.ndarray) -> None:
+    """A tracked point with one coordinate never tracked (all NaN): the column is empty
+    (a DLTdv export with a coordinate lost, a spreadsheet that blanked a column), so the
+    point's position is unknown in every frame. 3-D ``(frames, 3)``: X, Y, Z; 2-D
+    ``(frames, cameras, 2)``: X or Y of a camera that tracks the point's other coordinate
+    (a camera that never saw the point at all is allowed)."""
+    if xyz.ndim == 2:
+        empty = [(f"{name}_{c}", c) for j, c in enumerate("XYZ")
+                 if j < xyz.shape[1] and not np.isfinite(xyz[:, j]).any()]
+    else:
+        seen = np.isfinite(xyz).any(axis=0)  # (cameras, 2)
+        empty = [(f"{name}_cam{k + 1}_{c}", f"{c} in camera {k + 1}")
+                 for k in range(xyz.shape[1]) if seen[k].any()
+                 for j, c in enumerate("XY") if not seen[k, j]]
+    for col, what in empty:
+        ctx.probs.append(Problem(rel, f"column {col}", f"coordinate {what} of point {name!r} "
+                                 f"(role {role}) is never tracked (all frames NaN) while its "
+                                 "other coordinates are; the column was lost or blanked"))
+
+
 def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
     p, why = resolve_in(ctx.root, tr.file)
     if why or p is None:
@@ -1123,6 +1145,8 @@ def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
         elif not np.isfinite(pts[name]).any():
             ctx.probs.append(Problem(rel, "", f"point {name!r} (role {role}) is never tracked "
                                      "(all frames NaN)"))
+        else:
+            _check_coordinates(ctx, rel, name, role, pts[name])
     _check_offsets(ctx, rel, pts, kind, n_frames)
     if tr.experiment in DRIVEN and tr.frequency_hz > 0 and tr.rate_hz > 0:
         dur = n_frames / tr.rate_hz
