@@ -166,7 +166,7 @@ def test_unfilled_todos_are_reported_as_such(exports, capsys):
     probs = validate_dataset(root)
     text = format_report(probs, root)
     assert any(str(p).startswith("dataset.yaml, key robot.mass_mg: TODO not filled: write "
-                                 "the robot's total mass in mg, in (0, 1e+06]") for p in probs), text
+                                 "the robot's total mass in mg, in [0.001, 1e+06]") for p in probs), text
     assert "trials.csv, row 2, column amplitude: TODO not filled" in text
     assert "TODOs not filled: this dataset is a draft (threep init)" in text
     assert "must be of type" not in text and "unknown" not in text  # no schema dump

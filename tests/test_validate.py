@@ -684,7 +684,7 @@ CASES = [
     ("yaml_mass_1e400", _yaml_text("mass_mg: 500.0", "mass_mg: 1e400"), "dataset.yaml",
      "key robot.mass_mg: must be a finite number, got inf"),
     ("yaml_mass_absurd", _set_key(5e7, "robot", "mass_mg"), "dataset.yaml",
-     "key robot.mass_mg: 50000000.0 is outside the physical range (0, 1e+06]"),
+     "key robot.mass_mg: 50000000.0 is outside the physical range [0.001, 1e+06]"),
     ("yaml_mass_negative", _set_key(-500.0, "robot", "mass_mg"), "dataset.yaml",
      "key robot.mass_mg: -500.0 is outside the physical range"),
     ("yaml_mm_per_px_nan", _set_key(NAN, "instruments", "bench_camera", "mm_per_px"),

@@ -213,3 +213,55 @@ def test_two_roles_naming_one_point_is_an_error(good):
     assert _errors(good) == ["dataset.yaml, key points.locomotion.claw_rear: point 'pt2' is "
                              "named for two roles (claw_front, claw_rear); one point tracked "
                              "for locomotion? name it for one role only"]
+
+
+# --- robot mass against its size -----------------------------------------------------------
+
+K = "dataset.yaml, key robot.mass_mg: "
+
+
+@pytest.mark.parametrize("mass, expected", [
+    (0.5, [K + "0.5 mg for a body 18 mm long is 8.6e-05 mg per mm^3 of its 18 mm cube, less "
+           "than any solid body that long (0.0001): not a mass in mg; the mass looks like "
+           "grams: write 500 (mg)"]),
+    (1e-300, [K + "1e-300 is outside the physical range [0.001, 1e+06] (docs/data-format.md); "
+              "check the value and its unit"]),
+    (500_000, [K + "500000 mg for a body 18 mm long is 86 mg per mm^3 of its 18 mm cube, "
+               "denser than osmium (22.6): not a mass in mg; the mass looks like micrograms: "
+               "write 500 (mg)"]),
+    (500, []),
+])
+def test_mass_outside_what_matter_allows_is_an_error(good, mass, expected):
+    _meta_edit(good, lambda m: m["robot"].update(mass_mg=mass))
+    assert _errors(good) == expected
+
+
+@pytest.mark.parametrize("mass", [50.0, 5000.0])
+def test_mass_a_factor_10_off_is_a_warning(good, mass):
+    """A factor 10 from the tiny dataset's 500 mg (18 mm body) leaves the typical window:
+    reported as a warning (other robot builds exist), the data still valid."""
+    _meta_edit(good, lambda m: m["robot"].update(mass_mg=mass))
+    probs = validate_dataset(good)
+    rho = mass / 18.0 ** 3
+    assert errors_of(probs) == []
+    assert [str(p) for p in probs] == [
+        f"warning: {K}{mass:g} mg for a body 18 mm long is {rho:.2g} mg per mm^3 of its 18 mm "
+        "cube, outside the typical 0.016-0.16 of a small robot; check the mass and its unit "
+        "(mg)"]
+
+
+@pytest.mark.parametrize("scale, expected", [
+    (1e-3, "tracks/stop_tunnel_1xyzpts.csv: deceleration of the slide to rest 3.2 mm/s^2 in "
+           "the declared unit mm is 0.00033 g (a sliding friction coefficient) (plausible "
+           "0.1-1): the tracks look like metres; set units.length: m"),
+    (1e3, "tracks/stop_tunnel_1xyzpts.csv: deceleration of the slide to rest 3.2e+06 mm/s^2 "
+          "in the declared unit mm is 3.3e+02 g (a sliding friction coefficient) (plausible "
+          "0.1-1), and no accepted unit (m, cm, mm) makes it plausible: check the tracks, the "
+          "calibration and the robot section of dataset.yaml"),
+])
+def test_stopping_track_in_the_wrong_unit_is_refused(good, scale, expected):
+    import pandas as pd
+
+    p = good / "tracks" / "stop_tunnel_1xyzpts.csv"
+    (pd.read_csv(p) * scale).to_csv(p, index=False, na_rep="NaN", float_format="%.9g")
+    assert _errors(good) == [expected]

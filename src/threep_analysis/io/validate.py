@@ -419,6 +419,59 @@ def _range_text(schema: dict) -> str:
         (f">= {lo:g}" if lo is not None else f"<= {hi:g}")
 
 
+# --- robot mass against its size ------------------------------------------------------------
+
+DENSEST_MG_MM3 = 22.6
+"""Density of osmium, the densest material (22.6 g/cm^3 = mg/mm^3): no robot of body
+length L weighs more than an osmium cube of side L."""
+LIGHTEST_BODY_MG_MM3 = 1e-4
+"""Least mass per L^3 of a body of length L: at least L x L/10 x L/100 of a solid at least
+as dense as balsa (0.1 g/cm^3), i.e. 0.1 mg/mm^3 x L^3 / 1000."""
+TYPICAL_BULK_DENSITY_MG_MM3 = 0.05
+"""Typical mass per L^3 of a small legged or crawling robot (laminate, wires, actuator in
+a body far thinner than long): the geometric middle of ~0.016 (a 1.4 g, 45 mm legged
+microrobot) and ~0.14 (a 0.58 g, 16 mm crawler); accepted with the factor sqrt(10) of
+``io.units.PLAUSIBLE_FACTOR`` either side (0.016-0.16), so a factor-10 mistake leaves
+the window. Outside it is a warning only: robots of other builds exist."""
+
+
+def mass_problems(meta: Any) -> list[Problem]:
+    """``robot.mass_mg`` against ``robot.body_length_mm``: an error when the mean density
+    over the body's L^3 cube is outside what matter allows (:data:`DENSEST_MG_MM3`,
+    :data:`LIGHTEST_BODY_MG_MM3`), a warning when it is outside the typical window
+    (:data:`TYPICAL_BULK_DENSITY_MG_MM3` x/÷ sqrt(10)); both name the unit the number
+    looks like (grams, micrograms) when that brings it inside."""
+    from threep_analysis.io.units import PLAUSIBLE_FACTOR
+
+    m, length = _get(meta, "robot", "mass_mg"), _get(meta, "robot", "body_length_mm")
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+               and v > 0 for v in (m, length)):
+        return []  # missing or not a number: the schema check says so
+    if m < dataset_schema()["properties"]["robot"]["properties"]["mass_mg"]["minimum"]:
+        return []  # below the schema's physical lower bound: reported there
+    cube = float(length) ** 3
+    rho = float(m) / cube
+    lo, hi = TYPICAL_BULK_DENSITY_MG_MM3 / PLAUSIBLE_FACTOR, \
+        TYPICAL_BULK_DENSITY_MG_MM3 * PLAUSIBLE_FACTOR
+    if LIGHTEST_BODY_MG_MM3 <= rho <= DENSEST_MG_MM3 and lo <= rho <= hi:
+        return []
+    hint = ""
+    for factor, unit in ((1000.0, "grams"), (1e-3, "micrograms")):
+        if lo <= rho * factor <= hi:
+            hint = f"; the mass looks like {unit}: write {m * factor:.4g} (mg)"
+    text = (f"{m:g} mg for a body {length:g} mm long is {rho:.2g} mg per mm^3 of its "
+            f"{length:g} mm cube")
+    if rho > DENSEST_MG_MM3:
+        return [Problem("dataset.yaml", "key robot.mass_mg", f"{text}, denser than osmium "
+                        f"({DENSEST_MG_MM3:g}): not a mass in mg{hint}")]
+    if rho < LIGHTEST_BODY_MG_MM3:
+        return [Problem("dataset.yaml", "key robot.mass_mg", f"{text}, less than any solid "
+                        f"body that long ({LIGHTEST_BODY_MG_MM3:g}): not a mass in mg{hint}")]
+    return [Problem("dataset.yaml", "key robot.mass_mg", f"{text}, outside the typical "
+                    f"{lo:.2g}-{hi:.2g} of a small robot; check the mass and its unit"
+                    f"{hint or ' (mg)'}", WARNING)]
+
+
 # --- helpers -----------------------------------------------------------------------------
 
 def _suggest(value: str, options: tuple[str, ...] | list[str]) -> str:
@@ -1453,6 +1506,7 @@ def _validate(root: Path, path: str | os.PathLike,
         elif isinstance(data, dict):
             meta = data
             probs += _schema_problems(meta)
+            probs += mass_problems(meta)
             cal = _get(meta, "instruments", "cameras", "calibration")
             if isinstance(cal, str):
                 p, why = check_relpath(root, cal)
