@@ -265,3 +265,11 @@ def test_stopping_track_in_the_wrong_unit_is_refused(good, scale, expected):
     p = good / "tracks" / "stop_tunnel_1xyzpts.csv"
     (pd.read_csv(p) * scale).to_csv(p, index=False, na_rep="NaN", float_format="%.9g")
     assert _errors(good) == [expected]
+
+
+def test_load_yaml_never_opens_a_fifo(tmp_path):
+    from threep_analysis.io.validate import load_yaml
+
+    os.mkfifo(tmp_path / "dataset.yaml")
+    assert load_yaml(tmp_path / "dataset.yaml") == (None, [Issue(
+        "", "dataset.yaml is not a regular file (a FIFO); expected a text file")])

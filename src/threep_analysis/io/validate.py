@@ -320,6 +320,8 @@ def load_yaml(path: str | os.PathLike) -> tuple[Any, list[Issue]]:
     object is built."""
     p = Path(path)
     name = p.name
+    if (nr := not_regular(p)) is not None:  # a FIFO would block the read
+        return None, [Issue("", f"{name} {nr}; expected a text file")]
     try:
         with open(p, "rb") as fh:
             raw = fh.read(YAML_MAX_BYTES + 1)
