@@ -1,9 +1,9 @@
 """Reading the pipeline's own result tables (CSV) back: the one place that does it.
 
-Trial ids are text: ``NA``, ``nan``, ``None``, ``01``, ``1.0`` or ``TRUE`` are valid ids
-(docs/data-format.md, trials.csv) and must come back exactly as written, so the id
-columns (:data:`TEXT_COLUMNS`) are read as strings with no NA conversion (only an empty
-cell is missing). Every other column is read as pandas reads it (numbers, booleans, an
+Trial ids are text: ``NA``, ``nan``, ``None``, ``01``, ``1e3`` or ``TRUE`` are valid ids
+(docs/data-format.md, trials.csv) and must come back exactly as written, so the id and
+text columns (:data:`TEXT_COLUMNS`) are read as strings with no NA conversion (only an
+empty cell is missing). Every other column is read as pandas reads it (numbers, booleans, an
 empty cell or ``NaN`` as missing). Raw trials.csv is read by
 ``threep_analysis.io.validate.read_trials_raw`` instead (bounded, every cell text).
 """
@@ -14,8 +14,9 @@ import os
 
 import pandas as pd
 
-TEXT_COLUMNS = ("trial",)
-"""Columns of result tables read as text, exactly as written."""
+TEXT_COLUMNS = ("trial", "experiment", "setup", "file", "calibration", "notes", "reason")
+"""Columns of result tables read as text, exactly as written: the trial id and the other
+text cells carried from trials.csv (a note ``NA`` stays ``NA``), and exclusion reasons."""
 
 DEFAULT_NA = ("", "#N/A", "#N/A N/A", "#NA", "-1.#IND", "-1.#QNAN", "-NaN", "-nan",
               "1.#IND", "1.#QNAN", "<NA>", "N/A", "NA", "NULL", "NaN", "None", "n/a", "nan",
