@@ -222,13 +222,14 @@ K = "dataset.yaml, key robot.mass_mg: "
 
 @pytest.mark.parametrize("mass, expected", [
     (0.5, [K + "0.5 mg for a body 18 mm long is 8.6e-05 mg per mm^3 of its 18 mm cube, less "
-           "than any solid body that long (0.0001): not a mass in mg; the mass looks like "
-           "grams: write 500 (mg)"]),
+           "than any solid body that long (0.0001): not a mass in mg for that length; the "
+           "mass looks like grams (write 500 mg)"]),
     (1e-300, [K + "1e-300 is outside the physical range [0.001, 1e+06] (docs/data-format.md); "
               "check the value and its unit"]),
     (500_000, [K + "500000 mg for a body 18 mm long is 86 mg per mm^3 of its 18 mm cube, "
-               "denser than osmium (22.6): not a mass in mg; the mass looks like micrograms: "
-               "write 500 (mg)"]),
+               "denser than osmium (22.6): not a mass in mg for that length; the mass looks "
+               "like micrograms (write 500 mg) or robot.body_length_mm looks like centimetres "
+               "(write 180 mm)"]),
     (500, []),
 ])
 def test_mass_outside_what_matter_allows_is_an_error(good, mass, expected):
@@ -246,8 +247,34 @@ def test_mass_a_factor_10_off_is_a_warning(good, mass):
     assert errors_of(probs) == []
     assert [str(p) for p in probs] == [
         f"warning: {K}{mass:g} mg for a body 18 mm long is {rho:.2g} mg per mm^3 of its 18 mm "
-        "cube, outside the typical 0.016-0.16 of a small robot; check the mass and its unit "
-        "(mg)"]
+        "cube, outside the typical 0.016-0.16 of a small robot; check robot.mass_mg and "
+        "robot.body_length_mm and their units"]
+
+
+def test_body_length_in_metres_is_named_by_the_mass_check(good):
+    _meta_edit(good, lambda m: m["robot"].update(body_length_mm=0.018))
+    assert _errors(good)[0] == (
+        K + "500 mg for a body 0.018 mm long is 8.6e+07 mg per mm^3 of its 0.018 mm cube, "
+        "denser than osmium (22.6): not a mass in mg for that length; robot.body_length_mm "
+        "looks like metres (write 18 mm)")
+
+
+@pytest.mark.parametrize("key, value, expected", [
+    (("robot", "input_amplitude_um"), 1e-300, "[0.001, 100000]"),
+    (("instruments", "force_sensor", "rating_mN"), 1e-300, "[0.001, 1e+06]"),
+    (("robot", "body_length_mm"), 1e-300, "[0.01, 1000]"),
+    (("instruments", "stage", "speed_mm_s"), 1e-300, "[1e-06, 10000]"),
+])
+def test_every_positive_quantity_has_a_physical_lower_bound(good, key, value, expected):
+    def edit(m):
+        cur = m
+        for k in key[:-1]:
+            cur = cur[k]
+        cur[key[-1]] = value
+
+    _meta_edit(good, edit)
+    assert f"dataset.yaml, key {'.'.join(key)}: 1e-300 is outside the physical range " \
+        f"{expected} (docs/data-format.md); check the value and its unit" in _errors(good)
 
 
 @pytest.mark.parametrize("scale, expected", [

@@ -449,7 +449,8 @@ def mass_problems(meta: Any) -> list[Problem]:
     if not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
                and v > 0 for v in (m, length)):
         return []  # missing or not a number: the schema check says so
-    if m < dataset_schema()["properties"]["robot"]["properties"]["mass_mg"]["minimum"]:
+    robot = dataset_schema()["properties"]["robot"]["properties"]
+    if m < robot["mass_mg"]["minimum"] or length < robot["body_length_mm"]["minimum"]:
         return []  # below the schema's physical lower bound: reported there
     cube = float(length) ** 3
     rho = float(m) / cube
@@ -457,21 +458,25 @@ def mass_problems(meta: Any) -> list[Problem]:
         TYPICAL_BULK_DENSITY_MG_MM3 * PLAUSIBLE_FACTOR
     if LIGHTEST_BODY_MG_MM3 <= rho <= DENSEST_MG_MM3 and lo <= rho <= hi:
         return []
-    hint = ""
-    for factor, unit in ((1000.0, "grams"), (1e-3, "micrograms")):
-        if lo <= rho * factor <= hi:
-            hint = f"; the mass looks like {unit}: write {m * factor:.4g} (mg)"
+    hints = [f"the mass looks like {unit} (write {m * factor:.4g} mg)"
+             for factor, unit in ((1000.0, "grams"), (1e-3, "micrograms"))
+             if lo <= rho * factor <= hi]
+    hints += [f"robot.body_length_mm looks like {unit} (write {length * factor:.4g} mm)"
+              for factor, unit in ((10.0, "centimetres"), (1000.0, "metres"))
+              if lo <= rho / factor**3 <= hi]
+    hint = "; " + " or ".join(hints) if hints else \
+        "; check robot.mass_mg and robot.body_length_mm and their units"
     text = (f"{m:g} mg for a body {length:g} mm long is {rho:.2g} mg per mm^3 of its "
             f"{length:g} mm cube")
     if rho > DENSEST_MG_MM3:
         return [Problem("dataset.yaml", "key robot.mass_mg", f"{text}, denser than osmium "
-                        f"({DENSEST_MG_MM3:g}): not a mass in mg{hint}")]
+                        f"({DENSEST_MG_MM3:g}): not a mass in mg for that length{hint}")]
     if rho < LIGHTEST_BODY_MG_MM3:
         return [Problem("dataset.yaml", "key robot.mass_mg", f"{text}, less than any solid "
-                        f"body that long ({LIGHTEST_BODY_MG_MM3:g}): not a mass in mg{hint}")]
+                        f"body that long ({LIGHTEST_BODY_MG_MM3:g}): not a mass in mg for that "
+                        f"length{hint}")]
     return [Problem("dataset.yaml", "key robot.mass_mg", f"{text}, outside the typical "
-                    f"{lo:.2g}-{hi:.2g} of a small robot; check the mass and its unit"
-                    f"{hint or ' (mg)'}", WARNING)]
+                    f"{lo:.2g}-{hi:.2g} of a small robot{hint}", WARNING)]
 
 
 # --- helpers -----------------------------------------------------------------------------
