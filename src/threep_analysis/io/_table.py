@@ -26,7 +26,10 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from threep_analysis.io.errors import DataError
+from threep_analysis.io.errors import (
+    DataError,
+    cap_message,
+)
 
 NA_VALUES = ["", "NaN", "nan", "NAN", "NA", "#N/A"]
 """Cells read as NaN: empty, NaN, nan, NAN, and the "not available" of R and
@@ -58,7 +61,8 @@ MAX_REPEATS = 3
 
 @dataclass(frozen=True)
 class Issue:
-    """One problem found in a file: ``location`` (e.g. ``row 5, column pt1_X``) and text.
+    """One problem found in a file: ``location`` (e.g. ``row 5, column pt1_X``) and text
+    (both bounded by :func:`cap_message`).
 
     ``warning``: accepted, but reported (validate report and run log) instead of refused."""
 
@@ -66,12 +70,36 @@ class Issue:
     message: str
     warning: bool = False
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "location", cap_message(self.location))
+        object.__setattr__(self, "message", cap_message(self.message))
+
 
 def quoted(text: str) -> str:
     """``repr`` of ``text`` cut to :data:`MAX_QUOTED_CHARS` (bounded messages)."""
     if len(text) > MAX_QUOTED_CHARS:
         return repr(text[:MAX_QUOTED_CHARS]) + f"... ({len(text)} characters)"
     return repr(text)
+
+
+def not_regular(path: Path) -> str | None:
+    """``"is not a regular file (a FIFO)"`` (a folder, socket, device) when something
+    other than a regular file is at ``path``; None when nothing is there (or a regular
+    file). Callers put it where they would say "not found"; such a path is never opened
+    (a FIFO would block the reader)."""
+    import stat
+
+    try:
+        mode = path.stat().st_mode
+    except (OSError, ValueError):
+        return None
+    if stat.S_ISREG(mode):
+        return None
+    kind = next((k for test, k in ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO"),
+                                   (stat.S_ISSOCK, "a socket"), (stat.S_ISCHR, "a device"),
+                                   (stat.S_ISBLK, "a device")) if test(mode)),
+                "an unknown kind of file")
+    return f"is not a regular file ({kind})"
 
 
 def short(text: str) -> str:
@@ -286,7 +314,7 @@ def read_header(path: Path) -> tuple[list[str] | None, list[Issue]]:
     quoting the file's bytes). Cells are split at the separator :func:`read_dialect`
     finds (``,``, ``;`` or tab)."""
     if not path.is_file():
-        return None, [Issue("", "file not found")]
+        return None, [Issue("", f"file {not_regular(path) or 'not found'}")]
     try:
         with open(path, "rb") as fh:
             head = fh.read(2 * MAX_HEADER_BYTES + 2)
@@ -369,7 +397,7 @@ def read_numeric(path: Path, cols: list[str]) -> tuple[np.ndarray | None, list[I
             return None, [Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")]
         text, _, why = decode_text(raw)
         if text is None:
-            return None, [why or _nul_issue(raw)]
+            return None, [why or nul_issue(raw)]
         data = _plain_from_dialect(text, dialect, len(cols))
         unnamed = [j for j, c in enumerate(cols) if c == ""]
         if data is not None and unnamed and not np.isnan(data[:, unnamed]).all():
@@ -396,7 +424,8 @@ def read_numeric(path: Path, cols: list[str]) -> tuple[np.ndarray | None, list[I
     return read_numeric_careful(path, cols)
 
 
-def _nul_issue(raw: bytes) -> Issue:
+def nul_issue(raw: bytes) -> Issue:
+    """The refusal of ``raw`` holding NUL bytes, naming the row of the first."""
     row = raw[: max(raw.find(b"\x00"), 0)].count(b"\n") + 1
     return Issue(f"row {row}", "binary content (NUL bytes); expected a text CSV; not parsed")
 
@@ -663,7 +692,7 @@ def read_numeric_careful(
         return None, [Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")]
     text, _, why = decode_text(raw)
     if text is None:
-        return None, [why or _nul_issue(raw)]
+        return None, [why or nul_issue(raw)]
     return _careful_text(text, cols, _dialect_of(raw[: 2 * MAX_HEADER_BYTES + 2]))
 
 

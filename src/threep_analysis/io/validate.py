@@ -28,15 +28,20 @@ import pandas as pd
 import yaml
 
 from threep_analysis.io._table import (
+    MAX_COLUMNS,
+    MAX_HEADER_BYTES,
     Issue,
     decimal_mark,
     decode_text,
+    not_regular,
+    nul_issue,
     parse_number,
     point_decimal,
     read_dialect,
 )
 from threep_analysis.io.dlt import reconstruct, scan_coefs
 from threep_analysis.io.dltdv import scan_xypts, scan_xyzpts, scan_xyzres
+from threep_analysis.io.errors import cap_message
 from threep_analysis.io.forces import scan_force
 from threep_analysis.io.offsets import scan_offsets, tracked_cameras
 from threep_analysis.io.paths import (
@@ -124,6 +129,10 @@ MIN_SAMPLES_PER_CYCLE = 4.0
 MAX_MEDIAN_RES_PX = 10.0
 """A 2-D trial whose median DLT residual exceeds this does not match its calibration."""
 TRIAL_ID = re.compile(r"^[A-Za-z0-9_-]+$")
+"""Characters of a trial id: ids become file names (viewer recordings, per-trial
+outputs) and command-line arguments."""
+MAX_TRIAL_ID_CHARS = 64
+"""Longest trial id (a file name may have 255 bytes; ids get prefixes and suffixes)."""
 MIN_FORCE_PEAK_MN = 0.1
 """A claw force trace whose largest |force| is below this is not in mN (newtons?)."""
 STAGE_SPEED_TOLERANCE = 0.5
@@ -143,12 +152,18 @@ from quoted values and numbers), then "... and N more like this"."""
 @dataclass(frozen=True)
 class Problem:
     """One problem in a dataset: file (relative to the dataset folder), location, message,
-    ``level`` (:data:`ERROR` or :data:`WARNING`)."""
+    ``level`` (:data:`ERROR` or :data:`WARNING`). Quoted values and over-long texts are
+    cut when the Problem is made (``io.errors.cap_message``), so no report echoes a
+    100 KB value."""
 
     file: str
     location: str
     message: str
     level: str = ERROR
+
+    def __post_init__(self) -> None:  # every quoted user value bounded, in one place
+        for name in ("file", "location", "message"):
+            object.__setattr__(self, name, cap_message(getattr(self, name)))
 
     def __str__(self) -> str:
         head = ", ".join(x for x in (self.file, self.location) if x)
@@ -305,6 +320,8 @@ def load_yaml(path: str | os.PathLike) -> tuple[Any, list[Issue]]:
     object is built."""
     p = Path(path)
     name = p.name
+    if (nr := not_regular(p)) is not None:  # a FIFO would block the read
+        return None, [Issue("", f"{name} {nr}; expected a text file")]
     try:
         with open(p, "rb") as fh:
             raw = fh.read(YAML_MAX_BYTES + 1)
@@ -404,6 +421,64 @@ def _range_text(schema: dict) -> str:
         (f">= {lo:g}" if lo is not None else f"<= {hi:g}")
 
 
+# --- robot mass against its size ------------------------------------------------------------
+
+DENSEST_MG_MM3 = 22.6
+"""Density of osmium, the densest material (22.6 g/cm^3 = mg/mm^3): no robot of body
+length L weighs more than an osmium cube of side L."""
+LIGHTEST_BODY_MG_MM3 = 1e-4
+"""Least mass per L^3 of a body of length L: at least L x L/10 x L/100 of a solid at least
+as dense as balsa (0.1 g/cm^3), i.e. 0.1 mg/mm^3 x L^3 / 1000."""
+TYPICAL_BULK_DENSITY_MG_MM3 = 0.05
+"""Typical mass per L^3 of a small legged or crawling robot (laminate, wires, actuator in
+a body far thinner than long): the geometric middle of ~0.016 (a 1.4 g, 45 mm legged
+microrobot) and ~0.14 (a 0.58 g, 16 mm crawler); accepted with the factor sqrt(10) of
+``io.units.PLAUSIBLE_FACTOR`` either side (0.016-0.16), so a factor-10 mistake leaves
+the window. Outside it is a warning only: robots of other builds exist."""
+
+
+def mass_problems(meta: Any) -> list[Problem]:
+    """``robot.mass_mg`` against ``robot.body_length_mm``: an error when the mean density
+    over the body's L^3 cube is outside what matter allows (:data:`DENSEST_MG_MM3`,
+    :data:`LIGHTEST_BODY_MG_MM3`), a warning when it is outside the typical window
+    (:data:`TYPICAL_BULK_DENSITY_MG_MM3` x/÷ sqrt(10)); both name the unit the number
+    looks like (grams, micrograms) when that brings it inside."""
+    from threep_analysis.io.units import PLAUSIBLE_FACTOR
+
+    m, length = _get(meta, "robot", "mass_mg"), _get(meta, "robot", "body_length_mm")
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+               and v > 0 for v in (m, length)):
+        return []  # missing or not a number: the schema check says so
+    robot = dataset_schema()["properties"]["robot"]["properties"]
+    if m < robot["mass_mg"]["minimum"] or length < robot["body_length_mm"]["minimum"]:
+        return []  # below the schema's physical lower bound: reported there
+    cube = float(length) ** 3
+    rho = float(m) / cube
+    lo, hi = TYPICAL_BULK_DENSITY_MG_MM3 / PLAUSIBLE_FACTOR, \
+        TYPICAL_BULK_DENSITY_MG_MM3 * PLAUSIBLE_FACTOR
+    if LIGHTEST_BODY_MG_MM3 <= rho <= DENSEST_MG_MM3 and lo <= rho <= hi:
+        return []
+    hints = [f"the mass looks like {unit} (write {m * factor:.4g} mg)"
+             for factor, unit in ((1000.0, "grams"), (1e-3, "micrograms"))
+             if lo <= rho * factor <= hi]
+    hints += [f"robot.body_length_mm looks like {unit} (write {length * factor:.4g} mm)"
+              for factor, unit in ((10.0, "centimetres"), (1000.0, "metres"))
+              if lo <= rho / factor**3 <= hi]
+    hint = "; " + " or ".join(hints) if hints else \
+        "; check robot.mass_mg and robot.body_length_mm and their units"
+    text = (f"{m:g} mg for a body {length:g} mm long is {rho:.2g} mg per mm^3 of its "
+            f"{length:g} mm cube")
+    if rho > DENSEST_MG_MM3:
+        return [Problem("dataset.yaml", "key robot.mass_mg", f"{text}, denser than osmium "
+                        f"({DENSEST_MG_MM3:g}): not a mass in mg for that length{hint}")]
+    if rho < LIGHTEST_BODY_MG_MM3:
+        return [Problem("dataset.yaml", "key robot.mass_mg", f"{text}, less than any solid "
+                        f"body that long ({LIGHTEST_BODY_MG_MM3:g}): not a mass in mg for that "
+                        f"length{hint}")]
+    return [Problem("dataset.yaml", "key robot.mass_mg", f"{text}, outside the typical "
+                    f"{lo:.2g}-{hi:.2g} of a small robot{hint}", WARNING)]
+
+
 # --- helpers -----------------------------------------------------------------------------
 
 def _suggest(value: str, options: tuple[str, ...] | list[str]) -> str:
@@ -470,6 +545,38 @@ def _get(meta: Any, *keys: str) -> Any:
 
 TRIAL_NUMBER_COLUMNS = ("frequency_hz", "amplitude", "rate_hz")
 """The numeric columns of trials.csv (their decimal mark follows the file's dialect)."""
+MAX_TRIALS = 100_000
+"""Most rows trials.csv may have (a dataset of the paper has ~100)."""
+MAX_TRIAL_ROW_BYTES = 160
+"""Bytes one trials.csv row may need on average (id, experiment, setup, three numbers, two
+paths and a note, generously): a file larger than ``64 KiB + MAX_TRIALS x this`` (~16 MB)
+cannot be a trial table and is refused before it is read."""
+MAX_TRIALS_BYTES = 65536 + MAX_TRIALS * MAX_TRIAL_ROW_BYTES
+
+
+def _trials_bounds(path: Path) -> list[Issue]:
+    """The data files' bounds for trials.csv, checked before anything is read whole: a
+    regular file, its size (:data:`MAX_TRIALS_BYTES`) and its header row (at most
+    ``MAX_HEADER_BYTES``, twice that for UTF-16; ``MAX_COLUMNS`` cells are checked by
+    the caller). NUL bytes are refused by the caller before pandas."""
+    if not path.is_file():
+        return [Issue("", f"file {not_regular(path) or 'not found'}")]
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as fh:
+            head = fh.read(2 * MAX_HEADER_BYTES + 2)
+    except OSError as exc:
+        return [Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")]
+    if size > MAX_TRIALS_BYTES:
+        return [Issue("", f"file is {size} bytes, more than a trial table may need (limit "
+                      f"{MAX_TRIALS_BYTES} bytes: {MAX_TRIALS} trials of "
+                      f"{MAX_TRIAL_ROW_BYTES} bytes); not read")]
+    wide = 2 if head[:2] in (b"\xff\xfe", b"\xfe\xff") else 1
+    ends = [k for k in (head.find(b"\n"), head.find(b"\r")) if k >= 0]
+    if (min(ends) if ends else len(head)) > wide * MAX_HEADER_BYTES:
+        return [Issue("row 1", f"header row longer than {MAX_HEADER_BYTES} characters "
+                      "(not a trial table); not read")]
+    return []
 
 
 def read_trials_raw(path: Path) -> tuple[pd.DataFrame | None, list[Issue]]:
@@ -479,7 +586,13 @@ def read_trials_raw(path: Path) -> tuple[pd.DataFrame | None, list[Issue]]:
     Spreadsheet dialects as for the data files (``io._table.read_dialect``): ``;`` or
     tab separators, UTF-16 with a BOM; with ``;``/tab separators a decimal comma in the
     numeric columns is read as a point, and a ``.`` there in a decimal-comma table is
-    refused (row and column named, the table otherwise returned)."""
+    refused (row and column named, the table otherwise returned).
+
+    Bounded like the data files before pandas sees it (:func:`_trials_bounds`; NUL bytes
+    anywhere and more than :data:`MAX_TRIALS` rows are refused too)."""
+    bounds = _trials_bounds(path)
+    if bounds:
+        return None, bounds
     dialect, issues = read_dialect(path)
     if dialect is None:
         return None, issues
@@ -496,7 +609,15 @@ def read_trials_raw(path: Path) -> tuple[pd.DataFrame | None, list[Issue]]:
                 return None, [Issue("", f"cannot parse CSV (not UTF-8 text: {exc}; a "
                                     "spreadsheet's 'CSV' in a Windows code page? save as "
                                     "'CSV UTF-8')")]
-        return None, [why or Issue("", "binary content (NUL bytes); expected a text CSV")]
+        return None, [why or nul_issue(raw)]
+    n_lines = text.count("\n") + text.count("\r") - text.count("\r\n")
+    if n_lines > MAX_TRIALS + 1:
+        return None, [Issue("", f"{n_lines} lines, more than a header and {MAX_TRIALS} "
+                            "trials; not read")]
+    n_cells = text.partition("\n")[0].count(dialect.sep) + 1
+    if n_cells > MAX_COLUMNS:
+        return None, [Issue("row 1", f"{n_cells} header cells, more than the limit "
+                            f"{MAX_COLUMNS}; not read")]
     try:
         df = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False, na_filter=False,
                          sep=dialect.sep, skip_blank_lines=True)
@@ -530,6 +651,14 @@ def read_trials_raw(path: Path) -> tuple[pd.DataFrame | None, list[Issue]]:
                     issues.append(Issue(f"row {i + 2}, column {c}", why))
             df[c] = cells
     return df, issues
+
+
+def _nr(what: str, p: Path | None) -> str | None:
+    """``"<what> is not a regular file (a FIFO); expected a text file"`` for a folder,
+    FIFO, socket or device at ``p`` (never opened), else None (the caller says "not
+    found")."""
+    why = not_regular(p) if p is not None else None
+    return None if why is None else f"{what} {why}; expected a text file".lstrip()
 
 
 def _check_trials(root: Path, probs: list[Problem], path: Path) -> list[TrialRow]:
@@ -591,6 +720,14 @@ def _check_trials(root: Path, probs: list[Problem], path: Path) -> list[TrialRow
             elif not TRIAL_ID.match(tr.trial):
                 probs.append(Problem(f, loc + "trial", f"trial id {tr.trial!r} may only contain "
                                      "letters, digits, '_' and '-'"))
+            elif len(tr.trial) > MAX_TRIAL_ID_CHARS:
+                probs.append(Problem(f, loc + "trial", f"trial id of {len(tr.trial)} characters, "
+                                     f"more than {MAX_TRIAL_ID_CHARS} (ids become file names); "
+                                     "shorten it"))
+            elif tr.trial.startswith("-"):
+                probs.append(Problem(f, loc + "trial", f"trial id {tr.trial!r} starts with '-' "
+                                     "(it would read as an option on a command line); start "
+                                     "it with a letter or digit"))
             if tr.trial in seen_ids and tr.trial != "":
                 probs.append(Problem(f, loc + "trial", f"duplicate trial id {tr.trial!r} "
                                      f"(also in row {seen_ids[tr.trial]})"))
@@ -662,7 +799,8 @@ def _check_trials(root: Path, probs: list[Problem], path: Path) -> list[TrialRow
                     probs.append(Problem(f, loc + "file", why))
                     tr.usable = False
                 elif not is_file:
-                    probs.append(Problem(f, loc + "file", f"file {tr.file!r} not found"))
+                    probs.append(Problem(f, loc + "file", _nr(f"file {tr.file!r}", p)
+                                         or f"file {tr.file!r} not found"))
                     tr.usable = False
                 else:
                     # the same data under two trials: same path, a symlink inside the
@@ -694,7 +832,8 @@ def _check_trials(root: Path, probs: list[Problem], path: Path) -> list[TrialRow
                 probs.append(Problem(f, loc + "calibration", why))
             elif not is_file:
                 probs.append(Problem(f, loc + "calibration",
-                                     f"calibration file {tr.calibration!r} not found"))
+                                     _nr(f"calibration file {tr.calibration!r}", p)
+                                     or f"calibration file {tr.calibration!r} not found"))
         if not exp_ok:
             tr.usable = False
         rows.append(tr)
@@ -817,15 +956,17 @@ def _check_meta_against_trials(root: Path, meta: dict, rows: list[TrialRow],
         probs.append(Problem(f, "key instruments.cameras", "missing camera section; needed "
                              f"because {len(cams_2d)} trial(s) are 2-D xypts tracks "
                              f"(e.g. {cams_2d[0].trial!r})"))
-    if isinstance(cams, dict) and cams.get("image_origin") == "top_left":
+    if isinstance(cams, dict):
         h = cams.get("image_height_px")
         count = cams.get("count")
-        if not isinstance(h, list):
+        if cams.get("image_origin") == "top_left" and not isinstance(h, list):
             probs.append(Problem(f, "key instruments.cameras.image_height_px",
                                  "required when image_origin is top_left (one height per camera)"))
-        elif isinstance(count, int) and len(h) != count:
+        elif isinstance(h, list) and isinstance(count, int) and not isinstance(count, bool) \
+                and len(h) != count:  # more heights than cameras as well as fewer
             probs.append(Problem(f, "key instruments.cameras.image_height_px",
-                                 f"{len(h)} heights for {count} cameras"))
+                                 f"{len(h)} height{'s' if len(h) != 1 else ''} for {count} "
+                                 "cameras (one per camera, in the calibration's order)"))
     bench_2d = [r for r in rows if r.usable and r.experiment in BENCH
                 and file_kind(r.file) == "xypts"]
     if bench_2d and _get(meta, "instruments", "bench_camera", "mm_per_px") is None:
@@ -1004,6 +1145,26 @@ def _report_strokes(ctx: _Ctx) -> None:
                                          f"frequency, {f0:g} Hz)"))
 
 
+def _check_coordinates(ctx: _Ctx, rel: str, name: str, role: str, xyz: np.ndarray) -> None:
+    """A tracked point with one coordinate never tracked (all NaN): the column is empty
+    (a DLTdv export with a coordinate lost, a spreadsheet that blanked a column), so the
+    point's position is unknown in every frame. 3-D ``(frames, 3)``: X, Y, Z; 2-D
+    ``(frames, cameras, 2)``: X or Y of a camera that tracks the point's other coordinate
+    (a camera that never saw the point at all is allowed)."""
+    if xyz.ndim == 2:
+        empty = [(f"{name}_{c}", c) for j, c in enumerate("XYZ")
+                 if j < xyz.shape[1] and not np.isfinite(xyz[:, j]).any()]
+    else:
+        seen = np.isfinite(xyz).any(axis=0)  # (cameras, 2)
+        empty = [(f"{name}_cam{k + 1}_{c}", f"{c} in camera {k + 1}")
+                 for k in range(xyz.shape[1]) if seen[k].any()
+                 for j, c in enumerate("XY") if not seen[k, j]]
+    for col, what in empty:
+        ctx.probs.append(Problem(rel, f"column {col}", f"coordinate {what} of point {name!r} "
+                                 f"(role {role}) is never tracked (all frames NaN) while its "
+                                 "other coordinates are; the column was lost or blanked"))
+
+
 def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
     p, why = resolve_in(ctx.root, tr.file)
     if why or p is None:
@@ -1044,6 +1205,8 @@ def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
         elif not np.isfinite(pts[name]).any():
             ctx.probs.append(Problem(rel, "", f"point {name!r} (role {role}) is never tracked "
                                      "(all frames NaN)"))
+        else:
+            _check_coordinates(ctx, rel, name, role, pts[name])
     _check_offsets(ctx, rel, pts, kind, n_frames)
     if tr.experiment in DRIVEN and tr.frequency_hz > 0 and tr.rate_hz > 0:
         dur = n_frames / tr.rate_hz
@@ -1334,8 +1497,8 @@ def _validate(root: Path, path: str | os.PathLike,
     if yaml_why or yaml_path is None:
         probs.append(Problem("dataset.yaml", "", f"{yaml_why}; not read"))
     elif not yaml_path.is_file():
-        probs.append(Problem("dataset.yaml", "", "missing (every dataset folder needs "
-                             "dataset.yaml)"))
+        probs.append(Problem("dataset.yaml", "", _nr("", yaml_path) or
+                             "missing (every dataset folder needs dataset.yaml)"))
     else:
         data, issues = load_yaml(yaml_path)
         probs += [Problem("dataset.yaml", i.location, i.message) for i in issues]
@@ -1350,6 +1513,7 @@ def _validate(root: Path, path: str | os.PathLike,
         elif isinstance(data, dict):
             meta = data
             probs += _schema_problems(meta)
+            probs += mass_problems(meta)
             cal = _get(meta, "instruments", "cameras", "calibration")
             if isinstance(cal, str):
                 p, why = check_relpath(root, cal)
@@ -1358,7 +1522,8 @@ def _validate(root: Path, path: str | os.PathLike,
                                          why))
                 elif not p.is_file():
                     probs.append(Problem("dataset.yaml", "key instruments.cameras.calibration",
-                                         f"calibration file {cal!r} not found"))
+                                         _nr(f"calibration file {cal!r}", p)
+                                         or f"calibration file {cal!r} not found"))
             prof = _get(meta, "instruments", "cameras", "profile")
             if isinstance(prof, str):
                 p, why = check_relpath(root, prof)
@@ -1366,12 +1531,14 @@ def _validate(root: Path, path: str | os.PathLike,
                     probs.append(Problem("dataset.yaml", "key instruments.cameras.profile", why))
                 elif not p.is_file():
                     probs.append(Problem("dataset.yaml", "key instruments.cameras.profile",
-                                         f"camera profile file {prof!r} not found"))
+                                         _nr(f"camera profile file {prof!r}", p)
+                                         or f"camera profile file {prof!r} not found"))
     if trials_why or trials_path is None:
         probs.append(Problem("trials.csv", "", f"{trials_why}; not read"))
         return probs
     if not trials_path.is_file():
-        probs.append(Problem("trials.csv", "", "missing (every dataset folder needs trials.csv)"))
+        probs.append(Problem("trials.csv", "", _nr("", trials_path) or
+                             "missing (every dataset folder needs trials.csv)"))
         return probs
     rows = _check_trials(root, probs, trials_path)
     if meta is None:
