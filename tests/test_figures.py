@@ -78,6 +78,7 @@ def test_data_checks_pass_on_paper_shaped_figures(built):
     assert C.check_transmission_curves(csv["fig4"]) == []
     assert C.check_bench(csv["fig6"], effective_length_ratio=0.6) == []
     assert C.check_kinematics_examples(csv["fig7"]) == []
+    assert C.check_stop_start(csv["fig7"]) == []
     assert C.check_fig8(csv["fig8"], SUMMARY) == []
     assert C.check_speed_curve(csv["fig8"], setup="free") == []
     assert C.check_claw_fractions(csv["fig9"], SUMMARY) == []
@@ -285,6 +286,18 @@ def test_raw_velocity_labelled_as_kalman_fails(tmp_path):
     kin["body_vel_kf_mm_s"] = kin["body_vel_raw_mm_s"] + np.random.default_rng(0).normal(0, 20, len(kin))
     r = fig7(kin, trials, tmp_path / "f7")
     assert any("not smoother" in p for p in C.check_kinematics_examples(r.csv))
+
+
+def test_stop_start_check_fails_a_gliding_30_hz_trial(tmp_path):
+    kin, trials = H.kinematics_table()
+    glide = kin["trial"] == "loc_free_f030_r1"
+    t = kin.loc[glide, "time_s"].to_numpy(float)
+    kin.loc[glide, "body_vel_kf_mm_s"] = 100.0 + 30.0 * np.sin(2 * np.pi * 30.0 * t)  # never below 70
+    probs = C.check_stop_start(fig7(kin, trials, tmp_path / "f7").csv)
+    assert len(probs) == 1 and "no stop-start" in probs[0] and "30 Hz" in probs[0], probs
+    # a dataset without a trial near 30 Hz cannot show it: nothing to report
+    kin2, trials2 = H.kinematics_table(freqs=(110.0, 200.0))
+    assert C.check_stop_start(fig7(kin2, trials2, tmp_path / "f7b").csv) == []
 
 
 def test_missing_columns_raise_data_error(tmp_path):

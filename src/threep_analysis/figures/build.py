@@ -280,7 +280,7 @@ def check_figures(
             ratio = _value(quantities, "transmission.effective_length_ratio")
             p += C.check_bench(csv, None if ratio is None else float(ratio))
         elif name == "fig7":
-            p += C.check_kinematics_examples(csv)
+            p += C.check_kinematics_examples(csv) + C.check_stop_start(csv)
         elif name == "fig8":
             p += C.check_fig8(csv, summary, expect_dip_hz=expect_dip_hz, expect_plateau=expect_plateau)
         elif name == "fig9":

@@ -394,6 +394,44 @@ def check_kinematics_examples(csv: TableLike, rel_tol: float = 0.25) -> list[str
     return problems
 
 
+STOP_START_MIN_FRACTION = 0.5
+"""Paper, section 3.2 on Fig. 7 at 30 Hz: stop-start locomotion, the body "accelerated from
+rest at the beginning of the half-cycle" and coming "to rest at the end of the half-cycle",
+though "not ... exactly at the end of every half-cycle": the typical drive cycle reaches
+near-zero speed, i.e. more than half of them do."""
+
+
+def check_stop_start(csv: TableLike, frequency_hz: float = 30.0, tol_hz: float = 5.0,
+                     min_fraction: float = STOP_START_MIN_FRACTION,
+                     velocity_column: str = "vel_kf_mm_s") -> list[str]:
+    """Fig. 7 CSV: the example trial driven at ``frequency_hz`` (within ``tol_hz``) moves
+    stop-start: in at least ``min_fraction`` of its complete drive cycles the Kalman
+    velocity falls below ``measure.gait.STOP_FRACTION_OF_MEAN`` (20 %) of its mean
+    (``measure.gait.within_cycle_gait``). No problem is reported when no example trial is
+    near ``frequency_hz`` (a dataset without one cannot show it)."""
+    from threep_analysis.measure.gait import STOP_FRACTION_OF_MEAN, within_cycle_gait
+
+    name = _name(csv)
+    df = _table(csv)
+    f_all = df["frequency_hz"].astype(float)
+    near = df[np.abs(f_all - frequency_hz) <= tol_hz]
+    if near.empty:
+        return []
+    problems: list[str] = []
+    for tr, g in near.groupby(near["trial"].astype(str)):
+        g = g.sort_values("time_s")
+        f = float(g["frequency_hz"].iloc[0])
+        m = within_cycle_gait(g["time_s"].to_numpy(float), g[velocity_column].to_numpy(float), f)
+        if not m["n_cycles"] >= 2:
+            problems.append(f"{name}: trial {tr} ({f:g} Hz): fewer than 2 complete drive cycles")
+        elif not m["stop_fraction"] >= min_fraction:
+            problems.append(
+                f"{name}: trial {tr} ({f:g} Hz): no stop-start: {m['stop_fraction']:.2f} of "
+                f"{m['n_cycles']:.0f} drive cycles reach < {STOP_FRACTION_OF_MEAN:.0%} of the "
+                f"mean speed {m['mean_speed_mm_s']:.3g} mm/s (paper: most, >= {min_fraction:g})")
+    return problems
+
+
 # --------------------------------------------------------------------------- claws
 
 
