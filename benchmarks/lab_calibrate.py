@@ -48,8 +48,17 @@ SPACE: dict[str, tuple[float, float, bool]] = {  # name: (low, high, log-uniform
     "rate_ref_mN_s": (1500.0, 20000.0, True),
     "landing_friction": (4.0, 10.0, False), "landing_search_mm": (0.2, 0.8, False),
     "asperity_spacing_mm": (0.6, 2.0, True),
+    "reversal_search_mm": (0.01, 0.3, True), "hold_forward_ratio": (0.0, 2.5, False),
+    "pin_damping_ratio": (0.2, 1.0, False),
 }
 """Constants searched and their ranges."""
+
+
+GAIT_TARGETS: dict[str, float] = {"stop30_min": 0.6, "lock_min": 0.4, "mod_hi_max": 0.05}
+"""Within-cycle targets of the score (``measure.gait`` on the probe's free runs): at 30 Hz
+a stop fraction of at least ``stop30_min`` ("most" cycles, with margin) and a drive-locked
+share of at least ``lock_min`` at 30 and 50 Hz; at 50 Hz fewer stops than at 30 Hz; at
+150-250 Hz a cycle-to-cycle modulation of at most ``mod_hi_max``."""
 
 
 def measure(over: dict[str, float], runs: int = 6) -> dict[str, float]:
@@ -57,7 +66,8 @@ def measure(over: dict[str, float], runs: int = 6) -> dict[str, float]:
     p = draw_parameters(None)
     p.update(over)
     d, eff = derived(p), resolve_effects(None)
-    c, claws, _ = lp.speeds(p, d, eff, runs)
+    gait: dict = {}
+    c, claws, _ = lp.speeds(p, d, eff, runs, gait)
     fz = lp.friction_peaks(p, d, eff, seeds=(0, 1))
     ft, vt = c[("tunnel", 1.0)]
     _, vf = c[("free", 1.0)]
@@ -74,7 +84,10 @@ def measure(over: dict[str, float], runs: int = 6) -> dict[str, float]:
         nd=float(len([x for x in dips if x != 50.0])),
         pfwd=float(np.mean([x["forward"] for x in claws.values()])),
         bk250=claws[250]["backward"], dm=float(fz["drag"].mean()), ds=float(fz["drag"].std(ddof=1)),
-        sm=float(fz["self_pull"].mean()), ss=float(fz["self_pull"].std(ddof=1)))
+        sm=float(fz["self_pull"].mean()), ss=float(fz["self_pull"].std(ddof=1)),
+        stop30=gait[30]["stop_fraction"], lock30=gait[30]["drive_locked_share"],
+        stop50=gait[50]["stop_fraction"], lock50=gait[50]["drive_locked_share"],
+        mod_hi=max(gait[f]["cycle_modulation"] for f in (150, 200, 250)))
 
 
 def score(m: dict[str, float]) -> float:
@@ -87,6 +100,14 @@ def score(m: dict[str, float]) -> float:
     s += ((m["dm"] - 21.1) / 2) ** 2 + ((m["ds"] - 3.4) / 1.5) ** 2
     s += ((m["sm"] - 47) / 6) ** 2 + ((m["ss"] - 18) / 6) ** 2
     s += 0.5 * ((m["pfwd"] - 0.559) / 0.05) ** 2
+    # within-cycle gait (paper section 3.2, Fig. 7): stop-start at 30 Hz (most cycles reach
+    # < 20 % of the mean speed, the fluctuation locked to the drive), fewer stops but still
+    # drive-locked fluctuations at 50 Hz, little cycle-to-cycle modulation at >= 150 Hz
+    s += max(0.0, GAIT_TARGETS["stop30_min"] - m["stop30"]) ** 2 / 0.01
+    s += max(0.0, GAIT_TARGETS["lock_min"] - m["lock30"]) ** 2 / 0.01
+    s += max(0.0, GAIT_TARGETS["lock_min"] - m["lock50"]) ** 2 / 0.01
+    s += max(0.0, m["stop50"] - m["stop30"]) ** 2 / 0.01
+    s += max(0.0, m["mod_hi"] - GAIT_TARGETS["mod_hi_max"]) ** 2 / 0.0004
     return float(s)
 
 

@@ -14,6 +14,8 @@ given). Prints, for the default effects:
   10-90 / 100-170 / 170-250 Hz, speed at 250 Hz; the truth's two breakpoints and pooled
   dips on these curves; the frequencies where half amplitude is not slower;
 * claw-state fractions of the free runs (35 mm/s threshold) and the vertical sd;
+* the within-cycle gait of the free runs at 30, 50, 150, 200, 250 Hz (stop fraction,
+  drive-locked share, cycle-to-cycle modulation; ``measure.gait``);
 * drag peaks (3 x 20 s) and self-pull per-cycle peaks (3 x 3 s at 80 Hz): mean, sd.
 
 The probe's own noise on speeds is about 2-3 % at 8 runs. Used for the sensitivity table
@@ -31,6 +33,7 @@ import numpy as np
 from threep_analysis.lab import generate as g
 from threep_analysis.lab import truth as tr
 from threep_analysis.lab.params import PRESETS, derived, draw_parameters, resolve_effects
+from threep_analysis.measure.gait import within_cycle_gait
 
 
 def friction_peaks(p: dict, d: dict, eff: dict, seeds=(0, 1, 2)) -> dict[str, np.ndarray]:
@@ -44,14 +47,22 @@ def friction_peaks(p: dict, d: dict, eff: dict, seeds=(0, 1, 2)) -> dict[str, np
     return {"drag": np.concatenate(drag), "self_pull": np.concatenate(pull)}
 
 
-def speeds(p: dict, d: dict, eff: dict, runs: int) -> tuple[dict, dict, dict]:
-    """Expected speeds per (setup, amplitude), free-run claw fractions and vertical sd."""
+GAIT_FREQUENCIES_HZ = (30, 50, 150, 200, 250)
+"""Free-run frequencies whose within-cycle gait :func:`speeds` reports."""
+
+
+def speeds(p: dict, d: dict, eff: dict, runs: int,
+           gait: dict | None = None) -> tuple[dict, dict, dict]:
+    """Expected speeds per (setup, amplitude), free-run claw fractions and vertical sd;
+    with ``gait`` (a dict, filled in place) also the within-cycle gait
+    (``measure.gait.within_cycle_gait`` of the true body velocity, averaged over the runs)
+    of the free runs at :data:`GAIT_FREQUENCIES_HZ`."""
     f25, f13 = list(range(10, 251, 10)), list(range(10, 251, 20))
     curves, claws, vz = {}, {}, {}
     for setup, amp, freqs in (("tunnel", 1.0, f25), ("free", 1.0, f25), ("tunnel", 0.5, f13)):
         v_f = []
         for f in freqs:
-            v, cf, zz = [], [], []
+            v, cf, zz, gg = [], [], [], []
             for j in range(runs if f >= 70 else 3):
                 key = f"probe_{setup}_{amp}_{f}_{j}"
                 o = g._loco_sim(g._rng(11, key), g._rng(11, key + "/w"), setup, amp, float(f),
@@ -60,6 +71,10 @@ def speeds(p: dict, d: dict, eff: dict, runs: int) -> tuple[dict, dict, dict]:
                 if setup == "free":
                     cf.append(tr.claw_fractions(o[:, 5:7]))
                     zz.append(np.std(o[:, 2]))
+                    if gait is not None and f in GAIT_FREQUENCIES_HZ:
+                        gg.append(within_cycle_gait(np.arange(len(o)) / (20.0 * f), o[:, 1], f))
+            if gg:
+                gait[f] = {k: float(np.mean([x[k] for x in gg])) for k in gg[0]}
             v_f.append(np.mean(v))
             if cf:
                 claws[f] = {k: float(np.mean([c[k] for c in cf])) for k in cf[0]}
@@ -88,7 +103,8 @@ def main() -> None:
     p.update(over)
     d, eff = derived(p), resolve_effects(None)
     t0 = time.perf_counter()
-    curves, claws, vz = speeds(p, d, eff, a.runs)
+    gait: dict = {}
+    curves, claws, vz = speeds(p, d, eff, a.runs, gait)
     fz = friction_peaks(p, d, eff)
     print(json.dumps(over), "randomize", a.randomize, f"({time.perf_counter() - t0:.0f} s)")
     for (setup, amp), (f, v) in curves.items():
@@ -108,6 +124,10 @@ def main() -> None:
         for f, c in claws.items() if f in (10, 30, 70, 110, 170, 250))
         + f"; mean forward {np.mean([c['forward'] for c in claws.values()]):.3f}")
     print("  vertical sd (free) mm: " + ", ".join(f"{f} Hz {vz[f]:.3f}" for f in (30, 50, 100, 170, 250)))
+    print("  within-cycle gait (free, true velocity) stop fraction / drive-locked share / "
+          "cycle modulation: " + ", ".join(
+              f"{f} Hz {g['stop_fraction']:.2f}/{g['drive_locked_share']:.2f}/{g['cycle_modulation']:.3f}"
+              for f, g in gait.items()))
     dr, pu = fz["drag"], fz["self_pull"]
     print(f"  drag peaks {dr.mean():.1f} +- {dr.std(ddof=1):.1f} mN (n {dr.size}); self-pull "
           f"{pu.mean():.1f} +- {pu.std(ddof=1):.1f} mN (n {pu.size}; 5/50/95 % "

@@ -17,6 +17,9 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np
 
@@ -78,7 +81,20 @@ def rows(t: dict) -> list[str]:
         "  half " + ", ".join(f"{f}:{hal[f]:.0f}" for f in FREQS),
         "free stick/backward " + ", ".join(f"{f:g} Hz {fmean(f, 'stick'):.2f}/{fmean(f, 'backward'):.2f}"
                                            for f in (10.0, 30.0, 100.0, 170.0, 250.0)),
-    ]
+    ] + _gait_rows(t)
+
+
+def _gait_rows(t: dict) -> list[str]:
+    """Within-cycle gait of the free full-amplitude trials (truth files of LAB_VERSION 8
+    on; ``benchmarks/gait_rows.py`` also gives the pipeline's numbers)."""
+    from gait_rows import truth_rows
+
+    g = truth_rows(t)
+    if not g:
+        return []
+    return ["within-cycle (free, truth) stop / drive-locked / modulation " + ", ".join(
+        f"{f:g} Hz {r['stop_fraction']:.2f}/{r['drive_locked_share']:.2f}/{r['cycle_modulation']:.3f}"
+        for f, r in g.items())]
 
 
 def main() -> None:

@@ -47,7 +47,7 @@ FREE, SEARCH, ENGAGED = 0, 1, 2
  P_OFFSET, P_MU_S, P_MU_F, P_KP, P_CP, P_H0, P_KAPPA, P_R0, P_KIN, P_UREF, P_KV,
  P_MIN, P_RUBF, P_CV, P_KW, P_ANCH0, P_ANCHV, P_V0, P_SLIP, P_RES, P_INER, P_USKIP,
  P_CIMP, P_FOOT, P_KPL, P_MULAND, P_LSRCH, P_GAIN, P_JCATCH, P_HDET, P_CBACK,
- P_WFOOT, P_ZFOOT, P_CW, P_WAVE, P_FSLOPE, P_FSHAPE, P_NP) = range(48)
+ P_WFOOT, P_ZFOOT, P_CW, P_WAVE, P_FSLOPE, P_FSHAPE, P_FHOLD, P_RSRCH, P_NP) = range(50)
 
 _V_REG = 0.5  # mm/s, Coulomb regularisation speed
 _U_HYS = 2.0  # mm/s, hysteresis to leave SEARCH for FREE
@@ -62,42 +62,53 @@ def _fwd(u, nc, n_load, p):
 
 @njit(cache=True)
 def _claw(c, x, u, nc, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx,
-          h_draws, s_draws, r_draws, p, hit, lift):
+          h_draws, s_draws, r_draws, p, hit, lift, urel):
     """Force (mN, + = propulsive) of claw pair ``c`` at ground position ``x``, velocity ``u``."""
     n_load = nc / nc0
     slip = p[P_SLIP]
     if st[c] == ENGAGED:
         delta = anc[c] - x
-        if delta <= 0.0 or nc <= 0.0:
+        if nc <= 0.0 or (delta <= 0.0 and p[P_FHOLD] <= 0.0):
             st[c] = FREE
         else:
             f = p[P_KP] * delta - p[P_CP] * u
-            if f < 0.0:
+            if p[P_FHOLD] <= 0.0 and f < 0.0:
                 f = 0.0
-            r = (f - fprev[c]) / dt
+            af = abs(f)
+            r = (af - fprev[c]) / dt
             if r < 0.0:
                 r = 0.0
             rate[c] += (r - rate[c]) * min(1.0, dt / _TAU_RATE)
-            fprev[c] = f
+            fprev[c] = af
             if slip > 0.0:
                 cap = hh[c] * n_load * (1.0 + p[P_KAPPA] * math.log(1.0 + rate[c] / p[P_R0]))
             else:
                 cap = p[P_HDET] * n_load
-            if f <= cap:
+            if f < 0.0:
+                # pulled forward past its anchor: while its foot still strokes backward
+                # (relative to the body) the hooked pin brakes the body up to the forward
+                # hold; once the stroke reverses, or beyond that force, it lifts out
+                if urel < 0.0 and -f <= p[P_FHOLD] * cap:
+                    return f
+                st[c] = FREE
+            elif f <= cap:
                 return f
-            # the asperity gives way: slide backward to the next one
-            st[c] = SEARCH
-            sst[c] = x
-            k = idx[c] % s_draws.shape[0]
-            slen[c] = s_draws[k] * slip
-            idx[c] += 1
+            else:
+                # the asperity gives way: slide backward to the next one
+                st[c] = SEARCH
+                sst[c] = x
+                k = idx[c] % s_draws.shape[0]
+                slen[c] = s_draws[k] * slip
+                idx[c] += 1
     if st[c] == FREE:
         if u >= 0.0:
             return -_fwd(u, nc, n_load, p)
+        # stroke reversal: the pin, which rode forward over the fibres, falls back onto
+        # the last one it passed (a ratchet), a shorter search than after a broken hold
         st[c] = SEARCH
         sst[c] = x
         k = idx[c] % s_draws.shape[0]
-        slen[c] = s_draws[k] * slip
+        slen[c] = s_draws[k] * slip * p[P_RSRCH]
         idx[c] += 1
     # SEARCH
     if u > _U_HYS:
@@ -365,9 +376,9 @@ def simulate(p, dt, n_steps, rec_stride, h_draws_f, s_draws_f, r_draws_f, h_draw
         else:
             lift = p[P_RES] * yfv  # pin-tip vertical speed from the foot mode (mm/s)
             ff = _claw(0, xf, uf, ncf, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx_f,
-                       h_draws_f, s_draws_f, r_draws_f, p, hit, lift)
+                       h_draws_f, s_draws_f, r_draws_f, p, hit, lift, gn * vlo)
             fr = _claw(1, xr, ur, ncr, nc0, dt, st, anc, sst, slen, hh, rate, fprev, idx_f,
-                       h_draws_r, s_draws_r, r_draws_r, p, hit, -lift)
+                       h_draws_r, s_draws_r, r_draws_r, p, hit, -lift, -gn * vlo)
             # asperity strikes: a 45-degree pin hitting an asperity at speed |u| redirects
             # part of the foot's momentum upward (vertical kick on the body, ~ |u|)
             kick = hit[0] + hit[1]
@@ -469,6 +480,8 @@ def param_vector(p: dict, d: dict, effects: dict, *, frequency_hz: float = 1.0,
     v[P_JCATCH] = p["catch_kick_ratio"]
     v[P_FSLOPE] = p["fibre_slope_median"]
     v[P_FSHAPE] = p["fibre_slope_shape"]
+    v[P_FHOLD] = p["hold_forward_ratio"]
+    v[P_RSRCH] = p["reversal_search_mm"] / p["asperity_spacing_mm"]
     v[P_HDET] = p["asperity_strength_mN"] * (1.0 + p["rate_strengthening"] * np.log1p(
         p["deterministic_rate_mN_s"] / p["rate_ref_mN_s"]))
     return v

@@ -226,7 +226,8 @@ def _locomotion(out_dir, rel, trial, setup, amp, f, p, d, eff, plan, seed, coefs
     truth = {"mean_speed_mm_s": speed, "vertical_sd_mm": float(np.std(zb)),
              "claw_fractions": fr, "n_cycles": cyc, "setup": setup, "amplitude": float(amp),
              "frequency_hz": float(f),
-             "airborne_fraction": float(np.mean(o[:, 8] <= 0.0))}
+             "airborne_fraction": float(np.mean(o[:, 8] <= 0.0)),
+             "within_cycle": tr.within_cycle(o[:, 1], f)}
     row = {"trial": trial, "experiment": "locomotion", "setup": setup,
            "frequency_hz": float(f), "amplitude": float(amp), "rate_hz": 20.0 * f,
            "file": file}

@@ -21,6 +21,17 @@ def claw_fractions(u_mm_s: np.ndarray) -> dict[str, float]:
     return {"forward": fwd, "stick": 1.0 - fwd - back, "backward": back}
 
 
+def within_cycle(body_v_mm_s: np.ndarray, frequency_hz: float, frames_per_cycle: int = 20) -> dict[str, float]:
+    """Within-cycle gait of the true body velocity (mm/s, along the path) sampled at
+    ``frames_per_cycle`` frames per drive cycle: ``measure.gait.within_cycle_gait`` (stop
+    fraction, drive-locked share, cycle-to-cycle modulation), the same definition the
+    pipeline applies to its Kalman velocity."""
+    from threep_analysis.measure.gait import within_cycle_gait
+
+    v = np.asarray(body_v_mm_s, dtype=float)
+    return within_cycle_gait(np.arange(v.size) / (frames_per_cycle * frequency_hz), v, frequency_hz)
+
+
 def drag_peaks(force_mN: np.ndarray) -> np.ndarray:
     """Peaks of a stick-slip sawtooth: maxima with prominence >= 30 % of the 95th pct."""
     f = np.asarray(force_mN, dtype=float)
