@@ -48,7 +48,7 @@ SPACE: dict[str, tuple[float, float, bool]] = {  # name: (low, high, log-uniform
     "rate_ref_mN_s": (1500.0, 20000.0, True),
     "landing_friction": (4.0, 10.0, False), "landing_search_mm": (0.2, 0.8, False),
     "asperity_spacing_mm": (0.6, 2.0, True),
-    "reversal_search_mm": (0.01, 0.3, True), "hold_forward_ratio": (0.0, 2.5, False),
+    "reversal_search_ratio": (0.01, 0.3, True), "hold_forward_ratio": (0.0, 2.5, False),
     "pin_damping_ratio": (0.2, 1.0, False),
 }
 """Constants searched and their ranges."""

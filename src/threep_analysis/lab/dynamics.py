@@ -481,7 +481,7 @@ def param_vector(p: dict, d: dict, effects: dict, *, frequency_hz: float = 1.0,
     v[P_FSLOPE] = p["fibre_slope_median"]
     v[P_FSHAPE] = p["fibre_slope_shape"]
     v[P_FHOLD] = p["hold_forward_ratio"]
-    v[P_RSRCH] = p["reversal_search_mm"] / p["asperity_spacing_mm"]
+    v[P_RSRCH] = p["reversal_search_ratio"]
     v[P_HDET] = p["asperity_strength_mN"] * (1.0 + p["rate_strengthening"] * np.log1p(
         p["deterministic_rate_mN_s"] / p["rate_ref_mN_s"]))
     return v

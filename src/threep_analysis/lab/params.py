@@ -51,11 +51,11 @@ DEFAULT_PARAMETERS: dict[str, float] = {
     "mu_claw_forward": 0.33,  # claws sliding forward (away from the body)
     "pin_stiffness_mN_per_mm": 600.0,  # hold compliance: pin + cardstock foot + fibre (2000 before LAB 7)
     "pin_damping_ratio": 0.3,
-    "hold_forward_ratio": 0.0,  # a caught pin pulled forward holds up to this x its strength
+    "hold_forward_ratio": 0.0,  # a caught pin pulled forward brakes up to this x its hold (0: released)
     "asperity_strength_mN": 12.4,  # median holding strength per claw pair, nominal load, slow rate
     "asperity_strength_cv": 0.12,  # lognormal spread (scaled by claw_slip)
     "asperity_spacing_mm": 1.4,  # mean search distance to the next asperity (exponential)
-    "reversal_search_mm": 1.4,  # mean search distance after a stroke reversal (exponential)
+    "reversal_search_ratio": 1.0,  # search after a stroke reversal / asperity spacing (mean, exponential)
     "rate_strengthening": 2.8,  # H (1 + k ln(1 + rate / rate_ref)) (Bell-Evans-like)
     "rate_ref_mN_s": 4800.0,
     "kinetic_ratio": 0.1,  # ploughing force / median holding strength while slipping backward
