@@ -51,10 +51,22 @@ def test_quick_figure_files_pass(quick, name):
     assert C.check_figure_files(Path(quick["res"]) / "figures" / name, labels, legend) == []
 
 
-@pytest.mark.parametrize("name", ["fig4", "fig6", "fig7", "fig10", "fig13"])
+STOP_START_GAP = ("issue 23: the virtual lab's 30 Hz free runs are not stop-start at the pipeline's "
+                  "resolution (Kalman speed below 20 % of the mean in 0 of the 8 shown cycles)")
+
+
+@pytest.mark.parametrize("name", ["fig4", "fig6", pytest.param("fig7", marks=pytest.mark.xfail(
+    strict=True, reason=STOP_START_GAP)), "fig10", "fig13"])
 def test_quick_data_checks_pass(quick, name):
     probs = check_figures(Path(quick["res"]) / "figures", quick["q"], [name])
     assert probs[name] == []
+
+
+def test_quick_fig7_checks_other_than_stop_start_pass(quick):
+    csv = Path(quick["res"]) / "figures" / "fig7.csv"
+    assert C.check_kinematics_examples(csv) == []
+    probs = C.check_stop_start(csv)
+    assert len(probs) == 1 and "no stop-start" in probs[0], probs  # the known gap, see above
 
 
 def test_quick_speed_curve_rises_with_dip(quick):

@@ -105,3 +105,31 @@ def test_paper_forces_match_the_paper(paper):
     assert 0.5 * 18.0 < sd["friction.self_pull_peak_force_mN"] < 1.75 * 18.0
     assert q["friction.mu_minus"] == pytest.approx(0.33, rel=0.1)
     assert q["friction.mu_plus"] == pytest.approx(9.6, rel=0.15)
+
+
+def _gait(truth, f_lo, f_hi, key):
+    """Mean over the free full-amplitude trials in [f_lo, f_hi] Hz of a within-cycle gait
+    number of the true body velocity (``measure.gait.within_cycle_gait``)."""
+    vals = [v["within_cycle"][key] for v in truth["trials"].values()
+            if v.get("setup") == "free" and v.get("amplitude") == 1.0
+            and f_lo <= v["frequency_hz"] <= f_hi]
+    assert vals, (f_lo, f_hi)
+    return float(np.mean(vals))
+
+
+@pytest.mark.xfail(strict=True, reason="issue 23: LAB_VERSION 7 glides through every 30 Hz cycle "
+                   "(stop fraction 0.00); the candidate of docs/virtual-lab.md meets it but loses averages")
+def test_paper_within_cycle_gait(paper):
+    """Paper section 3.2 (Fig. 7): stop-start at 30 Hz (the body reaches near-zero speed in
+    most drive cycles, not in all; the fluctuation is locked to the drive), at 50 Hz
+    drive-locked fluctuations with fewer full stops, above 150 Hz a steady glide (small
+    cycle-to-cycle modulation). LAB_VERSION 7 failed the first: stop fraction 0.00 at 30 Hz
+    (minimum true speed 53-57 mm/s for a mean of ~100 mm/s)."""
+    _, truth, _ = paper
+    stop30 = _gait(truth, 30, 30, "stop_fraction")
+    assert stop30 > 0.5, stop30
+    assert _gait(truth, 30, 30, "drive_locked_share") > 0.4
+    assert _gait(truth, 50, 50, "drive_locked_share") > 0.3
+    assert _gait(truth, 50, 50, "stop_fraction") < stop30
+    assert _gait(truth, 150, 250, "stop_fraction") < 0.05
+    assert _gait(truth, 150, 250, "cycle_modulation") < 0.05
