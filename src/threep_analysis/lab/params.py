@@ -120,6 +120,9 @@ RANDOM_RANGES: dict[str, tuple[float, float, str]] = {
     "mu_claw_forward": (0.25, 0.4, "lin"),
     "pin_stiffness_mN_per_mm": (450.0, 800.0, "log"),
     "pin_damping_ratio": (0.2, 0.5, "lin"),
+    # mechanisms off in LAB 7 (docs/virtual-lab.md, "Within-cycle gait"): fixed, no draw
+    "hold_forward_ratio": (0.0, 0.0, "lin"),
+    "reversal_search_ratio": (1.0, 1.0, "lin"),
     "asperity_strength_mN": (11.0, 14.0, "lin"),
     "asperity_strength_cv": (0.08, 0.16, "lin"),
     "asperity_spacing_mm": (1.0, 2.0, "log"),
@@ -159,7 +162,9 @@ RANDOM_RANGES: dict[str, tuple[float, float, str]] = {
     "dropout_mean_frames": (2.0, 6.0, "lin"),
     "bench_mm_per_px": (0.004, 0.006, "lin"),
 }
-"""Ranges ``(low, high, 'lin'|'log')`` that ``--randomize`` draws every constant from."""
+"""Ranges ``(low, high, 'lin'|'log')`` that ``--randomize`` draws every constant from; a
+range with ``low == high`` fixes the constant and draws nothing (the other draws do not
+move)."""
 
 PRESETS: dict[str, dict] = {
     "paper": {
@@ -303,6 +308,9 @@ def draw_parameters(rng: np.random.Generator | None) -> dict[str, float]:
     if rng is not None:
         for name in sorted(RANDOM_RANGES):
             lo, hi, kind = RANDOM_RANGES[name]
+            if lo == hi:
+                p[name] = float(lo)
+                continue
             u = rng.random()
             p[name] = float(np.exp(np.log(lo) + u * (np.log(hi) - np.log(lo)))
                             if kind == "log" else lo + u * (hi - lo))
