@@ -18,7 +18,9 @@ score difference below the probe noise (docs/virtual-lab.md) is not a real diffe
 check a candidate on whole paper-preset generations with other seeds
 (``benchmarks/lab_rows.py``) before adopting it. Used for LAB_VERSION 6 and 7 (for 7 with
 the spreads weighted as much as the means, and the hold's stiffness, strength cv and rate
-reference searched too).
+reference searched too) and for the within-cycle candidate of docs/virtual-lab.md (with
+the gait terms, :data:`GAIT_TARGETS`, and the forward hold, reversal search and pin
+damping searched too; not adopted).
 """
 
 from __future__ import annotations

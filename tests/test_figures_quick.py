@@ -9,6 +9,7 @@ import pytest
 
 from threep_analysis.figures import checks as C
 from threep_analysis.figures.build import (
+    CAPTIONS_DIR,
     FIGURES,
     REQUIRED_TEXT,
     build_figures,
@@ -65,6 +66,7 @@ def test_quick_data_checks_pass(quick, name):
 def test_quick_fig7_checks_other_than_stop_start_pass(quick):
     csv = Path(quick["res"]) / "figures" / "fig7.csv"
     assert C.check_kinematics_examples(csv) == []
+    assert C.check_caption_files(csv.with_suffix(".png"), CAPTIONS_DIR / "fig7.rst") == []
     probs = C.check_stop_start(csv)
     assert len(probs) == 1 and "no stop-start" in probs[0], probs  # the known gap, see above
 
