@@ -141,12 +141,14 @@ def test_workflow_trials_csv_linked_outside(tmp_path, tiny):
 
 
 def _planning_fails(tmp_path: Path, raw: Path, *needles: str, config=(),
-                    results: Path | None = None) -> str:
+                    results: Path | None = None, target: str | None = None) -> str:
     """``snakemake -n`` on ``raw`` stops while parsing: exit != 0, every needle in its
-    output, a WorkflowError and no Python traceback, and no job planned or run."""
+    output, a WorkflowError and no Python traceback, and no job planned or run.
+    ``target``: a rule name (default: the path of summary.json)."""
     res_root = results or tmp_path / "results"
-    res = run_snakemake(tmp_path / "work", raw.name, raw.parent, res_root, "-n",
-                        str(res_root / raw.name / "summary.json"), check=False, config=config)
+    target = target or str(res_root / raw.name / "summary.json")
+    res = run_snakemake(tmp_path / "work", raw.name, raw.parent, res_root, "-n", target,
+                        check=False, config=config)
     text = res.stdout + res.stderr
     assert res.returncode != 0, text[-2000:]
     assert "Traceback" not in text and "WorkflowError" in text, text[-3000:]
@@ -186,11 +188,45 @@ def test_workflow_refuses_unbounded_yaml_while_parsing(tmp_path, tiny, bad):
     ("viewer={trials: [loc_fre_f050]}", "config viewer.trials: 'loc_fre_f050' is not a "
      "locomotion trial of"),
     ("viewer={trials: [drag_1]}", "config viewer.trials: 'drag_1' is not a locomotion trial"),
+    ("viewer={trials: loc_free_f050}", "config: viewer.trials: must be 'default', 'all' or "
+     "a list of trial ids, got the string 'loc_free_f050'\n"),
+    ("viewer={trials: {a: 1}}", "config: viewer.trials: must be 'default', 'all' or a list "
+     "of trial ids, got the mapping {'a': '1'}\n"),
+    ("viewer={trials: []}", "config: viewer.trials: [] should be non-empty (a list of trial "
+     "ids)\n"),
+    ("dataset=..", "config: dataset: the string '..' is not allowed (folder name under "
+     "raw_dir (letters, digits, '_', '-', '.'; not starting with '-' or '.'))\n"),
+    ("dataset=[a, b]", "config: dataset: must be a text, got ['a', 'b']\n(see"),
 ])
 def test_workflow_refuses_bad_config_while_parsing(tmp_path, tiny, item, needle):
     text = _planning_fails(tmp_path, tiny, needle, config=(item,))
-    if "loc_fre" in item:
+    if "loc_fre_" in item:
         assert "did you mean 'loc_free_f050'?" in text
+
+
+def test_every_config_alternative_says_what_is_allowed():
+    """The class behind `viewer.trials: ... is not valid under any of the given schemas`:
+    common.smk names every branch of a oneOf/anyOf by its enum, const or description, so
+    every branch of every oneOf/anyOf in the config schema has one of them."""
+    import yaml
+
+    schema = yaml.safe_load((REPO / "workflow" / "schemas" / "config.schema.yaml").read_text())
+    found = []
+
+    def walk(node, where):
+        if isinstance(node, dict):
+            for k in ("oneOf", "anyOf"):
+                for i, b in enumerate(node.get(k, [])):
+                    found.append(where)
+                    assert {"enum", "const", "description"} & set(b), (where, k, i)
+            for k, v in node.items():
+                walk(v, f"{where}.{k}")
+        elif isinstance(node, list):
+            for i, v in enumerate(node):
+                walk(v, f"{where}[{i}]")
+
+    walk(schema, "")
+    assert found  # viewer.trials at least
 
 
 def test_workflow_integral_float_config_is_the_integer(tmp_path, tiny):
@@ -226,6 +262,91 @@ def test_workflow_refuses_results_inside_raw_data(tmp_path, tiny, where):
     _planning_fails(tmp_path, tiny, f"config results_dir='{results}'", "into raw data under",
                     "choose a results_dir outside the dataset folders", results=results)
     assert not (results / "tiny" / "logs").exists()
+
+
+@pytest.mark.parametrize("where", ["raw_dir", "dataset", "other_dataset", "empty"])
+def test_workflow_refuses_gap_benchmark_dir_in_raw_data(tmp_path, tiny, where):
+    """gap_benchmark.dir is checked by the same rule as results_dir (every output folder):
+    raw_dir, the dataset folder, another dataset folder, or empty (the working directory's
+    root) is refused while parsing the gap_benchmark target."""
+    other = make_good_dataset(tiny.parent / "other")
+    bench = {"raw_dir": tiny.parent, "dataset": tiny, "other_dataset": other / "gap",
+             "empty": ""}[where]
+    why = {"raw_dir": f"(it is raw_dir='{tiny.parent}')",
+           "dataset": f"(it overlaps the dataset folder {tiny})",
+           "other_dataset": f"(it is inside the dataset folder {other})"}
+    needles = (["config gap_benchmark.dir='': empty; outputs would be written to the "
+                "working directory's root: name a folder"] if where == "empty" else
+               [f"config gap_benchmark.dir='{bench}': outputs would be written to {bench}, "
+                f"into raw data under raw_dir='{tiny.parent}' {why[where]}; raw data are "
+                "read only: choose a gap_benchmark.dir outside the dataset folders"])
+    _planning_fails(tmp_path, tiny, *needles, target="gap_benchmark",
+                    config=(f'gap_benchmark={{n: 1, seed: 0, dir: "{bench}"}}',))
+    assert not (other / "gap").exists()
+
+
+def _header_only(raw: Path) -> None:
+    head = (raw / "trials.csv").read_text().splitlines()[0]
+    (raw / "trials.csv").write_text(head + "\n")
+
+
+@pytest.mark.parametrize("target", ["summary", "all", "summary.json"])
+@pytest.mark.parametrize("case", ["missing", "trailing_dot", "dataset_is_file",
+                                  "raw_dir_is_file", "no_trials_csv", "header_only"])
+def test_workflow_refuses_a_missing_dataset_while_parsing(tmp_path, tiny, case, target):
+    """For any target that reads the dataset (a rule name like `summary`, `all`, a file):
+    the raw_dir must be a folder, the dataset a folder in it with a trials.csv that has
+    rows. Otherwise the planning stops with the validator's report naming the folder or
+    file (was: the summary job ran and failed with `arguments are required: parts`, or a
+    file as raw_dir planned summary.json with exit 0)."""
+    raw = tiny
+    if case == "missing":
+        raw = tiny.parent / "nosuch"
+        needles = [f"{raw}: 1 problem found\n  {raw}: dataset folder not found\n"
+                   f"(dataset folders under {tiny.parent}: tiny)\n"
+                   f"(config dataset='nosuch', raw_dir='{tiny.parent}'; `make demo` "
+                   "generates the demo dataset)"]
+    elif case == "trailing_dot":
+        raw = tiny.parent / "tiny."
+        needles = [f"  {raw}: dataset folder not found\n(dataset folders under "
+                   f"{tiny.parent}: tiny); did you mean 'tiny'?\n"]
+    elif case == "dataset_is_file":
+        raw = tiny.parent / "afile"
+        raw.write_text("x")
+        needles = [f"  {raw}: not a folder (expected a dataset folder with dataset.yaml "
+                   "and trials.csv)"]
+    elif case == "raw_dir_is_file":
+        shutil.rmtree(tiny.parent)
+        tiny.parent.write_text("x")
+        needles = [f"{tiny.parent}: 1 problem found\n  {tiny.parent}: raw_dir is not a "
+                   "folder (expected the folder that holds one folder per dataset)\n"
+                   f"(config raw_dir='{tiny.parent}')"]
+    elif case == "no_trials_csv":
+        (tiny / "trials.csv").unlink()
+        needles = [f"{tiny}: 1 problem found\n  trials.csv: missing (every dataset folder "
+                   "needs trials.csv)\n"]
+    else:
+        _header_only(tiny)
+        needles = [f"{tiny}: 1 problem found\n  trials.csv: no trials (the table has a "
+                   "header but no rows)\n"]
+    res_root = tmp_path / "results"
+    tgt = str(res_root / raw.name / "summary.json") if target == "summary.json" else target
+    _planning_fails(tmp_path, raw, *needles, target=tgt)
+    assert not res_root.exists()
+
+
+def test_workflow_without_dataset_lints_lists_and_plans_the_gap_benchmark(tmp_path):
+    """Modes that plan no job (--lint, --list-rules) and the gap benchmark (which reads no
+    dataset) work without the dataset folder."""
+    raw = tmp_path / "raw"
+    raw.mkdir()
+    for args in (["--lint"], ["--list-rules"]):
+        res = run_snakemake(tmp_path / "work", "nosuch", raw, tmp_path / "results", *args)
+        assert "dataset folder not found" not in res.stdout + res.stderr
+    res = run_snakemake(tmp_path / "work", "nosuch", raw, tmp_path / "results", "-n",
+                        "gap_benchmark",
+                        config=(f"gap_benchmark={{n: 2, seed: 0, dir: {tmp_path / 'b'}}}",))
+    assert re.search(r"gap_benchmark_one\s+2\b", res.stdout), res.stdout[-2000:]
 
 
 def test_workflow_refuses_non_finite_metadata(tmp_path, tiny):

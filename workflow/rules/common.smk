@@ -10,6 +10,100 @@ min_version("9.0")
 configfile: str(Path(workflow.basedir) / "config" / "config.yaml")
 
 
+_KIND = {"integer": "an integer (a whole number)", "number": "a number", "string": "a text",
+         "object": "a mapping", "array": "a list", "boolean": "true or false"}
+
+
+def _value_text(v):
+    """A config value as a user would name it: `the string 'x'`, `the number 3`, ..."""
+    kind = ("true/false" if isinstance(v, bool) else "number" if isinstance(v, (int, float))
+            else "string" if isinstance(v, str) else "list" if isinstance(v, list)
+            else "mapping" if isinstance(v, dict) else "value")
+    text = repr(v)
+    text = text if len(text) <= 80 else f"{text[:77]}..."
+    return "nothing (an empty value)" if v is None else f"the {kind} {text}"
+
+
+def _allowed_text(sub):
+    """What one branch of a oneOf/anyOf allows, for a message: its enum values, its
+    `description`, else its type."""
+    if "enum" in sub:
+        return ", ".join(repr(x) for x in sub["enum"])
+    if "const" in sub:
+        return repr(sub["const"])
+    if "description" in sub:
+        return sub["description"]
+    t = sub.get("type")
+    return _KIND.get(t, str(t)) if isinstance(t, str) else "a value of its schema"
+
+
+def _type_matches(value, t):
+    import jsonschema
+
+    return isinstance(t, str) and jsonschema.Draft202012Validator.TYPE_CHECKER.is_type(value, t)
+
+
+def _schema_messages(cfg, schema):
+    """Config schema errors as `key: must be ..., got ...` lines (one per key): a wrong type
+    names the type wanted; a oneOf/anyOf names every allowed form (enum values, each branch's
+    `description`), or, when the value is a list or mapping of the one branch of that type,
+    that branch's own problem; other errors keep jsonschema's text plus the key's `description`."""
+    import jsonschema
+
+    out, seen = [], set()
+
+    def add(e, hint=None):
+        key = ".".join(str(x) for x in e.absolute_path) or "top level"
+        if key in seen:  # one message per key (a wrong type makes the rest noise)
+            return
+        if e.validator in ("oneOf", "anyOf"):
+            branches = e.validator_value
+            fit = [i for i, b in enumerate(branches) if _type_matches(e.instance, b.get("type"))]
+            if len(fit) == 1 and branches[fit[0]].get("type") in ("array", "object"):
+                inner = [c for c in e.context if c.schema_path and c.schema_path[0] == fit[0]]
+                if inner:
+                    for c in sorted(inner, key=lambda c: -len(c.absolute_path)):
+                        add(c, _allowed_text(branches[fit[0]]))
+                    return
+            parts = [_allowed_text(b) for b in branches]
+            allowed = f"{', '.join(parts[:-1])} or {parts[-1]}" if len(parts) > 1 else parts[0]
+            msg = f"{key}: must be {allowed}, got {_value_text(e.instance)}"
+        elif e.validator == "type" and e.validator_value in _KIND:
+            got = "nothing (an empty value)" if e.instance is None else repr(e.instance)
+            msg = f"{key}: must be {_KIND[e.validator_value]}, got {got}"
+        elif e.validator == "enum":
+            allowed = ", ".join(repr(x) for x in e.validator_value)
+            msg = f"{key}: must be one of {allowed}, got {_value_text(e.instance)}"
+        else:
+            if e.validator in ("not", "pattern"):  # jsonschema quotes the regex
+                msg = f"{key}: {_value_text(e.instance)} is not allowed"
+            else:
+                msg = f"{key}: {e.message}"
+            what = _describe_key(schema, e.absolute_path) or hint
+            msg += f" ({what})" if what else ""
+        seen.add(key)
+        out.append(msg)
+
+    errors = sorted(jsonschema.Draft202012Validator(schema).iter_errors(cfg),
+                    key=lambda e: (e.validator != "type", list(map(str, e.absolute_path))))
+    for e in errors:
+        add(e)
+    return out
+
+
+def _describe_key(schema, path):
+    """The `description` of the schema property at `path` (None when it has none)."""
+    node = schema
+    for part in path:
+        if not isinstance(node, dict):
+            return None
+        if isinstance(part, int):
+            node = node.get("items")
+        else:
+            node = (node.get("properties") or {}).get(part)
+    return node.get("description") if isinstance(node, dict) else None
+
+
 def _check_config(cfg):
     """Check the config before anything is planned, from its schema (one place for every
     key): strings from `--config key=value` become the schema's numbers (integral floats
@@ -28,16 +122,7 @@ def _check_config(cfg):
         problems.append(f"{full}: unknown key {key!r} (allowed {level}: "
                         f"{', '.join(allowed)}){hint}")
     if not problems:  # types and ranges, named by key (Snakemake's message is a dump)
-        import jsonschema
-
-        for e in jsonschema.Draft202012Validator(schema).iter_errors(cfg):
-            key = ".".join(str(x) for x in e.absolute_path) or "top level"
-            what = {"integer": "an integer (a whole number)", "number": "a number",
-                    "string": "a text", "object": "a mapping"}
-            if e.validator == "type" and e.validator_value in what:
-                problems.append(f"{key}: must be {what[e.validator_value]}, got {e.instance!r}")
-            else:
-                problems.append(f"{key}: {e.message}")
+        problems = _schema_messages(cfg, schema)
     if problems:
         lines = "\n".join(f"config: {p}" for p in problems)
         raise WorkflowError(f"Error validating config (config/config.yaml and --config):\n"
@@ -59,30 +144,118 @@ _vt = config["viewer"]["trials"]
 VIEWER_TRIALS = _vt if isinstance(_vt, str) else ",".join(_vt)
 
 
-def _check_results_dir():
-    """Outputs never go into raw data: refuse a results folder that is raw_dir itself, that
-    overlaps the dataset folder, or that lies inside any dataset folder under raw_dir (one
-    with a dataset.yaml or trials.csv)."""
-    raw_root = Path(config["raw_dir"]).resolve()
-    res_dir = Path(config["results_dir"]).resolve()
-    res, raw = RES.resolve(), RAW.resolve()
-    bad = res_dir == raw_root or res.is_relative_to(raw) or raw.is_relative_to(res)
-    if not bad and res_dir.is_relative_to(raw_root):
-        for d in (res_dir, *res_dir.parents):
-            if d == raw_root:
-                break
-            if (d / "dataset.yaml").exists() or (d / "trials.csv").exists():
-                bad = True
-                break
-    if bad:
-        raise WorkflowError(
-            f"config results_dir={config['results_dir']!r}: the results of dataset "
-            f"'{DATASET}' would be written to {RES}, into raw data under "
-            f"raw_dir={config['raw_dir']!r}; raw data are read only: choose a results_dir "
-            "outside the dataset folders (default: results)")
+BENCH = Path(config["gap_benchmark"]["dir"])
 
 
-_check_results_dir()
+def _inside_raw_data(out, overlap=True):
+    """Why the output folder ``out`` (resolved) would put files into raw data, or None: it
+    is raw_dir itself, it overlaps the configured dataset folder (``overlap``), or it lies
+    inside a dataset folder (one with a dataset.yaml or trials.csv under raw_dir; one with
+    both anywhere else)."""
+    raw_root, raw = Path(config["raw_dir"]).resolve(), RAW.resolve()
+    if out == raw_root:
+        return f"it is raw_dir={config['raw_dir']!r}"
+    if overlap and (out.is_relative_to(raw) or raw.is_relative_to(out)):
+        return f"it overlaps the dataset folder {RAW}"
+    for d in (out, *out.parents):
+        marks = [(d / n).exists() for n in ("dataset.yaml", "trials.csv")]
+        if any(marks) if d.is_relative_to(raw_root) and d != raw_root else all(marks):
+            return f"it is inside the dataset folder {d}"
+    return None
+
+
+def _check_output_dirs():
+    """Outputs never go into raw data nor the working directory's root: every configured
+    output folder (results_dir, where `results_dir/<dataset>` is what is written, and
+    gap_benchmark.dir) is refused when empty or inside raw data (:func:`_inside_raw_data`)."""
+    outs = [("results_dir", config["results_dir"], RES),
+            ("gap_benchmark.dir", config["gap_benchmark"]["dir"], BENCH)]
+    problems = []
+    for key, value, written in outs:
+        if not value.strip():
+            problems.append(f"config {key}={value!r}: empty; outputs would be written to "
+                            "the working directory's root: name a folder")
+            continue
+        why = _inside_raw_data(written.resolve())
+        if why is None and key == "results_dir":
+            why = _inside_raw_data(Path(value).resolve(), overlap=False)
+        if why:
+            problems.append(
+                f"config {key}={value!r}: outputs would be written to {written}, into raw "
+                f"data under raw_dir={config['raw_dir']!r} ({why}); raw data are read only: "
+                f"choose a {key} outside the dataset folders")
+    if problems:
+        raise WorkflowError("\n".join(problems))
+
+
+_check_output_dirs()
+
+
+def _needs_dataset():
+    """Whether the requested targets read the dataset: every target except the gap
+    benchmark's (rule names or files under gap_benchmark.dir). Snakemake parses this file
+    before it hands the workflow its targets, so they are read from the command line with
+    Snakemake's own argument parser; modes that plan no job (--lint, --list-rules,
+    --unlock, ...) need nothing. Not a Snakemake command line (the API): needed."""
+    try:
+        from snakemake.cli import get_argument_parser
+
+        args, _ = get_argument_parser().parse_known_args(sys.argv[1:])
+    except (Exception, SystemExit):
+        return True
+    if any(getattr(args, k, None) for k in ("lint", "list_rules", "list_target_rules",
+                                             "print_compilation", "unlock",
+                                             "cleanup_metadata", "version")):
+        return False
+    bench_rules = {"gap_benchmark", "gap_benchmark_one"}
+    jobs = {getattr(t, "rulename", str(t)) for t in (getattr(args, "target_jobs", None) or ())}
+    targets = set(getattr(args, "targets", None) or ())
+    if not targets and not jobs:
+        return True  # the default target, all
+    bench = BENCH.resolve()
+
+    def is_bench(t):
+        return t in bench_rules or Path(t).resolve().is_relative_to(bench)
+
+    return not (all(is_bench(t) for t in targets) and jobs <= bench_rules)
+
+
+NEEDS_DATASET = _needs_dataset()
+
+
+def _refuse_dataset(extra=""):
+    """Stop the planning with the validator's report of the dataset folder (cheap here: it
+    is called only when the folder, or its trial table, is missing or has no trials)."""
+    from threep_analysis.io.validate import errors_of, format_report, validate_dataset
+
+    text = format_report(errors_of(validate_dataset(RAW)), RAW).rstrip("\n")
+    raise WorkflowError(f"{text}{extra}\n(config dataset={DATASET!r}, "
+                        f"raw_dir={config['raw_dir']!r}; `make demo` generates the demo "
+                        "dataset)")
+
+
+def _check_dataset_folder():
+    """raw_dir must be a folder and the dataset a folder in it, before anything is read."""
+    if not NEEDS_DATASET:
+        return
+    root = Path(config["raw_dir"])
+    if not root.is_dir():
+        from threep_analysis.io.validate import Problem, format_report
+
+        what = "is not a folder" if root.exists() else "folder not found"
+        text = format_report([Problem(str(root), "", f"raw_dir {what} (expected the "
+                                        "folder that holds one folder per dataset)")], root)
+        raise WorkflowError(f"{text.rstrip()}\n(config raw_dir={config['raw_dir']!r})")
+    if not RAW.is_dir():
+        from threep_analysis.io.validate import _suggest
+
+        names = sorted(p.name for p in root.iterdir() if p.is_dir())[:1000]
+        hint = _suggest(DATASET, names)
+        _refuse_dataset(f"\n(dataset folders under {root}: {', '.join(names[:20]) or 'none'}"
+                        f"{', ...' if len(names) > 20 else ''}){hint}")
+
+
+_check_dataset_folder()
 
 
 def _load_trials():
@@ -96,7 +269,7 @@ def _load_trials():
     if why:
         raise WorkflowError(f"{RAW / 'trials.csv'}: {why}; not read")
     if not path.is_file():
-        return None  # reported by all_outputs(), so --lint and --help still work
+        return None  # refused below when the targets need the dataset (not for --lint)
     import re
 
     from threep_analysis.io.validate import (errors_of, format_report, read_trials_raw,
@@ -129,6 +302,8 @@ def _load_trials():
 
 
 TRIALS = _load_trials()
+if NEEDS_DATASET and (TRIALS is None or len(TRIALS) == 0):
+    _refuse_dataset()  # trials.csv missing, not a file, or without rows
 
 
 def _check_viewer_trials():

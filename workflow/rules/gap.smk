@@ -38,7 +38,7 @@ rule gap_diagnose:
 # Blind benchmark of the diagnosis (not part of `all`): `snakemake --cores all gap_benchmark
 # --config gap_benchmark_n=40`. Each dataset is an independent job, so Snakemake spreads
 # them over cores or cluster nodes (profiles/slurm).
-BENCH = Path(config["gap_benchmark"]["dir"])
+# BENCH (gap_benchmark.dir) is defined and checked in common.smk
 BENCH_IDS = [f"{i:03d}" for i in range(int(config["gap_benchmark"]["n"]))]
 
 

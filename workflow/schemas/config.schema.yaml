@@ -53,6 +53,7 @@ properties:
           - type: string
             enum: [default, all]
           - type: array
+            description: a list of trial ids
             items: {type: string, minLength: 1}
             minItems: 1
     required: [trials]
@@ -62,7 +63,7 @@ properties:
     properties:
       n: {type: integer, minimum: 1, maximum: 10000}
       seed: {type: integer, minimum: 0, maximum: 4294967295}
-      dir: {type: string}
+      dir: {type: string, description: "output folder of the benchmark (not empty, not inside raw data)"}
     required: [n, seed, dir]
     additionalProperties: false
 required: [gap_benchmark, dataset, raw_dir, results_dir, claw_threshold_mm_s, bootstrap, viewer]
