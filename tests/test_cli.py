@@ -61,10 +61,29 @@ BAD_NUMBERS = [
     ([*SWEEP, "--seeds", "0"], "--seeds", "accepted: integer 1 <= N <= 1000", "0 is out of range"),
     ([*SWEEP, "--seeds", "2.5"], "--seeds", "accepted: integer 1 <= N <= 1000",
      "'2.5' is not an integer"),
-    ([*SWEEP, "--freqs", "10:2000:10"], "--freqs", "each 0 < f <= 1000 Hz",
+    ([*SWEEP, "--freqs", "10:2000:10"], "--freqs", "each 1 <= f <= 1000 Hz",
      "'10:2000:10': 1010 Hz is out of range"),
     ([*SWEEP, "--freqs", "10:1000:0.5"], "--freqs", "at most 1000 frequencies",
-     "'10:1000:0.5' gives 1981 frequencies"),
+     "'10:1000:0.5' gives 1981 frequencies, more than 1000"),
+    # every frequency in 1 <= f <= 1000 Hz (the models' period 1/f stays finite); empty
+    # items, nan, inf and ranges of astronomically many frequencies are usage errors
+    ([*SWEEP, "--freqs", "1e-300"], "--freqs", "each 1 <= f <= 1000 Hz",
+     "'1e-300': 1e-300 Hz is out of range"),
+    ([*SWEEP, "--freqs", "0.999"], "--freqs", "each 1 <= f <= 1000 Hz",
+     "'0.999': 0.999 Hz is out of range"),
+    ([*SWEEP, "--freqs", "1e308"], "--freqs", "each 1 <= f <= 1000 Hz",
+     "'1e308': 1e+308 Hz is out of range"),
+    ([*SWEEP, "--freqs", "nan"], "--freqs", "each 1 <= f <= 1000 Hz",
+     "'nan': frequencies must be finite and > 0 Hz"),
+    ([*SWEEP, "--freqs", "10,inf"], "--freqs", "each 1 <= f <= 1000 Hz",
+     "'10,inf': frequencies must be finite and > 0 Hz"),
+    ([*SWEEP, "--freqs", "10,,20"], "--freqs", "or a,b,c",
+     "'10,,20': item 2 of 3 is empty (two commas in a row, or a comma at an end)"),
+    ([*SWEEP, "--freqs", "10,20,"], "--freqs", "or a,b,c", "'10,20,': item 3 of 3 is empty"),
+    ([*SWEEP, "--freqs", "1:1e308:1e-308"], "--freqs", "at most 1000 frequencies",
+     "'1:1e308:1e-308' gives more than 1000 frequencies"),
+    ([*SWEEP, "--freqs", "10:nan:1"], "--freqs", "at most 1000 frequencies",
+     "'10:nan:1': expected 'start:stop:step'"),
     ([*GEN, "--seed", "-3"], "--seed", "accepted: integer 0 <= N <= 4294967295",
      "-3 is out of range"),
     ([*GEN, "--seed", "1e3"], "--seed", "accepted: integer 0 <= N <= 4294967295",
@@ -279,6 +298,80 @@ def test_view_names_cannot_leave_the_results_folder(argv, what, tmp_path, monkey
     assert rc == 2
     assert err.startswith(f"threep view: error: {what} is not a plain name")
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("argv,what", [
+    (["gap", "diagnose", "../..", "--results", "R", "--raw-dir", "R"], "argument dataset: "
+     "'../..': its last part '..' is not a plain name"),
+    (["gap", "diagnose", ".", "--results", "R"], "argument dataset: '.': its last part '.' "
+     "is not a plain name"),
+    (["gap", "diagnose", "a/..", "--results", "R"], "argument dataset: 'a/..': its last "
+     "part '..' is not a plain name"),
+    (["gap", "diagnose", ""], "argument dataset: '': its last part '' is not a plain name"),
+    (["lab", "generate", "--out", "..", "--truth", "t.json"], "argument --out: '..': its "
+     "last part '..' is not a plain name"),
+    (["init", ".", "--name", "../x"], "argument --name: '../x' is not a plain name"),
+])
+def test_every_dataset_name_argument_is_a_plain_name(argv, what, tmp_path, monkeypatch,
+                                                     capsys) -> None:
+    """Every argument that names a dataset or trial goes through the plain-name check of
+    `threep view` (`gap diagnose ../..` read ../../dataset.yaml and wrote R/..)."""
+    monkeypatch.chdir(tmp_path / ".." if argv[:2] != ["init", "."] else tmp_path)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    rc, _, err = _run(argv, capsys)
+    sub = " ".join(argv[:2]) if argv[0] in ("gap", "lab") else argv[0]
+    assert rc == 2 and err.count("\n") == 1, err
+    assert err.startswith(f"threep {sub}: error: {what}"), err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_dataset_and_trial_arguments_all_use_the_plain_name_check() -> None:
+    """The class: every argument of every subcommand whose value names a dataset or trial
+    (dest dataset / trial / name, or lab generate's --out) is typed plain_name or
+    dataset_folder. `threep validate DATASET` is a folder that is only read, never joined
+    under another folder (`threep validate .` checks the current folder)."""
+    found = []
+    for p in _leaves(build_parser()):
+        for a in p._actions:
+            names = (a.dest in ("dataset", "trial", "name") or (
+                p.prog == "threep lab generate" and a.dest == "out")) and \
+                p.prog != "threep validate"
+            if names:
+                found.append((p.prog, a.dest))
+                assert a.type in (cli.plain_name, cli.dataset_folder), (p.prog, a.dest)
+    assert {("threep view", "trial"), ("threep view", "dataset"), ("threep init", "name"),
+            ("threep gap diagnose", "dataset"), ("threep lab generate", "out")} <= set(found)
+
+
+def test_a_gap_diagnose_folder_path_without_dataset_yaml_is_not_a_name(tmp_path,
+                                                                       capsys) -> None:
+    rc, _, err = _run(["gap", "diagnose", str(tmp_path / "nosuch"), "--results",
+                       str(tmp_path / "R")], capsys)
+    assert rc == 1
+    assert err == (f"threep gap diagnose: error: {tmp_path / 'nosuch'}: raw dataset folder "
+                   "not found (no dataset.yaml there; give the folder itself, or a plain name "
+                   "and its parent with --raw-dir)\n")
+
+
+def test_numpy_floating_point_problems_never_leak_as_warnings(tmp_path, monkeypatch,
+                                                              capsys) -> None:
+    """A model that divides by zero or overflows is a bad-data error naming the model, not
+    a RuntimeWarning with a source line (the class behind `--freqs 1e-300`)."""
+    import numpy as np
+
+    import threep_analysis.model.sweep as sw
+
+    def broken(*a, **kw):
+        return np.array([1.0]) / np.array([0.0])
+
+    monkeypatch.setattr(sw, "sweep", broken)
+    rc, out, err = _run(["model", "sweep", "--model", "deterministic", "--freqs", "10",
+                         "--out", str(tmp_path / "s.csv")], capsys)
+    assert rc == 1 and out == ""
+    assert err == ("threep model sweep: error: the deterministic model is not finite for "
+                   "these parameters (divide by zero encountered in divide); nothing "
+                   "written\n")
+    assert not (tmp_path / "s.csv").exists()
 
 
 def test_view_missing_rrd_is_bad_data(tmp_path: Path, capsys) -> None:

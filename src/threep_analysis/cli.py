@@ -43,6 +43,10 @@ push-pull anchor grip at least as hard forward as backward (docs/model.md)."""
 BETA_RANGE = (0.0, 1.0)
 """β = F+max,low / F+max,high (eq. 19): a slipping claw pushes at most as hard as a
 gripping one; 1 = slipping changes nothing (docs/model.md)."""
+SWEEP_FREQUENCY_MIN_HZ = 1.0
+"""Lowest frequency of ``model sweep``: a tenth of the paper's lowest drive frequency
+(10 Hz). Below it the models only repeat their quasi-static limit (speed proportional to
+f), and near 0 their period 1/f overflows (1e-300 Hz divided by zero)."""
 SWEEP_FREQUENCY_MAX_HZ = 1000.0
 """Highest frequency of ``model sweep``: four times the paper's highest drive frequency
 (250 Hz, up to which it found the transmission rigid, as the model assumes)."""
@@ -154,11 +158,12 @@ def _add_number(parser: argparse.ArgumentParser, flag: str, number: Number, defa
 
 class Frequencies:
     """argparse ``type=`` of ``--freqs``: ``START:STOP:STEP`` (inclusive), ``START:STOP``
-    (10 Hz step), ``a,b,c`` or one number; every frequency 0 < f <= :data:`SWEEP_FREQUENCY_MAX_HZ`,
-    at most :data:`SWEEP_MAX_FREQUENCIES` of them."""
+    (10 Hz step), ``a,b,c`` (no empty item) or one number; every frequency
+    :data:`SWEEP_FREQUENCY_MIN_HZ` <= f <= :data:`SWEEP_FREQUENCY_MAX_HZ`, at most
+    :data:`SWEEP_MAX_FREQUENCIES` of them."""
 
     __name__ = "frequency list"
-    number = Number(lo=0.0, lo_open=True, hi=SWEEP_FREQUENCY_MAX_HZ, unit="Hz", symbol="f")
+    number = Number(lo=SWEEP_FREQUENCY_MIN_HZ, hi=SWEEP_FREQUENCY_MAX_HZ, unit="Hz", symbol="f")
 
     def describe(self) -> str:
         return (f"START:STOP:STEP (inclusive STOP >= START, STEP > 0), START:STOP or a,b,c; "
@@ -170,9 +175,9 @@ class Frequencies:
         from threep_analysis.model.sweep import parse_freqs
 
         try:
-            freqs = parse_freqs(text)
+            freqs = parse_freqs(text, max_count=SWEEP_MAX_FREQUENCIES)
         except ValueError as exc:
-            raise argparse.ArgumentTypeError(str(exc)) from None
+            raise argparse.ArgumentTypeError(f"{exc}; accepted: {self.describe()}") from None
         bad = [f for f in freqs if not self.number.check(float(f))]
         if bad:
             raise argparse.ArgumentTypeError(
@@ -217,6 +222,22 @@ def plain_name(text: str) -> str:
         raise argparse.ArgumentTypeError(
             f"{text!r} is not a plain name (no '/' or '\\' and no control characters; "
             "not empty, '.' or '..')")
+    return s
+
+
+def dataset_folder(text: str) -> str:
+    """argparse ``type=`` of a dataset folder path whose last part names the dataset (the
+    name under ``--results``, the lab dataset's name): that part must be a
+    :func:`plain_name` (so ``../..`` or ``.`` never becomes ``results/..``)."""
+    s = str(text)
+    last = Path(s).name if s.strip() and s not in (".", "..") else s
+    try:
+        plain_name(last or s)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: its last part {last or s!r} is not a plain name (no '/' or '\\' and "
+            "no control characters; not empty, '.' or '..'); name the dataset folder "
+            "itself") from None
     return s
 
 
@@ -318,10 +339,29 @@ def _cmd_model_sweep(args: argparse.Namespace) -> int:
     if args.model == "deterministic" and args.seeds != 1:
         print(f"{args.prog}: note: --seeds is ignored by the deterministic model "
               "(it has no randomness)", file=sys.stderr)
-    df = sweep(args.model, gamma=args.gamma, beta=beta, freqs_hz=args.freqs, seeds=args.seeds)
+    df = _finite(f"the {args.model} model", sweep, args.model, gamma=args.gamma, beta=beta,
+                 freqs_hz=args.freqs, seeds=args.seeds)
     _write(write_csv, args.out, df)
     print(f"wrote {args.out} ({len(df)} frequencies)")
     return 0
+
+
+def _finite(what: str, func: Callable[..., Any], *a: Any, **kw: Any) -> Any:
+    """``func(*a, **kw)`` with numpy's floating-point errors (overflow, division by zero,
+    invalid operations) and RuntimeWarnings raised, and reported as a bad-data error that
+    names ``what`` (never a warning with a source line on the user's terminal)."""
+    import warnings
+
+    import numpy as np
+
+    with np.errstate(divide="raise", over="raise", invalid="raise"), \
+            warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        try:
+            return func(*a, **kw)
+        except (FloatingPointError, RuntimeWarning) as exc:
+            raise _BadData(f"{what} is not finite for these parameters ({exc}); nothing "
+                           "written") from None
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
@@ -366,6 +406,9 @@ def _cmd_gap_diagnose(args: argparse.Namespace) -> int:
     ds = Path(args.dataset)
     if (ds / "dataset.yaml").is_file():
         raw, name = ds, ds.name
+    elif "/" in args.dataset or "\\" in args.dataset:  # a folder path, not a name
+        raise DataError(f"{ds}: raw dataset folder not found (no dataset.yaml there; give "
+                        "the folder itself, or a plain name and its parent with --raw-dir)")
     else:
         raw, name = Path(args.raw_dir) / args.dataset, args.dataset
         if not raw.is_dir():
@@ -446,7 +489,7 @@ def build_parser() -> argparse.ArgumentParser:
                            "then run `threep validate DIR` (docs/data-format.md, \"Starting "
                            "a dataset: threep init\").")
     it.add_argument("dir", metavar="DIR", help="the dataset folder holding the exports")
-    it.add_argument("--name", metavar="NAME", default=None,
+    it.add_argument("--name", metavar="NAME", default=None, type=plain_name,
                     help="the dataset's name in dataset.yaml (default: the folder's name)")
     it.add_argument("--force", action="store_true",
                     help="overwrite an existing dataset.yaml and trials.csv in DIR (default: "
@@ -455,9 +498,9 @@ def build_parser() -> argparse.ArgumentParser:
     lab = sub.add_parser("lab", help="the virtual lab (digital twin) that writes raw datasets")
     labsub = lab.add_subparsers(dest="lab_command", metavar="LAB_COMMAND", required=True)
     g = _leaf(labsub, "generate", _cmd_lab_generate, help="generate a raw dataset and its truth file")
-    g.add_argument("--out", required=True, metavar="DIR",
-                   help="dataset folder to write (data/raw/NAME); must be absent or empty "
-                        "unless --force")
+    g.add_argument("--out", required=True, metavar="DIR", type=dataset_folder,
+                   help="dataset folder to write (data/raw/NAME, NAME a plain name: the "
+                        "dataset's name); must be absent or empty unless --force")
     g.add_argument("--truth", required=True, metavar="FILE",
                    help="truth JSON, outside the dataset folder; must not exist unless --force")
     _add_number(g, "--seed", seed, 0, "random seed of the dataset")
@@ -496,7 +539,9 @@ def build_parser() -> argparse.ArgumentParser:
     gsub = gp.add_subparsers(dest="gap_command", metavar="GAP_COMMAND", required=True)
     d = _leaf(gsub, "diagnose", _cmd_gap_diagnose,
               help="diagnose the model-vs-experiment gap of a dataset")
-    d.add_argument("dataset", help="dataset name under --results (or a raw dataset folder)")
+    d.add_argument("dataset", type=dataset_folder,
+                   help="dataset name under --results and --raw-dir, or a raw dataset "
+                        "folder (its last part is the name); a plain name, never '.' or '..'")
     d.add_argument("--results", default="results", metavar="DIR",
                    help="folder holding the results of DATASET as DIR/DATASET (default: results)")
     d.add_argument("--raw-dir", default="data/raw", metavar="DIR",

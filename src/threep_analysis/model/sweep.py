@@ -24,31 +24,49 @@ from threep_analysis.model.two_anchor import DEFAULT_WARMUP_CYCLES, mean_speed
 MODELS: tuple[str, str] = ("deterministic", "stochastic")
 
 
-def parse_freqs(spec: str) -> np.ndarray:
+PARSE_MAX_FREQUENCIES = 10**6
+"""Most frequencies :func:`parse_freqs` builds (the CLI's own limit is lower): a range like
+``1:1000:1e-9`` is refused before any array is made."""
+
+
+def parse_freqs(spec: str, max_count: int = PARSE_MAX_FREQUENCIES) -> np.ndarray:
     """Frequencies (Hz) from ``"start:stop:step"`` (inclusive stop), ``"start:stop"``
     (step 10 Hz), a comma list ``"10,50,250"`` or one number. Raises ``ValueError`` whose
-    message starts with the offending text (the CLI names the option) for anything else,
-    for non-positive frequencies or steps."""
+    message starts with the offending text (the CLI names the option) for anything else:
+    an empty item (``10,,20``, ``10,``), non-finite or non-positive frequencies or steps,
+    or more than ``max_count`` frequencies."""
     text = str(spec).strip()
-    try:
-        if ":" in text:
+    form = ("expected 'start:stop:step' (inclusive stop, step > 0), 'a,b,c' or a number")
+    if ":" in text:
+        try:
             parts = [float(p) for p in text.split(":")]
-            if len(parts) == 2:
-                parts.append(10.0)
-            if len(parts) != 3:
-                raise ValueError
-            start, stop, step = parts
-            if step <= 0 or stop < start:
-                raise ValueError
-            n = int(np.floor((stop - start) / step + 1e-9)) + 1
-            freqs = start + step * np.arange(n)
-        else:
-            freqs = np.array([float(p) for p in text.split(",") if p.strip()], dtype=float)
-    except ValueError:
-        raise ValueError(
-            f"{spec!r}: expected 'start:stop:step' (inclusive stop, step > 0), "
-            "'a,b,c' or a number"
-        ) from None
+        except ValueError:
+            raise ValueError(f"{spec!r}: {form}") from None
+        if len(parts) == 2:
+            parts.append(10.0)
+        if len(parts) != 3 or not all(np.isfinite(parts)):
+            raise ValueError(f"{spec!r}: {form}; every part a finite number")
+        start, stop, step = parts
+        if step <= 0 or stop < start:
+            raise ValueError(f"{spec!r}: {form}")
+        count = np.floor((stop - start) / step + 1e-9) + 1
+        if not np.isfinite(count) or count > max_count:
+            n = f"{int(count)} frequencies, more than {max_count}" if np.isfinite(count) \
+                and count < 1e15 else f"more than {max_count} frequencies"
+            raise ValueError(f"{spec!r} gives {n}")
+        freqs = start + step * np.arange(int(count))
+    else:
+        items = text.split(",")
+        empty = [i + 1 for i, p in enumerate(items) if not p.strip()]
+        if empty:
+            raise ValueError(f"{spec!r}: item {empty[0]} of {len(items)} is empty (two commas "
+                             "in a row, or a comma at an end); expected 'a,b,c'")
+        if len(items) > max_count:
+            raise ValueError(f"{spec!r} gives {len(items)} frequencies, more than {max_count}")
+        try:
+            freqs = np.array([float(p) for p in items], dtype=float)
+        except ValueError:
+            raise ValueError(f"{spec!r}: {form}") from None
     if freqs.size == 0 or not np.all(np.isfinite(freqs)) or np.any(freqs <= 0):
         raise ValueError(f"{spec!r}: frequencies must be finite and > 0 Hz")
     return freqs
