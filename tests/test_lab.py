@@ -10,6 +10,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from threep_analysis.io.dataset import load_dataset, load_track
@@ -513,3 +514,87 @@ def test_randomize_draws_other_constants(root):
     assert len(diff) > 20
     assert all(np.isfinite(c["mean_speed_mm_s"]) and c["mean_speed_mm_s"] > 0
                for c in t["conditions"])
+
+
+# --- interrupted generation: nothing partial (temporary sibling renamed at the end) --------
+
+
+def _listing(*folders: Path) -> list[str]:
+    return sorted(str(p.relative_to(f)) for f in folders if f.exists() for p in f.rglob("*"))
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+def test_generate_interrupted_by_a_signal_leaves_nothing_and_a_rerun_works(tmp_path, sig):
+    """SIGTERM (handled like Ctrl-C) or SIGINT after the first files: exit 143 / 130 with
+    one line, no dataset folder, no hidden sibling, no truth file; the same command without
+    --force then generates the whole dataset (was: dataset.yaml and the calibration left
+    without trials.csv, and the rerun refused without --force)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    raw, truth_dir = tmp_path / "raw", tmp_path / "truth"
+    cmd = [sys.executable, "-m", "threep_analysis.cli", "lab", "generate", "--out",
+           str(raw / "d"), "--truth", str(truth_dir / "d.json"), "--preset", "quick"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not list(raw.glob(".d.partial-*/tracking/*.csv")) and time.monotonic() < deadline:
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
+    assert list(raw.glob(f".d.partial-{proc.pid}/dataset.yaml"))  # mid-generation
+    proc.send_signal(getattr(signal, sig))
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == (143 if sig == "SIGTERM" else 130), err
+    assert err.splitlines()[-1] == ("threep lab generate: interrupted (SIGTERM)"
+                                    if sig == "SIGTERM" else "threep lab generate: interrupted")
+    assert "Traceback" not in err and out == ""
+    assert _listing(raw, truth_dir) == []
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    df = pd.read_csv(raw / "d" / "trials.csv")
+    assert len(df) > 0 and all((raw / "d" / f).is_file() for f in df["file"])
+    assert sorted(p.name for p in raw.iterdir()) == ["d"]
+    assert json.loads((truth_dir / "d.json").read_text())["preset"] == "quick"
+
+
+def test_generate_failing_midway_keeps_the_old_dataset_and_leaves_no_sibling(tmp_path,
+                                                                             monkeypatch):
+    """An exception in the middle of a --force regeneration: the previous dataset and truth
+    stay as they were (the new one was written beside them), no hidden folder remains."""
+    import threep_analysis.lab.generate as gen
+
+    out, truth = tmp_path / "raw" / "d", tmp_path / "d.json"
+    out.mkdir(parents=True)
+    (out / "trials.csv").write_text("old\n")
+    truth.write_text("{}")
+
+    def boom(*a, **k):
+        raise RuntimeError("disk on fire")
+
+    monkeypatch.setattr(gen, "_bench", boom)
+    with pytest.raises(RuntimeError, match="disk on fire"):
+        gen.generate_dataset(out, truth, seed=0, preset="quick")
+    assert _listing(tmp_path) == ["d.json", "raw", "raw/d", "raw/d/trials.csv"]
+    assert (out / "trials.csv").read_text() == "old\n" and truth.read_text() == "{}"
+
+
+def test_generate_removes_what_a_killed_generation_left(tmp_path):
+    """A sibling a SIGKILLed generation left (its process gone) is removed by the next
+    generation of that folder; one of a live process, or of another folder, is kept."""
+    import os
+    import subprocess
+    import sys
+
+    import threep_analysis.lab.generate as gen
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True).stdout.strip()
+    raw = tmp_path / "raw"
+    for name in (f".d.partial-{dead}", f".d.replaced-{dead}", f".d.partial-{os.getppid()}",
+                 f".e.partial-{dead}"):
+        (raw / name).mkdir(parents=True)
+    final, work = gen._staging(raw / "d")
+    assert final == raw.resolve() / "d" and work.name == f".d.partial-{os.getpid()}"
+    assert sorted(p.name for p in raw.iterdir()) == sorted(
+        [f".d.partial-{os.getppid()}", f".e.partial-{dead}"])

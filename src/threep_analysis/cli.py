@@ -36,6 +36,8 @@ EXIT_USAGE = 2
 """Exit code when the command line is wrong (argparse's own code for usage errors)."""
 EXIT_INTERRUPTED = 130
 """Exit code after Ctrl-C (128 + SIGINT)."""
+EXIT_TERMINATED = 143
+"""Exit code after SIGTERM (128 + SIGTERM), handled like Ctrl-C (cleanups run)."""
 
 GAMMA_RANGE = (0.0, 1.0)
 """γ = |F-max| / |F+max| (eq. 15): 0 = no braking, 1 = isotropic claws; the claws of a
@@ -514,9 +516,10 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--randomize", action="store_true",
                    help="draw every physical constant from its plausible range")
     g.add_argument("--force", action="store_true",
-                   help="overwrite an existing dataset folder and truth file (the lab also "
-                        "deletes CSV files in its tracking/, stopping/, force/ and "
-                        "transmission/ folders that the new dataset does not name)")
+                   help="replace an existing dataset folder (as a whole: everything in it) "
+                        "and truth file; the new dataset is written into a hidden sibling "
+                        "folder and renamed into place at the end, so an interrupted run "
+                        "(Ctrl-C, SIGTERM) leaves the old one untouched")
 
     m = sub.add_parser("model", help="two-anchor locomotion models")
     msub = m.add_subparsers(dest="model_command", metavar="MODEL_COMMAND", required=True)
@@ -595,6 +598,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(exc.code or 0) if isinstance(exc.code, int | None) else EXIT_USAGE
     prog = getattr(args, "prog", "threep")
     args.prog = prog
+    previous = _terminate_like_ctrl_c()
     try:
         return int(args.func(args) or 0)
     except UsageError as exc:
@@ -606,9 +610,57 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:
         print(f"{prog}: error: {_os_message(exc)}", file=sys.stderr)
         return EXIT_BAD_DATA
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SystemError) as exc:
+        stop = _interruption(exc)
+        if stop is None:
+            raise
+        if isinstance(stop, _Terminated):
+            print(f"{prog}: interrupted (SIGTERM)", file=sys.stderr)
+            return EXIT_TERMINATED
         print(f"{prog}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    finally:
+        _restore_sigterm(previous)
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the program runs so that cleanups (``finally``) run as after
+    Ctrl-C (the default action kills the process with its temporaries in place)."""
+
+
+def _interruption(exc: BaseException) -> KeyboardInterrupt | None:
+    """The Ctrl-C / SIGTERM behind ``exc``: itself, or the cause of the SystemError a
+    compiled (numba) function returns when the signal's exception is raised inside it."""
+    seen: BaseException | None = exc
+    for _ in range(10):
+        if seen is None:
+            return None
+        if isinstance(seen, KeyboardInterrupt):
+            return seen
+        seen = seen.__cause__ or seen.__context__
+    return None
+
+
+def _terminate_like_ctrl_c() -> Any:
+    """Install the SIGTERM handler that raises :class:`_Terminated` (main thread only);
+    returns the previous handler (None when not installed)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(signum: int, frame: Any) -> None:
+        raise _Terminated()
+
+    return signal.signal(signal.SIGTERM, handler)
+
+
+def _restore_sigterm(previous: Any) -> None:
+    import signal
+
+    if previous is not None:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _os_message(exc: OSError) -> str:

@@ -2,22 +2,29 @@
 separate ground-truth JSON from the virtual lab.
 
 Entry point: :func:`generate_dataset`. Files are written only through the io writers
-(``threep_analysis.io``) and ``threep_analysis.atomic``. Each trial has its own random
+(``threep_analysis.io``) and ``threep_analysis.atomic``, into a hidden sibling folder that
+is renamed onto the dataset folder at the end, together with the truth file: an
+interrupted generation (an exception, SIGINT, SIGTERM) leaves neither. Each trial has its own random
 stream seeded from ``(seed, trial id)``, so switching an effect changes only the trials
 that effect acts on, and the same seed/preset/effects/version gives byte-identical files.
 """
 
 from __future__ import annotations
 
+import glob
+import os
+import shutil
+import signal
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from threep_analysis import __version__ as _pkg_version
-from threep_analysis.atomic import write_json
+from threep_analysis.atomic import atomic_path, write_json
 from threep_analysis.io.dataset import write_dataset_yaml, write_trials_csv
 from threep_analysis.io.dlt import write_coefs
 from threep_analysis.io.dltdv import write_xypts, write_xyzpts, write_xyzres
@@ -378,19 +385,60 @@ def _dataset_meta(name: str, p: dict) -> dict:
     }
 
 
-_LAB_DIRS = ("tracking", "stopping", "force", "transmission")
+_PARTIAL = "partial"
+_REPLACED = "replaced"
 
 
-def _remove_stale(out_dir: Path, table: pd.DataFrame) -> None:
-    """Delete data files a previous run left in the lab's own sub-folders (so that
-    regenerating into the same folder gives exactly this dataset)."""
-    keep = {str(Path(f)) for f in table.file}
-    keep |= {str(Path(f).with_name(Path(f).name.replace("xyzpts.csv", "xyzres.csv")))
-             for f in table.file if str(f).endswith("xyzpts.csv")}
-    for sub in _LAB_DIRS:
-        for path in sorted((out_dir / sub).glob("*.csv")):
-            if str(path.relative_to(out_dir)) not in keep:
-                path.unlink()
+def _staging(out_dir: Path) -> tuple[Path, Path]:
+    """``(final, work)``: the dataset folder (symlinks resolved) and the hidden sibling the
+    dataset is written into, ``.<name>.partial-<pid>``. Leftovers of killed generations of
+    the same folder (their process gone) are removed first."""
+    final = Path(os.path.realpath(out_dir))
+    final.parent.mkdir(parents=True, exist_ok=True)
+    for kind in (_PARTIAL, _REPLACED):
+        for old in final.parent.glob(f".{glob.escape(final.name)}.{kind}-*"):
+            pid = old.name.rsplit("-", 1)[-1]
+            if pid.isdigit() and not _alive(int(pid)) and old.is_dir() and not old.is_symlink():
+                shutil.rmtree(old, ignore_errors=True)
+    work = final.parent / f".{final.name}.{_PARTIAL}-{os.getpid()}"
+    if work.exists():
+        shutil.rmtree(work)
+    return final, work
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _commit(work: Path, final: Path) -> None:
+    """Rename the finished ``work`` folder onto ``final``; an existing ``final`` (--force)
+    is moved aside first and then deleted, as a whole."""
+    old = None
+    if final.exists():
+        old = final.parent / f".{final.name}.{_REPLACED}-{os.getpid()}"
+        os.rename(final, old)
+    os.rename(work, final)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+@contextmanager
+def _signals_deferred() -> Iterator[None]:
+    """Block SIGINT and SIGTERM (delivered when the block ends) where the platform can."""
+    sigs = {signal.SIGINT, signal.SIGTERM}
+    can = hasattr(signal, "pthread_sigmask")
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs) if can else None
+    try:
+        yield
+    finally:
+        if can:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def _inside(child: Path, parent: Path) -> bool:
@@ -410,7 +458,11 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
     ``effects`` maps effect name -> strength (0 off, 1 default; missing names keep the
     defaults in :data:`EFFECTS`). ``randomize`` draws every constant from
     :data:`RANDOM_RANGES`. The truth file must lie outside ``out_dir``. Returns the truth
-    dict (also written). Same arguments and version give byte-identical files.
+    dict (also written). Same arguments and version give byte-identical files. The dataset
+    is written into a hidden sibling ``.<name>.partial-<pid>`` and renamed onto
+    ``out_dir`` with the truth file at the end (an existing ``out_dir`` is replaced as a
+    whole); if the generation stops early (an exception, Ctrl-C, SIGTERM) neither appears
+    and the sibling is removed (one a killed process left is removed by the next run).
     ``cosine_output`` (verification only) drives the claws of the locomotion trials with
     a pure cosine of the eq.-3 peak-to-peak stroke instead of eq. 3 itself, i.e. the
     two-anchor model's l = A cos wt (docs/virtual-lab.md, "all effects off").
@@ -446,104 +498,114 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
 
     if progress is not None:
         progress(0, n_steps, "")
-    out_dir.mkdir(parents=True, exist_ok=True)
-    coefs = ins.rig_coefs(_rng(seed, "rig"))
-    write_coefs(out_dir / "calibration" / "rigDLTcoefs.csv", coefs)
-    write_dataset_yaml(out_dir / "dataset.yaml", _dataset_meta(out_dir.name or "virtual-lab", p))
+    name = out_dir.name or "virtual-lab"
+    final, work = _staging(out_dir)
+    out_dir = work  # everything is written here, then renamed onto `final` at the end
+    try:
+        out_dir.mkdir(parents=True)
+        coefs = ins.rig_coefs(_rng(seed, "rig"))
+        write_coefs(out_dir / "calibration" / "rigDLTcoefs.csv", coefs)
+        write_dataset_yaml(out_dir / "dataset.yaml", _dataset_meta(name, p))
 
-    rows: list[dict] = []
-    trials_truth: dict[str, dict] = {}
-    conditions: list[dict] = []
-    i_loc = 0
-    for setup, amp in plan["loc_conditions"]:
-        for f in plan["loc_frequencies_hz"]:
-            sp = []
-            for r in range(1, plan["loc_trials"] + 1):
-                trial = f"loc_{setup}_a{int(round(amp * 100)):03d}_f{int(f):03d}_r{r}"
-                i_loc += 1
-                row, t_tr = _locomotion(out_dir, "tracking", trial, setup, amp, float(f), p, d,
-                                        eff, plan, seed, coefs,
-                                        as_xyz=(i_loc % plan["xyzpts_every"] == 0),
-                                        cosine_output=cosine_output)
-                rows.append(row)
-                trials_truth[trial] = t_tr
-                sp.append(t_tr)
-                done(trial)
-            conditions.append({
-                "setup": setup, "amplitude": amp, "frequency_hz": float(f),
-                "mean_speed_mm_s": float(np.mean([x["mean_speed_mm_s"] for x in sp])),
-                "vertical_sd_mm": float(np.mean([x["vertical_sd_mm"] for x in sp])),
-            })
-    # expected speeds at full amplitude (truth-only ensemble runs, for the dip truth)
-    ensemble = _ensembles(p, d, eff, plan, seed, cosine_output, done)
-    drag_pk, pull_pk, decel = [], [], []
-    for r in range(1, plan["drag_trials"] + 1):
-        row, pk = _drag(out_dir, f"drag_r{r}", p, d, eff, plan, seed)
-        rows.append(row)
-        drag_pk.append(pk)
-        trials_truth[row["trial"]] = {"peak_force_mN": float(np.mean(pk)) if len(pk) else None,
-                                      "n_peaks": len(pk)}
-        done(row["trial"])
-    for r in range(1, plan["self_pull_trials"] + 1):
-        row, pk = _self_pull(out_dir, f"selfpull_f080_r{r}", p, d, eff, plan, seed)
-        rows.append(row)
-        pull_pk.append(pk)
-        trials_truth[row["trial"]] = {"peak_force_mN": float(np.mean(pk)) if len(pk) else None,
-                                      "n_cycles": len(pk)}
-        done(row["trial"])
-    for r, v0 in enumerate(plan["stopping_speeds_mm_s"], start=1):
-        row, st = _stopping(out_dir, f"stop_v{int(v0):03d}_r{r}", v0, p, d, eff, plan, seed,
-                            coefs)
-        rows.append(row)
-        decel.append(st["deceleration_mm_s2"])
-        trials_truth[row["trial"]] = st
-        done(row["trial"])
-    for r, a in enumerate(plan["bench_amplitudes"], start=1):
-        row, bt = _bench(out_dir, f"bench_a{int(round(a * 100)):03d}_r{r}", "bench",
-                         plan["bench_frequency_hz"], a, plan["bench_cycles"], p, eff, seed)
-        rows.append(row)
-        trials_truth[row["trial"]] = bt
-        done(row["trial"])
-    sweep_f, sweep_a = [], []
-    for f in plan["sweep_frequencies_hz"]:
-        row, bt = _bench(out_dir, f"sweep_f{int(f):03d}", "sweep", float(f), 1.0,
-                         plan["sweep_cycles"], p, eff, seed)
-        rows.append(row)
-        trials_truth[row["trial"]] = bt
-        done(row["trial"])
-        sweep_f.append(float(f))
-        sweep_a.append(bt["output_amplitude_mm"])
+        rows: list[dict] = []
+        trials_truth: dict[str, dict] = {}
+        conditions: list[dict] = []
+        i_loc = 0
+        for setup, amp in plan["loc_conditions"]:
+            for f in plan["loc_frequencies_hz"]:
+                sp = []
+                for r in range(1, plan["loc_trials"] + 1):
+                    trial = f"loc_{setup}_a{int(round(amp * 100)):03d}_f{int(f):03d}_r{r}"
+                    i_loc += 1
+                    row, t_tr = _locomotion(out_dir, "tracking", trial, setup, amp, float(f), p, d,
+                                            eff, plan, seed, coefs,
+                                            as_xyz=(i_loc % plan["xyzpts_every"] == 0),
+                                            cosine_output=cosine_output)
+                    rows.append(row)
+                    trials_truth[trial] = t_tr
+                    sp.append(t_tr)
+                    done(trial)
+                conditions.append({
+                    "setup": setup, "amplitude": amp, "frequency_hz": float(f),
+                    "mean_speed_mm_s": float(np.mean([x["mean_speed_mm_s"] for x in sp])),
+                    "vertical_sd_mm": float(np.mean([x["vertical_sd_mm"] for x in sp])),
+                })
+        # expected speeds at full amplitude (truth-only ensemble runs, for the dip truth)
+        ensemble = _ensembles(p, d, eff, plan, seed, cosine_output, done)
+        drag_pk, pull_pk, decel = [], [], []
+        for r in range(1, plan["drag_trials"] + 1):
+            row, pk = _drag(out_dir, f"drag_r{r}", p, d, eff, plan, seed)
+            rows.append(row)
+            drag_pk.append(pk)
+            trials_truth[row["trial"]] = {"peak_force_mN": float(np.mean(pk)) if len(pk) else None,
+                                          "n_peaks": len(pk)}
+            done(row["trial"])
+        for r in range(1, plan["self_pull_trials"] + 1):
+            row, pk = _self_pull(out_dir, f"selfpull_f080_r{r}", p, d, eff, plan, seed)
+            rows.append(row)
+            pull_pk.append(pk)
+            trials_truth[row["trial"]] = {"peak_force_mN": float(np.mean(pk)) if len(pk) else None,
+                                          "n_cycles": len(pk)}
+            done(row["trial"])
+        for r, v0 in enumerate(plan["stopping_speeds_mm_s"], start=1):
+            row, st = _stopping(out_dir, f"stop_v{int(v0):03d}_r{r}", v0, p, d, eff, plan, seed,
+                                coefs)
+            rows.append(row)
+            decel.append(st["deceleration_mm_s2"])
+            trials_truth[row["trial"]] = st
+            done(row["trial"])
+        for r, a in enumerate(plan["bench_amplitudes"], start=1):
+            row, bt = _bench(out_dir, f"bench_a{int(round(a * 100)):03d}_r{r}", "bench",
+                             plan["bench_frequency_hz"], a, plan["bench_cycles"], p, eff, seed)
+            rows.append(row)
+            trials_truth[row["trial"]] = bt
+            done(row["trial"])
+        sweep_f, sweep_a = [], []
+        for f in plan["sweep_frequencies_hz"]:
+            row, bt = _bench(out_dir, f"sweep_f{int(f):03d}", "sweep", float(f), 1.0,
+                             plan["sweep_cycles"], p, eff, seed)
+            rows.append(row)
+            trials_truth[row["trial"]] = bt
+            done(row["trial"])
+            sweep_f.append(float(f))
+            sweep_a.append(bt["output_amplitude_mm"])
 
-    table = pd.DataFrame(rows, columns=["trial", "experiment", "setup", "frequency_hz",
-                                        "amplitude", "rate_hz", "file"])
-    write_trials_csv(out_dir / "trials.csv", table)
-    _remove_stale(out_dir, table)
+        table = pd.DataFrame(rows, columns=["trial", "experiment", "setup", "frequency_hz",
+                                            "amplitude", "rate_hz", "file"])
+        write_trials_csv(out_dir / "trials.csv", table)
 
-    truth = {
-        "version": f"{LAB_VERSION}+{_pkg_version}",
-        "seed": int(seed),
-        "preset": preset,
-        "randomize": bool(randomize),
-        "cosine_output": bool(cosine_output),
-        "effects": eff,
-        "parameters": {**p, **d,
-                       "effective_length_mm": effective_length_mm(
-                           p, eff["transmission_compliance"])},
-        "quantities": _quantities(conditions, trials_truth, drag_pk, pull_pk, decel,
-                                  sweep_f, sweep_a, p, d, eff, ensemble),
-        "trials": trials_truth,
-        "conditions": conditions,
-    }
-    truth["quantity_sd"] = {
-        "friction.drag_peak_force_mN": _sd(drag_pk),
-        "friction.self_pull_peak_force_mN": _sd(pull_pk),
-        # standard error of the pooled ensemble depth (independent setups and frequencies)
-        "locomotion.dip_rel_depth": _depth_se(ensemble),
-    }
-    truth["ensemble_speed_mm_s"] = {
-        setup: {f"{f:g}": {"mean": m, "se": se, "n_runs": n} for f, (m, se, n) in sorted(e.items())}
-        for setup, e in sorted(ensemble.items())}
-    write_json(truth_path, truth)
+        truth = {
+            "version": f"{LAB_VERSION}+{_pkg_version}",
+            "seed": int(seed),
+            "preset": preset,
+            "randomize": bool(randomize),
+            "cosine_output": bool(cosine_output),
+            "effects": eff,
+            "parameters": {**p, **d,
+                           "effective_length_mm": effective_length_mm(
+                               p, eff["transmission_compliance"])},
+            "quantities": _quantities(conditions, trials_truth, drag_pk, pull_pk, decel,
+                                      sweep_f, sweep_a, p, d, eff, ensemble),
+            "trials": trials_truth,
+            "conditions": conditions,
+        }
+        truth["quantity_sd"] = {
+            "friction.drag_peak_force_mN": _sd(drag_pk),
+            "friction.self_pull_peak_force_mN": _sd(pull_pk),
+            # standard error of the pooled ensemble depth (independent setups and frequencies)
+            "locomotion.dip_rel_depth": _depth_se(ensemble),
+        }
+        truth["ensemble_speed_mm_s"] = {
+            setup: {f"{f:g}": {"mean": m, "se": se, "n_runs": n} for f, (m, se, n) in sorted(e.items())}
+            for setup, e in sorted(ensemble.items())}
+        # the dataset folder and the truth file appear together, or neither does: SIGINT
+        # and SIGTERM wait until both renames are done
+        with _signals_deferred(), atomic_path(truth_path) as tmp_truth:
+            write_json(tmp_truth, truth)
+            _commit(work, final)
+    finally:
+        if work.exists():
+            shutil.rmtree(work, ignore_errors=True)
     return truth
 
 
