@@ -249,8 +249,11 @@ def _check_dataset_folder():
     if not RAW.is_dir():
         from threep_analysis.io.validate import _suggest
 
-        names = sorted(p.name for p in root.iterdir()
-                       if p.is_dir() and not p.name.startswith("."))[:1000]
+        try:
+            names = sorted(p.name for p in root.iterdir()
+                           if p.is_dir() and not p.name.startswith("."))[:1000]
+        except OSError:  # an unreadable raw_dir: no list, the report still names the folder
+            names = []
         hint = _suggest(DATASET, names)
         _refuse_dataset(f"\n(dataset folders under {root}: {', '.join(names[:20]) or 'none'}"
                         f"{', ...' if len(names) > 20 else ''}){hint}")
