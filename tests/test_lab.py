@@ -523,10 +523,10 @@ def _listing(*folders: Path) -> list[str]:
     return sorted(str(p.relative_to(f)) for f in folders if f.exists() for p in f.rglob("*"))
 
 
-@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT", "SIGHUP"])
 def test_generate_interrupted_by_a_signal_leaves_nothing_and_a_rerun_works(tmp_path, sig):
-    """SIGTERM (handled like Ctrl-C) or SIGINT after the first files: exit 143 / 130 with
-    one line, no dataset folder, no hidden sibling, no truth file; the same command without
+    """SIGTERM or SIGHUP (handled like Ctrl-C) or SIGINT after the first files: exit 143 /
+    130 / 129 with one line, no dataset folder, no hidden sibling, no truth file; the same command without
     --force then generates the whole dataset (was: dataset.yaml and the calibration left
     without trials.csv, and the rerun refused without --force)."""
     import signal
@@ -545,9 +545,9 @@ def test_generate_interrupted_by_a_signal_leaves_nothing_and_a_rerun_works(tmp_p
     assert list(raw.glob(f".d.partial-{proc.pid}/dataset.yaml"))  # mid-generation
     proc.send_signal(getattr(signal, sig))
     out, err = proc.communicate(timeout=60)
-    assert proc.returncode == (143 if sig == "SIGTERM" else 130), err
-    assert err.splitlines()[-1] == ("threep lab generate: interrupted (SIGTERM)"
-                                    if sig == "SIGTERM" else "threep lab generate: interrupted")
+    assert proc.returncode == {"SIGTERM": 143, "SIGINT": 130, "SIGHUP": 129}[sig], err
+    assert err.splitlines()[-1] == ("threep lab generate: interrupted" if sig == "SIGINT"
+                                    else f"threep lab generate: interrupted ({sig})")
     assert "Traceback" not in err and out == ""
     assert _listing(raw, truth_dir) == []
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)

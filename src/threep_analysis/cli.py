@@ -37,7 +37,8 @@ EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
 """Exit code after Ctrl-C (128 + SIGINT)."""
 EXIT_TERMINATED = 143
-"""Exit code after SIGTERM (128 + SIGTERM), handled like Ctrl-C (cleanups run)."""
+"""Exit code after SIGTERM (128 + SIGTERM), handled like Ctrl-C (cleanups run); after
+SIGHUP (the terminal closed), handled the same way, 129."""
 
 GAMMA_RANGE = (0.0, 1.0)
 """γ = |F-max| / |F+max| (eq. 15): 0 = no braking, 1 = isotropic claws; the claws of a
@@ -615,8 +616,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if stop is None:
             raise
         if isinstance(stop, _Terminated):
-            print(f"{prog}: interrupted (SIGTERM)", file=sys.stderr)
-            return EXIT_TERMINATED
+            print(f"{prog}: interrupted ({stop.signal_name})", file=sys.stderr)
+            return 128 + stop.signum
         print(f"{prog}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
@@ -624,8 +625,15 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 class _Terminated(KeyboardInterrupt):
-    """SIGTERM, raised where the program runs so that cleanups (``finally``) run as after
-    Ctrl-C (the default action kills the process with its temporaries in place)."""
+    """SIGTERM or SIGHUP, raised where the program runs so that cleanups (``finally``) run
+    as after Ctrl-C (the default action kills the process with its temporaries in place)."""
+
+    def __init__(self, signum: int) -> None:
+        import signal
+
+        super().__init__(signum)
+        self.signum = signum
+        self.signal_name = signal.Signals(signum).name
 
 
 def _interruption(exc: BaseException) -> KeyboardInterrupt | None:
@@ -641,26 +649,27 @@ def _interruption(exc: BaseException) -> KeyboardInterrupt | None:
     return None
 
 
-def _terminate_like_ctrl_c() -> Any:
-    """Install the SIGTERM handler that raises :class:`_Terminated` (main thread only);
-    returns the previous handler (None when not installed)."""
+def _terminate_like_ctrl_c() -> dict[int, Any]:
+    """Install the SIGTERM and SIGHUP handlers that raise :class:`_Terminated` (main thread
+    only); returns the previous handlers (empty when not installed)."""
     import signal
     import threading
 
     if threading.current_thread() is not threading.main_thread():
-        return None
+        return {}
 
     def handler(signum: int, frame: Any) -> None:
-        raise _Terminated()
+        raise _Terminated(signum)
 
-    return signal.signal(signal.SIGTERM, handler)
+    sigs = [signal.SIGTERM] + ([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])
+    return {sig: signal.signal(sig, handler) for sig in sigs}
 
 
-def _restore_sigterm(previous: Any) -> None:
+def _restore_sigterm(previous: dict[int, Any]) -> None:
     import signal
 
-    if previous is not None:
-        signal.signal(signal.SIGTERM, previous)
+    for sig, handler in previous.items():
+        signal.signal(sig, handler)
 
 
 def _os_message(exc: OSError) -> str:

@@ -430,8 +430,10 @@ def _commit(work: Path, final: Path) -> None:
 
 @contextmanager
 def _signals_deferred() -> Iterator[None]:
-    """Block SIGINT and SIGTERM (delivered when the block ends) where the platform can."""
-    sigs = {signal.SIGINT, signal.SIGTERM}
+    """Block SIGINT, SIGTERM and SIGHUP (delivered when the block ends) where the platform
+    can."""
+    sigs = {signal.SIGINT, signal.SIGTERM} | ({signal.SIGHUP} if hasattr(signal, "SIGHUP")
+                                              else set())
     can = hasattr(signal, "pthread_sigmask")
     old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs) if can else None
     try:
@@ -598,8 +600,8 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
         truth["ensemble_speed_mm_s"] = {
             setup: {f"{f:g}": {"mean": m, "se": se, "n_runs": n} for f, (m, se, n) in sorted(e.items())}
             for setup, e in sorted(ensemble.items())}
-        # the dataset folder and the truth file appear together, or neither does: SIGINT
-        # and SIGTERM wait until both renames are done
+        # the dataset folder and the truth file appear together, or neither does: SIGINT,
+        # SIGTERM and SIGHUP wait until both renames are done
         with _signals_deferred(), atomic_path(truth_path) as tmp_truth:
             write_json(tmp_truth, truth)
             _commit(work, final)
