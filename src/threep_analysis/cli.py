@@ -12,6 +12,9 @@ never a traceback:
 - exit :data:`EXIT_BAD_DATA` (1): the data or the files named are wrong (a
   :class:`~threep_analysis.io.errors.DataError`, a dataset that fails validation, missing
   results, a file that cannot be written); the first line says what, the report follows.
+- exit 130 after Ctrl-C, 143 after SIGTERM and 129 after SIGHUP: all three stop the
+  command the same way (its cleanups run; ``lab generate`` leaves nothing), one line
+  ``threep <command>: interrupted [(SIGTERM)]``.
 
 Every numeric option is parsed by a :class:`Number` (or the ``--freqs`` / ``--effect``
 parsers built on it): it refuses non-numbers, NaN/inf and values outside the option's
