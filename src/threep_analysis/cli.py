@@ -12,6 +12,9 @@ never a traceback:
 - exit :data:`EXIT_BAD_DATA` (1): the data or the files named are wrong (a
   :class:`~threep_analysis.io.errors.DataError`, a dataset that fails validation, missing
   results, a file that cannot be written); the first line says what, the report follows.
+- exit 130 after Ctrl-C, 143 after SIGTERM and 129 after SIGHUP: all three stop the
+  command the same way (its cleanups run; ``lab generate`` leaves nothing), one line
+  ``threep <command>: interrupted [(SIGTERM)]``.
 
 Every numeric option is parsed by a :class:`Number` (or the ``--freqs`` / ``--effect``
 parsers built on it): it refuses non-numbers, NaN/inf and values outside the option's
@@ -36,6 +39,9 @@ EXIT_USAGE = 2
 """Exit code when the command line is wrong (argparse's own code for usage errors)."""
 EXIT_INTERRUPTED = 130
 """Exit code after Ctrl-C (128 + SIGINT)."""
+EXIT_TERMINATED = 143
+"""Exit code after SIGTERM (128 + SIGTERM), handled like Ctrl-C (cleanups run); after
+SIGHUP (the terminal closed), handled the same way, 129."""
 
 GAMMA_RANGE = (0.0, 1.0)
 """γ = |F-max| / |F+max| (eq. 15): 0 = no braking, 1 = isotropic claws; the claws of a
@@ -43,6 +49,10 @@ push-pull anchor grip at least as hard forward as backward (docs/model.md)."""
 BETA_RANGE = (0.0, 1.0)
 """β = F+max,low / F+max,high (eq. 19): a slipping claw pushes at most as hard as a
 gripping one; 1 = slipping changes nothing (docs/model.md)."""
+SWEEP_FREQUENCY_MIN_HZ = 1.0
+"""Lowest frequency of ``model sweep``: a tenth of the paper's lowest drive frequency
+(10 Hz). Below it the models only repeat their quasi-static limit (speed proportional to
+f), and near 0 their period 1/f overflows (1e-300 Hz divided by zero)."""
 SWEEP_FREQUENCY_MAX_HZ = 1000.0
 """Highest frequency of ``model sweep``: four times the paper's highest drive frequency
 (250 Hz, up to which it found the transmission rigid, as the model assumes)."""
@@ -154,11 +164,12 @@ def _add_number(parser: argparse.ArgumentParser, flag: str, number: Number, defa
 
 class Frequencies:
     """argparse ``type=`` of ``--freqs``: ``START:STOP:STEP`` (inclusive), ``START:STOP``
-    (10 Hz step), ``a,b,c`` or one number; every frequency 0 < f <= :data:`SWEEP_FREQUENCY_MAX_HZ`,
-    at most :data:`SWEEP_MAX_FREQUENCIES` of them."""
+    (10 Hz step), ``a,b,c`` (no empty item) or one number; every frequency
+    :data:`SWEEP_FREQUENCY_MIN_HZ` <= f <= :data:`SWEEP_FREQUENCY_MAX_HZ`, at most
+    :data:`SWEEP_MAX_FREQUENCIES` of them."""
 
     __name__ = "frequency list"
-    number = Number(lo=0.0, lo_open=True, hi=SWEEP_FREQUENCY_MAX_HZ, unit="Hz", symbol="f")
+    number = Number(lo=SWEEP_FREQUENCY_MIN_HZ, hi=SWEEP_FREQUENCY_MAX_HZ, unit="Hz", symbol="f")
 
     def describe(self) -> str:
         return (f"START:STOP:STEP (inclusive STOP >= START, STEP > 0), START:STOP or a,b,c; "
@@ -170,9 +181,9 @@ class Frequencies:
         from threep_analysis.model.sweep import parse_freqs
 
         try:
-            freqs = parse_freqs(text)
+            freqs = parse_freqs(text, max_count=SWEEP_MAX_FREQUENCIES)
         except ValueError as exc:
-            raise argparse.ArgumentTypeError(str(exc)) from None
+            raise argparse.ArgumentTypeError(f"{exc}; accepted: {self.describe()}") from None
         bad = [f for f in freqs if not self.number.check(float(f))]
         if bad:
             raise argparse.ArgumentTypeError(
@@ -217,6 +228,22 @@ def plain_name(text: str) -> str:
         raise argparse.ArgumentTypeError(
             f"{text!r} is not a plain name (no '/' or '\\' and no control characters; "
             "not empty, '.' or '..')")
+    return s
+
+
+def dataset_folder(text: str) -> str:
+    """argparse ``type=`` of a dataset folder path whose last part names the dataset (the
+    name under ``--results``, the lab dataset's name): that part must be a
+    :func:`plain_name` (so ``../..`` or ``.`` never becomes ``results/..``)."""
+    s = str(text)
+    last = Path(s).name if s.strip() and s not in (".", "..") else s
+    try:
+        plain_name(last or s)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: its last part {last or s!r} is not a plain name (no '/' or '\\' and "
+            "no control characters; not empty, '.' or '..'); name the dataset folder "
+            "itself") from None
     return s
 
 
@@ -318,10 +345,29 @@ def _cmd_model_sweep(args: argparse.Namespace) -> int:
     if args.model == "deterministic" and args.seeds != 1:
         print(f"{args.prog}: note: --seeds is ignored by the deterministic model "
               "(it has no randomness)", file=sys.stderr)
-    df = sweep(args.model, gamma=args.gamma, beta=beta, freqs_hz=args.freqs, seeds=args.seeds)
+    df = _finite(f"the {args.model} model", sweep, args.model, gamma=args.gamma, beta=beta,
+                 freqs_hz=args.freqs, seeds=args.seeds)
     _write(write_csv, args.out, df)
     print(f"wrote {args.out} ({len(df)} frequencies)")
     return 0
+
+
+def _finite(what: str, func: Callable[..., Any], *a: Any, **kw: Any) -> Any:
+    """``func(*a, **kw)`` with numpy's floating-point errors (overflow, division by zero,
+    invalid operations) and RuntimeWarnings raised, and reported as a bad-data error that
+    names ``what`` (never a warning with a source line on the user's terminal)."""
+    import warnings
+
+    import numpy as np
+
+    with np.errstate(divide="raise", over="raise", invalid="raise"), \
+            warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        try:
+            return func(*a, **kw)
+        except (FloatingPointError, RuntimeWarning) as exc:
+            raise _BadData(f"{what} is not finite for these parameters ({exc}); nothing "
+                           "written") from None
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
@@ -366,6 +412,9 @@ def _cmd_gap_diagnose(args: argparse.Namespace) -> int:
     ds = Path(args.dataset)
     if (ds / "dataset.yaml").is_file():
         raw, name = ds, ds.name
+    elif "/" in args.dataset or "\\" in args.dataset:  # a folder path, not a name
+        raise DataError(f"{ds}: raw dataset folder not found (no dataset.yaml there; give "
+                        "the folder itself, or a plain name and its parent with --raw-dir)")
     else:
         raw, name = Path(args.raw_dir) / args.dataset, args.dataset
         if not raw.is_dir():
@@ -446,7 +495,7 @@ def build_parser() -> argparse.ArgumentParser:
                            "then run `threep validate DIR` (docs/data-format.md, \"Starting "
                            "a dataset: threep init\").")
     it.add_argument("dir", metavar="DIR", help="the dataset folder holding the exports")
-    it.add_argument("--name", metavar="NAME", default=None,
+    it.add_argument("--name", metavar="NAME", default=None, type=plain_name,
                     help="the dataset's name in dataset.yaml (default: the folder's name)")
     it.add_argument("--force", action="store_true",
                     help="overwrite an existing dataset.yaml and trials.csv in DIR (default: "
@@ -455,9 +504,9 @@ def build_parser() -> argparse.ArgumentParser:
     lab = sub.add_parser("lab", help="the virtual lab (digital twin) that writes raw datasets")
     labsub = lab.add_subparsers(dest="lab_command", metavar="LAB_COMMAND", required=True)
     g = _leaf(labsub, "generate", _cmd_lab_generate, help="generate a raw dataset and its truth file")
-    g.add_argument("--out", required=True, metavar="DIR",
-                   help="dataset folder to write (data/raw/NAME); must be absent or empty "
-                        "unless --force")
+    g.add_argument("--out", required=True, metavar="DIR", type=dataset_folder,
+                   help="dataset folder to write (data/raw/NAME, NAME a plain name: the "
+                        "dataset's name); must be absent or empty unless --force")
     g.add_argument("--truth", required=True, metavar="FILE",
                    help="truth JSON, outside the dataset folder; must not exist unless --force")
     _add_number(g, "--seed", seed, 0, "random seed of the dataset")
@@ -471,9 +520,10 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--randomize", action="store_true",
                    help="draw every physical constant from its plausible range")
     g.add_argument("--force", action="store_true",
-                   help="overwrite an existing dataset folder and truth file (the lab also "
-                        "deletes CSV files in its tracking/, stopping/, force/ and "
-                        "transmission/ folders that the new dataset does not name)")
+                   help="replace an existing dataset folder (as a whole: everything in it) "
+                        "and truth file; the new dataset is written into a hidden sibling "
+                        "folder and renamed into place at the end, so an interrupted run "
+                        "(Ctrl-C, SIGTERM) leaves the old one untouched")
 
     m = sub.add_parser("model", help="two-anchor locomotion models")
     msub = m.add_subparsers(dest="model_command", metavar="MODEL_COMMAND", required=True)
@@ -496,7 +546,9 @@ def build_parser() -> argparse.ArgumentParser:
     gsub = gp.add_subparsers(dest="gap_command", metavar="GAP_COMMAND", required=True)
     d = _leaf(gsub, "diagnose", _cmd_gap_diagnose,
               help="diagnose the model-vs-experiment gap of a dataset")
-    d.add_argument("dataset", help="dataset name under --results (or a raw dataset folder)")
+    d.add_argument("dataset", type=dataset_folder,
+                   help="dataset name under --results and --raw-dir, or a raw dataset "
+                        "folder (its last part is the name); a plain name, never '.' or '..'")
     d.add_argument("--results", default="results", metavar="DIR",
                    help="folder holding the results of DATASET as DIR/DATASET (default: results)")
     d.add_argument("--raw-dir", default="data/raw", metavar="DIR",
@@ -550,6 +602,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(exc.code or 0) if isinstance(exc.code, int | None) else EXIT_USAGE
     prog = getattr(args, "prog", "threep")
     args.prog = prog
+    previous = _terminate_like_ctrl_c()
     try:
         return int(args.func(args) or 0)
     except UsageError as exc:
@@ -561,9 +614,65 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:
         print(f"{prog}: error: {_os_message(exc)}", file=sys.stderr)
         return EXIT_BAD_DATA
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SystemError) as exc:
+        stop = _interruption(exc)
+        if stop is None:
+            raise
+        if isinstance(stop, _Terminated):
+            print(f"{prog}: interrupted ({stop.signal_name})", file=sys.stderr)
+            return 128 + stop.signum
         print(f"{prog}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    finally:
+        _restore_sigterm(previous)
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, raised where the program runs so that cleanups (``finally``) run
+    as after Ctrl-C (the default action kills the process with its temporaries in place)."""
+
+    def __init__(self, signum: int) -> None:
+        import signal
+
+        super().__init__(signum)
+        self.signum = signum
+        self.signal_name = signal.Signals(signum).name
+
+
+def _interruption(exc: BaseException) -> KeyboardInterrupt | None:
+    """The Ctrl-C / SIGTERM behind ``exc``: itself, or the cause of the SystemError a
+    compiled (numba) function returns when the signal's exception is raised inside it."""
+    seen: BaseException | None = exc
+    for _ in range(10):
+        if seen is None:
+            return None
+        if isinstance(seen, KeyboardInterrupt):
+            return seen
+        seen = seen.__cause__ or seen.__context__
+    return None
+
+
+def _terminate_like_ctrl_c() -> dict[int, Any]:
+    """Install the SIGTERM and SIGHUP handlers that raise :class:`_Terminated` (main thread
+    only); returns the previous handlers (empty when not installed)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+
+    def handler(signum: int, frame: Any) -> None:
+        raise _Terminated(signum)
+
+    sigs = [signal.SIGTERM] + ([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])
+    return {sig: signal.signal(sig, handler) for sig in sigs}
+
+
+def _restore_sigterm(previous: dict[int, Any]) -> None:
+    import signal
+
+    for sig, handler in previous.items():
+        signal.signal(sig, handler)
 
 
 def _os_message(exc: OSError) -> str:
