@@ -441,7 +441,7 @@ def test_unwritable_output_is_bad_data_not_a_traceback(tmp_path, capsys) -> None
                          "--out", str(tmp_path / "f" / "s.csv")], capsys)
     assert rc == 1 and out == ""
     assert err == (f"threep model sweep: error: cannot write {tmp_path / 'f' / 's.csv'}: "
-                   f"{tmp_path / 'f'}: File exists\n")
+                   "Not a directory\n")
     assert err.count("\n") == 1
 
 

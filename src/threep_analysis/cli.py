@@ -271,7 +271,9 @@ def _write(writer: Callable[[Any, Any], Any], path: str, content: Any) -> None:
     try:
         writer(path, content)
     except OSError as exc:
-        raise _BadData(f"cannot write {path}: {_os_message(exc)}") from None
+        why = _os_message(exc)
+        why = why.removeprefix(f"{path}: ")  # the path is named once
+        raise _BadData(f"cannot write {path}: {why}") from None
 
 
 def _existing_outputs(out: Path, truth: Path) -> list[str]:
