@@ -391,13 +391,9 @@ def read_numeric(path: Path, cols: list[str]) -> tuple[np.ndarray | None, list[I
     if big is not None:
         return None, [big]
     if not dialect.plain:
-        try:
-            raw = path.read_bytes()
-        except OSError as exc:
-            return None, [Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")]
-        text, _, why = decode_text(raw)
+        text, _, why = read_text(path)
         if text is None:
-            return None, [why or nul_issue(raw)]
+            return None, [why]
         data = _plain_from_dialect(text, dialect, len(cols))
         unnamed = [j for j, c in enumerate(cols) if c == ""]
         if data is not None and unnamed and not np.isnan(data[:, unnamed]).all():
@@ -422,6 +418,19 @@ def read_numeric(path: Path, cols: list[str]) -> tuple[np.ndarray | None, list[I
                 return None, [Issue("", f"{data.shape[0]} data rows, more than {MAX_ROWS}")]
             return data, []
     return read_numeric_careful(path, cols)
+
+
+def read_text(path: Path) -> tuple[str | None, bytes, Issue | None]:
+    """A whole text file: ``(text, bytes, None)``, or ``(None, bytes, issue)`` when it cannot
+    be read or decoded (:func:`decode_text`; NUL bytes: :func:`nul_issue`)."""
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        return None, b"", Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")
+    text, _, why = decode_text(raw)
+    if text is None:
+        return None, raw, why or nul_issue(raw)
+    return text, raw, None
 
 
 def nul_issue(raw: bytes) -> Issue:
@@ -686,13 +695,9 @@ def read_numeric_careful(
     lines are skipped; ``\n``, ``\r\n`` and lone ``\r`` line ends are accepted. The
     file's dialect (separator, decimal mark, UTF-8 or UTF-16) is the one
     :func:`read_header` used. Problems are capped per kind (:func:`cap_issues`)."""
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        return None, [Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")]
-    text, _, why = decode_text(raw)
+    text, raw, why = read_text(path)
     if text is None:
-        return None, [why or nul_issue(raw)]
+        return None, [why]
     return _careful_text(text, cols, _dialect_of(raw[: 2 * MAX_HEADER_BYTES + 2]))
 
 

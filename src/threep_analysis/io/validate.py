@@ -32,12 +32,11 @@ from threep_analysis.io._table import (
     MAX_HEADER_BYTES,
     Issue,
     decimal_mark,
-    decode_text,
     not_regular,
-    nul_issue,
     parse_number,
     point_decimal,
     read_dialect,
+    read_text,
 )
 from threep_analysis.io.dlt import reconstruct, scan_coefs
 from threep_analysis.io.dltdv import scan_xypts, scan_xyzpts, scan_xyzres
@@ -596,11 +595,7 @@ def read_trials_raw(path: Path) -> tuple[pd.DataFrame | None, list[Issue]]:
     dialect, issues = read_dialect(path)
     if dialect is None:
         return None, issues
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        return None, [Issue("", f"cannot read file ({exc.strerror or type(exc).__name__})")]
-    text, _, why = decode_text(raw)
+    text, raw, why = read_text(path)
     if text is None:
         if why is not None and why.message.startswith("not UTF-8"):
             try:
@@ -609,7 +604,7 @@ def read_trials_raw(path: Path) -> tuple[pd.DataFrame | None, list[Issue]]:
                 return None, [Issue("", f"cannot parse CSV (not UTF-8 text: {exc}; a "
                                     "spreadsheet's 'CSV' in a Windows code page? save as "
                                     "'CSV UTF-8')")]
-        return None, [why or nul_issue(raw)]
+        return None, [why]
     n_lines = text.count("\n") + text.count("\r") - text.count("\r\n")
     if n_lines > MAX_TRIALS + 1:
         return None, [Issue("", f"{n_lines} lines, more than a header and {MAX_TRIALS} "
