@@ -537,7 +537,10 @@ def test_generate_interrupted_by_a_signal_leaves_nothing_and_a_rerun_works(tmp_p
     raw, truth_dir = tmp_path / "raw", tmp_path / "truth"
     cmd = [sys.executable, "-m", "threep_analysis.cli", "lab", "generate", "--out",
            str(raw / "d"), "--truth", str(truth_dir / "d.json"), "--preset", "quick"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # SIGINT at its default in the child: a runner started in the background by a
+    # non-interactive shell ignores SIGINT, and an ignored SIGINT is inherited
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 120
     while not list(raw.glob(".d.partial-*/tracking/*.csv")) and time.monotonic() < deadline:
         assert proc.poll() is None, proc.communicate()
