@@ -506,5 +506,5 @@ def all_outputs(wildcards):
     if "locomotion" in EXPERIMENTS:
         # the viewer draws the model velocity and the reference stroke when they exist
         targets.append(RES / "viewer" / "index.json")
-    targets += [gap_report()] if gap_report() else []
+    targets += [gap_report()] if PLAN.gap else []
     return [str(t) for t in targets]

@@ -1214,10 +1214,7 @@ def _check_track(ctx: _Ctx, tr: TrialRow) -> None:
     if kind == "xyzpts":
         _check_scale(ctx, rel, tr, present)
         for k in ("xyzres", "xypts"):
-            sp, srel, swhy = resolve_sibling(ctx.root, rel, k)
-            if swhy:  # refused: never opened, never quoted
-                ctx.probs.append(Problem(srel or rel, "", f"sibling {k} file: {swhy}"))
-                continue
+            sp, srel = _sibling(ctx, rel, k)
             if sp is None or srel is None:
                 continue
             if k == "xyzres":
@@ -1341,14 +1338,22 @@ def _check_distortion(ctx: _Ctx, rel: str, coefs: np.ndarray,
                              "profile as instruments.cameras.profile", WARNING))
 
 
+def _sibling(ctx: _Ctx, rel: str, kind: str) -> tuple[Path | None, str | None]:
+    """The ``kind`` sibling of track ``rel`` through the resolver: ``(path, rel)``, or
+    ``(None, ...)`` when absent or refused (a refusal is reported; the file is never opened
+    nor quoted)."""
+    sp, srel, why = resolve_sibling(ctx.root, rel, kind)
+    if why:
+        ctx.probs.append(Problem(srel or rel, "", f"sibling {kind} file: {why}"))
+        return None, srel
+    return sp, srel
+
+
 def _check_offsets(ctx: _Ctx, rel: str, pts: dict[str, np.ndarray], kind: str,
                    n_frames: int) -> None:
     """The camera offsets file next to the track (DLTdv ``<prefix>offsets.csv``, Argus
     ``<prefix>-offsets.csv``), if any: :func:`~threep_analysis.io.offsets.scan_offsets`."""
-    sp, srel, why = resolve_sibling(ctx.root, rel, "offsets")
-    if why:  # refused: never opened, never quoted
-        ctx.probs.append(Problem(srel or rel, "", f"sibling offsets file: {why}"))
-        return
+    sp, srel = _sibling(ctx, rel, "offsets")
     if sp is None or srel is None:
         return
     if kind == "xypts":

@@ -536,20 +536,17 @@ def generate_dataset(out_dir: Path, truth_path: Path, seed: int, preset: str = "
         # expected speeds at full amplitude (truth-only ensemble runs, for the dip truth)
         ensemble = _ensembles(p, d, eff, plan, seed, cosine_output, done)
         drag_pk, pull_pk, decel = [], [], []
-        for r in range(1, plan["drag_trials"] + 1):
-            row, pk = _drag(out_dir, f"drag_r{r}", p, d, eff, plan, seed)
-            rows.append(row)
-            drag_pk.append(pk)
-            trials_truth[row["trial"]] = {"peak_force_mN": float(np.mean(pk)) if len(pk) else None,
-                                          "n_peaks": len(pk)}
-            done(row["trial"])
-        for r in range(1, plan["self_pull_trials"] + 1):
-            row, pk = _self_pull(out_dir, f"selfpull_f080_r{r}", p, d, eff, plan, seed)
-            rows.append(row)
-            pull_pk.append(pk)
-            trials_truth[row["trial"]] = {"peak_force_mN": float(np.mean(pk)) if len(pk) else None,
-                                          "n_cycles": len(pk)}
-            done(row["trial"])
+        # force tests: (count key of the plan, writer, trial id, truth count key, peaks)
+        for n_key, make, name, count_key, peaks in (
+                ("drag_trials", _drag, "drag_r{r}", "n_peaks", drag_pk),
+                ("self_pull_trials", _self_pull, "selfpull_f080_r{r}", "n_cycles", pull_pk)):
+            for r in range(1, plan[n_key] + 1):
+                row, pk = make(out_dir, name.format(r=r), p, d, eff, plan, seed)
+                rows.append(row)
+                peaks.append(pk)
+                trials_truth[row["trial"]] = {
+                    "peak_force_mN": float(np.mean(pk)) if len(pk) else None, count_key: len(pk)}
+                done(row["trial"])
         for r, v0 in enumerate(plan["stopping_speeds_mm_s"], start=1):
             row, st = _stopping(out_dir, f"stop_v{int(v0):03d}_r{r}", v0, p, d, eff, plan, seed,
                                 coefs)
