@@ -10,7 +10,7 @@ JSON with every row.
 
 Usage::
 
-    python benchmarks/ci_coverage.py --root /tmp/val --json /tmp/val/coverage.json
+    python benchmarks/ci_coverage.py --root results/validation --json results/validation/coverage.json
 
 (Named ``ci_coverage.py``, not ``coverage.py``: a ``coverage.py`` in benchmarks/ shadows the
 ``coverage`` package for every script run from this folder, and numba imports it.)
@@ -109,7 +109,7 @@ def markdown(table: list[dict]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--root", type=Path, default=Path("/tmp/val"))
+    ap.add_argument("--root", type=Path, default=Path("results/validation"))
     ap.add_argument("--seeds", type=int, nargs=2, default=[100, 119], metavar=("FIRST", "LAST"))
     ap.add_argument("--preset", default="quick")
     ap.add_argument("--n-boot", type=int, default=2000)

@@ -30,7 +30,7 @@ file; like every benchmark it may read truth, the diagnosis never does. Usage::
 
     python benchmarks/gap_ceiling.py --results results/demo --truth data/truth/demo.json \
         --raw data/raw/demo
-    python benchmarks/gap_ceiling.py --bench-dir /tmp/eval/work     # every bNNN in a benchmark
+    python benchmarks/gap_ceiling.py --bench-dir OUT/work     # every bNNN in a benchmark
 """
 
 from __future__ import annotations

@@ -2,8 +2,8 @@
 
 Usage::
 
-    threep lab generate --out /tmp/c/raw/demo --truth /tmp/c/demo.json --seed 0 --preset paper
-    python benchmarks/lab_rows.py /tmp/c/demo.json [more truth files ...]
+    threep lab generate --out OUT/raw/demo --truth OUT/demo.json --seed 0 --preset paper
+    python benchmarks/lab_rows.py OUT/demo.json [more truth files ...]
 
 Prints, per truth file (paper preset): least-squares slopes of the per-condition true
 mean speeds over 10-90 / 100-170 / 170-250 Hz (50 Hz excluded) for tunnel and free runs

@@ -21,9 +21,9 @@ this process), and compares each estimate with the truth:
 Prints a table (quantity x dataset: estimate, CI, truth, pass) and writes JSON with every
 row. Usage::
 
-    python benchmarks/validate_recovery.py --root /tmp/val \\
+    python benchmarks/validate_recovery.py --root results/validation \\
         --datasets s1:1:paper s2:2:paper s3:3:paper r11:11:paper:r r12:12:paper:r \\
-        r13:13:paper:r --json /tmp/val/recovery.json
+        r13:13:paper:r --json results/validation/recovery.json
 
 Only this script and the tests read truth files; the pipeline never does.
 """
@@ -354,7 +354,7 @@ DEFAULT = ["s1:1:paper", "s2:2:paper", "s3:3:paper", "r11:11:paper:r", "r12:12:p
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--root", type=Path, default=Path("/tmp/val"))
+    ap.add_argument("--root", type=Path, default=Path("results/validation"))
     ap.add_argument("--datasets", nargs="+", default=DEFAULT,
                     help="NAME:SEED:PRESET[:r][:EFFECT=S] (default: %(default)s)")
     ap.add_argument("--n-boot", type=int, default=2000)

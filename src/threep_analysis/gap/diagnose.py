@@ -567,7 +567,7 @@ def _heldout_change(before: dict, after: dict) -> dict:
 
 
 STATUSES: tuple[str, ...] = ("no_gap", "explained", "partially_explained", "unexplained")
-"""The verdict statuses (docs/gap.md, "Verdict")."""
+"""The verdict statuses (docs/gap.md, "Which: selection and independent evidence", item 4)."""
 
 
 def subsystem_status(p_baseline: float, p_final: float, named: list[str],
